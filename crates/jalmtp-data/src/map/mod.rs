@@ -1,0 +1,188 @@
+//! Vector map: lane segments with centerlines and topology, drivable areas, crossings; the lane
+//! graph with its spatial index; lane proposals for a target agent.
+//!
+//! One type serves both datasets: Argoverse 2 lanes carry left/right boundaries (the centerline
+//! is computed from them as the official API does), Argoverse 1 lanes carry only a centerline
+//! plus `turn_direction` and `has_traffic_control`.
+
+pub mod centerline;
+pub mod graph;
+pub mod proposals;
+
+pub use graph::LaneGraph;
+pub use proposals::{LaneProposal, ProposalConfig, Proposals};
+
+/// Lane segment id (AV2 `id`, AV1 `lane_id`).
+pub type LaneId = u64;
+
+/// A 3D map point, metres. `z` is kept so AV2 maps round-trip; everything planar ignores it.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Point3 {
+    /// Easting, metres.
+    pub x: f64,
+    /// Northing, metres.
+    pub y: f64,
+    /// Height, metres (0 where the format has none).
+    pub z: f64,
+}
+
+impl Point3 {
+    /// Planar part.
+    pub fn xy(&self) -> [f64; 2] {
+        [self.x, self.y]
+    }
+}
+
+/// What uses a lane (AV2 `lane_type`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "SCREAMING_SNAKE_CASE")]
+pub enum LaneType {
+    /// Cars, trucks, buses.
+    Vehicle,
+    /// Bus-only lane.
+    Bus,
+    /// Bicycle lane.
+    Bike,
+}
+
+/// AV1 `turn_direction` tag.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+pub enum TurnDirection {
+    /// Straight or no turn (`NONE`).
+    None,
+    /// Left turn (`LEFT`).
+    Left,
+    /// Right turn (`RIGHT`).
+    Right,
+}
+
+/// One lane segment.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LaneSegment {
+    /// Segment id.
+    pub id: LaneId,
+    /// Whether the segment lies inside an intersection.
+    pub is_intersection: bool,
+    /// Who may use it.
+    pub lane_type: LaneType,
+    /// Centerline in driving direction, map frame, at least 2 points.
+    pub centerline: Vec<[f64; 2]>,
+    /// Left boundary (AV2; empty for AV1).
+    pub left_boundary: Vec<Point3>,
+    /// Right boundary (AV2; empty for AV1).
+    pub right_boundary: Vec<Point3>,
+    /// AV2 `left_lane_mark_type` (kept verbatim so maps round-trip).
+    pub left_mark_type: String,
+    /// AV2 `right_lane_mark_type`.
+    pub right_mark_type: String,
+    /// Segments that continue this one.
+    pub successors: Vec<LaneId>,
+    /// Segments this one continues.
+    pub predecessors: Vec<LaneId>,
+    /// Lane to the left, same direction, where there is one.
+    pub left_neighbor: Option<LaneId>,
+    /// Lane to the right, same direction, where there is one.
+    pub right_neighbor: Option<LaneId>,
+    /// AV1 `turn_direction`; `None` for AV2.
+    pub turn_direction: Option<TurnDirection>,
+    /// AV1 `has_traffic_control`; `None` for AV2.
+    pub has_traffic_control: Option<bool>,
+}
+
+/// Drivable area polygon (AV2 `drivable_areas`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct DrivableArea {
+    /// Area id.
+    pub id: u64,
+    /// Closed boundary.
+    pub boundary: Vec<Point3>,
+}
+
+/// Pedestrian crossing (AV2 `pedestrian_crossings`): two parallel edges.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PedestrianCrossing {
+    /// Crossing id.
+    pub id: u64,
+    /// First edge.
+    pub edge1: Vec<Point3>,
+    /// Second edge.
+    pub edge2: Vec<Point3>,
+}
+
+/// A vector map: lanes sorted by id, plus areas and crossings.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct VectorMap {
+    /// City or log the map belongs to (informational).
+    pub name: String,
+    /// Lane segments, sorted by id, ids unique.
+    pub lanes: Vec<LaneSegment>,
+    /// Drivable areas.
+    pub drivable_areas: Vec<DrivableArea>,
+    /// Pedestrian crossings.
+    pub pedestrian_crossings: Vec<PedestrianCrossing>,
+}
+
+impl VectorMap {
+    /// Builds a map, sorting lanes by id. Errors on duplicate ids, on lanes whose centerline has
+    /// fewer than 2 points and on non-finite coordinates; `context` names the source file.
+    pub fn new(
+        name: impl Into<String>,
+        mut lanes: Vec<LaneSegment>,
+        drivable_areas: Vec<DrivableArea>,
+        pedestrian_crossings: Vec<PedestrianCrossing>,
+        context: &str,
+    ) -> crate::Result<Self> {
+        lanes.sort_by_key(|l| l.id);
+        for w in lanes.windows(2) {
+            if w[0].id == w[1].id {
+                return Err(crate::DataError::invalid(
+                    context,
+                    format!("lane {} appears twice", w[0].id),
+                ));
+            }
+        }
+        for l in &lanes {
+            if l.centerline.len() < 2 {
+                return Err(crate::DataError::invalid(
+                    context,
+                    format!(
+                        "lane {}: centerline has {} point(s), needs at least 2",
+                        l.id,
+                        l.centerline.len()
+                    ),
+                ));
+            }
+            let finite = l.centerline.iter().flatten().all(|v| v.is_finite())
+                && l
+                    .left_boundary
+                    .iter()
+                    .chain(&l.right_boundary)
+                    .all(|p| p.x.is_finite() && p.y.is_finite() && p.z.is_finite());
+            if !finite {
+                return Err(crate::DataError::invalid(
+                    context,
+                    format!("lane {}: non-finite coordinate", l.id),
+                ));
+            }
+        }
+        Ok(VectorMap {
+            name: name.into(),
+            lanes,
+            drivable_areas,
+            pedestrian_crossings,
+        })
+    }
+
+    /// Lane by id.
+    pub fn lane(&self, id: LaneId) -> Option<&LaneSegment> {
+        self.lanes
+            .binary_search_by_key(&id, |l| l.id)
+            .ok()
+            .map(|i| &self.lanes[i])
+    }
+
+    /// Index into `lanes` of a lane id.
+    pub fn lane_index(&self, id: LaneId) -> Option<usize> {
+        self.lanes.binary_search_by_key(&id, |l| l.id).ok()
+    }
+}

@@ -1,0 +1,2 @@
+//! Argoverse motion-forecasting metrics, prediction files and non-learned baselines.
+#![warn(missing_docs)]

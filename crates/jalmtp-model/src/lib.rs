@@ -1,0 +1,2 @@
+//! The JAL-MTP network in burn.
+#![warn(missing_docs)]

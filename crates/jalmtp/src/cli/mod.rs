@@ -1,0 +1,10 @@
+//! Subcommands of the `jalmtp` binary: each file parses its arguments and calls the library.
+
+pub mod bench;
+pub mod eval;
+pub mod inspect;
+pub mod plot;
+pub mod predict;
+pub mod proposals;
+pub mod simulate;
+pub mod train;
