@@ -14,13 +14,18 @@ use jalmtp_data::map::LaneGraph;
 use rayon::prelude::*;
 
 fn data_dir() -> PathBuf {
-    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data/av2-real-dev"))
+    PathBuf::from(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../../shared/data/av2-real-dev"
+    ))
 }
 
 fn bench(c: &mut Criterion) {
     let ds = Dataset::open(&data_dir()).expect("av2-real-dev must be readable");
     let n = ds.len();
-    let scenarios: Vec<_> = (0..n).map(|i| ds.load(i).expect("readable scenario")).collect();
+    let scenarios: Vec<_> = (0..n)
+        .map(|i| ds.load(i).expect("readable scenario"))
+        .collect();
     let graphs: Vec<_> = scenarios
         .iter()
         .map(|s| LaneGraph::new(Arc::clone(&s.map)))
@@ -30,9 +35,16 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("per_scenario");
     g.throughput(Throughput::Elements(n as u64));
     g.sample_size(10);
-    g.bench_function("read", |b| b.iter(|| (0..n).map(|i| ds.load(i).unwrap()).count()));
+    g.bench_function("read", |b| {
+        b.iter(|| (0..n).map(|i| ds.load(i).unwrap()).count())
+    });
     g.bench_function("lane_graph", |b| {
-        b.iter(|| scenarios.iter().map(|s| LaneGraph::new(Arc::clone(&s.map))).count())
+        b.iter(|| {
+            scenarios
+                .iter()
+                .map(|s| LaneGraph::new(Arc::clone(&s.map)))
+                .count()
+        })
     });
     g.bench_function("proposals", |b| {
         b.iter(|| {

@@ -11,7 +11,10 @@ use jalmtp_data::map::LaneGraph;
 use jalmtp_data::map::proposals::proposal_recall;
 
 fn data_dir() -> PathBuf {
-    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data/av2-real-dev"))
+    PathBuf::from(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../../shared/data/av2-real-dev"
+    ))
 }
 
 #[test]
@@ -31,8 +34,14 @@ fn proposal_recall_on_av2_real_dev_has_a_floor() {
         }
     }
     let recall = proposal_recall(items.iter().map(|(p, t)| (p, *t)), 2.0).unwrap();
-    eprintln!("proposal recall@2m on av2-real-dev ({} scenarios): {recall:.3}", items.len());
-    assert!(recall >= 0.90, "recall {recall:.3} fell below the 0.90 floor");
+    eprintln!(
+        "proposal recall@2m on av2-real-dev ({} scenarios): {recall:.3}",
+        items.len()
+    );
+    assert!(
+        recall >= 0.93,
+        "recall {recall:.3} fell below the 0.93 floor"
+    );
 
     let feats = extract_many(&scenarios, &cfg);
     for (s, f) in scenarios.iter().zip(&feats) {

@@ -22,7 +22,8 @@
 //! 5. **Filters** (`filter_candidate_centerlines`): unless the agent is stationary, candidates
 //!    whose direction at the agent differs from its heading by more than 90 degrees are dropped;
 //!    of the rest, those whose distance travelled along the centerline matches the observed path
-//!    length (within `max(2 m, 30 %)`) are kept, and if none does all are kept (the official
+//!    length (within `max(2 m, 30 %)`) or that the agent is on now (within
+//!    [`OCCUPIED_DISTANCE`]) are kept, and if none does all are kept (the official
 //!    fallback, `get_centerlines_most_aligned_with_trajectory`).
 //! 6. **Ranking** (the official code keeps every candidate and the baselines sample at random;
 //!    here the order is deterministic): score = `-(d_end + 0.5 * d_mean + 4 * |dtheta| +
@@ -37,6 +38,11 @@
 //!    extrapolates straight past either end, so a short lane sequence (a dead end, a lane at the
 //!    border of a log map) still yields `nodes` points: the extra points continue the last
 //!    segment's direction.
+//!
+//! 8. **Straight fallback**: when fewer than `max_proposals` lane proposals remain, one more is
+//!    the straight line along the heading (no lane ids, lowest score), unless a lane proposal
+//!    already runs along it: agents do leave the mapped lanes (driveways, parking lots, the
+//!    border of a log map), and a lane-only set has nothing for them.
 //!
 //! Without any lane within `max_seed_distance` (empty map, off-map agent) the result is one
 //! virtual straight proposal along the heading, with `is_virtual = true` and no lane ids.
@@ -62,6 +68,10 @@ pub const DECISION_MARGIN: f64 = 10.0;
 pub const DUPLICATE_TOLERANCE: f64 = 0.5;
 /// At most this many branches are explored ahead per seed (bounds the work in dense maps).
 pub const MAX_BRANCHES_PER_SEED: usize = 32;
+/// A candidate whose centerline passes this close to the agent's last position is the lane it
+/// is on now, and survives the path-length filter even when its history came from elsewhere
+/// (it just turned in or changed lanes), metres.
+pub const OCCUPIED_DISTANCE: f64 = 1.0;
 /// Observed displacements used for the heading and the recent speed.
 pub const HEADING_STEPS: usize = 5;
 
@@ -244,8 +254,9 @@ pub fn propose_with_heading(
     if !stationary {
         cands.retain(|c| c.dtheta.abs() <= std::f64::consts::FRAC_PI_2);
         let tol = (0.3 * travelled).max(2.0);
-        if cands.iter().any(|c| c.along_err <= tol) {
-            cands.retain(|c| c.along_err <= tol);
+        let fits = |c: &Candidate| c.along_err <= tol || c.d_end <= OCCUPIED_DISTANCE;
+        if cands.iter().any(fits) {
+            cands.retain(fits);
         }
     }
     if cands.is_empty() {
@@ -278,16 +289,35 @@ pub fn propose_with_heading(
             kept.push(c);
         }
     }
+    let mut lanes: Vec<LaneProposal> = kept
+        .into_iter()
+        .map(|c| LaneProposal {
+            lane_ids: c.lane_ids,
+            polyline: c.polyline,
+            nodes: c.nodes,
+            score: c.score,
+        })
+        .collect();
+    // Step 8: a free slot takes the straight line along the heading (agents leave the mapped
+    // lanes: driveways, parking lots, log-map borders), unless a lane proposal already runs
+    // along it.
+    if lanes.len() < cfg.max_proposals {
+        let worst = lanes.iter().map(|l| l.score).fold(f64::INFINITY, f64::min);
+        let mut line = virtual_proposal(last, heading, cfg).lanes.remove(0);
+        line.score = worst - 1.0;
+        let duplicate = lanes.iter().any(|k| {
+            k.nodes
+                .iter()
+                .zip(&line.nodes)
+                .take(compare_nodes)
+                .all(|(a, b)| dist(*a, *b) <= DUPLICATE_TOLERANCE)
+        });
+        if !duplicate {
+            lanes.push(line);
+        }
+    }
     Proposals {
-        lanes: kept
-            .into_iter()
-            .map(|c| LaneProposal {
-                lane_ids: c.lane_ids,
-                polyline: c.polyline,
-                nodes: c.nodes,
-                score: c.score,
-            })
-            .collect(),
+        lanes,
         is_virtual: false,
     }
 }
@@ -458,6 +488,7 @@ struct Candidate {
     lane_ids: Vec<LaneId>,
     polyline: Vec<[f64; 2]>,
     nodes: Vec<[f64; 2]>,
+    d_end: f64,
     dtheta: f64,
     along_err: f64,
     score: f64,
@@ -504,6 +535,7 @@ impl Candidate {
             lane_ids: seq.iter().map(|&i| graph.map().lanes[i].id).collect(),
             polyline,
             nodes,
+            d_end: end.distance,
             dtheta,
             along_err,
             score,

@@ -1,11 +1,173 @@
-//! `jalmtp bench`.
+//! `jalmtp bench`: built-in benchmarks, one subcommand per target, each printing a table.
+//!
+//! Targets: `preprocess` (read + lane graph + proposals + features). Add a target by adding a
+//! variant to [`Target`] and a `run_*` function.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, bail};
+use jalmtp_data::Dataset;
+use jalmtp_data::features::{FeatureConfig, extract, focal_final_position, propose_for_focal};
+use jalmtp_data::map::LaneGraph;
+use jalmtp_data::map::proposals::proposal_recall;
+use rayon::prelude::*;
 
 /// Arguments of `jalmtp bench`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// What to measure.
+    #[command(subcommand)]
+    pub target: Target,
+}
+
+/// Benchmark targets.
+#[derive(Debug, clap::Subcommand)]
+pub enum Target {
+    /// Read + lane graph + proposals + features on a dataset, per scenario and in parallel.
+    Preprocess(PreprocessArgs),
+}
+
+/// Arguments of `jalmtp bench preprocess`.
+#[derive(Debug, clap::Args)]
+pub struct PreprocessArgs {
+    /// Dataset folder.
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Passes over the dataset per measurement (the best pass is reported).
+    #[arg(long, default_value_t = 3)]
+    pub repeat: usize,
+    /// Threads for the parallel measurement (0: rayon's default, one per core).
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+}
 
 /// Runs `jalmtp bench`.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let _ = args;
-    anyhow::bail!("`jalmtp bench` is not implemented yet")
+    match args.target {
+        Target::Preprocess(a) => run_preprocess(a),
+    }
+}
+
+fn best_of<T>(
+    repeat: usize,
+    mut f: impl FnMut() -> anyhow::Result<T>,
+) -> anyhow::Result<(Duration, T)> {
+    let mut best: Option<(Duration, T)> = None;
+    for _ in 0..repeat.max(1) {
+        let t = Instant::now();
+        let out = f()?;
+        let d = t.elapsed();
+        if best.as_ref().is_none_or(|(b, _)| d < *b) {
+            best = Some((d, out));
+        }
+    }
+    // repeat.max(1) >= 1 passes ran, so `best` is set.
+    best.context("no pass ran")
+}
+
+fn run_preprocess(a: PreprocessArgs) -> anyhow::Result<()> {
+    let cfg = FeatureConfig::default();
+    let ds = Dataset::open(&a.data)
+        .with_context(|| format!("{}: cannot open dataset", a.data.display()))?;
+    if ds.is_empty() {
+        bail!("{}: no scenarios", a.data.display());
+    }
+    let n = ds.len();
+    let load = |i: usize| {
+        ds.load(i).with_context(|| {
+            format!(
+                "{}: cannot read scenario",
+                ds.entries[i].scenario_path.display()
+            )
+        })
+    };
+    // Sequential stages.
+    let (t_read, scenarios) = best_of(a.repeat, || {
+        (0..n).map(load).collect::<anyhow::Result<Vec<_>>>()
+    })?;
+    let (t_graph, graphs) = best_of(a.repeat, || {
+        Ok(scenarios
+            .iter()
+            .map(|s| LaneGraph::new(Arc::clone(&s.map)))
+            .collect::<Vec<_>>())
+    })?;
+    let (t_prop, props) = best_of(a.repeat, || {
+        scenarios
+            .iter()
+            .zip(&graphs)
+            .map(|(s, g)| {
+                propose_for_focal(s, g, &cfg).with_context(|| format!("scenario {}", s.id))
+            })
+            .collect::<anyhow::Result<Vec<_>>>()
+    })?;
+    let (t_feat, _) = best_of(a.repeat, || {
+        scenarios
+            .iter()
+            .zip(&graphs)
+            .map(|(s, g)| extract(s, g, &cfg).with_context(|| format!("scenario {}", s.id)))
+            .collect::<anyhow::Result<Vec<_>>>()
+    })?;
+    // Parallel end to end: read + graph + features (features include the proposals).
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(a.threads)
+        .build()
+        .context("cannot start the thread pool")?;
+    let threads = pool.current_num_threads();
+    let (t_par, _) = best_of(a.repeat, || {
+        pool.install(|| {
+            (0..n)
+                .into_par_iter()
+                .map(|i| {
+                    let s = load(i)?;
+                    let g = LaneGraph::new(Arc::clone(&s.map));
+                    extract(&s, &g, &cfg).with_context(|| format!("scenario {}", s.id))
+                })
+                .collect::<anyhow::Result<Vec<_>>>()
+        })
+    })?;
+    let recall = proposal_recall(
+        props
+            .iter()
+            .zip(&scenarios)
+            .filter_map(|(p, s)| focal_final_position(s).map(|t| (p, t))),
+        2.0,
+    );
+    let per = |d: Duration| d.as_secs_f64() * 1e6 / n as f64;
+    let rate = |d: Duration| n as f64 / d.as_secs_f64();
+    println!(
+        "preprocess benchmark: {} ({n} scenarios, best of {})",
+        a.data.display(),
+        a.repeat.max(1)
+    );
+    println!();
+    println!("| stage | us / scenario | scenarios / s |");
+    println!("| --- | ---: | ---: |");
+    for (name, d) in [
+        ("read (parquet + map JSON), 1 thread", t_read),
+        ("lane graph, 1 thread", t_graph),
+        ("proposals, 1 thread", t_prop),
+        ("features (incl. proposals), 1 thread", t_feat),
+        (
+            "read + graph + features, 1 thread (sum)",
+            t_read + t_graph + t_feat,
+        ),
+    ] {
+        println!("| {name} | {:.1} | {:.0} |", per(d), rate(d));
+    }
+    println!(
+        "| read + graph + features, {threads} threads | {:.1} | {:.0} |",
+        per(t_par),
+        rate(t_par)
+    );
+    println!();
+    match recall {
+        Some(r) => println!(
+            "proposal recall (final ground-truth position within 2 m of a proposal, N <= {}): {:.3}",
+            cfg.proposals.max_proposals, r
+        ),
+        None => println!("proposal recall: no scenario with a ground-truth final position"),
+    }
+    Ok(())
 }
