@@ -1,14 +1,289 @@
 //! Argoverse 1 forecasting CSV (`TIMESTAMP,TRACK_ID,OBJECT_TYPE,X,Y,CITY_NAME`).
+//!
+//! One file is one sequence: a row per (track, timestamp). Conventions, each tested:
+//! - `TIMESTAMP` is seconds (a float, e.g. `315969629.02`). Timestep `k` is the `k`-th distinct
+//!   timestamp in increasing order (AV1 samples at about 10 Hz; the exact spacing is not
+//!   checked), and `num_timesteps` is the number of distinct timestamps: 50 for train/val
+//!   (20 observed + 30 future), 20 for the test split. Fewer than `num_observed` is an error.
+//! - `OBJECT_TYPE` `AGENT` is the focal track (category Focal, type Vehicle), exactly one track
+//!   must carry it; `AV` is the ego (Scored, Vehicle); `OTHERS` are context (Unscored) of type
+//!   [`ObjectType::Unknown`]: AV1 does not say what they are (mostly vehicles, but also
+//!   pedestrians and cyclists), so no class is invented. Consumers that want AV1 social agents
+//!   must not filter on the type.
+//! - Heading and velocity are `None` (the format has neither).
+//! - The scenario id is the file stem; the city must be the same on every row.
+//! - Tracks are listed in order of first appearance in the file.
+//! - A (track, timestamp) pair twice, a non-finite number, an unknown `OBJECT_TYPE`, a track
+//!   whose type changes between rows, a missing column or an empty file are errors naming the
+//!   file, the column and the line.
 
+use std::collections::HashMap;
 use std::path::Path;
 use std::sync::Arc;
 
-use crate::error::Result;
+use crate::error::{DataError, Result};
 use crate::map::VectorMap;
-use crate::scenario::Scenario;
+use crate::scenario::{ObjectState, ObjectType, Scenario, SourceFormat, Track, TrackCategory};
+
+/// The columns every AV1 CSV has, in the official order.
+pub const AV1_COLUMNS: [&str; 6] = [
+    "TIMESTAMP",
+    "TRACK_ID",
+    "OBJECT_TYPE",
+    "X",
+    "Y",
+    "CITY_NAME",
+];
+
+#[derive(serde::Deserialize)]
+#[serde(rename_all = "SCREAMING_SNAKE_CASE")]
+struct Row {
+    timestamp: f64,
+    track_id: String,
+    object_type: String,
+    x: f64,
+    y: f64,
+    city_name: String,
+}
+
+/// AV1 role of a track.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Role {
+    Agent,
+    Av,
+    Others,
+}
+
+impl Role {
+    fn parse(s: &str) -> Option<Self> {
+        match s {
+            "AGENT" => Some(Role::Agent),
+            "AV" => Some(Role::Av),
+            "OTHERS" => Some(Role::Others),
+            _ => None,
+        }
+    }
+
+    fn type_and_category(self) -> (ObjectType, TrackCategory) {
+        match self {
+            Role::Agent => (ObjectType::Vehicle, TrackCategory::Focal),
+            Role::Av => (ObjectType::Vehicle, TrackCategory::Scored),
+            Role::Others => (ObjectType::Unknown, TrackCategory::Unscored),
+        }
+    }
+}
+
+/// Turns a csv error into a typed one, naming the column where csv knows it; `line` is the
+/// record's line in the file where the caller knows it.
+fn csv_error(
+    path: &Path,
+    headers: &csv::StringRecord,
+    e: csv::Error,
+    line: Option<u64>,
+) -> DataError {
+    let line = line.or_else(|| e.position().map(|p| p.line()));
+    let at = line.map(|l| format!("line {l}: ")).unwrap_or_default();
+    match e.kind() {
+        csv::ErrorKind::Io(_) => DataError::io(path, std::io::Error::other(e.to_string())),
+        csv::ErrorKind::Deserialize { err, .. } => {
+            let field = err
+                .field()
+                .and_then(|i| headers.get(i as usize))
+                .unwrap_or("?")
+                .to_string();
+            DataError::invalid_field(path, field, format!("{at}{}", err.kind()))
+        }
+        _ => DataError::Malformed {
+            path: path.to_path_buf(),
+            format: "CSV",
+            message: e.to_string(),
+        },
+    }
+}
 
 /// Reads one AV1 sequence; `num_observed` is 20 for the official splits; `map` is the city map.
 pub fn read_av1_csv(path: &Path, num_observed: usize, map: Arc<VectorMap>) -> Result<Scenario> {
-    let _ = (path, num_observed, map);
-    todo!("AV1 CSV reader")
+    let file = std::fs::File::open(path).map_err(|e| DataError::io(path, e))?;
+    let mut rdr = csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .from_reader(file);
+    let headers = rdr
+        .headers()
+        .map_err(|e| csv_error(path, &csv::StringRecord::new(), e, None))?
+        .clone();
+    if headers.is_empty() || headers.iter().all(str::is_empty) {
+        return Err(DataError::invalid(path.display().to_string(), "empty file"));
+    }
+    for col in AV1_COLUMNS {
+        if !headers.iter().any(|h| h == col) {
+            return Err(DataError::MissingField {
+                path: path.to_path_buf(),
+                field: col.into(),
+            });
+        }
+    }
+
+    struct Raw {
+        id: String,
+        role: Role,
+        rows: Vec<(f64, [f64; 2])>,
+    }
+    let mut tracks: Vec<Raw> = Vec::new();
+    let mut index: HashMap<String, usize> = HashMap::new();
+    let mut city: Option<String> = None;
+    for rec in rdr.records() {
+        let rec = rec.map_err(|e| csv_error(path, &headers, e, None))?;
+        let line = rec.position().map_or(0, |p| p.line());
+        let row: Row = rec
+            .deserialize(Some(&headers))
+            .map_err(|e| csv_error(path, &headers, e, Some(line)))?;
+        for (name, v) in [("TIMESTAMP", row.timestamp), ("X", row.x), ("Y", row.y)] {
+            if !v.is_finite() {
+                return Err(DataError::invalid_field(
+                    path,
+                    name,
+                    format!("line {line}: track {}: non-finite value {v}", row.track_id),
+                ));
+            }
+        }
+        match &city {
+            None => city = Some(row.city_name.clone()),
+            Some(c) if *c != row.city_name => {
+                return Err(DataError::invalid_field(
+                    path,
+                    "CITY_NAME",
+                    format!(
+                        "line {line}: two cities in one sequence: `{c}` and `{}`",
+                        row.city_name
+                    ),
+                ));
+            }
+            Some(_) => {}
+        }
+        let role = Role::parse(&row.object_type).ok_or_else(|| {
+            DataError::invalid_field(
+                path,
+                "OBJECT_TYPE",
+                format!(
+                    "line {line}: track {}: unknown object type `{}` (expected AGENT, AV or OTHERS)",
+                    row.track_id, row.object_type
+                ),
+            )
+        })?;
+        let i = match index.get(&row.track_id) {
+            Some(&i) => i,
+            None => {
+                index.insert(row.track_id.clone(), tracks.len());
+                tracks.push(Raw {
+                    id: row.track_id.clone(),
+                    role,
+                    rows: Vec::new(),
+                });
+                tracks.len() - 1
+            }
+        };
+        if tracks[i].role != role {
+            return Err(DataError::invalid_field(
+                path,
+                "OBJECT_TYPE",
+                format!(
+                    "line {line}: track {}: object type changes to `{}`",
+                    row.track_id, row.object_type
+                ),
+            ));
+        }
+        tracks[i].rows.push((row.timestamp, [row.x, row.y]));
+    }
+    let ctx = path.display().to_string();
+    if tracks.is_empty() {
+        return Err(DataError::invalid(&ctx, "no rows after the header"));
+    }
+
+    let mut stamps: Vec<f64> = tracks
+        .iter()
+        .flat_map(|t| t.rows.iter().map(|r| r.0))
+        .collect();
+    stamps.sort_by(f64::total_cmp);
+    stamps.dedup();
+    let num_timesteps = stamps.len();
+    if num_timesteps < num_observed {
+        return Err(DataError::invalid(
+            &ctx,
+            format!(
+                "{num_timesteps} distinct timestamps, fewer than the {num_observed} observed steps asked for"
+            ),
+        ));
+    }
+
+    let agents: Vec<usize> = (0..tracks.len())
+        .filter(|&i| tracks[i].role == Role::Agent)
+        .collect();
+    let focal_index = match agents.as_slice() {
+        [i] => *i,
+        [] => return Err(DataError::invalid(&ctx, "no AGENT track (the focal agent)")),
+        _ => {
+            return Err(DataError::invalid(
+                &ctx,
+                format!("{} tracks are AGENT, expected exactly one", agents.len()),
+            ));
+        }
+    };
+
+    let mut out = Vec::with_capacity(tracks.len());
+    for t in tracks {
+        let (object_type, category) = t.role.type_and_category();
+        let mut states: Vec<ObjectState> = t
+            .rows
+            .iter()
+            .map(|&(ts, position)| {
+                // Every timestamp is in `stamps` by construction.
+                let timestep = stamps.partition_point(|&s| s < ts);
+                ObjectState {
+                    timestep,
+                    observed: timestep < num_observed,
+                    position,
+                    heading: None,
+                    velocity: None,
+                }
+            })
+            .collect();
+        states.sort_by_key(|s| s.timestep);
+        if let Some(w) = states.windows(2).find(|w| w[0].timestep == w[1].timestep) {
+            return Err(DataError::invalid_field(
+                path,
+                "TIMESTAMP",
+                format!(
+                    "track {}: two rows at timestamp {}",
+                    t.id, stamps[w[0].timestep]
+                ),
+            ));
+        }
+        out.push(Track {
+            id: t.id,
+            object_type,
+            category,
+            states,
+        });
+    }
+
+    let id = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let scenario = Scenario {
+        id,
+        city: city.unwrap_or_default(),
+        tracks: out,
+        focal_index,
+        num_observed,
+        num_timesteps,
+        start_timestamp_ns: stamps[0] * 1e9,
+        end_timestamp_ns: stamps[num_timesteps - 1] * 1e9,
+        map_id: None,
+        slice_id: None,
+        source: SourceFormat::Av1,
+        map,
+    };
+    scenario.validate()?;
+    Ok(scenario)
 }
