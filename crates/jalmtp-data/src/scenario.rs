@@ -239,7 +239,10 @@ impl Scenario {
     /// tracks sorted, unique and finite.
     pub fn validate(&self) -> Result<()> {
         if self.focal_index >= self.tracks.len() {
-            return Err(DataError::invalid(&self.id, "focal track index out of range"));
+            return Err(DataError::invalid(
+                &self.id,
+                "focal track index out of range",
+            ));
         }
         if self.num_observed == 0 || self.num_observed > self.num_timesteps {
             return Err(DataError::invalid(

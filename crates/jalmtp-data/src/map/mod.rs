@@ -153,8 +153,7 @@ impl VectorMap {
                 ));
             }
             let finite = l.centerline.iter().flatten().all(|v| v.is_finite())
-                && l
-                    .left_boundary
+                && l.left_boundary
                     .iter()
                     .chain(&l.right_boundary)
                     .all(|p| p.x.is_finite() && p.y.is_finite() && p.z.is_finite());
