@@ -220,6 +220,15 @@ fn writing_a_state_without_heading_is_an_error() {
     assert!(err.to_string().contains("heading"), "{err}");
 }
 
+#[test]
+fn writing_observed_flags_that_disagree_with_num_observed_is_an_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut s = read_scenario(&real_dev_files()[0], no_map()).unwrap();
+    s.num_observed = 19;
+    let err = write_scenario(&s, &dir.path().join("s.parquet")).unwrap_err();
+    assert!(err.to_string().contains("num_observed = 19"), "{err}");
+}
+
 // ---------------------------------------------------------------------------------------------
 // Hand-made files: a tiny valid scenario, then one defect per test.
 

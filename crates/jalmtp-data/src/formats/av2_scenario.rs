@@ -669,7 +669,9 @@ pub fn official_schema() -> Schema {
 ///
 /// Rows go track by track, states in timestep order, as the official serializer writes them.
 /// Snappy-compressed, one row group, no wall-clock data in the metadata: the same scenario
-/// always gives byte-identical files.
+/// always gives byte-identical files. Errors (before creating the file) on a scenario that
+/// fails [`Scenario::validate`], on a state without heading or velocity (AV2 has no nulls
+/// there) and on `observed` flags that disagree with `num_observed`.
 pub fn write_scenario(scenario: &Scenario, path: &Path) -> Result<()> {
     let batch = scenario_batch(scenario)?;
     let file = File::create(path).map_err(|e| DataError::io(path, e))?;
@@ -704,6 +706,21 @@ fn scenario_batch(scenario: &Scenario) -> Result<RecordBatch> {
                 "track {} has no heading or velocity at timestep {}: AV2 requires both \
                  (an AV1 scenario must get them estimated before it is written as AV2)",
                 t.id, s.timestep
+            ),
+        ));
+    }
+    // The reader derives num_observed from the flags, so they must agree with it.
+    if let Some((t, s)) = scenario.tracks.iter().find_map(|t| {
+        t.states
+            .iter()
+            .find(|s| s.observed != (s.timestep < scenario.num_observed))
+            .map(|s| (t, s))
+    }) {
+        return Err(DataError::invalid(
+            &scenario.id,
+            format!(
+                "track {} timestep {}: observed = {} disagrees with num_observed = {}",
+                t.id, s.timestep, s.observed, scenario.num_observed
             ),
         ));
     }
