@@ -203,3 +203,35 @@ fn av1_empty_folder_and_missing_map_are_errors() {
     let err = Dataset::open_av1(dir.path(), &map).unwrap_err();
     assert!(err.to_string().contains("map XML not found"), "{err}");
 }
+
+#[test]
+fn real_maps_load_with_every_real_scenario() {
+    // The default map reader (the AV2 log-map JSON reader), no stand-in.
+    for sub in ["av2-real-dev", "av2-sample"] {
+        let ds = Dataset::open(&data_dir().join(sub)).unwrap();
+        for i in 0..ds.len() {
+            let s = ds.load(i).unwrap();
+            assert!(!s.map.lanes.is_empty(), "{}: map has no lanes", s.id);
+            assert!(s.focal().state_at(s.num_observed - 1).is_some());
+            s.validate().unwrap();
+        }
+    }
+}
+
+#[test]
+fn av1_folder_with_a_written_city_map_loads() {
+    use jalmtp_data::formats::av1_xml::write_vector_map_xml;
+    let dir = tempfile::tempdir().unwrap();
+    // A city map made from a real AV2 log map, written in the AV1 XML format.
+    let av2 = Dataset::open(&data_dir().join("av2-sample")).unwrap();
+    let map = av2.load(0).unwrap().map;
+    let xml = dir.path().join("map.xml");
+    write_vector_map_xml(&map, &xml).unwrap();
+    let csv = dir.path().join("0.csv");
+    std::fs::copy(data_dir().join("av1-sample/0.csv"), &csv).unwrap();
+    let ds = Dataset::open_av1(dir.path(), &xml).unwrap();
+    assert_eq!(ds.len(), 1);
+    // The 7-line official sample has fewer than 20 timestamps: a clear error, not a panic.
+    let err = ds.load(0).unwrap_err().to_string();
+    assert!(err.contains("0.csv"), "{err}");
+}
