@@ -804,5 +804,30 @@ pub(crate) mod tests {
         ]);
         crate::save(&plot, &dir.join("scene.png"), crate::ImageFormat::Png).unwrap();
         crate::save(&plot, &dir.join("scene.svg"), crate::ImageFormat::Svg).unwrap();
+        let series = [
+            crate::HorizonSeries {
+                name: "constant velocity".into(),
+                horizons_s: vec![1.0, 2.0, 3.0],
+                min_ade: vec![0.5, 1.3, 2.4],
+                min_fde: vec![1.0, 2.9, 5.6],
+            },
+            crate::HorizonSeries {
+                name: "jal-mtp".into(),
+                horizons_s: vec![1.0, 2.0, 3.0],
+                min_ade: vec![0.3, 0.6, 0.9],
+                min_fde: vec![0.5, 1.1, 1.7],
+            },
+        ];
+        let h = crate::HorizonPlot::new(&series).unwrap();
+        crate::save(&h, &dir.join("horizon.png"), crate::ImageFormat::Png).unwrap();
+        let log = crate::TrainingLog::from_reader(
+            "epoch,train_loss,val_min_ade6,val_min_fde6,val_mr6\n1,3,1.5,3.1,0.5\n2,2.2,1.2,2.5,0.4\n\
+             3,1.8,,2.2,0.3\n4,1.6,1.0,2.0,0.25\n"
+                .as_bytes(),
+            std::path::Path::new("metrics.csv"),
+        )
+        .unwrap();
+        let c = crate::CurvesPlot::new(&log, "training run demo");
+        crate::save(&c, &dir.join("curves.png"), crate::ImageFormat::Png).unwrap();
     }
 }

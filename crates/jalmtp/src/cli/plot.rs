@@ -1,11 +1,386 @@
-//! `jalmtp plot`.
+//! `jalmtp plot`: scene images, training curves, error by horizon.
+//!
+//! Three modes, picked by the flags:
+//! - scenes: `--data DIR [--predictions FILE] [--scenario ID ...] [--limit N]`, one image per
+//!   scenario in `--out`;
+//! - curves: `--curves RUN_DIR/metrics.csv`, one `curves.<ext>` in `--out`;
+//! - horizon: `--horizon A.jsonl B.jsonl --data DIR`, one `horizon.<ext>` in `--out`.
+
+use std::collections::HashMap;
+use std::io::BufRead;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use anyhow::{Context, bail};
+use indicatif::{ProgressBar, ProgressStyle};
+use jalmtp_data::map::{LaneGraph, ProposalConfig, proposals::propose};
+use jalmtp_data::{Dataset, Scenario};
+use jalmtp_plot::{
+    CurvesPlot, ImageFormat, PredictionSet, SceneConfig, ScenePlot, TrainingLog, save,
+};
+use rayon::prelude::*;
 
 /// Arguments of `jalmtp plot`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// Dataset folder (AV2 scenario folders, one scenario folder, or AV1 CSVs with a map).
+    #[arg(long, value_name = "DIR")]
+    pub data: Option<PathBuf>,
+    /// Prediction file (JSON lines: scenario_id, track_id, trajectories, probabilities).
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["curves", "horizon"])]
+    pub predictions: Option<PathBuf>,
+    /// Only these scenario ids (repeat the flag or list several after it).
+    #[arg(long = "scenario", value_name = "ID", num_args = 1..)]
+    pub scenarios: Vec<String>,
+    /// At most this many scenarios (the first N in id order, after --scenario).
+    #[arg(long, value_name = "N")]
+    pub limit: Option<usize>,
+    /// Plot the training curves of a run's metrics log instead of scenes.
+    #[arg(long, value_name = "METRICS_CSV", conflicts_with_all = ["data", "horizon", "scenarios", "limit"])]
+    pub curves: Option<PathBuf>,
+    /// Plot minADE/minFDE by horizon for these prediction files (needs --data).
+    #[arg(long, value_name = "FILE", num_args = 1..)]
+    pub horizon: Vec<PathBuf>,
+    /// Output folder (created if missing).
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Image format.
+    #[arg(long, default_value = "png", value_parser = parse_format)]
+    pub format: ImageFormat,
+    /// Scene image width, pixels.
+    #[arg(long, default_value_t = 900)]
+    pub width: u32,
+    /// Scene image height, pixels.
+    #[arg(long, default_value_t = 900)]
+    pub height: u32,
+    /// Do not draw the target's lane proposals.
+    #[arg(long)]
+    pub no_proposals: bool,
+}
+
+fn parse_format(s: &str) -> Result<ImageFormat, String> {
+    s.parse().map_err(|e: jalmtp_plot::PlotError| e.to_string())
+}
 
 /// Runs `jalmtp plot`.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let _ = args;
-    anyhow::bail!("`jalmtp plot` is not implemented yet")
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating output folder {}", args.out.display()))?;
+    if let Some(log) = &args.curves {
+        return run_curves(log, &args);
+    }
+    if !args.horizon.is_empty() {
+        return run_horizon(&args);
+    }
+    run_scenes(&args)
+}
+
+fn run_curves(path: &Path, args: &Args) -> anyhow::Result<()> {
+    let log = TrainingLog::read(path)?;
+    if !log.skipped.is_empty() {
+        tracing::info!("skipping non-numeric columns: {}", log.skipped.join(", "));
+    }
+    let title = path.parent().and_then(|p| p.file_name()).map_or_else(
+        || path.display().to_string(),
+        |n| n.to_string_lossy().into_owned(),
+    );
+    let file = args.out.join(format!("curves.{}", args.format.extension()));
+    save(
+        &CurvesPlot::new(&log, format!("training run {title}")),
+        &file,
+        args.format,
+    )
+    .with_context(|| format!("plotting {}", path.display()))?;
+    println!("{}", file.display());
+    Ok(())
+}
+
+fn run_horizon(args: &Args) -> anyhow::Result<()> {
+    if args.data.is_none() {
+        bail!("--horizon needs --data DIR (the ground truth the prediction files are scored on)");
+    }
+    for f in &args.horizon {
+        if !f.is_file() {
+            bail!("{}: prediction file not found", f.display());
+        }
+    }
+    // The per-horizon metrics belong to jalmtp-eval; the chart itself is ready
+    // (`jalmtp_plot::HorizonPlot`), the scoring is not wired in until that crate provides it.
+    bail!(
+        "`jalmtp plot --horizon` needs jalmtp-eval's per-horizon metrics, which are not \
+         available in this build yet; use `jalmtp eval` for the numbers"
+    )
+}
+
+/// One line of a prediction file.
+#[derive(Debug, serde::Deserialize)]
+struct PredictionLine {
+    scenario_id: String,
+    track_id: String,
+    trajectories: Vec<Vec<[f64; 2]>>,
+    probabilities: Vec<f64>,
+}
+
+/// Reads a JSON-lines prediction file into `scenario_id -> (track_id, predictions)`.
+/// Blank lines are skipped; a repeated scenario id is an error (which one would be plotted?).
+fn read_predictions(path: &Path) -> anyhow::Result<HashMap<String, (String, PredictionSet)>> {
+    let file = std::fs::File::open(path)
+        .with_context(|| format!("opening prediction file {}", path.display()))?;
+    let mut out = HashMap::new();
+    for (i, line) in std::io::BufReader::new(file).lines().enumerate() {
+        let line = line.with_context(|| format!("{}: reading line {}", path.display(), i + 1))?;
+        if line.trim().is_empty() {
+            continue;
+        }
+        let p: PredictionLine = serde_json::from_str(&line).with_context(|| {
+            format!(
+                "{}: line {}: not a prediction record",
+                path.display(),
+                i + 1
+            )
+        })?;
+        let set = PredictionSet {
+            trajectories: p.trajectories,
+            probabilities: p.probabilities,
+        };
+        set.validate().with_context(|| {
+            format!(
+                "{}: line {}: scenario {}: bad trajectories/probabilities",
+                path.display(),
+                i + 1,
+                p.scenario_id
+            )
+        })?;
+        if out
+            .insert(p.scenario_id.clone(), (p.track_id, set))
+            .is_some()
+        {
+            bail!(
+                "{}: line {}: scenario {} appears twice",
+                path.display(),
+                i + 1,
+                p.scenario_id
+            );
+        }
+    }
+    if out.is_empty() {
+        bail!("{}: prediction file has no records", path.display());
+    }
+    Ok(out)
+}
+
+/// Entry indices to plot: the listed ids (all must exist) or every entry, then the first N.
+fn select(dataset: &Dataset, ids: &[String], limit: Option<usize>) -> anyhow::Result<Vec<usize>> {
+    let mut chosen: Vec<usize> = if ids.is_empty() {
+        (0..dataset.len()).collect()
+    } else {
+        let index: HashMap<&str, usize> = dataset
+            .entries
+            .iter()
+            .enumerate()
+            .map(|(i, e)| (e.id.as_str(), i))
+            .collect();
+        let unknown: Vec<&str> = ids
+            .iter()
+            .map(String::as_str)
+            .filter(|id| !index.contains_key(id))
+            .collect();
+        if !unknown.is_empty() {
+            bail!(
+                "unknown scenario id(s) in the dataset: {}",
+                unknown.join(", ")
+            );
+        }
+        let mut v: Vec<usize> = ids.iter().map(|id| index[id.as_str()]).collect();
+        v.sort_unstable();
+        v.dedup();
+        v
+    };
+    if let Some(n) = limit {
+        chosen.truncate(n);
+    }
+    Ok(chosen)
+}
+
+/// A file name from a scenario id: anything but ASCII letters, digits, `-`, `_` and `.`
+/// becomes `_`, so an id cannot escape the output folder.
+fn file_stem(id: &str) -> String {
+    let s: String = id
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' || c == '.' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    if s.trim_matches('.').is_empty() {
+        format!("scenario_{s}")
+    } else {
+        s
+    }
+}
+
+fn run_scenes(args: &Args) -> anyhow::Result<()> {
+    let Some(data) = &args.data else {
+        bail!("nothing to plot: give --data DIR (scenes), --curves FILE or --horizon FILES");
+    };
+    let dataset =
+        Dataset::open(data).with_context(|| format!("opening dataset {}", data.display()))?;
+    if dataset.is_empty() {
+        bail!("dataset {} has no scenarios", data.display());
+    }
+    let chosen = select(&dataset, &args.scenarios, args.limit)?;
+    if chosen.is_empty() {
+        bail!("--limit 0: nothing to plot");
+    }
+    let predictions = match &args.predictions {
+        Some(p) => {
+            let preds = read_predictions(p)?;
+            let matched = chosen
+                .iter()
+                .filter(|&&i| preds.contains_key(&dataset.entries[i].id))
+                .count();
+            if matched == 0 {
+                bail!(
+                    "{}: no prediction for any of the {} selected scenario(s) of {}: is it \
+                     for another dataset?",
+                    p.display(),
+                    chosen.len(),
+                    data.display()
+                );
+            }
+            if matched < chosen.len() {
+                tracing::warn!(
+                    "{} of {} scenario(s) have no prediction in {}; they are drawn without",
+                    chosen.len() - matched,
+                    chosen.len(),
+                    p.display()
+                );
+            }
+            Some(preds)
+        }
+        None => None,
+    };
+    let config = SceneConfig {
+        width: args.width,
+        height: args.height,
+        ..SceneConfig::default()
+    };
+    let bar = ProgressBar::new(chosen.len() as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} scenes {elapsed_precise} eta {eta}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    chosen.par_iter().try_for_each(|&i| -> anyhow::Result<()> {
+        let entry = &dataset.entries[i];
+        let scenario = dataset.load(i).with_context(|| {
+            format!(
+                "loading scenario {} ({})",
+                entry.id,
+                entry.scenario_path.display()
+            )
+        })?;
+        let pred = match &predictions {
+            Some(map) => match map.get(&scenario.id) {
+                Some((track, set)) => {
+                    if *track != scenario.focal().id {
+                        bail!(
+                            "scenario {}: predictions are for track {track}, but the focal \
+                             track is {}",
+                            scenario.id,
+                            scenario.focal().id
+                        );
+                    }
+                    Some(set)
+                }
+                None => None,
+            },
+            None => None,
+        };
+        let proposals = if args.no_proposals {
+            Vec::new()
+        } else {
+            target_proposals(&scenario)
+        };
+        let mut plot = ScenePlot::new(&scenario)
+            .config(config.clone())
+            .proposals(proposals);
+        if let Some(p) = pred {
+            plot = plot.predictions(p)?;
+        }
+        let file = args.out.join(format!(
+            "{}.{}",
+            file_stem(&scenario.id),
+            args.format.extension()
+        ));
+        save(&plot, &file, args.format)
+            .with_context(|| format!("plotting scenario {}", scenario.id))?;
+        bar.inc(1);
+        Ok(())
+    })?;
+    bar.finish_and_clear();
+    println!("wrote {} image(s) to {}", chosen.len(), args.out.display());
+    Ok(())
+}
+
+/// The target's lane proposals (resampled nodes), as the model sees them.
+fn target_proposals(scenario: &Scenario) -> Vec<Vec<[f64; 2]>> {
+    let history: Vec<[f64; 2]> = scenario
+        .focal()
+        .states
+        .iter()
+        .filter(|s| s.timestep < scenario.num_observed)
+        .map(|s| s.position)
+        .collect();
+    if history.is_empty() {
+        return Vec::new();
+    }
+    let graph = LaneGraph::new(Arc::clone(&scenario.map));
+    propose(&graph, &history, &ProposalConfig::default())
+        .lanes
+        .into_iter()
+        .map(|l| l.nodes)
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn file_stems_stay_in_the_folder() {
+        assert_eq!(file_stem("0a1b-c_2.x"), "0a1b-c_2.x");
+        assert_eq!(file_stem("../etc/passwd"), ".._etc_passwd");
+        assert_eq!(file_stem(".."), "scenario_..");
+        assert_eq!(file_stem("a b/c"), "a_b_c");
+    }
+
+    #[test]
+    fn prediction_file_errors_name_the_line() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("p.jsonl");
+        let good = r#"{"scenario_id":"s1","track_id":"t","trajectories":[[[0,0],[1,1]]],"probabilities":[1.0]}"#;
+        std::fs::write(&p, format!("{good}\n\n")).unwrap();
+        let m = read_predictions(&p).unwrap();
+        assert_eq!(m["s1"].0, "t");
+        assert_eq!(m["s1"].1.trajectories[0][1], [1.0, 1.0]);
+
+        std::fs::write(&p, format!("{good}\n{good}\n")).unwrap();
+        let e = format!("{:#}", read_predictions(&p).unwrap_err());
+        assert!(e.contains("line 2") && e.contains("twice"), "{e}");
+
+        std::fs::write(&p, "{\"scenario_id\": 3}\n").unwrap();
+        let e = format!("{:#}", read_predictions(&p).unwrap_err());
+        assert!(e.contains("line 1"), "{e}");
+
+        let bad = r#"{"scenario_id":"s1","track_id":"t","trajectories":[[[0,0]]],"probabilities":[1.0, 0.0]}"#;
+        std::fs::write(&p, bad).unwrap();
+        let e = format!("{:#}", read_predictions(&p).unwrap_err());
+        assert!(e.contains("1 trajectories but 2 probabilities"), "{e}");
+
+        std::fs::write(&p, "\n").unwrap();
+        assert!(read_predictions(&p).is_err());
+    }
 }

@@ -1,0 +1,178 @@
+//! End-to-end tests of `jalmtp plot --data` (scene images) on the real AV2 fixtures.
+//!
+//! They need the dataset readers and lane proposals (`Dataset::open`, `propose`); until those
+//! land on main they are ignored (run with `cargo test -p jalmtp --test cli_plot_scenes --
+//! --ignored`).
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn shared_data() -> PathBuf {
+    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data"))
+}
+
+fn jalmtp(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_jalmtp"))
+        .args(args)
+        .output()
+        .expect("run jalmtp")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn png_size(bytes: &[u8]) -> (u32, u32) {
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "not a PNG");
+    let be = |i: usize| u32::from_be_bytes([bytes[i], bytes[i + 1], bytes[i + 2], bytes[i + 3]]);
+    (be(16), be(20))
+}
+
+const DEV: &str = "av2-real-dev";
+const ID: &str = "adcf7d18-000-293bdc1c";
+
+fn files(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+#[ignore = "needs Dataset::open and propose from main"]
+fn scenes_png_limit_and_size() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("scenes");
+    let data = shared_data().join(DEV);
+    let o = jalmtp(&[
+        "plot",
+        "--data",
+        s(&data),
+        "--limit",
+        "3",
+        "--out",
+        s(&out),
+        "--width",
+        "640",
+        "--height",
+        "480",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let names = files(&out);
+    assert_eq!(names.len(), 3, "{names:?}");
+    for n in &names {
+        assert!(n.ends_with(".png"));
+        let bytes = std::fs::read(out.join(n)).unwrap();
+        assert!(bytes.len() > 5_000, "{n}: only {} bytes", bytes.len());
+        assert_eq!(png_size(&bytes), (640, 480));
+    }
+}
+
+#[test]
+#[ignore = "needs Dataset::open and propose from main"]
+fn scene_svg_with_predictions_names_the_scenario() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("scenes");
+    let data = shared_data().join(DEV);
+    // Well-formed predictions (30 steps, K = 2) for another agent than the focal one: rejected.
+    let pred = dir.path().join("p.jsonl");
+    let traj: Vec<[f64; 2]> = vec![[0.0, 0.0]; 30];
+    let line = serde_json::json!({
+        "scenario_id": ID, "track_id": "not-the-focal-track",
+        "trajectories": [traj, traj], "probabilities": [0.5, 0.5]
+    });
+    std::fs::write(&pred, format!("{line}\n")).unwrap();
+    let o = jalmtp(&[
+        "plot",
+        "--data",
+        s(&data),
+        "--scenario",
+        ID,
+        "--predictions",
+        s(&pred),
+        "--out",
+        s(&out),
+        "--format",
+        "svg",
+    ]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("focal track"), "{}", stderr(&o));
+
+    let o = jalmtp(&[
+        "plot",
+        "--data",
+        s(&data),
+        "--scenario",
+        ID,
+        "--out",
+        s(&out),
+        "--format",
+        "svg",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let svg = std::fs::read_to_string(out.join(format!("{ID}.svg"))).unwrap();
+    assert!(svg.contains(&format!("scenario {ID}")), "title missing");
+    assert!(svg.contains("minFDE n/a"));
+}
+
+#[test]
+#[ignore = "needs Dataset::open and propose from main"]
+fn bad_selection_is_a_clear_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("scenes");
+    let data = shared_data().join(DEV);
+    let o = jalmtp(&[
+        "plot",
+        "--data",
+        s(&data),
+        "--scenario",
+        "no-such-id",
+        "--out",
+        s(&out),
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("unknown scenario id(s)"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(stderr(&o).contains("no-such-id"));
+
+    // A prediction file for scenarios that are not in the dataset.
+    let pred = dir.path().join("other.jsonl");
+    let line = serde_json::json!({
+        "scenario_id": "elsewhere", "track_id": "1",
+        "trajectories": [[[0.0, 0.0]]], "probabilities": [1.0]
+    });
+    std::fs::write(&pred, format!("{line}\n")).unwrap();
+    let o = jalmtp(&[
+        "plot",
+        "--data",
+        s(&data),
+        "--predictions",
+        s(&pred),
+        "--limit",
+        "2",
+        "--out",
+        s(&out),
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("no prediction for any"),
+        "{}",
+        stderr(&o)
+    );
+
+    // An empty dataset folder.
+    let empty = dir.path().join("empty");
+    std::fs::create_dir(&empty).unwrap();
+    let o = jalmtp(&["plot", "--data", s(&empty), "--out", s(&out)]);
+    assert!(!o.status.success());
+    assert!(!stderr(&o).contains("panicked"), "{}", stderr(&o));
+}
