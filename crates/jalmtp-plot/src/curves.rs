@@ -205,7 +205,15 @@ impl Figure for CurvesPlot<'_> {
                     )
                 })
                 .collect();
-            draw_panel(a, caption, &self.log.x_name, "value", &lines, false)?;
+            draw_panel(
+                a,
+                caption,
+                &self.log.x_name,
+                "value",
+                &lines,
+                false,
+                SeriesLabelPosition::UpperRight,
+            )?;
         }
         Ok(())
     }

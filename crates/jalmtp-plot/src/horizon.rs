@@ -119,6 +119,8 @@ impl Figure for HorizonPlot<'_> {
             "metres",
             &pick(|s| &s.min_ade),
             true,
+            // Errors grow with the horizon: the upper left stays free.
+            SeriesLabelPosition::UpperLeft,
         )?;
         draw_panel(
             &panels[1],
@@ -127,6 +129,7 @@ impl Figure for HorizonPlot<'_> {
             "metres",
             &pick(|s| &s.min_fde),
             true,
+            SeriesLabelPosition::UpperLeft,
         )?;
         Ok(())
     }

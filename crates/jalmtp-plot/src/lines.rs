@@ -40,8 +40,8 @@ fn range(values: impl Iterator<Item = f64>, from_zero: bool) -> Option<(f64, f64
     ))
 }
 
-/// Draws `lines` on `area` with a caption and axis names; colours follow the series' index in
-/// `colours` (so the same model has the same colour on every panel).
+/// Draws `lines` on `area` with a caption, axis names and the legend at `legend`; each line's
+/// colour is the palette entry of its index (so a model keeps its colour on every panel).
 pub(crate) fn draw_panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     caption: &str,
@@ -49,6 +49,7 @@ pub(crate) fn draw_panel<DB: DrawingBackend>(
     y_desc: &str,
     lines: &[(usize, Line<'_>)],
     y_from_zero: bool,
+    legend: SeriesLabelPosition,
 ) -> Result<()> {
     let xr = range(lines.iter().flat_map(|(_, l)| l.x.iter().copied()), false);
     let yr = range(
@@ -107,7 +108,7 @@ pub(crate) fn draw_panel<DB: DrawingBackend>(
     }
     chart
         .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
+        .position(legend)
         .background_style(WHITE.mix(0.85))
         .border_style(RGBColor(160, 160, 160))
         .label_font((FONT, 13))
