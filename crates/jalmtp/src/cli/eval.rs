@@ -1,11 +1,123 @@
-//! `jalmtp eval`.
+//! `jalmtp eval`: scores a prediction file against a dataset with the Argoverse metrics and
+//! prints a table (or JSON).
+
+use std::path::PathBuf;
+
+use anyhow::{Context, bail};
+use indicatif::{ProgressBar, ProgressStyle};
+use jalmtp_data::Dataset;
+use jalmtp_eval::io::read_predictions;
+use jalmtp_eval::{EvalConfig, MetricsReport, evaluate, ground_truth};
+use rayon::prelude::*;
 
 /// Arguments of `jalmtp eval`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// Dataset folder with ground truth (the focal tracks' futures).
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Predictions: `.jsonl` (JSON lines) or `.parquet` (AV2 submission).
+    #[arg(long)]
+    pub predictions: PathBuf,
+    /// Largest K scored (rows for K = 1 and K = this); predictions may hold at most K.
+    #[arg(long, default_value_t = 6)]
+    pub k: usize,
+    /// Miss threshold of MR, metres.
+    #[arg(long, default_value_t = 2.0)]
+    pub miss_threshold: f64,
+    /// Steps scored (default: the whole future).
+    #[arg(long)]
+    pub horizon: Option<usize>,
+    /// Per-horizon rows every this many steps (10 = every second; 0: none).
+    #[arg(long, default_value_t = 10)]
+    pub horizon_step: usize,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Formats a report as an aligned text table.
+pub fn format_table(r: &MetricsReport) -> String {
+    let mut s = format!(
+        "{:>3} {:>6} {:>8} {:>8} {:>6} {:>9} {:>9} {:>6} {:>13} {:>13}\n",
+        "K",
+        "t(s)",
+        "minADE",
+        "minFDE",
+        "MR",
+        "p-minADE",
+        "p-minFDE",
+        "p-MR",
+        "brier-minADE",
+        "brier-minFDE"
+    );
+    for row in &r.rows {
+        s.push_str(&format!(
+            "{:>3} {:>6.1} {:>8.3} {:>8.3} {:>6.3} {:>9.3} {:>9.3} {:>6.3} {:>13.3} {:>13.3}\n",
+            row.k,
+            row.horizon_s,
+            row.min_ade,
+            row.min_fde,
+            row.mr,
+            row.p_min_ade,
+            row.p_min_fde,
+            row.p_mr,
+            row.brier_min_ade,
+            row.brier_min_fde
+        ));
+    }
+    s.push_str(&format!(
+        "{} scenarios, miss threshold {} m\n",
+        r.num_scenarios,
+        r.rows.first().map_or(0.0, |row| row.miss_threshold)
+    ));
+    s
+}
 
 /// Runs `jalmtp eval`.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let _ = args;
-    anyhow::bail!("`jalmtp eval` is not implemented yet")
+    if args.k == 0 {
+        bail!("--k must be at least 1");
+    }
+    let ds = Dataset::open(&args.data).with_context(|| format!("{}", args.data.display()))?;
+    if ds.is_empty() {
+        bail!("{}: no scenario found", args.data.display());
+    }
+    let pb = ProgressBar::new(ds.len() as u64);
+    if let Ok(style) = ProgressStyle::with_template("{msg} {bar:40} {pos}/{len} [{elapsed}<{eta}]")
+    {
+        pb.set_style(style);
+    }
+    pb.set_message("reading ground truth");
+    let gts = (0..ds.len())
+        .into_par_iter()
+        .map(|i| {
+            let path = &ds.entries[i].scenario_path;
+            let s = ds.load(i).with_context(|| format!("{}", path.display()))?;
+            let g = ground_truth(&s).with_context(|| format!("{}: ground truth", path.display()));
+            pb.inc(1);
+            g
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    pb.finish_and_clear();
+    let mut ks = vec![1, args.k];
+    ks.dedup();
+    let cfg = EvalConfig {
+        ks,
+        max_k: args.k,
+        exact_k: None,
+        horizon: args.horizon,
+        horizon_step: args.horizon_step,
+        miss_threshold: args.miss_threshold,
+    };
+    let preds = read_predictions(&args.predictions)
+        .with_context(|| format!("{}", args.predictions.display()))?;
+    let report = evaluate(gts, preds, &cfg, &args.predictions)
+        .with_context(|| format!("{}: evaluating", args.predictions.display()))?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        print!("{}", format_table(&report));
+    }
+    Ok(())
 }

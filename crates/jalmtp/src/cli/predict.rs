@@ -1,11 +1,197 @@
-//! `jalmtp predict`.
+//! `jalmtp predict`: forecasts every scenario of a dataset with a baseline or a trained model
+//! and writes JSON lines (`.jsonl`) or an AV2 submission parquet (`.parquet`).
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, bail};
+use indicatif::{ProgressBar, ProgressStyle};
+use jalmtp_data::Dataset;
+use jalmtp_eval::Predictor;
+use jalmtp_eval::baselines::{
+    ConstantVelocity, CvConfig, LaneCv, LaneCvConfig, NearestNeighbor, NnConfig, NnIndex,
+};
+use jalmtp_eval::io::PredictionWriter;
+use rayon::prelude::*;
 
 /// Arguments of `jalmtp predict`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// `cv` (constant velocity), `lane-cv` (lane-following constant velocity), `nn` (nearest
+    /// neighbour on `--train`), or the path of a trained model's run dir / checkpoint.
+    #[arg(long)]
+    pub model: String,
+    /// Dataset folder (AV2 layout: one folder per scenario).
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Output file: `.jsonl` for JSON lines, `.parquet` for the AV2 submission format.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Training dataset for `--model nn`.
+    #[arg(long)]
+    pub train: Option<PathBuf>,
+    /// Trajectories per scenario for the multimodal predictors (lane-cv, nn).
+    #[arg(long, default_value_t = 6)]
+    pub k: usize,
+    /// Steps to forecast (default: the scenario's future length, else 30 for AV1 / 60 for AV2).
+    #[arg(long)]
+    pub horizon: Option<usize>,
+}
+
+/// Options a predictor may need besides its name.
+#[derive(Debug, Clone, Default)]
+pub struct PredictorOptions {
+    /// Training dataset (nearest neighbour).
+    pub train: Option<PathBuf>,
+    /// Trajectories per scenario.
+    pub k: usize,
+    /// Fixed horizon.
+    pub horizon: Option<usize>,
+}
+
+/// Builds the predictor named by `spec`. Adding a learned model is one match arm: its crate
+/// provides a loader returning `Box<dyn Predictor>` for a run dir / checkpoint path.
+pub fn load_predictor(spec: &str, opts: &PredictorOptions) -> anyhow::Result<Box<dyn Predictor>> {
+    if opts.k == 0 {
+        bail!("--k must be at least 1");
+    }
+    Ok(match spec {
+        "cv" => Box::new(ConstantVelocity {
+            config: CvConfig {
+                horizon: opts.horizon,
+                ..CvConfig::default()
+            },
+        }),
+        "lane-cv" => Box::new(LaneCv {
+            config: LaneCvConfig {
+                k: opts.k,
+                horizon: opts.horizon,
+                ..LaneCvConfig::default()
+            },
+        }),
+        "nn" => {
+            let Some(train) = &opts.train else {
+                bail!("--model nn needs --train DIR (the training dataset to search)");
+            };
+            let cfg = NnConfig {
+                k: opts.k,
+                horizon: opts.horizon,
+                ..NnConfig::default()
+            };
+            let index = build_nn_index(train, &cfg)?;
+            Box::new(
+                NearestNeighbor::new(index, cfg)
+                    .with_context(|| format!("{}: no usable training scenario", train.display()))?,
+            )
+        }
+        path => {
+            if !Path::new(path).exists() {
+                bail!(
+                    "--model {path}: not a baseline (cv, lane-cv, nn) and no such file or folder"
+                );
+            }
+            bail!(
+                "--model {path}: learned models need the model crate's checkpoint loader, which \
+                 is not available yet; use cv, lane-cv or nn"
+            )
+        }
+    })
+}
+
+fn progress(len: usize, what: &str) -> ProgressBar {
+    let pb = ProgressBar::new(len as u64);
+    // The template is a constant known to parse; fall back to the default style otherwise.
+    if let Ok(style) = ProgressStyle::with_template("{msg} {bar:40} {pos}/{len} [{elapsed}<{eta}]")
+    {
+        pb.set_style(style);
+    }
+    pb.set_message(what.to_string());
+    pb
+}
+
+/// Indexes the training set for the nearest-neighbour baseline (in parallel).
+fn build_nn_index(train: &Path, cfg: &NnConfig) -> anyhow::Result<NnIndex> {
+    let ds = Dataset::open(train).with_context(|| format!("{}: training set", train.display()))?;
+    let pb = progress(ds.len(), "indexing training set");
+    let scenarios: Vec<_> = (0..ds.len())
+        .into_par_iter()
+        .map(|i| {
+            let s = ds.load(i).with_context(|| {
+                format!(
+                    "{}: loading training scenario",
+                    ds.entries[i].scenario_path.display()
+                )
+            });
+            pb.inc(1);
+            s
+        })
+        .collect::<anyhow::Result<_>>()?;
+    pb.finish_and_clear();
+    let mut index = NnIndex::new(cfg.obs_steps);
+    let mut skipped = 0;
+    for s in &scenarios {
+        if !index
+            .add(s, cfg)
+            .with_context(|| format!("training scenario {}", s.id))?
+        {
+            skipped += 1;
+        }
+    }
+    tracing::info!(
+        entries = index.len(),
+        skipped,
+        "nearest-neighbour index built from {}",
+        train.display()
+    );
+    Ok(index)
+}
+
+/// Scenarios predicted in parallel before being written in order.
+const CHUNK: usize = 256;
 
 /// Runs `jalmtp predict`.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let _ = args;
-    anyhow::bail!("`jalmtp predict` is not implemented yet")
+    let opts = PredictorOptions {
+        train: args.train.clone(),
+        k: args.k,
+        horizon: args.horizon,
+    };
+    let predictor = load_predictor(&args.model, &opts)?;
+    let ds = Dataset::open(&args.data).with_context(|| format!("{}", args.data.display()))?;
+    if ds.is_empty() {
+        bail!("{}: no scenario found", args.data.display());
+    }
+    let mut writer = PredictionWriter::create(&args.out)
+        .with_context(|| format!("{}: creating the prediction file", args.out.display()))?;
+    let pb = progress(ds.len(), "predicting");
+    let indices: Vec<usize> = (0..ds.len()).collect();
+    for chunk in indices.chunks(CHUNK) {
+        let preds: Vec<anyhow::Result<_>> = chunk
+            .par_iter()
+            .map(|&i| {
+                let path = &ds.entries[i].scenario_path;
+                let s = ds.load(i).with_context(|| format!("{}", path.display()))?;
+                let p = predictor.predict(&s).with_context(|| {
+                    format!("{}: predicting with {}", path.display(), predictor.name())
+                })?;
+                pb.inc(1);
+                Ok(p)
+            })
+            .collect();
+        for p in preds {
+            writer
+                .write(&p?)
+                .with_context(|| format!("{}: writing", args.out.display()))?;
+        }
+    }
+    writer
+        .finish()
+        .with_context(|| format!("{}: finishing", args.out.display()))?;
+    pb.finish_and_clear();
+    tracing::info!(
+        scenarios = ds.len(),
+        model = predictor.name(),
+        "predictions written to {}",
+        args.out.display()
+    );
+    Ok(())
 }

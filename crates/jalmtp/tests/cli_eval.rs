@@ -1,0 +1,209 @@
+//! End-to-end tests of `jalmtp eval` on real Argoverse 2 scenarios, with good and bad
+//! prediction files.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use jalmtp::data::Dataset;
+use jalmtp::eval::io::JsonlWriter;
+use jalmtp::eval::{MetricsReport, Prediction, ground_truth};
+
+fn shared_data() -> PathBuf {
+    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data"))
+}
+
+/// Copies the first `n` scenario folders of av2-real-dev into a temporary dataset.
+fn small_dataset(n: usize) -> tempfile::TempDir {
+    let src = shared_data().join("av2-real-dev");
+    let mut dirs: Vec<PathBuf> = std::fs::read_dir(&src)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.is_dir())
+        .collect();
+    dirs.sort();
+    let tmp = tempfile::tempdir().unwrap();
+    for d in dirs.iter().take(n) {
+        let dst = tmp.path().join(d.file_name().unwrap());
+        std::fs::create_dir(&dst).unwrap();
+        for f in std::fs::read_dir(d).unwrap() {
+            let f = f.unwrap().path();
+            std::fs::copy(&f, dst.join(f.file_name().unwrap())).unwrap();
+        }
+    }
+    tmp
+}
+
+fn jalmtp(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_jalmtp"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn eval(data: &Path, preds: &Path, extra: &[&str]) -> Output {
+    let mut a = vec![
+        "eval",
+        "--data",
+        data.to_str().unwrap(),
+        "--predictions",
+        preds.to_str().unwrap(),
+    ];
+    a.extend_from_slice(extra);
+    jalmtp(&a)
+}
+
+fn stdout_ok(o: &Output) -> String {
+    assert!(
+        o.status.success(),
+        "failed: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn err(o: &Output) -> String {
+    assert!(!o.status.success(), "should fail");
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Perfect predictions (the ground truth itself) plus one 3 m off, K = 2.
+fn perfect(data: &Path) -> Vec<Prediction> {
+    let ds = Dataset::open(data).unwrap();
+    (0..ds.len())
+        .map(|i| {
+            let g = ground_truth(&ds.load(i).unwrap()).unwrap();
+            let off: Vec<[f64; 2]> = g.future.iter().map(|p| [p[0] + 3.0, p[1]]).collect();
+            Prediction {
+                scenario_id: g.scenario_id,
+                track_id: g.track_id,
+                trajectories: vec![off, g.future],
+                probabilities: vec![0.75, 0.25],
+            }
+        })
+        .collect()
+}
+
+fn write(path: &Path, ps: &[Prediction]) {
+    let mut w = JsonlWriter::create(path).unwrap();
+    for p in ps {
+        w.write(p).unwrap();
+    }
+    w.finish().unwrap();
+}
+
+#[test]
+fn perfect_guess_scores_by_hand() {
+    let data = small_dataset(3);
+    let out = tempfile::tempdir().unwrap();
+    let f = out.path().join("p.jsonl");
+    write(&f, &perfect(data.path()));
+    let r: MetricsReport =
+        serde_json::from_str(&stdout_ok(&eval(data.path(), &f, &["--json"]))).unwrap();
+    assert_eq!(r.num_scenarios, 3);
+    // K = 6 finds the exact one (p = 0.25): p-minFDE = -ln 0.25, p-MR = 0.75, brier 0.5625.
+    let k6 = r.row(6, 30).unwrap();
+    assert_eq!((k6.min_ade, k6.min_fde, k6.mr), (0.0, 0.0, 0.0));
+    assert!((k6.p_min_fde - (-(0.25f64).ln())).abs() < 1e-9);
+    assert!((k6.p_mr - 0.75).abs() < 1e-12);
+    assert!((k6.brier_min_fde - 0.5625).abs() < 1e-12);
+    // K = 1 keeps the 3 m one: a miss with minADE 3.
+    let k1 = r.row(1, 30).unwrap();
+    assert!((k1.min_ade - 3.0).abs() < 1e-9 && k1.mr == 1.0);
+    // Per-horizon rows at 1 s and 2 s.
+    assert!(r.row(1, 10).is_some() && r.row(6, 20).is_some());
+    // The table and the miss threshold option.
+    let table = stdout_ok(&eval(data.path(), &f, &["--miss-threshold", "3.5"]));
+    assert!(
+        table.contains("brier-minFDE") && table.contains("3 scenarios"),
+        "{table}"
+    );
+    let r: MetricsReport = serde_json::from_str(&stdout_ok(&eval(
+        data.path(),
+        &f,
+        &[
+            "--json",
+            "--miss-threshold",
+            "3.5",
+            "--horizon",
+            "20",
+            "--horizon-step",
+            "0",
+        ],
+    )))
+    .unwrap();
+    assert_eq!(r.rows.len(), 2);
+    assert_eq!(r.row(1, 20).unwrap().mr, 0.0);
+}
+
+#[test]
+fn cv_predictions_round_trip_through_eval_in_both_formats() {
+    let data = small_dataset(2);
+    let out = tempfile::tempdir().unwrap();
+    let mut tables = Vec::new();
+    for name in ["cv.jsonl", "cv.parquet"] {
+        let f = out.path().join(name);
+        let o = jalmtp(&[
+            "predict",
+            "--model",
+            "cv",
+            "--data",
+            data.path().to_str().unwrap(),
+            "--out",
+            f.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        tables.push(stdout_ok(&eval(data.path(), &f, &[])));
+    }
+    assert_eq!(tables[0], tables[1]);
+}
+
+#[test]
+fn bad_prediction_files_are_named_errors() {
+    let data = small_dataset(2);
+    let out = tempfile::tempdir().unwrap();
+    let good = perfect(data.path());
+    let f = out.path().join("bad.jsonl");
+    let case = |ps: Vec<Prediction>, want: &str| {
+        write(&f, &ps);
+        let e = err(&eval(data.path(), &f, &[]));
+        assert!(e.contains(want), "expected `{want}` in: {e}");
+    };
+    case(good[..1].to_vec(), "have no prediction");
+    case(
+        vec![good[0].clone(), good[0].clone(), good[1].clone()],
+        "more than once",
+    );
+    let mut p = good.clone();
+    p[0].scenario_id = "nope".into();
+    case(p, "unknown scenario id `nope`");
+    let mut p = good.clone();
+    p[1].trajectories[0].pop();
+    case(p, "trajectory 0 has 29 steps");
+    let mut p = good.clone();
+    p[1].probabilities = vec![0.5, 0.25];
+    case(p, "sum to 0.75");
+    let mut p = good.clone();
+    p[1].probabilities = vec![1.25, -0.25];
+    case(p, "within [0, 1]");
+    let mut p = good.clone();
+    p[0].trajectories = vec![p[0].trajectories[0].clone(); 7];
+    p[0].probabilities = vec![1.0 / 7.0; 7];
+    case(p, "at most k = 6");
+    let mut p = good.clone();
+    p[0].track_id = "someone-else".into();
+    case(p, "the focal track is");
+    // NaN cannot be JSON; its spelling as null is a parse error naming the line.
+    let mut s = std::fs::File::create(&f).unwrap();
+    writeln!(
+        s,
+        r#"{{"scenario_id":"x","track_id":"y","trajectories":[[[NaN,1]]],"probabilities":[1]}}"#
+    )
+    .unwrap();
+    drop(s);
+    assert!(err(&eval(data.path(), &f, &[])).contains("line 1"));
+    assert!(
+        err(&eval(data.path(), &out.path().join("missing.jsonl"), &[])).contains("missing.jsonl")
+    );
+    assert!(err(&eval(data.path(), &f, &["--k", "0"])).contains("--k"));
+}
