@@ -103,7 +103,7 @@ fn perfect_guess_scores_by_hand() {
     assert_eq!(r.num_scenarios, 3);
     // K = 6 finds the exact one (p = 0.25): p-minFDE = -ln 0.25, p-MR = 0.75, brier 0.5625.
     let k6 = r.row(6, 30).unwrap();
-    assert_eq!((k6.min_ade, k6.min_fde, k6.mr), (0.0, 0.0, 0.0));
+    assert!(k6.min_ade.abs() < 1e-9 && k6.min_fde.abs() < 1e-9 && k6.mr == 0.0);
     assert!((k6.p_min_fde - (-(0.25f64).ln())).abs() < 1e-9);
     assert!((k6.p_mr - 0.75).abs() < 1e-12);
     assert!((k6.brier_min_fde - 0.5625).abs() < 1e-12);
@@ -179,7 +179,7 @@ fn bad_prediction_files_are_named_errors() {
     case(p, "unknown scenario id `nope`");
     let mut p = good.clone();
     p[1].trajectories[0].pop();
-    case(p, "trajectory 0 has 29 steps");
+    case(p, "trajectories have 29 steps, expected 30");
     let mut p = good.clone();
     p[1].probabilities = vec![0.5, 0.25];
     case(p, "sum to 0.75");

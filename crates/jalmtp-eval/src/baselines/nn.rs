@@ -27,6 +27,10 @@ pub struct NnConfig {
     /// Never use an entry with the query's own scenario id (leave-one-out when the index was
     /// built on the evaluated set).
     pub exclude_same_scenario: bool,
+    /// Also never use an entry of the query's focal track id: on sets cut from one log into
+    /// overlapping windows (av2-real-dev) the same vehicle would otherwise be its own
+    /// neighbour. Off by default: simulated sets may reuse track ids across scenarios.
+    pub exclude_same_track: bool,
 }
 
 impl Default for NnConfig {
@@ -38,6 +42,7 @@ impl Default for NnConfig {
             horizon: None,
             distance_epsilon: 0.5,
             exclude_same_scenario: true,
+            exclude_same_track: false,
         }
     }
 }
@@ -47,6 +52,8 @@ impl Default for NnConfig {
 pub struct NnEntry {
     /// Scenario it came from.
     pub scenario_id: String,
+    /// Focal track it came from.
+    pub track_id: String,
     /// `[obs_steps, 2]` history, oldest first, last row (0, 0).
     pub history: Vec<[f64; 2]>,
     /// `[T_f, 2]` future.
@@ -138,6 +145,7 @@ impl NnIndex {
         self.future_steps = self.future_steps.min(gt.future.len());
         self.entries.push(NnEntry {
             scenario_id: scenario.id.clone(),
+            track_id: gt.track_id.clone(),
             history: local_history(&history, &frame, self.obs_steps),
             future: gt.future.iter().map(|&p| frame.to_local(p)).collect(),
         });
@@ -208,12 +216,14 @@ impl Predictor for NearestNeighbor {
         let history = observed_history(scenario)?;
         let frame = history_frame(&history, cfg.heading_steps, recorded_heading(scenario));
         let query = local_history(&history, &frame, self.index.obs_steps);
+        let track = &focal_track(scenario)?.id;
         let mut dists: Vec<(f64, usize)> = self
             .index
             .entries
             .par_iter()
             .enumerate()
             .filter(|(_, e)| !(cfg.exclude_same_scenario && e.scenario_id == scenario.id))
+            .filter(|(_, e)| !(cfg.exclude_same_track && &e.track_id == track))
             .map(|(i, e)| (history_distance(&query, &e.history), i))
             .collect();
         if dists.is_empty() {
@@ -329,6 +339,16 @@ mod tests {
         let b = track([0.0, 0.0], 0.0, 1.0, 0.1, "b");
         let p = nn.predict(&b).unwrap();
         assert_eq!(p.k(), 1, "k is capped by the index size");
+        // Both test tracks are "focal": excluding the same track leaves nothing.
+        let same_track = NearestNeighbor::new(
+            index.clone(),
+            NnConfig {
+                exclude_same_track: true,
+                ..cfg.clone()
+            },
+        )
+        .unwrap();
+        assert!(same_track.predict(&b).is_err());
         // Horizon beyond the training futures.
         let long = NearestNeighbor::new(
             index,

@@ -77,7 +77,8 @@ mod tests {
         let p = Prediction {
             scenario_id: "a".into(),
             track_id: "7".into(),
-            trajectories: vec![vec![[1.5, -2.25], [3.0, 4.0]]],
+            // Values whose shortest decimal form needs exact parsing to round-trip.
+            trajectories: vec![vec![[0.1 + 0.2, -2.25], [4_316_122.738_561_123, 1e-300]]],
             probabilities: vec![1.0],
         };
         let mut w = JsonlWriter::create(&path).unwrap();

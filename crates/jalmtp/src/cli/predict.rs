@@ -29,6 +29,10 @@ pub struct Args {
     /// Training dataset for `--model nn`.
     #[arg(long)]
     pub train: Option<PathBuf>,
+    /// For `--model nn`: never use a training scenario of the query's focal track id (for
+    /// sets cut from one log into overlapping windows, e.g. av2-real-dev).
+    #[arg(long)]
+    pub nn_exclude_same_track: bool,
     /// Trajectories per scenario for the multimodal predictors (lane-cv, nn).
     #[arg(long, default_value_t = 6)]
     pub k: usize,
@@ -46,6 +50,8 @@ pub struct PredictorOptions {
     pub k: usize,
     /// Fixed horizon.
     pub horizon: Option<usize>,
+    /// Nearest neighbour: exclude entries of the query's track id.
+    pub nn_exclude_same_track: bool,
 }
 
 /// Builds the predictor named by `spec`. Adding a learned model is one match arm: its crate
@@ -75,6 +81,7 @@ pub fn load_predictor(spec: &str, opts: &PredictorOptions) -> anyhow::Result<Box
             let cfg = NnConfig {
                 k: opts.k,
                 horizon: opts.horizon,
+                exclude_same_track: opts.nn_exclude_same_track,
                 ..NnConfig::default()
             };
             let index = build_nn_index(train, &cfg)?;
@@ -154,6 +161,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         train: args.train.clone(),
         k: args.k,
         horizon: args.horizon,
+        nn_exclude_same_track: args.nn_exclude_same_track,
     };
     let predictor = load_predictor(&args.model, &opts)?;
     let ds = Dataset::open(&args.data).with_context(|| format!("{}", args.data.display()))?;
