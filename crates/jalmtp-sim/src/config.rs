@@ -1,0 +1,469 @@
+//! Every knob of the simulator in one serde struct with defaults, so a run can be saved beside
+//! its output (`simulate_config.json`) and reproduced exactly.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{SimError, SimResult};
+
+/// Closed range `[min, max]` from which a value is drawn uniformly.
+pub type Range = [f64; 2];
+
+/// Complete simulator configuration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SimConfig {
+    /// Observed steps per scenario (Argoverse 1: 20, Argoverse 2: 50).
+    pub num_observed: usize,
+    /// Future steps per scenario (Argoverse 1: 30, Argoverse 2: 60).
+    pub num_future: usize,
+    /// Steps simulated before the window starts, so traffic is in steady state.
+    pub warmup_steps: usize,
+    /// How many consecutive scenario indices share one procedural map (1: a map per scenario).
+    pub scenarios_per_map: usize,
+    /// `city` column of the written scenarios.
+    pub city: String,
+    /// Procedural map generation.
+    pub map: MapConfig,
+    /// Spawning, routes and noise.
+    pub traffic: TrafficConfig,
+    /// Intelligent Driver Model parameters.
+    pub driver: DriverConfig,
+    /// Traffic signals at four-way and T junctions.
+    pub signals: SignalConfig,
+    /// Focal agent mining and track categories.
+    pub mining: MiningConfig,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        SimConfig {
+            num_observed: 20,
+            num_future: 30,
+            warmup_steps: 150,
+            scenarios_per_map: 1,
+            city: "simcity".to_string(),
+            map: MapConfig::default(),
+            traffic: TrafficConfig::default(),
+            driver: DriverConfig::default(),
+            signals: SignalConfig::default(),
+            mining: MiningConfig::default(),
+        }
+    }
+}
+
+/// Relative frequency of each procedural layout.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LayoutWeights {
+    /// Four-way intersection.
+    pub four_way: f64,
+    /// T intersection.
+    pub t_junction: f64,
+    /// One-way road splitting into a through branch and an exit.
+    pub fork: f64,
+    /// On-ramp joining a one-way road.
+    pub merge: f64,
+}
+
+impl Default for LayoutWeights {
+    fn default() -> Self {
+        LayoutWeights {
+            four_way: 0.4,
+            t_junction: 0.3,
+            fork: 0.15,
+            merge: 0.15,
+        }
+    }
+}
+
+/// Procedural road network generation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MapConfig {
+    /// Layout frequencies.
+    pub layouts: LayoutWeights,
+    /// Lanes per direction, inclusive range (1..=3).
+    pub lanes_per_direction: [usize; 2],
+    /// Lane width, metres.
+    pub lane_width: f64,
+    /// Length of each road arm from the junction, metres.
+    pub arm_length: Range,
+    /// Probability that an arm is curved rather than straight.
+    pub curved_arm_prob: f64,
+    /// Largest heading change along a curved arm, degrees.
+    pub max_arm_bend_deg: f64,
+    /// Length of the lane segments an arm is cut into, metres.
+    pub segment_length: Range,
+    /// Random deviation of junction arm angles from the ideal, degrees.
+    pub angle_jitter_deg: f64,
+}
+
+impl Default for MapConfig {
+    fn default() -> Self {
+        MapConfig {
+            layouts: LayoutWeights::default(),
+            lanes_per_direction: [1, 3],
+            lane_width: 3.5,
+            arm_length: [90.0, 140.0],
+            curved_arm_prob: 0.4,
+            max_arm_bend_deg: 35.0,
+            segment_length: [35.0, 60.0],
+            angle_jitter_deg: 10.0,
+        }
+    }
+}
+
+/// Route choice weights at junctions and forks (need not sum to 1).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TurnWeights {
+    /// The straightest successor.
+    pub straight: f64,
+    /// Successors turning left of it.
+    pub left: f64,
+    /// Successors turning right of it.
+    pub right: f64,
+}
+
+impl Default for TurnWeights {
+    fn default() -> Self {
+        TurnWeights {
+            straight: 0.5,
+            left: 0.25,
+            right: 0.25,
+        }
+    }
+}
+
+/// Spawning, routing, lane changes, noise, parked cars and pedestrians.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrafficConfig {
+    /// Arrival rate per entry lane, vehicles per second (drawn per map: light to heavy).
+    pub arrival_rate: Range,
+    /// Initial spacing between vehicles on a lane, metres (drawn per lane).
+    pub initial_spacing: Range,
+    /// Route choice at every lane with several successors.
+    pub turn_weights: TurnWeights,
+    /// Mean desired speed, m/s.
+    pub desired_speed_mean: f64,
+    /// Standard deviation of the desired speed, m/s.
+    pub desired_speed_std: f64,
+    /// Desired speeds are clipped to this range, m/s.
+    pub desired_speed_range: Range,
+    /// Largest lateral acceleration drivers accept in curves, m/s^2.
+    pub max_lateral_accel: f64,
+    /// Share of buses among spawned vehicles.
+    pub bus_share: f64,
+    /// Whether vehicles change lanes.
+    pub lane_changes: bool,
+    /// Rate of discretionary lane-change attempts, per second per vehicle.
+    pub lane_change_rate: f64,
+    /// Duration of a lane change, seconds.
+    pub lane_change_duration: Range,
+    /// Standard deviation of the lateral offset from the centerline, metres (clipped at 2x).
+    pub lateral_noise_std: f64,
+    /// Correlation length of the lateral offset along the path, metres.
+    pub lateral_noise_length: f64,
+    /// Standard deviation of the acceleration noise, m/s^2.
+    pub accel_noise_std: f64,
+    /// Largest number of parked cars per procedural map.
+    pub max_parked: usize,
+    /// Largest number of pedestrians per procedural map.
+    pub max_pedestrians: usize,
+}
+
+impl Default for TrafficConfig {
+    fn default() -> Self {
+        TrafficConfig {
+            arrival_rate: [0.08, 0.4],
+            initial_spacing: [18.0, 60.0],
+            turn_weights: TurnWeights::default(),
+            desired_speed_mean: 13.0,
+            desired_speed_std: 2.5,
+            desired_speed_range: [7.0, 19.0],
+            max_lateral_accel: 2.5,
+            bus_share: 0.04,
+            lane_changes: true,
+            lane_change_rate: 0.08,
+            lane_change_duration: [2.5, 4.0],
+            lateral_noise_std: 0.15,
+            lateral_noise_length: 25.0,
+            accel_noise_std: 0.08,
+            max_parked: 4,
+            max_pedestrians: 4,
+        }
+    }
+}
+
+/// Intelligent Driver Model parameters, drawn per vehicle.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DriverConfig {
+    /// Desired time headway T, seconds.
+    pub time_headway: Range,
+    /// Minimum standstill gap s0, metres.
+    pub min_gap: f64,
+    /// Maximum acceleration a, m/s^2.
+    pub max_accel: Range,
+    /// Comfortable deceleration b, m/s^2.
+    pub comfortable_decel: Range,
+    /// Hard bound on deceleration (emergency braking), m/s^2.
+    pub max_decel: f64,
+    /// Acceleration exponent delta.
+    pub delta: f64,
+}
+
+impl Default for DriverConfig {
+    fn default() -> Self {
+        DriverConfig {
+            time_headway: [1.0, 1.8],
+            min_gap: 2.0,
+            max_accel: [1.0, 2.0],
+            comfortable_decel: [1.5, 2.5],
+            max_decel: 7.0,
+            delta: 4.0,
+        }
+    }
+}
+
+/// Fixed-time signals: opposite arms share a phase, left turns yield to oncoming traffic.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SignalConfig {
+    /// Probability that a four-way or T junction is signalised (otherwise first come, first
+    /// served yielding).
+    pub signalized_prob: f64,
+    /// Green time per phase, seconds.
+    pub green: Range,
+    /// Yellow time, seconds.
+    pub yellow: f64,
+    /// All-red clearance time, seconds.
+    pub all_red: f64,
+}
+
+impl Default for SignalConfig {
+    fn default() -> Self {
+        SignalConfig {
+            signalized_prob: 0.7,
+            green: [8.0, 20.0],
+            yellow: 3.0,
+            all_red: 2.0,
+        }
+    }
+}
+
+/// Focal agent mining and track categories.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MiningConfig {
+    /// Candidates are drawn with weight `exp(bias * score)`: 0 picks uniformly, large values
+    /// always pick the most interesting vehicle.
+    pub interesting_bias: f64,
+    /// Fully observed vehicles within this distance of the focal agent (at the last observed
+    /// step) are scored (category 2); farther ones are unscored (1).
+    pub scored_radius: f64,
+    /// Attempts (fresh sub-seeds) before giving up when no vehicle is observed over the whole
+    /// window.
+    pub max_attempts: usize,
+}
+
+impl Default for MiningConfig {
+    fn default() -> Self {
+        MiningConfig {
+            interesting_bias: 1.0,
+            scored_radius: 50.0,
+            max_attempts: 8,
+        }
+    }
+}
+
+fn check_range(field: &str, r: Range, lo: f64, hi: f64) -> SimResult<()> {
+    if !(r[0].is_finite() && r[1].is_finite() && lo <= r[0] && r[0] <= r[1] && r[1] <= hi) {
+        return Err(SimError::config(
+            field,
+            format!("[{}, {}] must satisfy {lo} <= min <= max <= {hi}", r[0], r[1]),
+        ));
+    }
+    Ok(())
+}
+
+fn check_value(field: &str, v: f64, lo: f64, hi: f64) -> SimResult<()> {
+    if !(v.is_finite() && lo <= v && v <= hi) {
+        return Err(SimError::config(field, format!("{v} is outside [{lo}, {hi}]")));
+    }
+    Ok(())
+}
+
+impl SimConfig {
+    /// The Argoverse 2 horizon: 50 observed + 60 future steps.
+    pub fn argoverse2() -> Self {
+        SimConfig {
+            num_observed: 50,
+            num_future: 60,
+            map: MapConfig {
+                arm_length: [150.0, 220.0],
+                ..MapConfig::default()
+            },
+            ..SimConfig::default()
+        }
+    }
+
+    /// Total steps of a scenario window.
+    pub fn window_len(&self) -> usize {
+        self.num_observed + self.num_future
+    }
+
+    /// Checks every field, naming the first one out of range.
+    pub fn validate(&self) -> SimResult<()> {
+        if self.num_observed == 0 || self.num_future == 0 {
+            return Err(SimError::config(
+                "num_observed/num_future",
+                "both must be at least 1",
+            ));
+        }
+        if self.window_len() > 2000 {
+            return Err(SimError::config(
+                "num_observed/num_future",
+                "window longer than 2000 steps",
+            ));
+        }
+        if self.warmup_steps > 100_000 {
+            return Err(SimError::config("warmup_steps", "at most 100000"));
+        }
+        if self.scenarios_per_map == 0 {
+            return Err(SimError::config("scenarios_per_map", "must be at least 1"));
+        }
+        let m = &self.map;
+        let l = &m.layouts;
+        for (f, w) in [
+            ("map.layouts.four_way", l.four_way),
+            ("map.layouts.t_junction", l.t_junction),
+            ("map.layouts.fork", l.fork),
+            ("map.layouts.merge", l.merge),
+        ] {
+            check_value(f, w, 0.0, f64::MAX)?;
+        }
+        if l.four_way + l.t_junction + l.fork + l.merge <= 0.0 {
+            return Err(SimError::config("map.layouts", "all weights are zero"));
+        }
+        let [lo, hi] = m.lanes_per_direction;
+        if !(1 <= lo && lo <= hi && hi <= 3) {
+            return Err(SimError::config(
+                "map.lanes_per_direction",
+                format!("[{lo}, {hi}] must satisfy 1 <= min <= max <= 3"),
+            ));
+        }
+        check_value("map.lane_width", m.lane_width, 2.5, 5.0)?;
+        check_range("map.arm_length", m.arm_length, 30.0, 2000.0)?;
+        check_value("map.curved_arm_prob", m.curved_arm_prob, 0.0, 1.0)?;
+        check_value("map.max_arm_bend_deg", m.max_arm_bend_deg, 0.0, 60.0)?;
+        check_range("map.segment_length", m.segment_length, 10.0, 2000.0)?;
+        check_value("map.angle_jitter_deg", m.angle_jitter_deg, 0.0, 15.0)?;
+        let t = &self.traffic;
+        check_range("traffic.arrival_rate", t.arrival_rate, 0.0, 2.0)?;
+        check_range("traffic.initial_spacing", t.initial_spacing, 8.0, 10_000.0)?;
+        let w = &t.turn_weights;
+        for (f, v) in [
+            ("traffic.turn_weights.straight", w.straight),
+            ("traffic.turn_weights.left", w.left),
+            ("traffic.turn_weights.right", w.right),
+        ] {
+            check_value(f, v, 0.0, f64::MAX)?;
+        }
+        if w.straight + w.left + w.right <= 0.0 {
+            return Err(SimError::config("traffic.turn_weights", "all weights are zero"));
+        }
+        check_value("traffic.desired_speed_mean", t.desired_speed_mean, 1.0, 40.0)?;
+        check_value("traffic.desired_speed_std", t.desired_speed_std, 0.0, 20.0)?;
+        check_range(
+            "traffic.desired_speed_range",
+            t.desired_speed_range,
+            1.0,
+            40.0,
+        )?;
+        check_value("traffic.max_lateral_accel", t.max_lateral_accel, 0.5, 10.0)?;
+        check_value("traffic.bus_share", t.bus_share, 0.0, 1.0)?;
+        check_value("traffic.lane_change_rate", t.lane_change_rate, 0.0, 10.0)?;
+        check_range(
+            "traffic.lane_change_duration",
+            t.lane_change_duration,
+            1.0,
+            20.0,
+        )?;
+        check_value("traffic.lateral_noise_std", t.lateral_noise_std, 0.0, 0.3)?;
+        check_value(
+            "traffic.lateral_noise_length",
+            t.lateral_noise_length,
+            1.0,
+            1e4,
+        )?;
+        check_value("traffic.accel_noise_std", t.accel_noise_std, 0.0, 1.0)?;
+        if t.max_parked > 100 || t.max_pedestrians > 100 {
+            return Err(SimError::config(
+                "traffic.max_parked/max_pedestrians",
+                "at most 100",
+            ));
+        }
+        let d = &self.driver;
+        check_range("driver.time_headway", d.time_headway, 0.3, 5.0)?;
+        check_value("driver.min_gap", d.min_gap, 0.5, 10.0)?;
+        check_range("driver.max_accel", d.max_accel, 0.3, 5.0)?;
+        check_range("driver.comfortable_decel", d.comfortable_decel, 0.5, 5.0)?;
+        check_value("driver.max_decel", d.max_decel, d.comfortable_decel[1], 15.0)?;
+        check_value("driver.delta", d.delta, 1.0, 10.0)?;
+        let s = &self.signals;
+        check_value("signals.signalized_prob", s.signalized_prob, 0.0, 1.0)?;
+        check_range("signals.green", s.green, 2.0, 300.0)?;
+        check_value("signals.yellow", s.yellow, 0.0, 30.0)?;
+        check_value("signals.all_red", s.all_red, 0.0, 30.0)?;
+        let g = &self.mining;
+        check_value("mining.interesting_bias", g.interesting_bias, 0.0, 20.0)?;
+        check_value("mining.scored_radius", g.scored_radius, 0.0, 1e4)?;
+        if g.max_attempts == 0 {
+            return Err(SimError::config("mining.max_attempts", "must be at least 1"));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid_and_round_trip() {
+        let c = SimConfig::default();
+        c.validate().unwrap();
+        SimConfig::argoverse2().validate().unwrap();
+        let j = serde_json::to_string(&c).unwrap();
+        let back: SimConfig = serde_json::from_str(&j).unwrap();
+        assert_eq!(back, c);
+        // Partial files fill the rest from defaults.
+        let p: SimConfig = serde_json::from_str(r#"{"num_observed": 50}"#).unwrap();
+        assert_eq!(p.num_observed, 50);
+        assert_eq!(p.num_future, 30);
+    }
+
+    #[test]
+    fn bad_values_name_the_field() {
+        let mut c = SimConfig::default();
+        c.map.lanes_per_direction = [2, 4];
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains("map.lanes_per_direction"), "{e}");
+        let mut c = SimConfig::default();
+        c.traffic.desired_speed_range = [10.0, f64::NAN];
+        assert!(c.validate().unwrap_err().to_string().contains("desired_speed_range"));
+        let mut c = SimConfig::default();
+        c.traffic.turn_weights = TurnWeights {
+            straight: 0.0,
+            left: 0.0,
+            right: 0.0,
+        };
+        assert!(c.validate().unwrap_err().to_string().contains("turn_weights"));
+        let mut c = SimConfig::default();
+        c.num_future = 0;
+        assert!(c.validate().is_err());
+        assert!(serde_json::from_str::<SimConfig>(r#"{"no_such_knob": 1}"#).is_err());
+    }
+}
