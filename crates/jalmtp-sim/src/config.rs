@@ -282,7 +282,10 @@ fn check_range(field: &str, r: Range, lo: f64, hi: f64) -> SimResult<()> {
     if !(r[0].is_finite() && r[1].is_finite() && lo <= r[0] && r[0] <= r[1] && r[1] <= hi) {
         return Err(SimError::config(
             field,
-            format!("[{}, {}] must satisfy {lo} <= min <= max <= {hi}", r[0], r[1]),
+            format!(
+                "[{}, {}] must satisfy {lo} <= min <= max <= {hi}",
+                r[0], r[1]
+            ),
         ));
     }
     Ok(())
@@ -290,7 +293,10 @@ fn check_range(field: &str, r: Range, lo: f64, hi: f64) -> SimResult<()> {
 
 fn check_value(field: &str, v: f64, lo: f64, hi: f64) -> SimResult<()> {
     if !(v.is_finite() && lo <= v && v <= hi) {
-        return Err(SimError::config(field, format!("{v} is outside [{lo}, {hi}]")));
+        return Err(SimError::config(
+            field,
+            format!("{v} is outside [{lo}, {hi}]"),
+        ));
     }
     Ok(())
 }
@@ -372,9 +378,17 @@ impl SimConfig {
             check_value(f, v, 0.0, f64::MAX)?;
         }
         if w.straight + w.left + w.right <= 0.0 {
-            return Err(SimError::config("traffic.turn_weights", "all weights are zero"));
+            return Err(SimError::config(
+                "traffic.turn_weights",
+                "all weights are zero",
+            ));
         }
-        check_value("traffic.desired_speed_mean", t.desired_speed_mean, 1.0, 40.0)?;
+        check_value(
+            "traffic.desired_speed_mean",
+            t.desired_speed_mean,
+            1.0,
+            40.0,
+        )?;
         check_value("traffic.desired_speed_std", t.desired_speed_std, 0.0, 20.0)?;
         check_range(
             "traffic.desired_speed_range",
@@ -410,7 +424,12 @@ impl SimConfig {
         check_value("driver.min_gap", d.min_gap, 0.5, 10.0)?;
         check_range("driver.max_accel", d.max_accel, 0.3, 5.0)?;
         check_range("driver.comfortable_decel", d.comfortable_decel, 0.5, 5.0)?;
-        check_value("driver.max_decel", d.max_decel, d.comfortable_decel[1], 15.0)?;
+        check_value(
+            "driver.max_decel",
+            d.max_decel,
+            d.comfortable_decel[1],
+            15.0,
+        )?;
         check_value("driver.delta", d.delta, 1.0, 10.0)?;
         let s = &self.signals;
         check_value("signals.signalized_prob", s.signalized_prob, 0.0, 1.0)?;
@@ -421,7 +440,10 @@ impl SimConfig {
         check_value("mining.interesting_bias", g.interesting_bias, 0.0, 20.0)?;
         check_value("mining.scored_radius", g.scored_radius, 0.0, 1e4)?;
         if g.max_attempts == 0 {
-            return Err(SimError::config("mining.max_attempts", "must be at least 1"));
+            return Err(SimError::config(
+                "mining.max_attempts",
+                "must be at least 1",
+            ));
         }
         Ok(())
     }
@@ -453,16 +475,28 @@ mod tests {
         assert!(e.contains("map.lanes_per_direction"), "{e}");
         let mut c = SimConfig::default();
         c.traffic.desired_speed_range = [10.0, f64::NAN];
-        assert!(c.validate().unwrap_err().to_string().contains("desired_speed_range"));
+        assert!(
+            c.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("desired_speed_range")
+        );
         let mut c = SimConfig::default();
         c.traffic.turn_weights = TurnWeights {
             straight: 0.0,
             left: 0.0,
             right: 0.0,
         };
-        assert!(c.validate().unwrap_err().to_string().contains("turn_weights"));
-        let mut c = SimConfig::default();
-        c.num_future = 0;
+        assert!(
+            c.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("turn_weights")
+        );
+        let c = SimConfig {
+            num_future: 0,
+            ..SimConfig::default()
+        };
         assert!(c.validate().is_err());
         assert!(serde_json::from_str::<SimConfig>(r#"{"no_such_knob": 1}"#).is_err());
     }

@@ -114,15 +114,22 @@ pub fn write_dataset(
     });
     let cfg_path = out.join("simulate_config.json");
     let text = serde_json::to_string_pretty(&record).map_err(|e| {
-        SimError::Data(DataError::invalid(cfg_path.display().to_string(), e.to_string()))
+        SimError::Data(DataError::invalid(
+            cfg_path.display().to_string(),
+            e.to_string(),
+        ))
     })?;
     std::fs::write(&cfg_path, text).map_err(|e| DataError::io(&cfg_path, e))?;
     let chunks: Vec<(u64, u64)> = match user_map {
         // One map for all: chunk only for parallelism.
-        Some(_) => (0..count.div_ceil(16)).map(|c| (c * 16, ((c + 1) * 16).min(count))).collect(),
+        Some(_) => (0..count.div_ceil(16))
+            .map(|c| (c * 16, ((c + 1) * 16).min(count)))
+            .collect(),
         None => {
             let k = cfg.scenarios_per_map.max(1) as u64;
-            (0..count.div_ceil(k)).map(|c| (c * k, ((c + 1) * k).min(count))).collect()
+            (0..count.div_ceil(k))
+                .map(|c| (c * k, ((c + 1) * k).min(count)))
+                .collect()
         }
     };
     let parts: Vec<SimResult<DatasetSummary>> = chunks

@@ -88,7 +88,12 @@ impl SimMap {
         Self::build(cfg, map, extras, 0)
     }
 
-    fn build(cfg: &SimConfig, map: Arc<VectorMap>, extras: Extras, map_index: u64) -> SimResult<SimMap> {
+    fn build(
+        cfg: &SimConfig,
+        map: Arc<VectorMap>,
+        extras: Extras,
+        map_index: u64,
+    ) -> SimResult<SimMap> {
         let signals: HashMap<_, _> = extras
             .signal_of
             .iter()

@@ -48,7 +48,10 @@ pub(crate) enum Light {
 
 impl SignalPlan {
     fn cycle(&self) -> f64 {
-        self.greens.iter().map(|g| g + self.yellow + self.all_red).sum()
+        self.greens
+            .iter()
+            .map(|g| g + self.yellow + self.all_red)
+            .sum()
     }
 
     /// Aspect shown to `group` at time `t`, seconds.
@@ -64,7 +67,11 @@ impl SignalPlan {
             }
             p -= g;
             if p < self.yellow {
-                return if i == group { Light::Yellow } else { Light::Red };
+                return if i == group {
+                    Light::Yellow
+                } else {
+                    Light::Red
+                };
             }
             p -= self.yellow + self.all_red;
             if p < 0.0 {
@@ -152,7 +159,11 @@ impl Arm {
 
     /// Offsets of the road's left and right edges (relative to the outward direction).
     fn edges(&self, w: f64) -> (f64, f64) {
-        let all: Vec<f64> = self.out_offsets(w).into_iter().chain(self.in_offsets(w)).collect();
+        let all: Vec<f64> = self
+            .out_offsets(w)
+            .into_iter()
+            .chain(self.in_offsets(w))
+            .collect();
         let hi = all.iter().copied().fold(f64::MIN, f64::max) + w / 2.0;
         let lo = all.iter().copied().fold(f64::MAX, f64::min) - w / 2.0;
         (hi, lo)
@@ -215,7 +226,15 @@ impl Builder {
     }
 
     /// Lane along `arm` between `u0` and `u1` at offset `o`, outward or inward.
-    fn arm_lane(&mut self, arm: &Arm, u0: f64, u1: f64, o: f64, outward: bool, marks: (&str, &str)) -> LaneId {
+    fn arm_lane(
+        &mut self,
+        arm: &Arm,
+        u0: f64,
+        u1: f64,
+        o: f64,
+        outward: bool,
+        marks: (&str, &str),
+    ) -> LaneId {
         let len = u1 - u0;
         let n = if arm.kappa.abs() < 1e-9 {
             ((len / 10.0).ceil() as usize).max(1) + 1
@@ -243,7 +262,14 @@ impl Builder {
     }
 
     /// Cubic Bezier connector from `p0` (heading `h0`) to `p3` (heading `h3`).
-    fn connector(&mut self, p0: [f64; 2], h0: f64, p3: [f64; 2], h3: f64, is_intersection: bool) -> LaneId {
+    fn connector(
+        &mut self,
+        p0: [f64; 2],
+        h0: f64,
+        p3: [f64; 2],
+        h3: f64,
+        is_intersection: bool,
+    ) -> LaneId {
         let chord = (p3[0] - p0[0]).hypot(p3[1] - p0[1]);
         let d = 0.4 * chord;
         let c1 = [p0[0] + d * h0.cos(), p0[1] + d * h0.sin()];
@@ -255,14 +281,23 @@ impl Builder {
             let t = k as f64 / (n - 1) as f64;
             let mt = 1.0 - t;
             let b = |i: usize| {
-                mt * mt * mt * p0[i] + 3.0 * mt * mt * t * c1[i] + 3.0 * mt * t * t * c2[i] + t * t * t * p3[i]
+                mt * mt * mt * p0[i]
+                    + 3.0 * mt * mt * t * c1[i]
+                    + 3.0 * mt * t * t * c2[i]
+                    + t * t * t * p3[i]
             };
             let db = |i: usize| {
-                3.0 * mt * mt * (c1[i] - p0[i]) + 6.0 * mt * t * (c2[i] - c1[i]) + 3.0 * t * t * (p3[i] - c2[i])
+                3.0 * mt * mt * (c1[i] - p0[i])
+                    + 6.0 * mt * t * (c2[i] - c1[i])
+                    + 3.0 * t * t * (p3[i] - c2[i])
             };
             let p = [b(0), b(1)];
             let (dx, dy) = (db(0), db(1));
-            let h = if dx.hypot(dy) > 1e-9 { dy.atan2(dx) } else { h0 };
+            let h = if dx.hypot(dy) > 1e-9 {
+                dy.atan2(dx)
+            } else {
+                h0
+            };
             let nrm = [-h.sin(), h.cos()];
             c.push(p);
             l.push([p[0] + hw * nrm[0], p[1] + hw * nrm[1]]);
@@ -293,6 +328,8 @@ fn split_points(rng: &mut impl Rng, length: f64, seg: [f64; 2]) -> Vec<f64> {
     u
 }
 
+// Indices tie lane ids across segments and lanes, so index loops read clearest.
+#[allow(clippy::needless_range_loop)]
 fn build_arm(b: &mut Builder, rng: &mut impl Rng, arm: &Arm, seg: [f64; 2]) -> ArmLanes {
     let w = b.w;
     let us = split_points(rng, arm.length, seg);
@@ -361,7 +398,12 @@ fn lanes_count(rng: &mut impl Rng, cfg: &MapConfig) -> usize {
 }
 
 /// Generates a procedural map. `name` becomes the map's name.
-pub(crate) fn generate(cfg: &MapConfig, rng: &mut impl Rng, name: &str) -> (VectorMap, Extras, SignalSeed) {
+#[allow(clippy::needless_range_loop)]
+pub(crate) fn generate(
+    cfg: &MapConfig,
+    rng: &mut impl Rng,
+    name: &str,
+) -> (VectorMap, Extras, SignalSeed) {
     let l = &cfg.layouts;
     let layout = match weighted_index(rng, &[l.four_way, l.t_junction, l.fork, l.merge]) {
         Some(0) | None => Layout::FourWay,
@@ -381,22 +423,40 @@ pub(crate) fn generate(cfg: &MapConfig, rng: &mut impl Rng, name: &str) -> (Vect
     match layout {
         Layout::FourWay | Layout::TJunction => {
             let angles: Vec<f64> = if layout == Layout::FourWay {
-                (0..4).map(|i| theta0 + i as f64 * PI / 2.0 + jit(rng)).collect()
+                (0..4)
+                    .map(|i| theta0 + i as f64 * PI / 2.0 + jit(rng))
+                    .collect()
             } else {
                 // Through road (arms 0 and 1) and the stem (arm 2).
-                vec![theta0 + jit(rng), theta0 + PI + jit(rng), theta0 + PI / 2.0 + jit(rng)]
+                vec![
+                    theta0 + jit(rng),
+                    theta0 + PI + jit(rng),
+                    theta0 + PI / 2.0 + jit(rng),
+                ]
             };
-            phases_of_arm = if layout == Layout::FourWay { vec![0, 1, 0, 1] } else { vec![0, 0, 1] };
+            phases_of_arm = if layout == Layout::FourWay {
+                vec![0, 1, 0, 1]
+            } else {
+                vec![0, 0, 1]
+            };
             let counts: Vec<(usize, usize)> = angles
                 .iter()
                 .map(|_| {
                     let n = lanes_count(rng, cfg);
                     // Mostly symmetric roads; sometimes one more lane towards the junction.
-                    let m = if n < 3 && rng.random::<f64>() < 0.25 { n + 1 } else { n };
+                    let m = if n < 3 && rng.random::<f64>() < 0.25 {
+                        n + 1
+                    } else {
+                        n
+                    };
                     (m, n)
                 })
                 .collect();
-            let wmax = counts.iter().map(|(a, b)| (*a.max(b)) as f64 * w).fold(0.0, f64::max) + 1.0;
+            let wmax = counts
+                .iter()
+                .map(|(a, b)| (*a.max(b)) as f64 * w)
+                .fold(0.0, f64::max)
+                + 1.0;
             // Smallest gap between angularly adjacent arms.
             let mut sorted: Vec<f64> = angles.iter().map(|a| a.rem_euclid(2.0 * PI)).collect();
             sorted.sort_by(f64::total_cmp);
@@ -417,7 +477,10 @@ pub(crate) fn generate(cfg: &MapConfig, rng: &mut impl Rng, name: &str) -> (Vect
                         d.min(2.0 * PI - d)
                     })
                     .fold(PI, f64::min);
-                let max_bend = cfg.max_arm_bend_deg.to_radians().min(((side_gap - 40f64.to_radians()) / 2.0).max(0.0));
+                let max_bend = cfg
+                    .max_arm_bend_deg
+                    .to_radians()
+                    .min(((side_gap - 40f64.to_radians()) / 2.0).max(0.0));
                 let length = arm_len(rng);
                 let bend = if rng.random::<f64>() < cfg.curved_arm_prob {
                     (rng.random::<f64>() * 2.0 - 1.0) * max_bend
@@ -481,7 +544,12 @@ pub(crate) fn generate(cfg: &MapConfig, rng: &mut impl Rng, name: &str) -> (Vect
                             moves.push((a, k, bi, k.min(arms[bi].n_out - 1)));
                         } else if let Some(&bi) = rights.first() {
                             let off = n_in - 1 - k;
-                            moves.push((a, k, bi, arms[bi].n_out - 1 - off.min(arms[bi].n_out - 1)));
+                            moves.push((
+                                a,
+                                k,
+                                bi,
+                                arms[bi].n_out - 1 - off.min(arms[bi].n_out - 1),
+                            ));
                         } else if let Some(&bi) = lefts.first() {
                             moves.push((a, k, bi, k.min(arms[bi].n_out - 1)));
                         }
@@ -492,7 +560,8 @@ pub(crate) fn generate(cfg: &MapConfig, rng: &mut impl Rng, name: &str) -> (Vect
         Layout::Fork | Layout::Merge => {
             let n = lanes_count(rng, cfg);
             let side_left = rng.random::<bool>();
-            let ds = uniform(rng, [22f64.to_radians(), 35f64.to_radians()]) * if side_left { 1.0 } else { -1.0 };
+            let ds = uniform(rng, [22f64.to_radians(), 35f64.to_radians()])
+                * if side_left { 1.0 } else { -1.0 };
             let dt = (rng.random::<f64>() * 2.0 - 1.0) * 5f64.to_radians();
             let sep = ((n as f64 + 1.0) * w / 2.0 + 2.5) / (ds - dt).abs().sin();
             let trunk_len = arm_len(rng);
@@ -560,7 +629,10 @@ pub(crate) fn generate(cfg: &MapConfig, rng: &mut impl Rng, name: &str) -> (Vect
         next_id: rng.random_range(1_000u64..9_000) * 10_000,
         w,
     };
-    let built: Vec<ArmLanes> = arms.iter().map(|a| build_arm(&mut b, rng, a, cfg.segment_length)).collect();
+    let built: Vec<ArmLanes> = arms
+        .iter()
+        .map(|a| build_arm(&mut b, rng, a, cfg.segment_length))
+        .collect();
     let junction = matches!(layout, Layout::FourWay | Layout::TJunction);
     let mut connectors: Vec<(LaneId, usize)> = Vec::new();
     for &(a, k, bi, m) in &moves {
@@ -584,10 +656,17 @@ pub(crate) fn generate(cfg: &MapConfig, rng: &mut impl Rng, name: &str) -> (Vect
     for (i, arm) in arms.iter().enumerate() {
         let (hi, lo) = arm.edges(w);
         let n = ((arm.length / 5.0).ceil() as usize).max(1) + 1;
-        let us: Vec<f64> = (0..n).map(|k| arm.length * k as f64 / (n - 1) as f64).collect();
+        let us: Vec<f64> = (0..n)
+            .map(|k| arm.length * k as f64 / (n - 1) as f64)
+            .collect();
         if junction {
             let from = 12.0_f64.min(arm.length * 0.3);
-            let ws = |o: f64| us.iter().filter(|u| **u >= from).map(|&u| arm.point(u, o).0).collect::<Vec<_>>();
+            let ws = |o: f64| {
+                us.iter()
+                    .filter(|u| **u >= from)
+                    .map(|&u| arm.point(u, o).0)
+                    .collect::<Vec<_>>()
+            };
             sidewalks.push(ws(hi + 2.5));
             sidewalks.push(ws(lo - 2.5));
         }
@@ -615,14 +694,21 @@ pub(crate) fn generate(cfg: &MapConfig, rng: &mut impl Rng, name: &str) -> (Vect
         }
     }
     // Rotate nothing (theta0 already rotates); shift the whole map away from the origin.
-    let shift = [uniform(rng, [-3000.0, 3000.0]), uniform(rng, [-3000.0, 3000.0])];
+    let shift = [
+        uniform(rng, [-3000.0, 3000.0]),
+        uniform(rng, [-3000.0, 3000.0]),
+    ];
     let mv = |p: &mut [f64; 2]| {
         p[0] += shift[0];
         p[1] += shift[1];
     };
     for lane in &mut b.lanes {
         lane.centerline.iter_mut().for_each(mv);
-        for q in lane.left_boundary.iter_mut().chain(lane.right_boundary.iter_mut()) {
+        for q in lane
+            .left_boundary
+            .iter_mut()
+            .chain(lane.right_boundary.iter_mut())
+        {
             q.x += shift[0];
             q.y += shift[1];
         }
@@ -673,7 +759,12 @@ pub(crate) fn add_signals(
     if !seed.junction || rng.random::<f64>() >= cfg.signalized_prob {
         return;
     }
-    let n_phases = seed.phases_of_arm.iter().copied().max().map_or(0, |m| m + 1);
+    let n_phases = seed
+        .phases_of_arm
+        .iter()
+        .copied()
+        .max()
+        .map_or(0, |m| m + 1);
     let plan = SignalPlan {
         greens: (0..n_phases).map(|_| uniform(rng, cfg.green)).collect(),
         yellow: cfg.yellow,

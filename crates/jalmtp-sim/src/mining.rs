@@ -40,8 +40,8 @@ pub struct ScenarioTruth {
     pub layout: Option<Layout>,
     /// Per track, aligned with `Scenario::tracks`.
     pub tracks: Vec<TrackTruth>,
-    /// The focal agent's future runs on a successor other than the straightest one at some
-    /// junction or fork.
+    /// The focal agent's future runs on a lane entered as a left or right branch (a turn at a
+    /// junction, the exit of a fork, a ramp), i.e. not straight ahead.
     pub focal_branch: bool,
     /// The focal agent's heading changes by more than 20 degrees over the future.
     pub focal_turn: bool,
@@ -74,6 +74,8 @@ fn state(t: usize, obs: usize, p: Pose) -> ObjectState {
 }
 
 /// Runs `world` for the window and records every agent.
+// Vehicle indices address both the world and the record table.
+#[allow(clippy::needless_range_loop)]
 pub(crate) fn record(world: &mut World, len: usize, obs: usize) -> Vec<Rec> {
     let mut recs: Vec<Rec> = Vec::new();
     let mut veh_rec: Vec<Option<usize>> = Vec::new();
@@ -158,7 +160,9 @@ fn score(r: &Rec, net: &Network) -> f64 {
         sc += 2.0;
     }
     let speeds: Vec<f64> = r.states.iter().map(speed).collect();
-    let (lo, hi) = speeds.iter().fold((f64::MAX, f64::MIN), |(a, b), &v| (a.min(v), b.max(v)));
+    let (lo, hi) = speeds
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(a, b), &v| (a.min(v), b.max(v)));
     if hi - lo > 2.5 {
         sc += 1.0;
     }
@@ -181,17 +185,18 @@ fn focal_truth(r: &Rec, net: &Network, obs: usize) -> (bool, bool, Option<Cause>
     // and is not that lane's straightest successor.
     let mut branch = false;
     for t in 1..n {
-        let (Some(a), Some(b)) = (r.lanes[t - 1], r.lanes[t]) else { continue };
+        let (Some(a), Some(b)) = (r.lanes[t - 1], r.lanes[t]) else {
+            continue;
+        };
         if a == b {
             continue;
         }
         let Some(la) = net_lane(net, a) else { continue };
-        if la.succ.len() < 2 {
+        let Some(k) = la.succ.iter().position(|&j| net.lanes[j].id == b) else {
             continue;
-        }
-        let Some(k) = la.succ.iter().position(|&j| net.lanes[j].id == b) else { continue };
+        };
         let still_in_future = r.lanes[obs.saturating_sub(1)..].contains(&Some(b));
-        if Some(k) != la.straight_succ && still_in_future {
+        if la.succ_turn[k] != crate::network::Turn::Straight && still_in_future {
             branch = true;
         }
     }
@@ -245,7 +250,11 @@ pub(crate) struct MineArgs<'a> {
 
 /// Picks the focal agent and builds the scenario; `None` when no moving vehicle was observed
 /// over the whole window.
-pub(crate) fn mine(recs: Vec<Rec>, a: MineArgs, rng: &mut impl Rng) -> Option<(Scenario, ScenarioTruth)> {
+pub(crate) fn mine(
+    recs: Vec<Rec>,
+    a: MineArgs,
+    rng: &mut impl Rng,
+) -> Option<(Scenario, ScenarioTruth)> {
     let full: Vec<usize> = (0..recs.len())
         .filter(|&i| recs[i].on_lanes && recs[i].states.len() == a.len)
         .collect();
@@ -265,7 +274,11 @@ pub(crate) fn mine(recs: Vec<Rec>, a: MineArgs, rng: &mut impl Rng) -> Option<(S
             focal_index = tracks.len();
             TrackCategory::Focal
         } else if r.parked || r.kind == ObjectType::Pedestrian {
-            if complete { TrackCategory::Unscored } else { TrackCategory::Fragment }
+            if complete {
+                TrackCategory::Unscored
+            } else {
+                TrackCategory::Fragment
+            }
         } else if complete {
             let p = r.states[a.obs - 1].position;
             if (p[0] - fpos[0]).hypot(p[1] - fpos[1]) <= a.scored_radius {

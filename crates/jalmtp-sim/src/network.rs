@@ -197,7 +197,8 @@ impl Network {
                     if a == b {
                         return f64::INFINITY;
                     }
-                    let kappa = wrap_angle(heads[b] - heads[a]).abs() / ((b - a) as f64 * CURVE_STEP);
+                    let kappa =
+                        wrap_angle(heads[b] - heads[a]).abs() / ((b - a) as f64 * CURVE_STEP);
                     (max_lat_accel / kappa.max(1e-6)).sqrt()
                 })
                 .collect();
@@ -210,7 +211,8 @@ impl Network {
                 .iter()
                 .map(|&j| wrap_angle(lanes[j].heading(lanes[j].len) - end_h))
                 .collect();
-            let straight = (0..deltas.len()).min_by(|&a, &b| deltas[a].abs().total_cmp(&deltas[b].abs()));
+            let straight =
+                (0..deltas.len()).min_by(|&a, &b| deltas[a].abs().total_cmp(&deltas[b].abs()));
             let turns = deltas
                 .iter()
                 .enumerate()

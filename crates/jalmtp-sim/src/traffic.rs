@@ -8,11 +8,11 @@ use jalmtp_data::{LaneId, ObjectType};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
+use crate::SimMap;
 use crate::config::SimConfig;
 use crate::mapgen::Light;
 use crate::network::{CURVE_STEP, Turn};
 use crate::rng::{normal, uniform, weighted_index};
-use crate::SimMap;
 
 /// Simulation time step, seconds (10 Hz).
 pub const DT: f64 = 0.1;
@@ -132,7 +132,8 @@ fn idm_accel(v: f64, v0: f64, gap: f64, dv: f64, veh: &Vehicle, s0: f64, delta: 
         -(4.0 * veh.b_comf * (v / v0 - 1.0)).min(1.5 * veh.b_comf)
     };
     let a_int = if gap.is_finite() {
-        let s_star = s0 + (v * veh.headway + v * dv / (2.0 * (veh.a_max * veh.b_comf).sqrt())).max(0.0);
+        let s_star =
+            s0 + (v * veh.headway + v * dv / (2.0 * (veh.a_max * veh.b_comf).sqrt())).max(0.0);
         -veh.a_max * (s_star / gap.max(0.1)).powi(2)
     } else {
         0.0
@@ -197,7 +198,17 @@ impl<'a> World<'a> {
     fn new_vehicle(&mut self, lane: usize, s: f64, v: Option<f64>) -> Vehicle {
         let t = &self.cfg.traffic;
         let d = &self.cfg.driver;
-        let bus = self.rng.random::<f64>() < t.bus_share;
+        let route = self.plan_route(lane);
+        // Buses only drive straight routes: an 11 m body on a tight junction turn sweeps over
+        // the neighbouring lanes, which the conflict zones (sized for cars) do not cover.
+        let straight_only = route.windows(2).all(|w| {
+            let l = &self.map.net.lanes[w[0]];
+            l.succ
+                .iter()
+                .position(|&j| j == w[1])
+                .is_some_and(|k| l.succ_turn[k] == Turn::Straight)
+        });
+        let bus = self.rng.random::<f64>() < t.bus_share && straight_only;
         let (kind, length, width) = if bus {
             (ObjectType::Bus, uniform(&mut self.rng, [10.0, 12.5]), 2.5)
         } else {
@@ -210,7 +221,6 @@ impl<'a> World<'a> {
         let v0 = (t.desired_speed_mean + t.desired_speed_std * normal(&mut self.rng))
             .clamp(t.desired_speed_range[0], t.desired_speed_range[1])
             * if bus { 0.85 } else { 1.0 };
-        let route = self.plan_route(lane);
         let id = self.next_id;
         self.next_id += 1;
         let v = v.unwrap_or(v0 * uniform(&mut self.rng, [0.7, 1.0]));
@@ -262,7 +272,10 @@ impl<'a> World<'a> {
             let mut s = self.rng.random::<f64>() * spacing;
             while s < len - 3.0 {
                 let p = self.map.net.lanes[i].point(s);
-                if placed.iter().all(|q| (q[0] - p[0]).hypot(q[1] - p[1]) > 16.0) {
+                if placed
+                    .iter()
+                    .all(|q| (q[0] - p[0]).hypot(q[1] - p[1]) > 16.0)
+                {
                     let mut veh = self.new_vehicle(i, s, None);
                     // Start at a speed that suits the spacing so warm-up is calm.
                     veh.v = veh.v.min((spacing - 8.0).max(0.0) / veh.headway);
@@ -531,7 +544,8 @@ impl<'a> World<'a> {
             veh.s += ds;
             veh.odo += ds;
             let sd = noise.lateral_noise_std;
-            veh.lat_target = (veh.lat_target * rho + sd * (1.0 - rho * rho).sqrt() * eps).clamp(-2.0 * sd, 2.0 * sd);
+            veh.lat_target = (veh.lat_target * rho + sd * (1.0 - rho * rho).sqrt() * eps)
+                .clamp(-2.0 * sd, 2.0 * sd);
             veh.lat += (veh.lat_target - veh.lat) * (1.0 - rho2);
             let mut moved_lane = false;
             if let Some(lc) = &mut veh.lc {
@@ -602,7 +616,11 @@ impl<'a> World<'a> {
             }
             let net = &self.map.net;
             let left = self.rng.random::<bool>();
-            let target = if left { net.lanes[cur].left } else { net.lanes[cur].right };
+            let target = if left {
+                net.lanes[cur].left
+            } else {
+                net.lanes[cur].right
+            };
             let Some(target) = target else { continue };
             if self.needs_permission(target) {
                 continue;
@@ -688,6 +706,8 @@ impl<'a> World<'a> {
                 let l = o.lane();
                 let s = if l == lane {
                     o.s
+                } else if o.lc.as_ref().is_some_and(|lc| lc.from == lane) {
+                    o.s * self.map.net.lanes[lane].len / self.map.net.lanes[l].len
                 } else if self.map.net.lanes[lane].succ.contains(&l) {
                     o.s + self.map.net.lanes[lane].len
                 } else {
@@ -731,17 +751,30 @@ impl<'a> World<'a> {
         let veh = &self.vehicles[i];
         let lane = &self.map.net.lanes[veh.lane()];
         let c = lane.point(veh.s);
-        let h = lane.heading(veh.s);
+        // Body heading: the chord between points 1.5 m behind and ahead along the route, as a
+        // wheelbase smooths the heading over curvature jumps at lane joins.
+        let along = |d: f64| -> [f64; 2] {
+            let mut s = veh.s + d;
+            let mut p = veh.pos;
+            while s > self.map.net.lanes[veh.route[p]].len && p + 1 < veh.route.len() {
+                s -= self.map.net.lanes[veh.route[p]].len;
+                p += 1;
+            }
+            while s < 0.0 && p > veh.pos {
+                p -= 1;
+                s += self.map.net.lanes[veh.route[p]].len;
+            }
+            self.map.net.lanes[veh.route[p]].point(s)
+        };
+        let (b, f) = (along(-1.5), along(1.5));
+        let h = (f[1] - b[1]).atan2(f[0] - b[0]);
         let (lco, lcs) = veh.lc_offset();
         let off = veh.lat + lco;
         let pos = [c[0] - off * h.sin(), c[1] + off * h.cos()];
         // Heading follows the lateral drift (slope of the offset along the path).
         let slope = lcs + (veh.lat_target - veh.lat) * (1.0 / 8.0);
-        let heading = if veh.v > 0.3 {
-            jalmtp_data::geometry::wrap_angle(h + slope.atan())
-        } else {
-            veh.heading
-        };
+        // The slope is geometric (per metre of path), so it holds at any speed.
+        let heading = jalmtp_data::geometry::wrap_angle(h + slope.atan());
         let veh = &mut self.vehicles[i];
         veh.heading = heading;
         Pose {
