@@ -1,11 +1,102 @@
-//! `jalmtp simulate`.
+//! `jalmtp simulate`: writes an AV2-layout dataset made by the built-in traffic simulator.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Instant;
+
+use anyhow::Context;
+use jalmtp_sim::{SimConfig, SimMap, write_dataset};
 
 /// Arguments of `jalmtp simulate`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// Output folder (one `<id>/` folder per scenario, plus `simulate_config.json`).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Number of scenarios.
+    #[arg(long, default_value_t = 100)]
+    pub scenarios: u64,
+    /// Dataset seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Simulate on this AV2 log-map JSON instead of procedural maps.
+    #[arg(long)]
+    pub map: Option<PathBuf>,
+    /// Observed steps (overrides the config file).
+    #[arg(long)]
+    pub obs: Option<usize>,
+    /// Future steps (overrides the config file).
+    #[arg(long)]
+    pub fut: Option<usize>,
+    /// JSON file with any `SimConfig` fields (the rest keep their defaults).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Hide the progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
 
 /// Runs `jalmtp simulate`.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let _ = args;
-    anyhow::bail!("`jalmtp simulate` is not implemented yet")
+    let mut cfg = match &args.config {
+        Some(p) => {
+            let text = std::fs::read_to_string(p)
+                .with_context(|| format!("reading config {}", p.display()))?;
+            serde_json::from_str::<SimConfig>(&text)
+                .with_context(|| format!("parsing config {}", p.display()))?
+        }
+        None => SimConfig::default(),
+    };
+    if let Some(o) = args.obs {
+        cfg.num_observed = o;
+    }
+    if let Some(f) = args.fut {
+        cfg.num_future = f;
+    }
+    cfg.validate()
+        .context("invalid simulator settings (--config, --obs, --fut)")?;
+    let user = match &args.map {
+        Some(p) => {
+            let map = jalmtp_data::formats::av2_map::read_log_map(p)
+                .with_context(|| format!("reading map {}", p.display()))?;
+            let sm = SimMap::from_vector_map(&cfg, Arc::new(map))
+                .with_context(|| format!("preparing map {}", p.display()))?;
+            Some((sm, p.display().to_string()))
+        }
+        None => None,
+    };
+    let bar = if args.quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(args.scenarios)
+    };
+    let start = Instant::now();
+    let summary = write_dataset(
+        &cfg,
+        &args.out,
+        args.seed,
+        args.scenarios,
+        user.as_ref().map(|(m, l)| (m, l.as_str())),
+        &|| bar.inc(1),
+    )
+    .with_context(|| format!("writing dataset to {}", args.out.display()))?;
+    bar.finish_and_clear();
+    let secs = start.elapsed().as_secs_f64();
+    let n = summary.scenarios.max(1) as f64;
+    println!(
+        "wrote {} scenarios to {} in {secs:.2} s ({:.0} scenarios/s, {} threads)",
+        summary.scenarios,
+        args.out.display(),
+        summary.scenarios as f64 / secs.max(1e-9),
+        rayon::current_num_threads()
+    );
+    println!(
+        "focal agents: {:.1}% leave on a non-straight branch, {:.1}% turn > 20 deg, \
+         {:.1}% slow behind a leader, {:.1}% slow for a signal or yield",
+        100.0 * summary.focal_branch as f64 / n,
+        100.0 * summary.focal_turn as f64 / n,
+        100.0 * summary.focal_decel_leader as f64 / n,
+        100.0 * summary.focal_decel_signal as f64 / n
+    );
+    Ok(())
 }

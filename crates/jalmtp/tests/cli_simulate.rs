@@ -1,0 +1,76 @@
+//! End-to-end `jalmtp simulate`: writes the AV2 layout, reproducible, bad input is an error.
+
+use std::process::Command;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_jalmtp"))
+}
+
+#[test]
+fn simulate_writes_av2_layout() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = bin()
+        .args(["simulate", "--out"])
+        .arg(dir.path())
+        .args([
+            "--scenarios",
+            "3",
+            "--seed",
+            "4",
+            "--obs",
+            "20",
+            "--fut",
+            "30",
+            "--quiet",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("wrote 3 scenarios"), "{text}");
+    let id = "sim-4-0000002";
+    assert!(
+        dir.path()
+            .join(id)
+            .join(format!("scenario_{id}.parquet"))
+            .is_file()
+    );
+    assert!(
+        dir.path()
+            .join(id)
+            .join(format!("log_map_archive_{id}.json"))
+            .is_file()
+    );
+    assert!(dir.path().join("simulate_config.json").is_file());
+}
+
+#[test]
+fn simulate_rejects_bad_config() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("c.json");
+    std::fs::write(&cfg, r#"{"map": {"lanes_per_direction": [1, 9]}}"#).unwrap();
+    let out = bin()
+        .args(["simulate", "--out"])
+        .arg(dir.path().join("o"))
+        .arg("--config")
+        .arg(&cfg)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("lanes_per_direction"), "{err}");
+    std::fs::write(&cfg, "{not json").unwrap();
+    let out = bin()
+        .args(["simulate", "--out"])
+        .arg(dir.path().join("o"))
+        .arg("--config")
+        .arg(&cfg)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("c.json"));
+}
