@@ -1,0 +1,413 @@
+//! Checkpoints: a folder holding `model.safetensors` (weights, burn-store), `optimizer.bpk`
+//! (Adam moments and step counts, burn's burnpack optimizer record), `state.json` (epoch, step,
+//! shuffle seed, best metric) and `config.json` (the run config, so the folder is
+//! self-contained).
+//!
+//! Writes are atomic at two levels: every file is written to a temporary file in the same
+//! folder, fsynced and renamed; the whole checkpoint is staged in a sibling folder and swapped
+//! in by renames, so a crash leaves either the old or the new checkpoint, never a mix.
+//!
+//! Optimizer state is keyed by burn `ParamId`s, which are random at init. [`stable_param_ids`]
+//! renumbers a model's parameters in visiting order, so a model rebuilt from its config on
+//! resume has the ids its optimizer record refers to.
+
+use std::fs;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use burn::module::{Module, ModuleMapper, Param, ParamId};
+use burn::optim::ModuleOptimizer;
+use burn::store::{ModuleSnapshot, SafetensorsStore};
+use burn::tensor::{Bytes, Tensor};
+
+use super::error::{Result, TrainError};
+
+/// Weights file name inside a checkpoint folder.
+pub const CHECKPOINT_MODEL: &str = "model.safetensors";
+/// Optimizer state file name inside a checkpoint folder.
+pub const CHECKPOINT_OPTIMIZER: &str = "optimizer.bpk";
+/// Training state file name inside a checkpoint folder.
+pub const CHECKPOINT_STATE: &str = "state.json";
+/// Run config file name (in the run folder and in every checkpoint folder).
+pub const CHECKPOINT_CONFIG: &str = "config.json";
+
+/// Where training stands; saved as `state.json`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct TrainState {
+    /// Layout version of this file.
+    pub format_version: u32,
+    /// Epochs completed.
+    pub epoch: usize,
+    /// Batches completed in the epoch in progress (0 at an epoch boundary); a resume skips
+    /// them in the same shuffled order.
+    pub batch_in_epoch: usize,
+    /// Optimizer steps taken in total.
+    pub step: u64,
+    /// Seed of every epoch's shuffle (the shuffle of epoch e is a pure function of it and e,
+    /// so no live RNG state needs saving).
+    pub shuffle_seed: u64,
+    /// Best validation minFDE6 so far.
+    pub best_val_min_fde6: Option<f64>,
+    /// Epoch of the best validation minFDE6.
+    pub best_epoch: Option<usize>,
+    /// Training seconds spent so far (all sessions).
+    pub seconds: f64,
+}
+
+impl TrainState {
+    /// Current layout version.
+    pub const FORMAT_VERSION: u32 = 1;
+
+    /// The state before the first step.
+    pub fn new(shuffle_seed: u64) -> Self {
+        TrainState {
+            format_version: Self::FORMAT_VERSION,
+            epoch: 0,
+            batch_in_epoch: 0,
+            step: 0,
+            shuffle_seed,
+            best_val_min_fde6: None,
+            best_epoch: None,
+            seconds: 0.0,
+        }
+    }
+}
+
+/// The files of one checkpoint folder.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Checkpoint {
+    /// The folder.
+    pub dir: PathBuf,
+}
+
+impl Checkpoint {
+    /// A checkpoint at `dir` (nothing is read).
+    pub fn new(dir: impl Into<PathBuf>) -> Self {
+        Checkpoint { dir: dir.into() }
+    }
+
+    /// Weights file.
+    pub fn model_path(&self) -> PathBuf {
+        self.dir.join(CHECKPOINT_MODEL)
+    }
+
+    /// Optimizer state file.
+    pub fn optimizer_path(&self) -> PathBuf {
+        self.dir.join(CHECKPOINT_OPTIMIZER)
+    }
+
+    /// Training state file.
+    pub fn state_path(&self) -> PathBuf {
+        self.dir.join(CHECKPOINT_STATE)
+    }
+
+    /// Run config file.
+    pub fn config_path(&self) -> PathBuf {
+        self.dir.join(CHECKPOINT_CONFIG)
+    }
+
+    /// The folder to read: `dir` itself, or the previous copy left by a swap interrupted by a
+    /// crash.
+    pub fn resolve(&self) -> Option<Checkpoint> {
+        if self.dir.is_dir() {
+            return Some(self.clone());
+        }
+        let old = sibling(&self.dir, "old");
+        old.is_dir().then(|| Checkpoint::new(old))
+    }
+
+    /// Reads the optimizer state into `optim` (built from the same config).
+    pub fn load_optimizer(&self, optim: ModuleOptimizer) -> Result<ModuleOptimizer> {
+        let path = self.optimizer_path();
+        let bytes = fs::read(&path).map_err(|e| TrainError::io(&path, e))?;
+        optim
+            .from_bytes(Bytes::from_bytes_vec(bytes))
+            .map_err(|e| TrainError::checkpoint(&path, format!("corrupt optimizer state: {e}")))
+    }
+}
+
+/// `.NAME.SUFFIX` beside `dir`.
+fn sibling(dir: &Path, suffix: &str) -> PathBuf {
+    let name = dir
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "checkpoint".into());
+    dir.with_file_name(format!(".{name}.{suffix}"))
+}
+
+fn fsync_dir(dir: &Path) -> Result<()> {
+    // Directory fsync makes the renames durable; it is a no-op error on some filesystems,
+    // which is harmless, so only opening failures are reported.
+    let f = fs::File::open(dir).map_err(|e| TrainError::io(dir, e))?;
+    let _ = f.sync_all();
+    Ok(())
+}
+
+/// Writes `bytes` to `path` atomically: a temporary file in the same folder, fsync, rename,
+/// fsync of the folder.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = dir.join(format!(".{name}.tmp"));
+    {
+        let mut f = fs::File::create(&tmp).map_err(|e| TrainError::io(&tmp, e))?;
+        f.write_all(bytes).map_err(|e| TrainError::io(&tmp, e))?;
+        f.sync_all().map_err(|e| TrainError::io(&tmp, e))?;
+    }
+    fs::rename(&tmp, path).map_err(|e| TrainError::io(path, e))?;
+    fsync_dir(&dir)
+}
+
+/// Serialises the weights of `model` as safetensors bytes.
+pub fn model_to_safetensors<M: Module>(model: &M) -> Result<Vec<u8>> {
+    // One metadata key only: burn's default metadata is a HashMap whose order varies between
+    // runs, which would make identical weights give different bytes.
+    let mut store = SafetensorsStore::from_bytes(None)
+        .clear_metadata()
+        .metadata("producer", "jalmtp");
+    model
+        .save_into(&mut store)
+        .map_err(|e| TrainError::checkpoint("<memory>", format!("cannot serialise weights: {e}")))?;
+    store
+        .get_bytes()
+        .map_err(|e| TrainError::checkpoint("<memory>", format!("cannot serialise weights: {e}")))
+}
+
+/// Loads safetensors weights from `path` into `model`, which must have been built from the
+/// config that produced them: a truncated or corrupt file, a missing or unexpected tensor and
+/// a shape mismatch are errors naming the tensors.
+pub fn load_model_weights<M: Module>(mut model: M, path: &Path) -> Result<M> {
+    let bytes = fs::read(path).map_err(|e| TrainError::io(path, e))?;
+    let mut store = SafetensorsStore::from_bytes(Some(bytes))
+        .validate(false)
+        .allow_partial(true);
+    let res = model.load_from(&mut store).map_err(|e| {
+        TrainError::checkpoint(
+            path,
+            format!("not a readable safetensors file (truncated or corrupt?): {e}"),
+        )
+    })?;
+    let mut problems = Vec::new();
+    for e in &res.errors {
+        problems.push(e.to_string());
+    }
+    if !res.missing.is_empty() {
+        let names: Vec<&str> = res.missing.iter().map(|(p, _)| p.as_str()).collect();
+        problems.push(format!("missing tensors: {}", names.join(", ")));
+    }
+    if !res.unused.is_empty() {
+        problems.push(format!("unexpected tensors: {}", res.unused.join(", ")));
+    }
+    if !problems.is_empty() {
+        return Err(TrainError::checkpoint(
+            path,
+            format!(
+                "weights do not fit the model config (config.json and weights from different runs?): {}",
+                problems.join("; ")
+            ),
+        ));
+    }
+    Ok(model)
+}
+
+/// Reads and checks `state.json` of a checkpoint.
+pub fn load_checkpoint_state(ckpt: &Checkpoint) -> Result<TrainState> {
+    let path = ckpt.state_path();
+    let text = fs::read_to_string(&path).map_err(|e| TrainError::io(&path, e))?;
+    let state: TrainState =
+        serde_json::from_str(&text).map_err(|source| TrainError::Json { path: path.clone(), source })?;
+    if state.format_version != TrainState::FORMAT_VERSION {
+        return Err(TrainError::checkpoint(
+            &path,
+            format!(
+                "state format_version {} is not supported (expected {})",
+                state.format_version,
+                TrainState::FORMAT_VERSION
+            ),
+        ));
+    }
+    Ok(state)
+}
+
+/// Writes a complete checkpoint folder at `dir` atomically (see the module docs).
+pub fn save_checkpoint<M: Module>(
+    dir: &Path,
+    model: &M,
+    optim: &ModuleOptimizer,
+    state: &TrainState,
+    config_json: &str,
+) -> Result<()> {
+    let staging = sibling(dir, "tmp");
+    let old = sibling(dir, "old");
+    if staging.exists() {
+        fs::remove_dir_all(&staging).map_err(|e| TrainError::io(&staging, e))?;
+    }
+    fs::create_dir_all(&staging).map_err(|e| TrainError::io(&staging, e))?;
+    let weights = model_to_safetensors(model)?;
+    write_atomic(&staging.join(CHECKPOINT_MODEL), &weights)?;
+    let opt = optim.into_bytes().map_err(|e| {
+        TrainError::checkpoint(dir, format!("cannot serialise optimizer state: {e}"))
+    })?;
+    write_atomic(&staging.join(CHECKPOINT_OPTIMIZER), &opt)?;
+    write_atomic(&staging.join(CHECKPOINT_CONFIG), config_json.as_bytes())?;
+    let state_json = serde_json::to_string_pretty(state).map_err(|source| TrainError::Json {
+        path: staging.join(CHECKPOINT_STATE),
+        source,
+    })?;
+    write_atomic(&staging.join(CHECKPOINT_STATE), state_json.as_bytes())?;
+    // Swap: dir -> .dir.old, staging -> dir, drop old. A crash between the two renames leaves
+    // .dir.old, which Checkpoint::resolve falls back to.
+    if old.exists() {
+        fs::remove_dir_all(&old).map_err(|e| TrainError::io(&old, e))?;
+    }
+    if dir.exists() {
+        fs::rename(dir, &old).map_err(|e| TrainError::io(dir, e))?;
+    }
+    fs::rename(&staging, dir).map_err(|e| TrainError::io(dir, e))?;
+    if let Some(parent) = dir.parent().filter(|p| !p.as_os_str().is_empty()) {
+        fsync_dir(parent)?;
+    }
+    if old.exists() {
+        fs::remove_dir_all(&old).map_err(|e| TrainError::io(&old, e))?;
+    }
+    Ok(())
+}
+
+/// Renumbers every parameter of `model` 1, 2, 3, ... in visiting order, so that two models
+/// built from the same config have the same parameter ids (the optimizer record's keys).
+pub fn stable_param_ids<M: Module>(model: M) -> M {
+    struct Renumber(u64);
+    impl ModuleMapper for Renumber {
+        fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
+            let (_, tensor, mapper) = param.consume();
+            self.0 += 1;
+            Param::from_mapped_value(ParamId::from(self.0), tensor, mapper)
+        }
+    }
+    model.map(&mut Renumber(0))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use burn::module::Module;
+    use burn::nn::{Linear, LinearConfig};
+    use burn::optim::{AdamConfig, GradientsParams};
+    use burn::tensor::{Device, TensorData};
+
+    #[derive(Module, Debug)]
+    struct Two {
+        a: Linear,
+        b: Linear,
+    }
+
+    fn two(device: &Device, out: usize) -> Two {
+        stable_param_ids(Two {
+            a: LinearConfig::new(3, 4).init(device),
+            b: LinearConfig::new(4, out).init(device),
+        })
+    }
+
+    fn weights(m: &Two) -> Vec<f32> {
+        let mut v: Vec<f32> = m.a.weight.val().into_data().try_to_vec::<f32>().unwrap();
+        v.extend(m.b.weight.val().into_data().try_to_vec::<f32>().unwrap());
+        v
+    }
+
+    #[test]
+    fn atomic_write_replaces_content_and_leaves_no_temp() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("f.json");
+        write_atomic(&p, b"one").unwrap();
+        write_atomic(&p, b"two").unwrap();
+        assert_eq!(fs::read(&p).unwrap(), b"two");
+        let names: Vec<_> = fs::read_dir(dir.path()).unwrap().collect();
+        assert_eq!(names.len(), 1);
+    }
+
+    #[test]
+    fn checkpoint_round_trips_weights_and_optimizer_exactly() {
+        let device = Device::flex().autodiff();
+        let dir = tempfile::tempdir().unwrap();
+        let ck = dir.path().join("last");
+        let mut model = two(&device, 2);
+        let mut optim = AdamConfig::new().init();
+        let x = Tensor::<2>::from_data(TensorData::new(vec![1.0f32, -2.0, 0.5], [1, 3]), &device);
+        let grads_of = |m: &Two| {
+            GradientsParams::from_grads(m.b.forward(m.a.forward(x.clone())).sum().backward(), m)
+        };
+        for _ in 0..3 {
+            let g = grads_of(&model);
+            model = optim.step(1e-2, model, g);
+        }
+        let state = TrainState::new(7);
+        save_checkpoint(&ck, &model, &optim, &state, "{}").unwrap();
+        // Saving twice swaps cleanly.
+        save_checkpoint(&ck, &model, &optim, &state, "{}").unwrap();
+        let c = Checkpoint::new(&ck);
+        assert_eq!(load_checkpoint_state(&c).unwrap(), state);
+        // A fresh model (other random init, same stable ids) + loaded weights and optimizer.
+        let fresh = load_model_weights(two(&device, 2), &c.model_path()).unwrap();
+        assert_eq!(weights(&fresh), weights(&model));
+        let mut optim2 = c.load_optimizer(AdamConfig::new().init()).unwrap();
+        let a = optim.step(1e-2, model.clone(), grads_of(&model));
+        let b = optim2.step(1e-2, fresh.clone(), grads_of(&fresh));
+        assert_eq!(weights(&a), weights(&b));
+        // Without the stored moments the step differs: the test can fail.
+        let mut optim3 = AdamConfig::new().init();
+        let c3 = optim3.step(1e-2, fresh.clone(), grads_of(&fresh));
+        assert_ne!(weights(&a), weights(&c3));
+    }
+
+    #[test]
+    fn truncated_and_mismatched_weights_are_clear_errors() {
+        let device = Device::flex();
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join(CHECKPOINT_MODEL);
+        let bytes = model_to_safetensors(&two(&device, 2)).unwrap();
+        fs::write(&p, &bytes[..bytes.len() / 2]).unwrap();
+        let e = load_model_weights(two(&device, 2), &p).unwrap_err().to_string();
+        assert!(e.contains("truncated or corrupt"), "{e}");
+        fs::write(&p, b"not a safetensors file at all").unwrap();
+        let e = load_model_weights(two(&device, 2), &p).unwrap_err().to_string();
+        assert!(e.contains("truncated or corrupt"), "{e}");
+        fs::write(&p, &bytes).unwrap();
+        let e = load_model_weights(two(&device, 5), &p).unwrap_err().to_string();
+        assert!(e.contains("do not fit") && e.contains("b.weight"), "{e}");
+        let e = load_model_weights(two(&device, 2), &dir.path().join("nope"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("nope"), "{e}");
+    }
+
+    #[test]
+    fn corrupt_optimizer_and_state_are_clear_errors() {
+        let dir = tempfile::tempdir().unwrap();
+        let c = Checkpoint::new(dir.path());
+        fs::write(c.optimizer_path(), b"garbage").unwrap();
+        let e = match c.load_optimizer(AdamConfig::new().init()) {
+            Ok(_) => panic!("garbage optimizer state loaded"),
+            Err(e) => e.to_string(),
+        };
+        assert!(e.contains("optimizer"), "{e}");
+        fs::write(c.state_path(), b"{\"epoch\": 1").unwrap();
+        let e = load_checkpoint_state(&c).unwrap_err().to_string();
+        assert!(e.contains("state.json") && e.contains("JSON"), "{e}");
+    }
+
+    #[test]
+    fn resolve_falls_back_to_interrupted_swap() {
+        let dir = tempfile::tempdir().unwrap();
+        let ck = dir.path().join("last");
+        assert!(Checkpoint::new(&ck).resolve().is_none());
+        fs::create_dir(dir.path().join(".last.old")).unwrap();
+        let r = Checkpoint::new(&ck).resolve().unwrap();
+        assert!(r.dir.ends_with(".last.old"));
+    }
+}

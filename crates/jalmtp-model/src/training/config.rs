@@ -1,0 +1,158 @@
+//! The training configuration and the run configuration saved as `RUN_DIR/config.json`.
+
+use super::schedule::LrSchedule;
+
+/// Hyper-parameters of a training run (MODEL.md "Training" defaults).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrainConfig {
+    /// Epoch budget (`None` with `minutes`: train until the time budget runs out).
+    pub epochs: Option<usize>,
+    /// Wall-clock budget in minutes (checked between steps); training stops at whichever of
+    /// `epochs` and `minutes` comes first.
+    pub minutes: Option<f64>,
+    /// Stop after this many optimizer steps in total (smoke tests, benchmarks); like the time
+    /// budget it may stop mid-epoch, and `--resume` continues from there.
+    pub max_steps: Option<u64>,
+    /// Scenarios per batch.
+    pub batch_size: usize,
+    /// Adam base learning rate.
+    pub lr: f64,
+    /// Adam beta 1.
+    pub beta1: f32,
+    /// Adam beta 2.
+    pub beta2: f32,
+    /// Adam epsilon (PyTorch's default 1e-8, not burn's 1e-5, so runs compare with the twin).
+    pub epsilon: f32,
+    /// Clip the global L2 norm of all gradients to this value (PyTorch `clip_grad_norm_`);
+    /// `None` disables clipping.
+    pub grad_clip_norm: Option<f32>,
+    /// Learning-rate schedule.
+    pub schedule: LrSchedule,
+    /// Seed of the model init and of every epoch's shuffle.
+    pub seed: u64,
+    /// Drop the last incomplete batch of an epoch (keeps the batch size constant).
+    pub drop_last: bool,
+    /// Validate every this many epochs (and at the end).
+    pub val_every_epochs: usize,
+    /// Use at most this many validation scenarios (the first ones, in index order).
+    pub max_val_scenarios: Option<usize>,
+    /// Use at most this many training scenarios (the first ones, before shuffling).
+    pub max_train_scenarios: Option<usize>,
+    /// Load and featurise the next batch on a thread while the current one trains.
+    pub prefetch: bool,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        TrainConfig {
+            epochs: Some(30),
+            minutes: None,
+            max_steps: None,
+            batch_size: 32,
+            lr: 1e-3,
+            beta1: 0.9,
+            beta2: 0.999,
+            epsilon: 1e-8,
+            grad_clip_norm: Some(5.0),
+            schedule: LrSchedule::default(),
+            seed: 0,
+            drop_last: false,
+            val_every_epochs: 1,
+            max_val_scenarios: None,
+            max_train_scenarios: None,
+            prefetch: true,
+        }
+    }
+}
+
+impl TrainConfig {
+    /// Checks the values, naming the offending field.
+    pub fn validate(&self) -> Result<(), String> {
+        if self.epochs.is_none() && self.minutes.is_none() {
+            return Err("set epochs or minutes (a run needs a budget)".into());
+        }
+        if self.epochs == Some(0) {
+            return Err("epochs must be >= 1".into());
+        }
+        if let Some(m) = self.minutes
+            && !(m.is_finite() && m > 0.0)
+        {
+            return Err(format!("minutes must be > 0, got {m}"));
+        }
+        if self.batch_size == 0 {
+            return Err("batch_size must be >= 1".into());
+        }
+        if !(self.lr.is_finite() && self.lr > 0.0) {
+            return Err(format!("lr must be > 0, got {}", self.lr));
+        }
+        if !(0.0..1.0).contains(&self.beta1) || !(0.0..1.0).contains(&self.beta2) {
+            return Err("beta1 and beta2 must be in [0, 1)".into());
+        }
+        if !(self.epsilon.is_finite() && self.epsilon > 0.0) {
+            return Err(format!("epsilon must be > 0, got {}", self.epsilon));
+        }
+        if let Some(c) = self.grad_clip_norm
+            && !(c.is_finite() && c > 0.0)
+        {
+            return Err(format!("grad_clip_norm must be > 0, got {c}"));
+        }
+        if self.val_every_epochs == 0 {
+            return Err("val_every_epochs must be >= 1".into());
+        }
+        self.schedule.validate(self.epochs)
+    }
+}
+
+/// Everything that made a run, saved as `config.json` beside the weights: the model config,
+/// the feature config and the training config (one serde struct, so a checkpoint can always
+/// be reloaded with the config that produced it).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct RunConfig<M> {
+    /// Network configuration.
+    pub model: M,
+    /// Feature extraction configuration.
+    pub features: jalmtp_data::features::FeatureConfig,
+    /// Training hyper-parameters.
+    pub training: TrainConfig,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid_and_match_model_md() {
+        let c = TrainConfig::default();
+        assert!(c.validate().is_ok());
+        assert_eq!(c.batch_size, 32);
+        assert_eq!(c.lr, 1e-3);
+        assert_eq!(c.grad_clip_norm, Some(5.0));
+    }
+
+    #[test]
+    fn invalid_values_are_named() {
+        let mut c = TrainConfig {
+            batch_size: 0,
+            ..TrainConfig::default()
+        };
+        assert!(c.validate().unwrap_err().contains("batch_size"));
+        c.batch_size = 4;
+        c.epochs = None;
+        assert!(c.validate().unwrap_err().contains("budget"));
+        c.minutes = Some(-1.0);
+        assert!(c.validate().unwrap_err().contains("minutes"));
+        c.minutes = Some(1.0);
+        c.lr = f64::NAN;
+        assert!(c.validate().unwrap_err().contains("lr"));
+    }
+
+    #[test]
+    fn unknown_fields_are_rejected() {
+        let e = serde_json::from_str::<TrainConfig>(r#"{"batch_sise": 3}"#).unwrap_err();
+        assert!(e.to_string().contains("batch_sise"));
+        let c: TrainConfig = serde_json::from_str(r#"{"batch_size": 3}"#).unwrap();
+        assert_eq!(c.batch_size, 3);
+        assert_eq!(c.lr, 1e-3);
+    }
+}

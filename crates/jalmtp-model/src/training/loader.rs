@@ -1,0 +1,291 @@
+//! A streaming batch loader: a seeded shuffle of indices per epoch, each batch's items loaded
+//! and featurised in parallel (rayon), the next batch prepared on a thread while the current
+//! one trains. Only the batch in training and the one being prepared are in memory, whatever
+//! the dataset's size.
+
+use std::sync::Arc;
+use std::sync::mpsc;
+
+use rand::SeedableRng;
+use rand::seq::SliceRandom;
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+
+/// Random access to training items (scenarios, feature records, ...).
+pub trait ItemSource: Send + Sync + 'static {
+    /// One loaded item.
+    type Item: Send + 'static;
+    /// Number of items.
+    fn len(&self) -> usize;
+    /// Whether there are none.
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// Loads item `index` (`index < len()`); an error message names the item and the cause.
+    fn get(&self, index: usize) -> Result<Self::Item, String>;
+}
+
+/// The permutation of `0..n` used in epoch `epoch` (0-based): a pure function of
+/// `(seed, epoch)`, so a resumed run sees the same order without saving RNG state.
+pub fn epoch_permutation(seed: u64, epoch: usize, n: usize) -> Vec<usize> {
+    // Mix the epoch into the seed (splitmix64 constant) so consecutive epochs are unrelated.
+    let mixed = seed ^ (epoch as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    let mut rng = ChaCha8Rng::seed_from_u64(mixed);
+    let mut idx: Vec<usize> = (0..n).collect();
+    idx.shuffle(&mut rng);
+    idx
+}
+
+/// A batch with the indices it was made of and the items that could not be loaded.
+#[derive(Debug)]
+pub struct LoadedBatch<B> {
+    /// Position of the batch in its epoch (0-based).
+    pub position: usize,
+    /// The collated batch; `None` when no item of it could be loaded.
+    pub batch: Option<B>,
+    /// Number of items in `batch`.
+    pub size: usize,
+    /// Items skipped: (index, reason).
+    pub skipped: Vec<(usize, String)>,
+}
+
+type Collate<I, B> = dyn Fn(Vec<I>) -> Result<B, String> + Send + Sync;
+
+/// Turns an [`ItemSource`] into batches.
+pub struct BatchLoader<S: ItemSource, B> {
+    source: Arc<S>,
+    collate: Arc<Collate<S::Item, B>>,
+    batch_size: usize,
+    drop_last: bool,
+    limit: Option<usize>,
+}
+
+impl<S: ItemSource, B: Send + 'static> BatchLoader<S, B> {
+    /// A loader of `batch_size` items per batch, collated by `collate`.
+    pub fn new(
+        source: S,
+        batch_size: usize,
+        collate: impl Fn(Vec<S::Item>) -> Result<B, String> + Send + Sync + 'static,
+    ) -> Self {
+        BatchLoader {
+            source: Arc::new(source),
+            collate: Arc::new(collate),
+            batch_size: batch_size.max(1),
+            drop_last: false,
+            limit: None,
+        }
+    }
+
+    /// Drops the last incomplete batch of each epoch.
+    pub fn drop_last(mut self, drop_last: bool) -> Self {
+        self.drop_last = drop_last;
+        self
+    }
+
+    /// Uses only the first `limit` items.
+    pub fn limit(mut self, limit: Option<usize>) -> Self {
+        self.limit = limit;
+        self
+    }
+
+    /// Number of items used.
+    pub fn len(&self) -> usize {
+        let n = self.source.len();
+        self.limit.map_or(n, |l| l.min(n))
+    }
+
+    /// Whether no item is used.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Batch size.
+    pub fn batch_size(&self) -> usize {
+        self.batch_size
+    }
+
+    /// Batches per epoch.
+    pub fn batches_per_epoch(&self) -> usize {
+        if self.drop_last {
+            self.len() / self.batch_size
+        } else {
+            self.len().div_ceil(self.batch_size)
+        }
+    }
+
+    fn chunks(&self, order: Vec<usize>) -> Vec<Vec<usize>> {
+        let mut chunks: Vec<Vec<usize>> = order
+            .chunks(self.batch_size)
+            .map(|c| c.to_vec())
+            .collect();
+        if self.drop_last && chunks.last().is_some_and(|c| c.len() < self.batch_size) {
+            chunks.pop();
+        }
+        chunks
+    }
+
+    /// The batches of `order` (indices into the source), starting at batch `skip`. With
+    /// `prefetch`, the next batch is prepared on a thread while the caller works on the
+    /// current one; dropping the iterator stops the thread.
+    pub fn batches(
+        &self,
+        order: Vec<usize>,
+        skip: usize,
+        prefetch: bool,
+    ) -> Box<dyn Iterator<Item = LoadedBatch<B>> + Send> {
+        let chunks: Vec<(usize, Vec<usize>)> =
+            self.chunks(order).into_iter().enumerate().skip(skip).collect();
+        let source = Arc::clone(&self.source);
+        let collate = Arc::clone(&self.collate);
+        let make = move |(position, idx): (usize, Vec<usize>)| {
+            load_batch(&*source, &*collate, position, &idx)
+        };
+        if !prefetch {
+            return Box::new(chunks.into_iter().map(make));
+        }
+        // A bounded channel of 1: at most one batch waits while one trains.
+        let (tx, rx) = mpsc::sync_channel(1);
+        std::thread::spawn(move || {
+            for c in chunks {
+                if tx.send(make(c)).is_err() {
+                    break;
+                }
+            }
+        });
+        Box::new(rx.into_iter())
+    }
+
+    /// The batches of one epoch in index order (validation).
+    pub fn sequential(&self, prefetch: bool) -> Box<dyn Iterator<Item = LoadedBatch<B>> + Send> {
+        self.batches((0..self.len()).collect(), 0, prefetch)
+    }
+
+    /// The batches of training epoch `epoch` (0-based) for `seed`, from batch `skip` on.
+    pub fn epoch(
+        &self,
+        seed: u64,
+        epoch: usize,
+        skip: usize,
+        prefetch: bool,
+    ) -> Box<dyn Iterator<Item = LoadedBatch<B>> + Send> {
+        let n = self.len();
+        // The permutation is over the used prefix 0..n; indices map to source indices as is.
+        self.batches(epoch_permutation(seed, epoch, n), skip, prefetch)
+    }
+}
+
+fn load_batch<S: ItemSource, B>(
+    source: &S,
+    collate: &Collate<S::Item, B>,
+    position: usize,
+    idx: &[usize],
+) -> LoadedBatch<B> {
+    let loaded: Vec<(usize, Result<S::Item, String>)> =
+        idx.par_iter().map(|&i| (i, source.get(i))).collect();
+    let mut items = Vec::with_capacity(idx.len());
+    let mut skipped = Vec::new();
+    for (i, r) in loaded {
+        match r {
+            Ok(item) => items.push(item),
+            Err(e) => skipped.push((i, e)),
+        }
+    }
+    let size = items.len();
+    if items.is_empty() {
+        return LoadedBatch {
+            position,
+            batch: None,
+            size: 0,
+            skipped,
+        };
+    }
+    match collate(items) {
+        Ok(b) => LoadedBatch {
+            position,
+            batch: Some(b),
+            size,
+            skipped,
+        },
+        Err(e) => {
+            // A batch that cannot be collated is skipped as a whole, every index named.
+            skipped.extend(idx.iter().map(|&i| (i, format!("batch collation failed: {e}"))));
+            LoadedBatch {
+                position,
+                batch: None,
+                size: 0,
+                skipped,
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    struct Numbers(usize);
+    impl ItemSource for Numbers {
+        type Item = usize;
+        fn len(&self) -> usize {
+            self.0
+        }
+        fn get(&self, i: usize) -> Result<usize, String> {
+            if i == 3 { Err("item 3 is bad".into()) } else { Ok(i) }
+        }
+    }
+
+    #[test]
+    fn permutation_is_seeded_and_differs_per_epoch() {
+        let a = epoch_permutation(1, 0, 50);
+        assert_eq!(a, epoch_permutation(1, 0, 50));
+        assert_ne!(a, epoch_permutation(1, 1, 50));
+        assert_ne!(a, epoch_permutation(2, 0, 50));
+        let mut s = a.clone();
+        s.sort();
+        assert_eq!(s, (0..50).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn batches_cover_the_epoch_skip_bad_items_and_resume_mid_epoch() {
+        let l = BatchLoader::new(Numbers(10), 4, Ok::<Vec<usize>, String>);
+        assert_eq!(l.batches_per_epoch(), 3);
+        for prefetch in [false, true] {
+            let all: Vec<_> = l.epoch(5, 2, 0, prefetch).collect();
+            assert_eq!(all.len(), 3);
+            let mut seen: Vec<usize> = all
+                .iter()
+                .flat_map(|b| b.batch.clone().unwrap_or_default())
+                .collect();
+            let skipped: Vec<usize> = all.iter().flat_map(|b| b.skipped.iter().map(|s| s.0)).collect();
+            assert_eq!(skipped, vec![3]);
+            seen.sort();
+            assert_eq!(seen, vec![0, 1, 2, 4, 5, 6, 7, 8, 9]);
+            // Resuming at batch 1 yields the same later batches.
+            let rest: Vec<_> = l.epoch(5, 2, 1, prefetch).collect();
+            assert_eq!(rest.len(), 2);
+            assert_eq!(rest[0].position, 1);
+            assert_eq!(rest[0].batch, all[1].batch);
+            assert_eq!(rest[1].batch, all[2].batch);
+        }
+    }
+
+    #[test]
+    fn drop_last_and_limit() {
+        let l = BatchLoader::new(Numbers(10), 4, Ok::<Vec<usize>, String>)
+            .drop_last(true)
+            .limit(Some(9));
+        assert_eq!(l.len(), 9);
+        assert_eq!(l.batches_per_epoch(), 2);
+        let seq: Vec<_> = l.sequential(false).collect();
+        assert_eq!(seq.len(), 2);
+        assert_eq!(seq[0].batch, Some(vec![0, 1, 2]));
+    }
+
+    #[test]
+    fn collation_failure_skips_the_batch() {
+        let l = BatchLoader::new(Numbers(4), 4, |_: Vec<usize>| Err::<(), _>("shapes differ".to_string()));
+        let b: Vec<_> = l.sequential(true).collect();
+        assert!(b[0].batch.is_none());
+        assert!(b[0].skipped.iter().any(|s| s.1.contains("shapes differ")));
+    }
+}

@@ -1,0 +1,275 @@
+//! Loop, checkpoint and resume tests on a tiny network of their own (an MLP from a
+//! constant-velocity history to its future), independent of JAL-MTP.
+
+use std::fs;
+use std::path::Path;
+
+use burn::module::Module;
+use burn::nn::{Linear, LinearConfig, Relu};
+use burn::tensor::{Device, Tensor, TensorData};
+
+use super::*;
+
+const TP: usize = 4;
+const TF: usize = 3;
+
+#[derive(Module, Debug)]
+struct Mlp {
+    a: Linear,
+    b: Linear,
+    act: Relu,
+}
+
+struct Toy;
+
+/// Item: (history [TP*2], future [TF*2]).
+type Item = (Vec<f32>, Vec<f32>);
+/// Batch: (B, histories, futures).
+type Batch = (usize, Vec<f32>, Vec<f32>);
+
+struct ToySource(usize);
+
+impl ItemSource for ToySource {
+    type Item = Item;
+    fn len(&self) -> usize {
+        self.0
+    }
+    fn get(&self, i: usize) -> std::result::Result<Item, String> {
+        // Velocity from the index, deterministic.
+        let vx = 0.5 + (i % 7) as f32 * 0.3;
+        let vy = ((i % 5) as f32 - 2.0) * 0.2;
+        let h = (0..TP)
+            .flat_map(|t| {
+                let s = t as f32 - (TP - 1) as f32;
+                [vx * s, vy * s]
+            })
+            .collect();
+        let f = (1..=TF).flat_map(|t| [vx * t as f32, vy * t as f32]).collect();
+        Ok((h, f))
+    }
+}
+
+fn collate(items: Vec<Item>) -> std::result::Result<Batch, String> {
+    let b = items.len();
+    let (h, f): (Vec<Vec<f32>>, Vec<Vec<f32>>) = items.into_iter().unzip();
+    Ok((b, h.concat(), f.concat()))
+}
+
+impl Toy {
+    fn forward(&self, m: &Mlp, b: &Batch, device: &Device) -> (Tensor<2>, Tensor<2>) {
+        let x = Tensor::<2>::from_data(TensorData::new(b.1.clone(), [b.0, TP * 2]), device);
+        let y = Tensor::<2>::from_data(TensorData::new(b.2.clone(), [b.0, TF * 2]), device);
+        (m.b.forward(m.act.forward(m.a.forward(x))), y)
+    }
+}
+
+impl Task for Toy {
+    type Model = Mlp;
+    type Batch = Batch;
+    fn init_model(&self, device: &Device) -> Mlp {
+        Mlp {
+            a: LinearConfig::new(TP * 2, 16).init(device),
+            b: LinearConfig::new(16, TF * 2).init(device),
+            act: Relu::new(),
+        }
+    }
+    fn loss(&self, m: &Mlp, b: &Batch) -> Result<LossParts> {
+        let device = m.a.weight.val().device();
+        let (p, y) = self.forward(m, b, &device);
+        let total = (p - y).abs().mean();
+        let reg = total.clone().into_scalar::<f64>();
+        Ok(LossParts {
+            total,
+            reg: Some(reg),
+            lane: None,
+            traj: None,
+            wp: None,
+        })
+    }
+    fn predict(&self, m: &Mlp, b: &Batch) -> Result<TopK> {
+        let device = m.a.weight.val().device();
+        let (p, _) = self.forward(m, b, &device);
+        Ok(TopK {
+            batch_size: b.0,
+            k: 1,
+            horizon: TF,
+            trajectories: p.into_data().try_to_vec::<f32>().unwrap(),
+            probabilities: vec![1.0; b.0],
+            future: b.2.clone(),
+            future_mask: vec![1.0; b.0 * TF],
+        })
+    }
+}
+
+fn cfg(epochs: usize) -> TrainConfig {
+    TrainConfig {
+        epochs: Some(epochs),
+        batch_size: 8,
+        lr: 1e-2,
+        seed: 3,
+        schedule: LrSchedule::Step {
+            every_epochs: 1.0,
+            gamma: 0.5,
+        },
+        ..TrainConfig::default()
+    }
+}
+
+fn trainer(cfg: TrainConfig, dir: &Path) -> Trainer<Toy> {
+    Trainer::new(Toy, cfg, RunDir::new(dir), "{\"toy\":true}".into(), Device::flex())
+}
+
+fn loaders() -> (BatchLoader<ToySource, Batch>, BatchLoader<ToySource, Batch>) {
+    (
+        BatchLoader::new(ToySource(37), 8, collate),
+        BatchLoader::new(ToySource(10), 8, collate),
+    )
+}
+
+fn final_weights(dir: &Path) -> Vec<u8> {
+    fs::read(RunDir::new(dir).last().model_path()).unwrap()
+}
+
+#[test]
+fn two_epochs_equal_one_epoch_resume_one_epoch_bit_for_bit() {
+    let (tr, va) = loaders();
+    let straight = tempfile::tempdir().unwrap();
+    let out = trainer(cfg(2), straight.path()).fit(&tr, &va, false, &mut ()).unwrap();
+    assert_eq!(out.state.epoch, 2);
+    assert_eq!(out.state.step, 10);
+
+    let split = tempfile::tempdir().unwrap();
+    trainer(cfg(1), split.path()).fit(&tr, &va, false, &mut ()).unwrap();
+    let once = final_weights(split.path());
+    assert_ne!(once, final_weights(straight.path()), "one epoch must differ from two");
+    let out2 = trainer(cfg(2), split.path()).fit(&tr, &va, true, &mut ()).unwrap();
+    assert_eq!(out2.state.step, 10);
+    assert_eq!(final_weights(split.path()), final_weights(straight.path()));
+    // Optimizer state equal too: the same step from both restored optimizers gives the same
+    // weights (burnpack bytes are not compared: burn orders the record by a HashMap).
+    let step_from = |d: &Path| {
+        let run = RunDir::new(d);
+        let t = trainer(cfg(2), d);
+        let m = load_model_weights(t.fresh_model(), &run.last().model_path()).unwrap();
+        let mut o = run
+            .last()
+            .load_optimizer(burn::optim::AdamConfig::new().init())
+            .unwrap();
+        let (tr, _) = loaders();
+        let b = tr.sequential(false).next().unwrap().batch.unwrap();
+        let loss = Toy.loss(&m, &b).unwrap().total;
+        let g = burn::optim::GradientsParams::from_grads(loss.backward(), &m);
+        let m = o.step(1e-2, m, g);
+        model_to_safetensors(&m).unwrap()
+    };
+    assert_eq!(step_from(split.path()), step_from(straight.path()));
+    // The logs agree except for timings.
+    let strip = |d: &Path| {
+        RunDir::new(d)
+            .metrics()
+            .read()
+            .unwrap()
+            .into_iter()
+            .map(|r| (r.epoch, r.step, r.train_loss, r.lr, r.val_min_fde6))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(strip(split.path()), strip(straight.path()));
+}
+
+#[test]
+fn resume_mid_epoch_after_a_step_budget_is_exact() {
+    let (tr, va) = loaders();
+    let straight = tempfile::tempdir().unwrap();
+    trainer(cfg(2), straight.path()).fit(&tr, &va, false, &mut ()).unwrap();
+
+    let split = tempfile::tempdir().unwrap();
+    let mut c = cfg(2);
+    c.max_steps = Some(3);
+    let out = trainer(c, split.path()).fit(&tr, &va, false, &mut ()).unwrap();
+    assert!(out.stopped_by_time);
+    assert_eq!((out.state.epoch, out.state.batch_in_epoch, out.state.step), (0, 3, 3));
+    assert!(out.records[0].partial);
+    trainer(cfg(2), split.path()).fit(&tr, &va, true, &mut ()).unwrap();
+    assert_eq!(final_weights(split.path()), final_weights(straight.path()));
+}
+
+#[test]
+fn training_learns_and_writes_the_run_folder() {
+    let (tr, va) = loaders();
+    let dir = tempfile::tempdir().unwrap();
+    let mut c = cfg(6);
+    c.schedule = LrSchedule::Constant;
+    let out = trainer(c, dir.path()).fit(&tr, &va, false, &mut ()).unwrap();
+    let first = out.records.first().unwrap();
+    let last = out.records.last().unwrap();
+    assert!(last.train_loss < 0.5 * first.train_loss, "{first:?} {last:?}");
+    let run = RunDir::new(dir.path());
+    assert_eq!(fs::read_to_string(run.config_path()).unwrap(), "{\"toy\":true}");
+    assert!(run.last().config_path().exists());
+    let best = load_checkpoint_state(&run.best()).unwrap();
+    let best_fde = out
+        .records
+        .iter()
+        .filter_map(|r| r.val_min_fde6)
+        .fold(f64::INFINITY, f64::min);
+    assert_eq!(best.best_val_min_fde6, Some(best_fde));
+    let csv = fs::read_to_string(run.metrics().csv_path()).unwrap();
+    assert_eq!(csv.lines().next().unwrap(), METRICS_CSV_HEADER);
+    assert_eq!(csv.lines().count(), 7);
+    // No staging folders left behind.
+    let leftovers: Vec<_> = fs::read_dir(dir.path())
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().starts_with('.'))
+        .collect();
+    assert!(leftovers.is_empty());
+}
+
+#[test]
+fn refuses_to_overwrite_a_run_and_to_resume_nothing() {
+    let (tr, va) = loaders();
+    let dir = tempfile::tempdir().unwrap();
+    let e = trainer(cfg(1), dir.path())
+        .fit(&tr, &va, true, &mut ())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("nothing to resume"), "{e}");
+    trainer(cfg(1), dir.path()).fit(&tr, &va, false, &mut ()).unwrap();
+    let e = trainer(cfg(1), dir.path())
+        .fit(&tr, &va, false, &mut ())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("--resume"), "{e}");
+}
+
+#[test]
+fn resume_with_corrupt_checkpoint_is_a_clear_error() {
+    let (tr, va) = loaders();
+    let dir = tempfile::tempdir().unwrap();
+    trainer(cfg(1), dir.path()).fit(&tr, &va, false, &mut ()).unwrap();
+    let model = RunDir::new(dir.path()).last().model_path();
+    let bytes = fs::read(&model).unwrap();
+    fs::write(&model, &bytes[..bytes.len() - 10]).unwrap();
+    let e = trainer(cfg(2), dir.path())
+        .fit(&tr, &va, true, &mut ())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("model.safetensors") && e.contains("corrupt"), "{e}");
+}
+
+#[test]
+fn empty_training_set_and_bad_config_are_errors() {
+    let va = BatchLoader::new(ToySource(10), 8, collate);
+    let empty = BatchLoader::new(ToySource(0), 8, collate);
+    let dir = tempfile::tempdir().unwrap();
+    let e = trainer(cfg(1), dir.path())
+        .fit(&empty, &va, false, &mut ())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("no batch"), "{e}");
+    let mut c = cfg(1);
+    c.lr = -1.0;
+    let (tr, va) = loaders();
+    let e = trainer(c, dir.path()).fit(&tr, &va, false, &mut ()).unwrap_err().to_string();
+    assert!(e.contains("lr"), "{e}");
+}

@@ -1,0 +1,340 @@
+//! The training loop: Adam, global-norm clipping, LR schedule, validation each epoch, the
+//! metrics log, best/last checkpoints and exact resume.
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use burn::module::Module;
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::tensor::{Device, Tensor};
+
+use super::checkpoint::{
+    TrainState, load_checkpoint_state, load_model_weights, save_checkpoint, stable_param_ids,
+};
+use super::clip::clip_global_norm;
+use super::config::TrainConfig;
+use super::error::{Result, TrainError};
+use super::loader::{BatchLoader, ItemSource};
+use super::metrics::EpochRecord;
+use super::run::RunDir;
+use super::val::{ValAccumulator, ValMetrics};
+use super::val::TopK;
+
+/// The loss of one batch: the total to minimise and its parts for the log (eqs. 9-12 + L_wp
+/// for JAL-MTP; a task without some part leaves it `None`).
+#[derive(Debug)]
+pub struct LossParts {
+    /// Scalar total loss `[1]`, on the autodiff device.
+    pub total: Tensor<1>,
+    /// Regression loss value.
+    pub reg: Option<f64>,
+    /// Lane-classification loss value.
+    pub lane: Option<f64>,
+    /// Trajectory-classification loss value.
+    pub traj: Option<f64>,
+    /// Waypoint loss value.
+    pub wp: Option<f64>,
+}
+
+/// What the loop trains: a model, its loss on a batch, and its top-K prediction (validation).
+pub trait Task: Send + Sync + 'static {
+    /// The network.
+    type Model: Module + 'static;
+    /// A batch of training data.
+    type Batch: Send + 'static;
+    /// Builds a freshly initialised model on `device` (the loop seeds the device first).
+    fn init_model(&self, device: &Device) -> Self::Model;
+    /// Loss of `model` on `batch` (forward on the autodiff device).
+    fn loss(&self, model: &Self::Model, batch: &Self::Batch) -> Result<LossParts>;
+    /// Top-K predictions with ground truth for validation (`model` is in inference mode).
+    fn predict(&self, model: &Self::Model, batch: &Self::Batch) -> Result<TopK>;
+}
+
+/// Progress of one optimizer step (for progress bars).
+#[derive(Debug, Clone, Copy)]
+pub struct StepInfo {
+    /// Epoch (1-based).
+    pub epoch: usize,
+    /// Batch position in the epoch (1-based).
+    pub batch: usize,
+    /// Batches per epoch.
+    pub batches_per_epoch: usize,
+    /// Global step after this one.
+    pub step: u64,
+    /// Loss of this batch.
+    pub loss: f64,
+    /// Learning rate used.
+    pub lr: f64,
+    /// Gradient norm before clipping.
+    pub grad_norm: f64,
+    /// Scenarios per second since the epoch (session) began.
+    pub scenarios_per_s: f64,
+}
+
+/// Receives progress; the CLI draws a progress bar with it.
+pub trait TrainObserver {
+    /// After every optimizer step.
+    fn on_step(&mut self, _info: &StepInfo) {}
+    /// After every logged epoch record (validation included).
+    fn on_epoch(&mut self, _record: &EpochRecord) {}
+    /// While validating: batches done, batches in total.
+    fn on_validate(&mut self, _done: usize, _total: usize) {}
+}
+
+impl TrainObserver for () {}
+
+/// Why training stopped and where it stands.
+#[derive(Debug, Clone)]
+pub struct TrainOutcome {
+    /// Final state (also in `last/state.json`).
+    pub state: TrainState,
+    /// Records logged by this session.
+    pub records: Vec<EpochRecord>,
+    /// Whether the time budget (or `max_steps`) ended the session.
+    pub stopped_by_time: bool,
+}
+
+/// Trains a [`Task`] into a [`RunDir`].
+pub struct Trainer<T: Task> {
+    task: Arc<T>,
+    cfg: TrainConfig,
+    run: RunDir,
+    config_json: String,
+    device: Device,
+}
+
+impl<T: Task> Trainer<T> {
+    /// A trainer writing to `run`; `config_json` is the run config saved as `config.json`
+    /// (in the run folder and every checkpoint). `device` is the plain device (the loop adds
+    /// autodiff).
+    pub fn new(task: T, cfg: TrainConfig, run: RunDir, config_json: String, device: Device) -> Self {
+        Trainer {
+            task: Arc::new(task),
+            cfg,
+            run,
+            config_json,
+            device,
+        }
+    }
+
+    /// The task.
+    pub fn task(&self) -> &T {
+        &self.task
+    }
+
+    fn optimizer(&self) -> ModuleOptimizer {
+        AdamConfig::new()
+            .with_beta_1(self.cfg.beta1)
+            .with_beta_2(self.cfg.beta2)
+            .with_epsilon(self.cfg.epsilon)
+            .init()
+    }
+
+    /// A model initialised from the config's seed, with stable parameter ids.
+    pub fn fresh_model(&self) -> T::Model {
+        let device = self.device.clone().autodiff();
+        device.seed(self.cfg.seed);
+        stable_param_ids(self.task.init_model(&device))
+    }
+
+    fn validate<V: ItemSource>(
+        &self,
+        model: &T::Model,
+        val: &BatchLoader<V, T::Batch>,
+        observer: &mut dyn TrainObserver,
+    ) -> Result<Option<ValMetrics>> {
+        let inference = model.valid();
+        let mut acc = ValAccumulator::new();
+        let total = val.batches_per_epoch();
+        for (i, lb) in val.sequential(self.cfg.prefetch).enumerate() {
+            for (idx, why) in &lb.skipped {
+                tracing::warn!(index = idx, reason = %why, "validation item skipped");
+            }
+            if let Some(b) = lb.batch {
+                acc.update(&self.task.predict(&inference, &b)?);
+            }
+            observer.on_validate(i + 1, total);
+        }
+        Ok(acc.finish())
+    }
+
+    /// Trains from scratch (`resume = false`; the run folder must not hold a run yet) or
+    /// continues the run in the folder exactly where its `last/` checkpoint stopped
+    /// (`resume = true`): same data order, optimizer moments, LR schedule and step counter.
+    pub fn fit<S: ItemSource, V: ItemSource>(
+        &self,
+        train: &BatchLoader<S, T::Batch>,
+        val: &BatchLoader<V, T::Batch>,
+        resume: bool,
+        observer: &mut dyn TrainObserver,
+    ) -> Result<TrainOutcome> {
+        self.cfg.validate().map_err(TrainError::Config)?;
+        if train.batches_per_epoch() == 0 {
+            return Err(TrainError::Data(format!(
+                "the training set yields no batch ({} scenarios, batch size {}, drop_last {})",
+                train.len(),
+                train.batch_size(),
+                self.cfg.drop_last
+            )));
+        }
+        std::fs::create_dir_all(&self.run.root).map_err(|e| TrainError::io(&self.run.root, e))?;
+        let mut model = self.fresh_model();
+        let mut optim = self.optimizer();
+        let mut state = TrainState::new(self.cfg.seed);
+        if resume {
+            let ck = self.run.last().resolve().ok_or_else(|| TrainError::Missing {
+                path: self.run.last().dir,
+                hint: "nothing to resume: train without --resume first".into(),
+            })?;
+            state = load_checkpoint_state(&ck)?;
+            model = load_model_weights(model, &ck.model_path())?;
+            optim = ck.load_optimizer(optim)?;
+            self.run.metrics().truncate_after(state.step)?;
+        } else if RunDir::is_run(&self.run.root) {
+            return Err(TrainError::Config(format!(
+                "{} already holds a training run: pass --resume to continue it, or choose another --out",
+                self.run.root.display()
+            )));
+        }
+        super::checkpoint::write_atomic(&self.run.config_path(), self.config_json.as_bytes())?;
+
+        let bpe = train.batches_per_epoch();
+        let session = Instant::now();
+        let seconds_before = state.seconds;
+        let budget = self.cfg.minutes.map(|m| m * 60.0);
+        let mut records = Vec::new();
+        let mut stopped_by_time = false;
+        let mut lr = self.cfg.lr;
+
+        let out_of_budget = |step: u64| {
+            budget.is_some_and(|b| session.elapsed().as_secs_f64() >= b)
+                || self.cfg.max_steps.is_some_and(|m| step >= m)
+        };
+        while self.cfg.epochs.is_none_or(|e| state.epoch < e) {
+            if out_of_budget(state.step) {
+                stopped_by_time = true;
+                break;
+            }
+            let epoch = state.epoch; // 0-based epoch in progress
+            let epoch_start = Instant::now();
+            let mut sums = [0.0f64; 5];
+            let mut counts = [0usize; 5];
+            let mut scenarios = 0usize;
+            let mut skipped = 0usize;
+            for lb in train.epoch(state.shuffle_seed, epoch, state.batch_in_epoch, self.cfg.prefetch) {
+                if out_of_budget(state.step) {
+                    stopped_by_time = true;
+                    break;
+                }
+                skipped += lb.skipped.len();
+                for (idx, why) in &lb.skipped {
+                    tracing::warn!(index = idx, reason = %why, "training item skipped");
+                }
+                if let Some(batch) = lb.batch {
+                    lr = self
+                        .cfg
+                        .schedule
+                        .lr(self.cfg.lr, state.step as f64 / bpe as f64, self.cfg.epochs);
+                    let parts = self.task.loss(&model, &batch)?;
+                    let loss: f64 = parts.total.clone().into_scalar::<f64>();
+                    if !loss.is_finite() {
+                        return Err(TrainError::NonFiniteLoss {
+                            step: state.step,
+                            epoch: epoch + 1,
+                            value: loss,
+                        });
+                    }
+                    let mut grads = GradientsParams::from_grads(parts.total.backward(), &model);
+                    let grad_norm = match self.cfg.grad_clip_norm {
+                        Some(c) => clip_global_norm(&model, &mut grads, c),
+                        None => f64::NAN,
+                    };
+                    model = optim.step(lr, model, grads);
+                    state.step += 1;
+                    scenarios += lb.size;
+                    for (i, v) in [Some(loss), parts.reg, parts.lane, parts.traj, parts.wp]
+                        .into_iter()
+                        .enumerate()
+                    {
+                        if let Some(v) = v {
+                            sums[i] += v;
+                            counts[i] += 1;
+                        }
+                    }
+                    observer.on_step(&StepInfo {
+                        epoch: epoch + 1,
+                        batch: lb.position + 1,
+                        batches_per_epoch: bpe,
+                        step: state.step,
+                        loss,
+                        lr,
+                        grad_norm,
+                        scenarios_per_s: scenarios as f64
+                            / epoch_start.elapsed().as_secs_f64().max(1e-9),
+                    });
+                }
+                state.batch_in_epoch = lb.position + 1;
+            }
+            if counts[0] == 0 && stopped_by_time {
+                // The budget ran out before this epoch's first step: nothing new to log or save.
+                break;
+            }
+            let partial = state.batch_in_epoch < bpe;
+            if !partial {
+                state.epoch += 1;
+                state.batch_in_epoch = 0;
+            }
+            let epoch_secs = epoch_start.elapsed().as_secs_f64();
+            let done = self.cfg.epochs.is_some_and(|e| state.epoch >= e) || stopped_by_time;
+            let val_metrics = if (!partial && state.epoch % self.cfg.val_every_epochs == 0) || done
+            {
+                self.validate(&model, val, observer)?
+            } else {
+                None
+            };
+            state.seconds = seconds_before + session.elapsed().as_secs_f64();
+            let mean = |i: usize| (counts[i] > 0).then(|| sums[i] / counts[i] as f64);
+            let rec = EpochRecord {
+                epoch: epoch + 1,
+                step: state.step,
+                train_loss: mean(0).unwrap_or(f64::NAN),
+                train_loss_reg: mean(1),
+                train_loss_lane: mean(2),
+                train_loss_traj: mean(3),
+                train_loss_wp: mean(4),
+                lr,
+                val_min_ade1: val_metrics.map(|m| m.min_ade1),
+                val_min_fde1: val_metrics.map(|m| m.min_fde1),
+                val_min_ade6: val_metrics.map(|m| m.min_ade6),
+                val_min_fde6: val_metrics.map(|m| m.min_fde6),
+                val_mr6: val_metrics.map(|m| m.mr6),
+                val_brier_min_fde6: val_metrics.map(|m| m.brier_min_fde6),
+                seconds: state.seconds,
+                scenarios_per_s: Some(scenarios as f64 / epoch_secs.max(1e-9)),
+                skipped,
+                partial,
+            };
+            // Log first, then checkpoint: a crash in between is repaired on resume, which
+            // drops log rows newer than the checkpoint.
+            self.run.metrics().append(&rec)?;
+            if let Some(m) = val_metrics
+                && state.best_val_min_fde6.is_none_or(|b| m.min_fde6 < b)
+            {
+                state.best_val_min_fde6 = Some(m.min_fde6);
+                state.best_epoch = Some(epoch + 1);
+                save_checkpoint(&self.run.best().dir, &model, &optim, &state, &self.config_json)?;
+            }
+            save_checkpoint(&self.run.last().dir, &model, &optim, &state, &self.config_json)?;
+            observer.on_epoch(&rec);
+            records.push(rec);
+            if stopped_by_time {
+                break;
+            }
+        }
+        Ok(TrainOutcome {
+            state,
+            records,
+            stopped_by_time,
+        })
+    }
+}
