@@ -1,0 +1,210 @@
+//! Network configuration: every size of `MODEL.md` as a default, plus the ablation switches of
+//! the paper's Tables II and III. Saved as JSON beside every checkpoint.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{ModelError, Result};
+
+/// How the decoder looks at its lane (paper Table II).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum LaneAttention {
+    /// No lane information in the decoder: a plain GRU encoder-decoder ("GRU ED").
+    None,
+    /// One max-pooled vector per lane added to the hidden state (MTPLA).
+    Pooled,
+    /// One GRU-encoded vector per lane added to the hidden state (LaPred).
+    RecurrentVector,
+    /// Attention over all `H` nodes, with the relation features `R`.
+    Overall,
+    /// Attention over the window A..B without `R` (WIMP).
+    WindowNoR,
+    /// Attention over the window A..B with `R = MLP(D, dtheta)` (RLA, the paper's method).
+    #[default]
+    Rla,
+}
+
+/// How social agents enter the model (paper Table III).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Social {
+    /// No social agents.
+    None,
+    /// Single-head attention of the target over the agents, added to the encoder state
+    /// (agents and lanes learnt separately).
+    Gat,
+    /// Social-to-lane message passing, eq. 3 (jointly, the default).
+    #[default]
+    S2l,
+}
+
+/// Sizes and switches of the JAL-MTP network (defaults = `MODEL.md`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct JalMtpConfig {
+    /// Hidden size `d`.
+    pub hidden: usize,
+    /// Observed steps `T_p`.
+    pub obs_len: usize,
+    /// Predicted steps `T_f`.
+    pub fut_len: usize,
+    /// Social agents `M`.
+    pub max_agents: usize,
+    /// Lane proposals `N`.
+    pub max_lanes: usize,
+    /// Nodes per lane `H`.
+    pub lane_nodes: usize,
+    /// Modes per lane and modes kept at the output, `K`.
+    pub modes: usize,
+    /// Attention window A..B holds at least 1 and at most this many nodes.
+    pub window_max: usize,
+    /// The waypoint `b_t` is this many steps ahead of `a_{t-1}`.
+    pub waypoint_lookahead: usize,
+    /// S2L relation radius, metres (used by the feature extraction; kept here so a checkpoint
+    /// records it).
+    pub relation_radius: f32,
+    /// Lane attention variant.
+    pub lane_attention: LaneAttention,
+    /// Social variant.
+    pub social: Social,
+    /// Lane and trajectory selectors on; off ranks the candidates uniformly.
+    pub selectors: bool,
+    /// Loss weight of the lane classification, lambda1.
+    pub lambda_lane: f32,
+    /// Loss weight of the trajectory classification, lambda2.
+    pub lambda_traj: f32,
+    /// Loss weight of the waypoint L1 loss.
+    pub lambda_wp: f32,
+    /// Adam learning rate.
+    pub learning_rate: f64,
+    /// Gradient clipping norm (per parameter tensor, burn's `GradientClipping::Norm`).
+    pub grad_clip: f32,
+}
+
+impl Default for JalMtpConfig {
+    fn default() -> Self {
+        JalMtpConfig {
+            hidden: 64,
+            obs_len: 20,
+            fut_len: 30,
+            max_agents: 16,
+            max_lanes: 6,
+            lane_nodes: 50,
+            modes: 6,
+            window_max: 16,
+            waypoint_lookahead: 5,
+            relation_radius: 7.5,
+            lane_attention: LaneAttention::Rla,
+            social: Social::S2l,
+            selectors: true,
+            lambda_lane: 1.0,
+            lambda_traj: 1.0,
+            lambda_wp: 1.0,
+            learning_rate: 1e-3,
+            grad_clip: 5.0,
+        }
+    }
+}
+
+impl JalMtpConfig {
+    /// Checks that every size is usable (non-zero, window within the lane, at least 2 observed
+    /// steps for the teacher-forced encoder).
+    pub fn validate(&self) -> Result<()> {
+        let positive = [
+            ("hidden", self.hidden),
+            ("fut_len", self.fut_len),
+            ("max_agents", self.max_agents),
+            ("max_lanes", self.max_lanes),
+            ("lane_nodes", self.lane_nodes),
+            ("modes", self.modes),
+            ("window_max", self.window_max),
+        ];
+        for (name, v) in positive {
+            if v == 0 {
+                return Err(ModelError::Config(format!("{name} must be > 0")));
+            }
+        }
+        if self.obs_len < 2 {
+            return Err(ModelError::Config(format!(
+                "obs_len must be >= 2 (got {})",
+                self.obs_len
+            )));
+        }
+        if !(self.relation_radius.is_finite() && self.relation_radius > 0.0) {
+            return Err(ModelError::Config(format!(
+                "relation_radius must be finite and > 0 (got {})",
+                self.relation_radius
+            )));
+        }
+        if !(self.learning_rate.is_finite() && self.learning_rate > 0.0) {
+            return Err(ModelError::Config("learning_rate must be > 0".into()));
+        }
+        if !(self.grad_clip.is_finite() && self.grad_clip > 0.0) {
+            return Err(ModelError::Config("grad_clip must be > 0".into()));
+        }
+        Ok(())
+    }
+
+    /// Nodes in the attention window: `window_max`, or all `H` for [`LaneAttention::Overall`].
+    pub fn window_len(&self) -> usize {
+        match self.lane_attention {
+            LaneAttention::Overall => self.lane_nodes,
+            _ => self.window_max.min(self.lane_nodes),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_match_model_md() {
+        let c = JalMtpConfig::default();
+        assert_eq!(
+            (c.hidden, c.obs_len, c.fut_len, c.max_agents, c.max_lanes),
+            (64, 20, 30, 16, 6)
+        );
+        assert_eq!((c.lane_nodes, c.modes, c.window_max), (50, 6, 16));
+        assert_eq!(c.waypoint_lookahead, 5);
+        assert_eq!(c.lane_attention, LaneAttention::Rla);
+        assert_eq!(c.social, Social::S2l);
+        assert!(c.selectors);
+        c.validate().unwrap();
+    }
+
+    #[test]
+    fn json_round_trip_and_partial() {
+        let c = JalMtpConfig {
+            lane_attention: LaneAttention::WindowNoR,
+            social: Social::Gat,
+            ..Default::default()
+        };
+        let s = serde_json::to_string(&c).unwrap();
+        assert!(s.contains("\"window_no_r\""));
+        let back: JalMtpConfig = serde_json::from_str(&s).unwrap();
+        assert_eq!(back, c);
+        let partial: JalMtpConfig = serde_json::from_str(r#"{"hidden": 8}"#).unwrap();
+        assert_eq!(partial.hidden, 8);
+        assert_eq!(partial.fut_len, 30);
+    }
+
+    #[test]
+    fn invalid_sizes_rejected() {
+        let c = JalMtpConfig {
+            hidden: 0,
+            ..Default::default()
+        };
+        assert!(matches!(c.validate(), Err(ModelError::Config(_))));
+        let c = JalMtpConfig {
+            obs_len: 1,
+            ..Default::default()
+        };
+        assert!(c.validate().is_err());
+        let c = JalMtpConfig {
+            grad_clip: f32::NAN,
+            ..Default::default()
+        };
+        assert!(c.validate().is_err());
+    }
+}

@@ -1,0 +1,158 @@
+//! Training loss, eqs. 9-12 of the paper plus the waypoint loss of `MODEL.md`:
+//!
+//! `L = L_reg + lambda1 L_lanecls + lambda2 L_trajcls + lambda_wp L_wp`, averaged over the
+//! scenarios of the batch that have ground truth.
+//!
+//! - `D1(lane) = sum_t w_t dist(g_t, lane) / sum_t w_t`, `w_t = t m_t` (`beta(t) = t`,
+//!   `t = 1..T_f`, `m_t` the ground-truth validity), `dist` = Euclidean distance to the nearest
+//!   node; invalid lanes get `D1 = 1e9`. The best lane `i* = argmin D1`.
+//! - `L_reg = min_k sum_t m_t |a_kt - g_t|_1 / sum_t m_t` on lane `i*` (L1 norm of the
+//!   displacement, averaged over valid steps).
+//! - Lane labels `softmax(-D1)`; trajectory labels `softmax(-D2)` over the modes of `i*`, `D2` =
+//!   mean Euclidean displacement; both losses are soft-target cross-entropies on the logits.
+//! - `L_wp`: L1 norm between each waypoint `b_t` of lane `i*` (encoder steps and all decoder
+//!   modes) and the true position `lookahead` steps after `a_{t-1}` (observed or future),
+//!   averaged over the terms whose target exists and is valid.
+
+use burn::prelude::*;
+use burn::tensor::activation::{log_softmax, softmax};
+
+use crate::config::JalMtpConfig;
+use crate::error::{ModelError, Result};
+use crate::predictor::{Inputs, Output};
+
+/// Loss terms, each a scalar tensor `[1]` averaged over scenarios with ground truth.
+#[derive(Debug, Clone)]
+pub struct LossOutput {
+    /// Weighted sum of the terms.
+    pub total: Tensor<1>,
+    /// `L_reg`.
+    pub reg: Tensor<1>,
+    /// `L_lanecls` (zero with selectors off).
+    pub lane_cls: Tensor<1>,
+    /// `L_trajcls` (zero with selectors off).
+    pub traj_cls: Tensor<1>,
+    /// `L_wp`.
+    pub waypoint: Tensor<1>,
+}
+
+/// Distance-to-lane score `D1 [B, N]` (no gradient; inputs only), invalid lanes at 1e9.
+pub fn lane_distance(x: &Inputs) -> Tensor<2> {
+    let [b, n, h, _] = x.lanes.dims();
+    let tf = x.future.dims()[1];
+    let dev = x.lanes.device();
+    let g = x.future.clone().reshape([b, 1, tf, 1, 2]);
+    let l = x.lanes.clone().reshape([b, n, 1, h, 2]);
+    let dist = (g - l).square().sum_dim(4).min_dim(3).sqrt().reshape([b, n, tf]);
+    let t = Tensor::<1, Int>::arange(1..tf as i64 + 1, &dev).float().reshape([1, tf]);
+    let w = (x.future_mask.clone() * t).reshape([b, 1, tf]);
+    let num = (dist * w.clone()).sum_dim(2).reshape([b, n]);
+    let den = w.sum_dim(2).reshape([b, 1]).clamp_min(1e-6);
+    (num / den).mask_fill(x.lanes_mask.clone().lower_elem(0.5), 1e9)
+}
+
+fn pick<const D: usize>(t: Tensor<D>, best: &Tensor<2, Int>) -> Tensor<D> {
+    // Selects lane `best [B, 1]` along axis 1, keeping a size-1 axis.
+    let dims = t.dims();
+    let b = dims[0];
+    let rest: usize = dims[2..].iter().product();
+    let flat = t.reshape([b, dims[1], rest]);
+    let out = flat.gather(1, best.clone().reshape([b, 1, 1]).expand([b, 1, rest]));
+    let mut shape = dims;
+    shape[1] = 1;
+    out.reshape(shape)
+}
+
+/// The loss of `out` against the ground truth in `x`. Errors when no scenario of the batch
+/// has a valid future step.
+pub fn loss(out: &Output, x: &Inputs, cfg: &JalMtpConfig) -> Result<LossOutput> {
+    let [b, n, k, tf, _] = out.trajectories.dims();
+    let tp = x.history.dims()[1];
+    let dev = x.lanes.device();
+    let valid_steps = x.future_mask.clone().sum_dim(1).reshape([b]);
+    let has_gt: Vec<f32> = valid_steps
+        .clone()
+        .try_into_vec_as::<f32>()
+        .map_err(|e| ModelError::Config(format!("reading future_mask: {e:?}")))?
+        .into_iter()
+        .map(|v| if v > 0.0 { 1.0 } else { 0.0 })
+        .collect();
+    let count: f32 = has_gt.iter().sum();
+    if count == 0.0 {
+        return Err(ModelError::NoGroundTruth);
+    }
+    let weight = Tensor::<1>::from_data(TensorData::new(has_gt, [b]), &dev).div_scalar(count);
+
+    let d1 = lane_distance(x);
+    let best = d1.clone().argmin(1);
+    let fm = x.future_mask.clone().reshape([b, 1, tf]);
+    let fm_den = x.future_mask.clone().sum_dim(1).clamp_min(1.0).reshape([b, 1]);
+
+    // Regression on the best lane.
+    let pred = pick(out.trajectories.clone(), &best).reshape([b, k, tf, 2]);
+    let diff = pred - x.future.clone().reshape([b, 1, tf, 2]);
+    let l1 = diff.clone().abs().sum_dim(3).reshape([b, k, tf]);
+    let ade_l1 = (l1 * fm.clone()).sum_dim(2).reshape([b, k]) / fm_den.clone();
+    let reg = ade_l1.min_dim(1).reshape([b]);
+
+    let zero = || Tensor::<1>::zeros([b], &dev);
+    let (lane_cls, traj_cls) = if cfg.selectors {
+        let y_lane = softmax(d1.neg(), 1);
+        let lane_cls = (y_lane * log_softmax(out.lane_logits.clone(), 1))
+            .sum_dim(1)
+            .reshape([b])
+            .neg();
+        let l2 = diff.detach().square().sum_dim(3).sqrt().reshape([b, k, tf]);
+        let d2 = (l2 * fm).sum_dim(2).reshape([b, k]) / fm_den;
+        let y_traj = softmax(d2.neg(), 1);
+        let logits = pick(out.traj_logits.clone(), &best).reshape([b, k]);
+        let traj_cls = (y_traj * log_softmax(logits, 1)).sum_dim(1).reshape([b]).neg();
+        (lane_cls, traj_cls)
+    } else {
+        (zero(), zero())
+    };
+
+    // Waypoints: combined timeline of T_p + T_f positions.
+    let la = cfg.waypoint_lookahead;
+    let total = tp + tf;
+    let c = Tensor::cat(vec![x.history.clone(), x.future.clone()], 1);
+    let cm = Tensor::cat(vec![x.history_mask.clone(), x.future_mask.clone()], 1);
+    let mut num = zero();
+    let mut den = zero();
+    // Encoder step s (input x_s, timeline index s) -> target index s + la.
+    let n_e = (tp - 1).min(total.saturating_sub(la));
+    if n_e > 0 {
+        let wp = pick(out.encoder_waypoints.clone(), &best).reshape([b, tp - 1, 2]);
+        let wp = wp.narrow(1, 0, n_e);
+        let m = cm.clone().narrow(1, la, n_e);
+        let e = (wp - c.clone().narrow(1, la, n_e)).abs().sum_dim(2).reshape([b, n_e]);
+        num = num + (e * m.clone()).sum_dim(1).reshape([b]);
+        den = den + m.sum_dim(1).reshape([b]);
+    }
+    // Decoder step j (input a at timeline index tp - 1 + j) -> target index tp - 1 + j + la.
+    let n_d = tf.min((tf + 1).saturating_sub(la));
+    if n_d > 0 {
+        let wp = pick(out.waypoints.clone(), &best).reshape([b, k, tf, 2]);
+        let wp = wp.narrow(2, 0, n_d);
+        let target = c.narrow(1, tp - 1 + la, n_d).reshape([b, 1, n_d, 2]);
+        let m = cm.narrow(1, tp - 1 + la, n_d).reshape([b, 1, n_d]);
+        let e = (wp - target).abs().sum_dim(3).reshape([b, k, n_d]);
+        num = num + (e * m.clone()).sum_dim(2).sum_dim(1).reshape([b]);
+        den = den + m.sum_dim(2).reshape([b]).mul_scalar(k as f32);
+    }
+    let waypoint = num / den.clamp_min(1.0);
+    let _ = n;
+
+    let per = reg.clone()
+        + lane_cls.clone().mul_scalar(cfg.lambda_lane)
+        + traj_cls.clone().mul_scalar(cfg.lambda_traj)
+        + waypoint.clone().mul_scalar(cfg.lambda_wp);
+    let avg = |t: Tensor<1>| (t * weight.clone()).sum();
+    Ok(LossOutput {
+        total: avg(per),
+        reg: avg(reg),
+        lane_cls: avg(lane_cls),
+        traj_cls: avg(traj_cls),
+        waypoint: avg(waypoint),
+    })
+}

@@ -1,0 +1,265 @@
+//! The whole JAL-MTP predictor: encoders, S2L, RLA encoder-decoder, selectors, top-K.
+
+use burn::prelude::*;
+use burn::tensor::activation::softmax;
+use jalmtp_data::features::FeatureBatch;
+
+use crate::config::{JalMtpConfig, LaneAttention, Social};
+use crate::error::{ModelError, Result};
+use crate::layers::attention::MASKED_LOGIT;
+use crate::modules::{
+    LaneEncoder, LaneSelector, MotionEncoder, RlaDecoder, S2l, SocialEncoder, SocialGat,
+    TrajectorySelector,
+};
+
+/// Model inputs as tensors (agent-centric frame), shapes from the config.
+#[derive(Debug, Clone)]
+pub struct Inputs {
+    /// `[B, T_p, 2]`.
+    pub history: Tensor<3>,
+    /// `[B, T_p]`.
+    pub history_mask: Tensor<2>,
+    /// `[B, T_f, 2]` (zeros without ground truth).
+    pub future: Tensor<3>,
+    /// `[B, T_f]`.
+    pub future_mask: Tensor<2>,
+    /// `[B, M, T_p, 2]`.
+    pub agents: Tensor<4>,
+    /// `[B, M, T_p]`.
+    pub agents_mask: Tensor<3>,
+    /// `[B, N, H, 2]`.
+    pub lanes: Tensor<4>,
+    /// `[B, N]`.
+    pub lanes_mask: Tensor<2>,
+    /// `[B, N, H, M]`.
+    pub relation_mask: Tensor<4>,
+    /// `[B, N, H, M, 2]`.
+    pub relation_offset: Tensor<5>,
+}
+
+fn tensor<const D: usize>(
+    field: &'static str,
+    data: &[f32],
+    shape: [usize; D],
+    device: &Device,
+) -> Result<Tensor<D>> {
+    let expected: usize = shape.iter().product();
+    if data.len() != expected {
+        return Err(ModelError::Shape {
+            field,
+            shape: format!("{shape:?}"),
+            expected,
+            got: data.len(),
+        });
+    }
+    if data.iter().any(|v| !v.is_finite()) {
+        return Err(ModelError::NonFinite(field));
+    }
+    Ok(Tensor::from_data(TensorData::new(data.to_vec(), shape), device))
+}
+
+impl Inputs {
+    /// Converts a feature batch, checking every array against the config's shapes.
+    pub fn from_batch(batch: &FeatureBatch, cfg: &JalMtpConfig, device: &Device) -> Result<Self> {
+        let b = batch.batch_size;
+        if b == 0 {
+            return Err(ModelError::Shape {
+                field: "batch_size",
+                shape: "[B > 0]".into(),
+                expected: 1,
+                got: 0,
+            });
+        }
+        let (tp, tf, m, n, h) = (
+            cfg.obs_len,
+            cfg.fut_len,
+            cfg.max_agents,
+            cfg.max_lanes,
+            cfg.lane_nodes,
+        );
+        Ok(Inputs {
+            history: tensor("history", &batch.history, [b, tp, 2], device)?,
+            history_mask: tensor("history_mask", &batch.history_mask, [b, tp], device)?,
+            future: tensor("future", &batch.future, [b, tf, 2], device)?,
+            future_mask: tensor("future_mask", &batch.future_mask, [b, tf], device)?,
+            agents: tensor("agents", &batch.agents, [b, m, tp, 2], device)?,
+            agents_mask: tensor("agents_mask", &batch.agents_mask, [b, m, tp], device)?,
+            lanes: tensor("lanes", &batch.lanes, [b, n, h, 2], device)?,
+            lanes_mask: tensor("lanes_mask", &batch.lanes_mask, [b, n], device)?,
+            relation_mask: tensor("relation_mask", &batch.relation_mask, [b, n, h, m], device)?,
+            relation_offset: tensor(
+                "relation_offset",
+                &batch.relation_offset,
+                [b, n, h, m, 2],
+                device,
+            )?,
+        })
+    }
+}
+
+/// Raw network outputs.
+#[derive(Debug, Clone)]
+pub struct Output {
+    /// Candidate trajectories `[B, N, K, T_f, 2]`, agent frame.
+    pub trajectories: Tensor<5>,
+    /// Decoder waypoints `b_t` `[B, N, K, T_f, 2]`.
+    pub waypoints: Tensor<5>,
+    /// Encoder waypoints `[B, N, T_p - 1, 2]` (lane-independent, one copy per lane).
+    pub encoder_waypoints: Tensor<4>,
+    /// Lane logits `[B, N]`, invalid lanes at -1e9 (zeros for valid lanes with selectors off).
+    pub lane_logits: Tensor<2>,
+    /// Trajectory logits `[B, N, K]` (zeros with selectors off).
+    pub traj_logits: Tensor<3>,
+}
+
+/// The final `K` predictions.
+#[derive(Debug, Clone)]
+pub struct TopK {
+    /// `[B, K, T_f, 2]`, agent frame, best first.
+    pub trajectories: Tensor<4>,
+    /// `[B, K]`, each row sums to 1.
+    pub probabilities: Tensor<2>,
+    /// Index of the candidate in the `N x K` list (`lane * K + mode`) `[B, K]`.
+    pub candidates: Tensor<2, Int>,
+}
+
+/// The JAL-MTP network.
+#[derive(Module, Debug)]
+pub struct JalMtp {
+    /// Lane encoder.
+    pub lane_encoder: LaneEncoder,
+    /// Social encoder (absent with `Social::None`).
+    pub social_encoder: Option<SocialEncoder>,
+    /// S2L (with `Social::S2l`).
+    pub s2l: Option<S2l>,
+    /// Social attention (with `Social::Gat`).
+    pub gat: Option<SocialGat>,
+    /// Target motion encoder.
+    pub motion_encoder: MotionEncoder,
+    /// RLA encoder-decoder.
+    pub rla: RlaDecoder,
+    /// Lane selector (with selectors on).
+    pub lane_selector: Option<LaneSelector>,
+    /// Trajectory selector (with selectors on).
+    pub traj_selector: Option<TrajectorySelector>,
+    #[module(skip)]
+    config: JalMtpConfig,
+}
+
+impl JalMtp {
+    /// New network with freshly initialised weights on `device` (use `device.autodiff()` to
+    /// train).
+    pub fn new(cfg: &JalMtpConfig, device: &Device) -> Result<Self> {
+        cfg.validate()?;
+        let d = cfg.hidden;
+        let social = cfg.social != Social::None;
+        Ok(JalMtp {
+            lane_encoder: LaneEncoder::new(d, device),
+            social_encoder: social.then(|| SocialEncoder::new(d, device)),
+            s2l: (cfg.social == Social::S2l).then(|| S2l::new(d, device)),
+            gat: (cfg.social == Social::Gat).then(|| SocialGat::new(d, device)),
+            motion_encoder: MotionEncoder::new(d, device),
+            rla: RlaDecoder::new(cfg, device),
+            lane_selector: cfg.selectors.then(|| LaneSelector::new(d, device)),
+            traj_selector: cfg.selectors.then(|| TrajectorySelector::new(d, cfg.fut_len, device)),
+            config: cfg.clone(),
+        })
+    }
+
+    /// The configuration the network was built with.
+    pub fn config(&self) -> &JalMtpConfig {
+        &self.config
+    }
+
+    /// Instance-level lane features `[B, N, H, d]` (lane encoder, then S2L when enabled).
+    pub fn lane_features(&self, x: &Inputs) -> Tensor<4> {
+        let lanes = self.lane_encoder.forward(x.lanes.clone());
+        match (&self.s2l, &self.social_encoder) {
+            (Some(s2l), Some(se)) => {
+                let agents = se.forward(x.agents.clone(), x.agents_mask.clone());
+                s2l.forward(
+                    lanes,
+                    agents,
+                    x.relation_mask.clone(),
+                    x.relation_offset.clone(),
+                )
+            }
+            _ => lanes,
+        }
+    }
+
+    /// Full forward pass.
+    pub fn forward(&self, x: &Inputs) -> Output {
+        let cfg = &self.config;
+        let [b, n] = x.lanes_mask.dims();
+        let k = cfg.modes;
+        let lane_feats = self.lane_features(x);
+        let tables = self.rla.lane_tables(x.lanes.clone(), lane_feats);
+        let motion = self.motion_encoder.forward(x.history.clone());
+        let mut state = self.rla.encode(&tables, x.history.clone(), motion.clone());
+        if let (Some(gat), Some(se)) = (&self.gat, &self.social_encoder) {
+            let agents = se.forward(x.agents.clone(), x.agents_mask.clone());
+            let tp = motion.dims()[1];
+            let d = cfg.hidden;
+            let target = motion.narrow(1, tp - 1, 1).reshape([b, d]);
+            let valid = x.agents_mask.clone().max_dim(2).reshape([b, cfg.max_agents]);
+            let ctx = gat.forward(target, agents, valid);
+            let ctx = ctx.unsqueeze_dim::<3>(1).expand([b, n, d]).reshape([b * n, d]);
+            let top = state.h.len() - 1;
+            state.h[top] = state.h[top].clone() + ctx;
+        }
+        let d = cfg.hidden;
+        let top = state.h.len() - 1;
+        let h_enc = state.h[top].clone().reshape([b, n, d]);
+        let encoder_waypoints = state.waypoints.clone();
+        let dec = self.rla.decode(&tables, state, x.history.clone(), cfg.fut_len);
+        let invalid = x.lanes_mask.clone().lower_elem(0.5);
+        let lane_logits = match &self.lane_selector {
+            Some(s) => s.forward(h_enc),
+            None => Tensor::zeros([b, n], &x.lanes.device()),
+        }
+        .mask_fill(invalid, MASKED_LOGIT);
+        let traj_logits = match &self.traj_selector {
+            Some(s) => s.forward(dec.final_hidden, dec.trajectories.clone()),
+            None => Tensor::zeros([b, n, k], &x.lanes.device()),
+        };
+        Output {
+            trajectories: dec.trajectories,
+            waypoints: dec.waypoints,
+            encoder_waypoints,
+            lane_logits,
+            traj_logits,
+        }
+    }
+
+    /// Final score = P(lane) x P(mode | lane) over the `N x K` candidates; keeps the best `k`
+    /// and renormalises them to probabilities (tie order follows the backend's sort).
+    pub fn top_k(&self, out: &Output, k: usize) -> Result<TopK> {
+        let [b, n, m, t, _] = out.trajectories.dims();
+        if k == 0 || k > n * m {
+            return Err(ModelError::Config(format!(
+                "top-k needs 1 <= k <= N x K = {} (got {k})",
+                n * m
+            )));
+        }
+        let p_lane = softmax(out.lane_logits.clone(), 1).reshape([b, n, 1]);
+        let p_mode = softmax(out.traj_logits.clone(), 2);
+        let score = (p_lane * p_mode).reshape([b, n * m]);
+        let (top, idx) = score.topk_with_indices(k, 1);
+        let sum = top.clone().sum_dim(1).clamp_min(1e-12);
+        let probabilities = top / sum;
+        let flat = out.trajectories.clone().reshape([b, n * m, t * 2]);
+        let gather_idx = idx.clone().reshape([b, k, 1]).expand([b, k, t * 2]);
+        let trajectories = flat.gather(1, gather_idx).reshape([b, k, t, 2]);
+        Ok(TopK {
+            trajectories,
+            probabilities,
+            candidates: idx,
+        })
+    }
+
+    /// Lane attention variant in use.
+    pub fn lane_attention(&self) -> LaneAttention {
+        self.config.lane_attention
+    }
+}
