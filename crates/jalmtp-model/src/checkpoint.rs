@@ -57,7 +57,10 @@ pub fn load_weights(model: &mut JalMtp, weights: &Path) -> Result<()> {
     }
     if !res.missing.is_empty() {
         let names: Vec<_> = res.missing.iter().map(|(p, _)| p.as_str()).collect();
-        return Err(err(weights, format!("missing tensors: {}", names.join(", "))));
+        return Err(err(
+            weights,
+            format!("missing tensors: {}", names.join(", ")),
+        ));
     }
     if !res.unused.is_empty() {
         return Err(err(

@@ -43,8 +43,15 @@ pub fn lane_distance(x: &Inputs) -> Tensor<2> {
     let dev = x.lanes.device();
     let g = x.future.clone().reshape([b, 1, tf, 1, 2]);
     let l = x.lanes.clone().reshape([b, n, 1, h, 2]);
-    let dist = (g - l).square().sum_dim(4).min_dim(3).sqrt().reshape([b, n, tf]);
-    let t = Tensor::<1, Int>::arange(1..tf as i64 + 1, &dev).float().reshape([1, tf]);
+    let dist = (g - l)
+        .square()
+        .sum_dim(4)
+        .min_dim(3)
+        .sqrt()
+        .reshape([b, n, tf]);
+    let t = Tensor::<1, Int>::arange(1..tf as i64 + 1, &dev)
+        .float()
+        .reshape([1, tf]);
     let w = (x.future_mask.clone() * t).reshape([b, 1, tf]);
     let num = (dist * w.clone()).sum_dim(2).reshape([b, n]);
     let den = w.sum_dim(2).reshape([b, 1]).clamp_min(1e-6);
@@ -86,7 +93,12 @@ pub fn loss(out: &Output, x: &Inputs, cfg: &JalMtpConfig) -> Result<LossOutput> 
     let d1 = lane_distance(x);
     let best = d1.clone().argmin(1);
     let fm = x.future_mask.clone().reshape([b, 1, tf]);
-    let fm_den = x.future_mask.clone().sum_dim(1).clamp_min(1.0).reshape([b, 1]);
+    let fm_den = x
+        .future_mask
+        .clone()
+        .sum_dim(1)
+        .clamp_min(1.0)
+        .reshape([b, 1]);
 
     // Regression on the best lane.
     let pred = pick(out.trajectories.clone(), &best).reshape([b, k, tf, 2]);
@@ -106,7 +118,10 @@ pub fn loss(out: &Output, x: &Inputs, cfg: &JalMtpConfig) -> Result<LossOutput> 
         let d2 = (l2 * fm).sum_dim(2).reshape([b, k]) / fm_den;
         let y_traj = softmax(d2.neg(), 1);
         let logits = pick(out.traj_logits.clone(), &best).reshape([b, k]);
-        let traj_cls = (y_traj * log_softmax(logits, 1)).sum_dim(1).reshape([b]).neg();
+        let traj_cls = (y_traj * log_softmax(logits, 1))
+            .sum_dim(1)
+            .reshape([b])
+            .neg();
         (lane_cls, traj_cls)
     } else {
         (zero(), zero())
@@ -125,7 +140,10 @@ pub fn loss(out: &Output, x: &Inputs, cfg: &JalMtpConfig) -> Result<LossOutput> 
         let wp = pick(out.encoder_waypoints.clone(), &best).reshape([b, tp - 1, 2]);
         let wp = wp.narrow(1, 0, n_e);
         let m = cm.clone().narrow(1, la, n_e);
-        let e = (wp - c.clone().narrow(1, la, n_e)).abs().sum_dim(2).reshape([b, n_e]);
+        let e = (wp - c.clone().narrow(1, la, n_e))
+            .abs()
+            .sum_dim(2)
+            .reshape([b, n_e]);
         num = num + (e * m.clone()).sum_dim(1).reshape([b]);
         den = den + m.sum_dim(1).reshape([b]);
     }

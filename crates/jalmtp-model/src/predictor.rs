@@ -55,7 +55,10 @@ fn tensor<const D: usize>(
     if data.iter().any(|v| !v.is_finite()) {
         return Err(ModelError::NonFinite(field));
     }
-    Ok(Tensor::from_data(TensorData::new(data.to_vec(), shape), device))
+    Ok(Tensor::from_data(
+        TensorData::new(data.to_vec(), shape),
+        device,
+    ))
 }
 
 impl Inputs {
@@ -161,7 +164,9 @@ impl JalMtp {
             motion_encoder: MotionEncoder::new(d, device),
             rla: RlaDecoder::new(cfg, device),
             lane_selector: cfg.selectors.then(|| LaneSelector::new(d, device)),
-            traj_selector: cfg.selectors.then(|| TrajectorySelector::new(d, cfg.fut_len, device)),
+            traj_selector: cfg
+                .selectors
+                .then(|| TrajectorySelector::new(d, cfg.fut_len, device)),
             config: cfg.clone(),
         })
     }
@@ -202,9 +207,16 @@ impl JalMtp {
             let tp = motion.dims()[1];
             let d = cfg.hidden;
             let target = motion.narrow(1, tp - 1, 1).reshape([b, d]);
-            let valid = x.agents_mask.clone().max_dim(2).reshape([b, cfg.max_agents]);
+            let valid = x
+                .agents_mask
+                .clone()
+                .max_dim(2)
+                .reshape([b, cfg.max_agents]);
             let ctx = gat.forward(target, agents, valid);
-            let ctx = ctx.unsqueeze_dim::<3>(1).expand([b, n, d]).reshape([b * n, d]);
+            let ctx = ctx
+                .unsqueeze_dim::<3>(1)
+                .expand([b, n, d])
+                .reshape([b * n, d]);
             let top = state.h.len() - 1;
             state.h[top] = state.h[top].clone() + ctx;
         }
@@ -212,7 +224,9 @@ impl JalMtp {
         let top = state.h.len() - 1;
         let h_enc = state.h[top].clone().reshape([b, n, d]);
         let encoder_waypoints = state.waypoints.clone();
-        let dec = self.rla.decode(&tables, state, x.history.clone(), cfg.fut_len);
+        let dec = self
+            .rla
+            .decode(&tables, state, x.history.clone(), cfg.fut_len);
         let invalid = x.lanes_mask.clone().lower_elem(0.5);
         let lane_logits = match &self.lane_selector {
             Some(s) => s.forward(h_enc),

@@ -1,7 +1,7 @@
 //! One training step: forward, loss, backward, Adam (lr 1e-3) with gradient clipping.
 
-use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::optim::grad_clipping::GradientClippingConfig;
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
 
 use crate::error::{ModelError, Result};

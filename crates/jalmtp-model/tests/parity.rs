@@ -1,8 +1,9 @@
 //! Parity with the PyTorch twin (`scripts/torch_twin/`): the fixtures hold burn-initialised
 //! weights, a small seeded batch and the twin's outputs, loss terms and weight gradients.
 //!
-//! Tolerance: `|rust - torch| <= ATOL + RTOL * |torch|` with ATOL = 2e-5, RTOL = 1e-4 (f32,
-//! recurrent over up to 50 steps, summation orders differ).
+//! Tolerance: `|rust - torch| <= atol + RTOL * |torch|`, RTOL = 1e-4, atol = 2e-5 for the
+//! tiny configs (d = 8) and 1e-4 for the default-size forward (d = 64: longer dot products,
+//! and S2L sums per-pair messages in a different order from the twin's literal eq. 3).
 
 use std::path::{Path, PathBuf};
 
@@ -14,7 +15,8 @@ use jalmtp_data::features::{AgentFrame, FeatureBatch};
 use jalmtp_model::{Inputs, JalMtp, JalMtpConfig, checkpoint, loss};
 use serde_json::Value;
 
-const ATOL: f32 = 2e-5;
+const ATOL_TINY: f32 = 2e-5;
+const ATOL_DEFAULT: f32 = 1e-4;
 const RTOL: f32 = 1e-4;
 
 fn fixtures() -> PathBuf {
@@ -26,8 +28,16 @@ fn read(path: &Path) -> Value {
 }
 
 fn arr(v: &Value) -> (Vec<usize>, Vec<f32>) {
-    let shape = v["shape"].as_array().unwrap().iter().map(|x| x.as_u64().unwrap() as usize);
-    let data = v["data"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap() as f32);
+    let shape = v["shape"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_u64().unwrap() as usize);
+    let data = v["data"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap() as f32);
     (shape.collect(), data.collect())
 }
 
@@ -60,14 +70,14 @@ fn batch(inputs: &Value) -> FeatureBatch {
 }
 
 /// Returns the worst `|a - b| / (ATOL + RTOL |b|)` (<= 1 passes) and the worst abs error.
-fn check<const D: usize>(name: &str, got: Tensor<D>, want: &Value) -> (f32, f32) {
+fn check<const D: usize>(name: &str, got: Tensor<D>, want: &Value, atol: f32) -> (f32, f32) {
     let (shape, w) = arr(want);
     assert_eq!(got.dims().to_vec(), shape, "{name}: shape");
-    let g = got.into_data().to_vec::<f32>().unwrap();
+    let g = got.try_into_vec_as::<f32>().unwrap();
     let mut worst: (f32, f32) = (0.0, 0.0);
     for (i, (a, b)) in g.iter().zip(&w).enumerate() {
         let err = (a - b).abs();
-        let ratio = err / (ATOL + RTOL * b.abs());
+        let ratio = err / (atol + RTOL * b.abs());
         assert!(ratio <= 1.0, "{name}[{i}]: rust {a} torch {b} (err {err})");
         worst = (worst.0.max(ratio), worst.1.max(err));
     }
@@ -84,28 +94,68 @@ fn run(name: &str) {
     let o = &golden["outputs"];
     let mut worst = (0.0f32, 0.0f32);
     let mut note = |w: (f32, f32)| worst = (worst.0.max(w.0), worst.1.max(w.1));
+    let atol = if cfg.hidden > 16 {
+        ATOL_DEFAULT
+    } else {
+        ATOL_TINY
+    };
 
     // Per-module outputs.
-    note(check("lane_encoder", model.lane_encoder.forward(x.lanes.clone()), &o["lane_encoder"]));
+    note(check(
+        "lane_encoder",
+        model.lane_encoder.forward(x.lanes.clone()),
+        &o["lane_encoder"],
+        atol,
+    ));
     if let Some(se) = &model.social_encoder {
         let s = se.forward(x.agents.clone(), x.agents_mask.clone());
-        note(check("social_encoder", s, &o["social_encoder"]));
+        note(check("social_encoder", s, &o["social_encoder"], atol));
     }
     if model.s2l.is_some() {
-        note(check("s2l", model.lane_features(&x), &o["s2l"]));
+        note(check("s2l", model.lane_features(&x), &o["s2l"], atol));
     }
     let motion = model.motion_encoder.forward(x.history.clone());
-    note(check("motion_encoder", motion, &o["motion_encoder"]));
+    note(check("motion_encoder", motion, &o["motion_encoder"], atol));
 
     // Whole network.
     let out = model.forward(&x);
-    note(check("trajectories", out.trajectories.clone(), &o["trajectories"]));
-    note(check("waypoints", out.waypoints.clone(), &o["waypoints"]));
-    note(check("encoder_waypoints", out.encoder_waypoints.clone(), &o["encoder_waypoints"]));
-    note(check("lane_logits", out.lane_logits.clone(), &o["lane_logits"]));
-    note(check("traj_logits", out.traj_logits.clone(), &o["traj_logits"]));
+    note(check(
+        "trajectories",
+        out.trajectories.clone(),
+        &o["trajectories"],
+        atol,
+    ));
+    note(check(
+        "waypoints",
+        out.waypoints.clone(),
+        &o["waypoints"],
+        atol,
+    ));
+    note(check(
+        "encoder_waypoints",
+        out.encoder_waypoints.clone(),
+        &o["encoder_waypoints"],
+        atol,
+    ));
+    note(check(
+        "lane_logits",
+        out.lane_logits.clone(),
+        &o["lane_logits"],
+        atol,
+    ));
+    note(check(
+        "traj_logits",
+        out.traj_logits.clone(),
+        &o["traj_logits"],
+        atol,
+    ));
     let top = model.top_k(&out, cfg.modes).unwrap();
-    note(check("top_k_probs", top.probabilities, &golden["top_k_probs"]));
+    note(check(
+        "top_k_probs",
+        top.probabilities,
+        &golden["top_k_probs"],
+        atol,
+    ));
 
     // Loss terms.
     let l = loss(&out, &x, &cfg).unwrap();
@@ -119,8 +169,11 @@ fn run(name: &str) {
         let want = golden["loss"][k].as_f64().unwrap() as f32;
         let got = t.clone().into_scalar::<f32>();
         let err = (got - want).abs();
-        assert!(err <= ATOL + RTOL * want.abs(), "loss {k}: rust {got} torch {want}");
-        note((err / (ATOL + RTOL * want.abs()), err));
+        assert!(
+            err <= atol + RTOL * want.abs(),
+            "loss {k}: rust {got} torch {want}"
+        );
+        note((err / (atol + RTOL * want.abs()), err));
     }
 
     // Gradients of every weight (tiny configs).
@@ -133,9 +186,9 @@ fn run(name: &str) {
             let want = &grads_want[&s.name];
             let id = ParamId::from(s.param_id.unwrap());
             let w = match s.shape.len() {
-                1 => grads.get::<1>(id).map(|g| check(&s.name, g, want)),
-                2 => grads.get::<2>(id).map(|g| check(&s.name, g, want)),
-                3 => grads.get::<3>(id).map(|g| check(&s.name, g, want)),
+                1 => grads.get::<1>(id).map(|g| check(&s.name, g, want, atol)),
+                2 => grads.get::<2>(id).map(|g| check(&s.name, g, want, atol)),
+                3 => grads.get::<3>(id).map(|g| check(&s.name, g, want, atol)),
                 r => panic!("rank {r}"),
             };
             match w {
@@ -145,7 +198,10 @@ fn run(name: &str) {
             }
         }
     }
-    eprintln!("{name}: worst err/tol {:.3}, worst abs err {:.2e}", worst.0, worst.1);
+    eprintln!(
+        "{name}: worst err/tol {:.3}, worst abs err {:.2e}",
+        worst.0, worst.1
+    );
 }
 
 #[test]

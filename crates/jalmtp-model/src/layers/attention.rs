@@ -59,7 +59,7 @@ mod tests {
         // scores 2/2 = 1 and 0; p = (e/(e+1), 1/(e+1)).
         let e = std::f32::consts::E;
         let want = [e / (e + 1.0), 1.0 / (e + 1.0)];
-        let got = out.into_data().to_vec::<f32>().unwrap();
+        let got = out.try_into_vec_as::<f32>().unwrap();
         for (a, b) in got.iter().zip(want) {
             assert!((a - b).abs() < 1e-6, "{got:?}");
         }

@@ -96,7 +96,7 @@ mod tests {
         c.conv.bias = Some(Param::from_tensor(Tensor::from_data([0.5f32], &dev)));
         // x = 1..5; y_i = x_{i-2} + 10 x_i + 100 x_{i+2} + 0.5, zero padded.
         let x = Tensor::<3>::from_data([[[1.0f32], [2.0], [3.0], [4.0], [5.0]]], &dev);
-        let y = c.forward(x).into_data().to_vec::<f32>().unwrap();
+        let y = c.forward(x).try_into_vec_as::<f32>().unwrap();
         let want = [310.5f32, 420.5, 531.5, 42.5, 53.5];
         for (a, b) in y.iter().zip(want) {
             assert!((a - b).abs() < 1e-4, "{y:?}");
@@ -107,7 +107,7 @@ mod tests {
     fn displacements() {
         let dev = Device::flex();
         let p = Tensor::<3>::from_data([[[0.0f32, 0.0], [1.0, 2.0], [3.0, 2.0]]], &dev);
-        let v = with_displacements(p).into_data().to_vec::<f32>().unwrap();
+        let v = with_displacements(p).try_into_vec_as::<f32>().unwrap();
         assert_eq!(v, vec![0., 0., 0., 0., 1., 2., 1., 2., 3., 2., 2., 0.]);
     }
 

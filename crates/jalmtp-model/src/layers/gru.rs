@@ -102,8 +102,22 @@ mod tests {
         let dev = Device::flex();
         let mut c = GruCell::new(1, 1, &dev);
         // (r, z, n) columns.
-        set(&mut c.input, vec![0.5, -1.0, 2.0], vec![0.1, 0.0, -0.2], 1, 3, &dev);
-        set(&mut c.hidden, vec![1.0, 0.5, -1.5], vec![0.0, 0.3, 0.4], 1, 3, &dev);
+        set(
+            &mut c.input,
+            vec![0.5, -1.0, 2.0],
+            vec![0.1, 0.0, -0.2],
+            1,
+            3,
+            &dev,
+        );
+        set(
+            &mut c.hidden,
+            vec![1.0, 0.5, -1.5],
+            vec![0.0, 0.3, 0.4],
+            1,
+            3,
+            &dev,
+        );
         let (x, h) = (0.7f64, -0.4f64);
         let sig = |v: f64| 1.0 / (1.0 + (-v).exp());
         let r = sig(0.5 * x + 0.1 + 1.0 * h + 0.0);
@@ -114,7 +128,7 @@ mod tests {
             Tensor::from_data([[x as f32]], &dev),
             Tensor::from_data([[h as f32]], &dev),
         );
-        let got = got.into_data().to_vec::<f32>().unwrap()[0] as f64;
+        let got = got.try_into_vec_as::<f32>().unwrap()[0] as f64;
         assert!((got - want).abs() < 1e-6, "{got} vs {want}");
     }
 

@@ -45,7 +45,10 @@ mod tests {
         // x = (1, 1): h = relu(1 + 2, -1 + 1 + 0.5) = (3, 0.5); y = 3 + 1.5 - 1 = 3.5.
         // x = (1, -1): h = relu(1 - 2, -1 - 1 + 0.5) = (0, 0); y = -1.
         let y = m.forward(Tensor::<2>::from_data([[1.0f32, 1.0], [1.0, -1.0]], &dev));
-        let v = y.into_data().to_vec::<f32>().unwrap();
-        assert!((v[0] - 3.5).abs() < 1e-6 && (v[1] + 1.0).abs() < 1e-6, "{v:?}");
+        let v = y.try_into_vec_as::<f32>().unwrap();
+        assert!(
+            (v[0] - 3.5).abs() < 1e-6 && (v[1] + 1.0).abs() < 1e-6,
+            "{v:?}"
+        );
     }
 }

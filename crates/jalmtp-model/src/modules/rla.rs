@@ -238,16 +238,27 @@ impl RlaDecoder {
             .mul_scalar(t.h as i64);
         let rep3 = |x: Tensor<3>| {
             let [a, c, e] = x.dims();
-            x.unsqueeze_dim::<4>(1).expand([a, reps, c, e]).reshape([a * reps, c, e])
+            x.unsqueeze_dim::<4>(1)
+                .expand([a, reps, c, e])
+                .reshape([a * reps, c, e])
         };
         let rep2 = |x: Tensor<2>| {
             let [a, c] = x.dims();
-            x.unsqueeze_dim::<3>(1).expand([a, reps, c]).reshape([a * reps, c])
+            x.unsqueeze_dim::<3>(1)
+                .expand([a, reps, c])
+                .reshape([a * reps, c])
         };
         Rows {
-            pos: if reps == 1 { t.pos.clone() } else { rep3(t.pos.clone()) },
+            pos: if reps == 1 {
+                t.pos.clone()
+            } else {
+                rep3(t.pos.clone())
+            },
             base,
-            vector: t.vector.clone().map(|v| if reps == 1 { v } else { rep2(v) }),
+            vector: t
+                .vector
+                .clone()
+                .map(|v| if reps == 1 { v } else { rep2(v) }),
         }
     }
 
@@ -288,8 +299,8 @@ impl RlaDecoder {
                 .min_pair(a_node.clone().add_scalar(w as i64 - 1));
             let offs = Tensor::<1, Int>::arange(0..w as i64, &dev).reshape([1, w]);
             let count = end - a_node.clone();
-            let idx = (a_node.expand([r, w]) + offs.clone().expand([r, w]))
-                .clamp_max(t.h as i64 - 1);
+            let idx =
+                (a_node.expand([r, w]) + offs.clone().expand([r, w])).clamp_max(t.h as i64 - 1);
             let valid = offs.expand([r, w]).lower_equal(count.expand([r, w]));
             return Some(self.attend(att, t, rows, idx, Some(valid), h_top, a_det, disp));
         };
@@ -315,7 +326,11 @@ impl RlaDecoder {
         let d = e_lane.dims()[1];
         let mut pre = e_lane.select(0, flat.clone()).reshape([r, w, d]);
         if let (Some(rel), Some(e_rel)) = (&att.rel, &att.e_rel) {
-            let node = t.pos.clone().reshape([t.b * t.n * t.h, 2]).select(0, flat.clone());
+            let node = t
+                .pos
+                .clone()
+                .reshape([t.b * t.n * t.h, 2])
+                .select(0, flat.clone());
             let node = node.reshape([r, w, 2]);
             let dir = t.dir.clone().select(0, flat).reshape([r, w, 2]);
             let dist = (node - a_det.reshape([r, 1, 2])).square().sum_dim(2).sqrt();
@@ -328,7 +343,12 @@ impl RlaDecoder {
             pre = pre + e_rel.forward(rel.forward(feats));
         }
         let e = att.e_out.forward(relu(pre));
-        masked_attention(att.wq.forward(h_top), att.wk.forward(e.clone()), att.wv.forward(e), valid)
+        masked_attention(
+            att.wq.forward(h_top),
+            att.wk.forward(e.clone()),
+            att.wv.forward(e),
+            valid,
+        )
     }
 
     /// One step; returns the new states, the waypoint and the new top state.
@@ -365,7 +385,9 @@ impl RlaDecoder {
         let dev = history.device();
         let rows = self.rows(t, 1);
         let per_row = |x: Tensor<3>, c: usize| {
-            x.unsqueeze_dim::<4>(1).expand([b, n, tp, c]).reshape([b * n, tp, c])
+            x.unsqueeze_dim::<4>(1)
+                .expand([b, n, tp, c])
+                .reshape([b * n, tp, c])
         };
         let hist = per_row(history, 2);
         let mot = per_row(motion, d);
@@ -407,12 +429,18 @@ impl RlaDecoder {
         let rows = self.rows(t, k);
         let rep = |x: Tensor<2>| {
             let d = x.dims()[1];
-            x.unsqueeze_dim::<3>(1).expand([b * n, k, d]).reshape([r, d])
+            x.unsqueeze_dim::<3>(1)
+                .expand([b * n, k, d])
+                .reshape([r, d])
         };
         let d = state.h[0].dims()[1];
         let mut h: Vec<Tensor<2>> = state.h.into_iter().map(rep).collect();
         let top = h.len() - 1;
-        let modes = self.mode_embedding.val().unsqueeze_dim::<3>(0).expand([b * n, k, d]);
+        let modes = self
+            .mode_embedding
+            .val()
+            .unsqueeze_dim::<3>(0)
+            .expand([b * n, k, d]);
         h[top] = h[top].clone() + modes.reshape([r, d]);
         let mut wp: Vec<Tensor<2>> = state.wp.into_iter().map(rep).collect();
         let last = |i: usize| {
@@ -423,7 +451,10 @@ impl RlaDecoder {
         let mut disp = a.clone() - last(tp - 2);
         let (mut traj, mut wps) = (Vec::with_capacity(fut_len), Vec::with_capacity(fut_len));
         for _ in 0..fut_len {
-            let emb = relu(self.dec_embed.forward(Tensor::cat(vec![a.clone(), disp.clone()], 1)));
+            let emb = relu(
+                self.dec_embed
+                    .forward(Tensor::cat(vec![a.clone(), disp.clone()], 1)),
+            );
             let (h2, wp2, b_t) = self.step(t, &rows, h, wp, a.clone(), disp, emb);
             h = h2;
             wp = wp2;

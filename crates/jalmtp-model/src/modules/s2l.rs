@@ -61,10 +61,7 @@ impl S2l {
         let [b, n, h, d] = lanes.dims();
         let m = agents.dims()[1];
         let lane_part = self.agg_lane.forward(lanes.clone()).unsqueeze_dim::<5>(3);
-        let agent_part = self
-            .agg_agent
-            .forward(agents)
-            .reshape([b, 1, 1, m, d]);
+        let agent_part = self.agg_agent.forward(agents).reshape([b, 1, 1, m, d]);
         let off_part = self.agg_offset.forward(self.offset_mlp.forward(rel_offset));
         let g = relu(lane_part + off_part + agent_part);
         let mk = rel_mask.unsqueeze_dim::<5>(4);

@@ -34,7 +34,12 @@ impl SocialGat {
 
     /// `target [B, d]`, `agents [B, M, d]`, `agent_valid [B, M]` (1 = present at any step) ->
     /// context `[B, d]` (zero for a scenario without agents).
-    pub fn forward(&self, target: Tensor<2>, agents: Tensor<3>, agent_valid: Tensor<2>) -> Tensor<2> {
+    pub fn forward(
+        &self,
+        target: Tensor<2>,
+        agents: Tensor<3>,
+        agent_valid: Tensor<2>,
+    ) -> Tensor<2> {
         let any = agent_valid.clone().max_dim(1);
         let valid = agent_valid.greater_elem(0.5);
         let ctx = masked_attention(

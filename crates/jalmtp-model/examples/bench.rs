@@ -1,0 +1,101 @@
+//! Rough timings at the default size on random inputs: forward at B = 1 and B = 32
+//! (inference, no autodiff) and one training step at B = 32.
+//!
+//! `RAYON_NUM_THREADS=2 cargo run --release -p jalmtp-model --example bench`
+
+use std::time::Instant;
+
+use jalmtp_model::burn::prelude::*;
+use jalmtp_model::burn::tensor::Distribution;
+use jalmtp_model::{Inputs, JalMtp, JalMtpConfig, Trainer};
+
+fn inputs(cfg: &JalMtpConfig, b: usize, dev: &Device) -> Inputs {
+    let (tp, tf, m, n, h) = (
+        cfg.obs_len,
+        cfg.fut_len,
+        cfg.max_agents,
+        cfg.max_lanes,
+        cfg.lane_nodes,
+    );
+    let nrm = |s: f64| Distribution::Normal(0.0, s);
+    let t = Tensor::<1, Int>::arange(0..tp as i64, dev)
+        .float()
+        .sub_scalar(tp as f32 - 1.0);
+    let history = Tensor::cat(
+        vec![
+            t.clone().reshape([1, tp, 1]),
+            t.zeros_like().reshape([1, tp, 1]),
+        ],
+        2,
+    )
+    .expand([b, tp, 2]);
+    let s = Tensor::<1, Int>::arange(0..h as i64, dev)
+        .float()
+        .mul_scalar(2.0)
+        .sub_scalar(10.0);
+    let lanes = Tensor::cat(
+        vec![
+            s.clone().reshape([1, 1, h, 1]),
+            s.zeros_like().reshape([1, 1, h, 1]),
+        ],
+        3,
+    )
+    .expand([b, n, h, 2])
+        + Tensor::random([b, n, 1, 2], nrm(3.0), dev);
+    let ft = Tensor::<1, Int>::arange(1..tf as i64 + 1, dev).float();
+    Inputs {
+        history,
+        history_mask: Tensor::ones([b, tp], dev),
+        future: Tensor::cat(
+            vec![
+                ft.clone().reshape([1, tf, 1]),
+                ft.zeros_like().reshape([1, tf, 1]),
+            ],
+            2,
+        )
+        .expand([b, tf, 2]),
+        future_mask: Tensor::ones([b, tf], dev),
+        agents: Tensor::random([b, m, tp, 2], nrm(10.0), dev),
+        agents_mask: Tensor::ones([b, m, tp], dev),
+        lanes,
+        lanes_mask: Tensor::ones([b, n], dev),
+        relation_mask: Tensor::random([b, n, h, m], Distribution::Bernoulli(0.3), dev),
+        relation_offset: Tensor::random([b, n, h, m, 2], nrm(3.0), dev),
+    }
+}
+
+fn time<F: FnMut()>(label: &str, reps: usize, mut f: F) {
+    f();
+    let t0 = Instant::now();
+    for _ in 0..reps {
+        f();
+    }
+    let ms = t0.elapsed().as_secs_f64() * 1e3 / reps as f64;
+    println!("{label}: {ms:.1} ms");
+}
+
+fn main() {
+    let cfg = JalMtpConfig::default();
+    let dev = Device::flex();
+    dev.seed(1);
+    let model = JalMtp::new(&cfg, &dev).unwrap();
+    println!("params: {}", jalmtp_model::num_params(&model));
+    for b in [1usize, 32] {
+        let x = inputs(&cfg, b, &dev);
+        time(
+            &format!("forward B={b}"),
+            if b == 1 { 20 } else { 3 },
+            || {
+                let out = model.forward(&x);
+                let top = model.top_k(&out, cfg.modes).unwrap();
+                let _ = top.probabilities.try_into_vec_as::<f32>().unwrap();
+            },
+        );
+    }
+    let ad = dev.autodiff();
+    let mut tr = Trainer::new(JalMtp::new(&cfg, &ad).unwrap());
+    let x = inputs(&cfg, 32, &ad);
+    time("train step B=32", 3, || {
+        tr.step(&x).unwrap();
+    });
+}

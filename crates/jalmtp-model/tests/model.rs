@@ -1,0 +1,288 @@
+//! Loss by hand, checkpoints (round trip, corrupt files), input validation, training.
+
+use std::path::PathBuf;
+
+use burn::prelude::*;
+use jalmtp_data::features::{AgentFrame, FeatureBatch};
+use jalmtp_model::{
+    Inputs, JalMtp, JalMtpConfig, LaneAttention, ModelError, Output, Social, Trainer, checkpoint,
+    loss,
+};
+
+fn fixtures() -> PathBuf {
+    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures"))
+}
+
+fn t<const D: usize>(v: Vec<f32>, shape: [usize; D], dev: &Device) -> Tensor<D> {
+    Tensor::from_data(TensorData::new(v, shape), dev)
+}
+
+fn tiny_cfg() -> JalMtpConfig {
+    JalMtpConfig {
+        hidden: 8,
+        obs_len: 6,
+        fut_len: 7,
+        max_agents: 3,
+        max_lanes: 3,
+        lane_nodes: 12,
+        modes: 2,
+        window_max: 4,
+        waypoint_lookahead: 3,
+        ..Default::default()
+    }
+}
+
+fn zero_batch(cfg: &JalMtpConfig, b: usize) -> FeatureBatch {
+    let (tp, tf, m, n, h) = (
+        cfg.obs_len,
+        cfg.fut_len,
+        cfg.max_agents,
+        cfg.max_lanes,
+        cfg.lane_nodes,
+    );
+    FeatureBatch {
+        batch_size: b,
+        scenario_ids: vec!["s".into(); b],
+        track_ids: vec!["t".into(); b],
+        frames: vec![
+            AgentFrame {
+                origin: [0.0, 0.0],
+                heading: 0.0
+            };
+            b
+        ],
+        history: (0..b * tp * 2).map(|i| (i % 7) as f32 * 0.3).collect(),
+        history_mask: vec![1.0; b * tp],
+        future: (0..b * tf * 2).map(|i| (i % 5) as f32).collect(),
+        future_mask: vec![1.0; b * tf],
+        agents: vec![0.0; b * m * tp * 2],
+        agents_mask: vec![0.0; b * m * tp],
+        rollouts: vec![0.0; b * m * tf * 2],
+        lanes: (0..b * n * h * 2).map(|i| (i % 11) as f32 * 2.0).collect(),
+        lanes_mask: vec![1.0; b * n],
+        relation_mask: vec![0.0; b * n * h * m],
+        relation_offset: vec![0.0; b * n * h * m * 2],
+    }
+}
+
+/// B = 1, N = 2 lanes, K = 2, T_p = 2, T_f = 2, H = 2, lookahead 1; every term by hand.
+#[test]
+fn loss_hand_computed() {
+    let dev = Device::flex();
+    let cfg = JalMtpConfig {
+        obs_len: 2,
+        fut_len: 2,
+        max_agents: 1,
+        max_lanes: 2,
+        lane_nodes: 2,
+        modes: 2,
+        waypoint_lookahead: 1,
+        ..Default::default()
+    };
+    let x = Inputs {
+        history: t(vec![-1., 0., 0., 0.], [1, 2, 2], &dev),
+        history_mask: t(vec![1., 1.], [1, 2], &dev),
+        future: t(vec![1., 0., 2., 0.], [1, 2, 2], &dev),
+        future_mask: t(vec![1., 1.], [1, 2], &dev),
+        agents: Tensor::zeros([1, 1, 2, 2], &dev),
+        agents_mask: Tensor::zeros([1, 1, 2], &dev),
+        // lane 0 on the x-axis (D1 = 0), lane 1 at y = 5 (D1 = 5).
+        lanes: t(vec![0., 0., 10., 0., 0., 5., 10., 5.], [1, 2, 2, 2], &dev),
+        lanes_mask: t(vec![1., 1.], [1, 2], &dev),
+        relation_mask: Tensor::zeros([1, 2, 2, 1], &dev),
+        relation_offset: Tensor::zeros([1, 2, 2, 1, 2], &dev),
+    };
+    // lane 0: mode 0 = (1,1),(2,1) -> L1 ade 1; mode 1 = (1,0),(3,0) -> 0.5. Lane 1 far off.
+    let mut tr = vec![1., 1., 2., 1., 1., 0., 3., 0.];
+    tr.extend([50.0f32; 8]);
+    let out = Output {
+        trajectories: t(tr, [1, 2, 2, 2, 2], &dev),
+        // decoder waypoints all (1, 0): targets future[0], future[1] -> errors 0, 1 per mode.
+        waypoints: t([1.0f32, 0.0].repeat(8), [1, 2, 2, 2, 2], &dev),
+        // encoder waypoint (0, 0) vs history[1] = (0, 0): error 0.
+        encoder_waypoints: Tensor::zeros([1, 2, 1, 2], &dev),
+        lane_logits: Tensor::zeros([1, 2], &dev),
+        traj_logits: Tensor::zeros([1, 2, 2], &dev),
+    };
+    let l = loss(&out, &x, &cfg).unwrap();
+    let get = |v: &Tensor<1>| v.clone().into_scalar::<f32>();
+    let ln2 = std::f32::consts::LN_2;
+    assert!((get(&l.reg) - 0.5).abs() < 1e-6, "reg {}", get(&l.reg));
+    assert!((get(&l.lane_cls) - ln2).abs() < 1e-6);
+    assert!((get(&l.traj_cls) - ln2).abs() < 1e-6);
+    // (0 + 2 x (0 + 1)) / (1 + 2 x 2) = 0.4
+    assert!(
+        (get(&l.waypoint) - 0.4).abs() < 1e-6,
+        "wp {}",
+        get(&l.waypoint)
+    );
+    assert!((get(&l.total) - (0.9 + 2.0 * ln2)).abs() < 1e-5);
+}
+
+#[test]
+fn loss_without_ground_truth_is_an_error() {
+    let dev = Device::flex();
+    let cfg = tiny_cfg();
+    let mut b = zero_batch(&cfg, 2);
+    b.future_mask.iter_mut().for_each(|v| *v = 0.0);
+    let x = Inputs::from_batch(&b, &cfg, &dev).unwrap();
+    let model = JalMtp::new(&cfg, &dev).unwrap();
+    let out = model.forward(&x);
+    assert!(matches!(
+        loss(&out, &x, &cfg),
+        Err(ModelError::NoGroundTruth)
+    ));
+}
+
+#[test]
+fn inputs_reject_bad_shapes_and_nan() {
+    let dev = Device::flex();
+    let cfg = tiny_cfg();
+    let mut b = zero_batch(&cfg, 1);
+    b.lanes.pop();
+    let e = Inputs::from_batch(&b, &cfg, &dev).unwrap_err();
+    assert!(matches!(e, ModelError::Shape { field: "lanes", .. }), "{e}");
+    let mut b = zero_batch(&cfg, 1);
+    b.history[3] = f32::NAN;
+    let e = Inputs::from_batch(&b, &cfg, &dev).unwrap_err();
+    assert!(matches!(e, ModelError::NonFinite("history")), "{e}");
+    let mut b = zero_batch(&cfg, 1);
+    b.batch_size = 0;
+    assert!(Inputs::from_batch(&b, &cfg, &dev).is_err());
+}
+
+#[test]
+fn forward_shapes_all_variants_and_top_k() {
+    let dev = Device::flex();
+    for la in [
+        LaneAttention::None,
+        LaneAttention::Pooled,
+        LaneAttention::RecurrentVector,
+        LaneAttention::Overall,
+        LaneAttention::WindowNoR,
+        LaneAttention::Rla,
+    ] {
+        for social in [Social::None, Social::Gat, Social::S2l] {
+            let cfg = JalMtpConfig {
+                lane_attention: la,
+                social,
+                ..tiny_cfg()
+            };
+            let x = Inputs::from_batch(&zero_batch(&cfg, 2), &cfg, &dev).unwrap();
+            let model = JalMtp::new(&cfg, &dev).unwrap();
+            let out = model.forward(&x);
+            assert_eq!(out.trajectories.dims(), [2, 3, 2, 7, 2]);
+            assert_eq!(out.traj_logits.dims(), [2, 3, 2]);
+            let top = model.top_k(&out, 2).unwrap();
+            assert_eq!(top.trajectories.dims(), [2, 2, 7, 2]);
+            let p = top.probabilities.try_into_vec_as::<f32>().unwrap();
+            assert!(
+                (p[0] + p[1] - 1.0).abs() < 1e-5 && p[0] >= p[1],
+                "{la:?} {social:?} {p:?}"
+            );
+            assert!(model.top_k(&out, 7).is_err());
+        }
+    }
+}
+
+#[test]
+fn checkpoint_round_trip_and_corrupt_files() {
+    let dev = Device::flex();
+    let cfg = tiny_cfg();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("m.safetensors");
+    let model = JalMtp::new(&cfg, &dev).unwrap();
+    checkpoint::save(&model, &path).unwrap();
+    checkpoint::save(&model, &path).unwrap(); // overwrite works
+    let back = checkpoint::load(&path, &dev).unwrap();
+    assert_eq!(back.config(), &cfg);
+    let x = Inputs::from_batch(&zero_batch(&cfg, 1), &cfg, &dev).unwrap();
+    let a = model
+        .forward(&x)
+        .trajectories
+        .try_into_vec_as::<f32>()
+        .unwrap();
+    let b = back
+        .forward(&x)
+        .trajectories
+        .try_into_vec_as::<f32>()
+        .unwrap();
+    assert_eq!(a, b);
+
+    // Truncated weights.
+    let bytes = std::fs::read(&path).unwrap();
+    let cut = dir.path().join("cut.safetensors");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    std::fs::copy(
+        checkpoint::config_path(&path),
+        checkpoint::config_path(&cut),
+    )
+    .unwrap();
+    let e = checkpoint::load(&cut, &dev).unwrap_err();
+    assert!(matches!(e, ModelError::Checkpoint { .. }), "{e}");
+    assert!(e.to_string().contains("cut.safetensors"), "{e}");
+    // Garbage.
+    std::fs::write(&cut, b"not a safetensors file").unwrap();
+    assert!(checkpoint::load(&cut, &dev).is_err());
+    // Weights of another config (hidden 16) do not fit.
+    let other = JalMtp::new(
+        &JalMtpConfig {
+            hidden: 16,
+            ..cfg.clone()
+        },
+        &dev,
+    )
+    .unwrap();
+    let wrong = dir.path().join("wrong.safetensors");
+    checkpoint::save(&other, &wrong).unwrap();
+    std::fs::copy(
+        checkpoint::config_path(&path),
+        checkpoint::config_path(&wrong),
+    )
+    .unwrap();
+    assert!(checkpoint::load(&wrong, &dev).is_err());
+    // Missing / broken config.
+    assert!(checkpoint::load(&dir.path().join("none.safetensors"), &dev).is_err());
+    std::fs::write(checkpoint::config_path(&path), "{ hidden: ").unwrap();
+    let e = checkpoint::load(&path, &dev).unwrap_err();
+    assert!(e.to_string().contains("m.json"), "{e}");
+}
+
+#[test]
+fn training_reduces_loss_on_fixed_batch() {
+    let dev = Device::flex().autodiff();
+    dev.seed(7);
+    let dir = fixtures().join("rla_s2l");
+    let model = checkpoint::load(&dir.join("weights.safetensors"), &dev).unwrap();
+    let cfg = model.config().clone();
+    let text = std::fs::read_to_string(dir.join("inputs.json")).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let f = |k: &str| -> Vec<f32> {
+        v[k]["data"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap() as f32)
+            .collect()
+    };
+    let mut b = zero_batch(&cfg, 2);
+    b.history = f("history");
+    b.history_mask = f("history_mask");
+    b.future = f("future");
+    b.future_mask = f("future_mask");
+    b.agents = f("agents");
+    b.agents_mask = f("agents_mask");
+    b.lanes = f("lanes");
+    b.lanes_mask = f("lanes_mask");
+    b.relation_mask = f("relation_mask");
+    b.relation_offset = f("relation_offset");
+    let x = Inputs::from_batch(&b, &cfg, &dev).unwrap();
+    let mut tr = Trainer::new(model);
+    let first = tr.step(&x).unwrap();
+    let mut last = first;
+    for _ in 0..15 {
+        last = tr.step(&x).unwrap();
+    }
+    assert!(last.total < 0.9 * first.total, "{first:?} -> {last:?}");
+    assert!(last.waypoint < first.waypoint, "waypoint branch trains");
+}
