@@ -171,9 +171,9 @@ pub fn model_to_safetensors<M: Module>(model: &M) -> Result<Vec<u8>> {
     let mut store = SafetensorsStore::from_bytes(None)
         .clear_metadata()
         .metadata("producer", "jalmtp");
-    model
-        .save_into(&mut store)
-        .map_err(|e| TrainError::checkpoint("<memory>", format!("cannot serialise weights: {e}")))?;
+    model.save_into(&mut store).map_err(|e| {
+        TrainError::checkpoint("<memory>", format!("cannot serialise weights: {e}"))
+    })?;
     store
         .get_bytes()
         .map_err(|e| TrainError::checkpoint("<memory>", format!("cannot serialise weights: {e}")))
@@ -220,8 +220,10 @@ pub fn load_model_weights<M: Module>(mut model: M, path: &Path) -> Result<M> {
 pub fn load_checkpoint_state(ckpt: &Checkpoint) -> Result<TrainState> {
     let path = ckpt.state_path();
     let text = fs::read_to_string(&path).map_err(|e| TrainError::io(&path, e))?;
-    let state: TrainState =
-        serde_json::from_str(&text).map_err(|source| TrainError::Json { path: path.clone(), source })?;
+    let state: TrainState = serde_json::from_str(&text).map_err(|source| TrainError::Json {
+        path: path.clone(),
+        source,
+    })?;
     if state.format_version != TrainState::FORMAT_VERSION {
         return Err(TrainError::checkpoint(
             &path,
@@ -372,13 +374,19 @@ mod tests {
         let p = dir.path().join(CHECKPOINT_MODEL);
         let bytes = model_to_safetensors(&two(&device, 2)).unwrap();
         fs::write(&p, &bytes[..bytes.len() / 2]).unwrap();
-        let e = load_model_weights(two(&device, 2), &p).unwrap_err().to_string();
+        let e = load_model_weights(two(&device, 2), &p)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("truncated or corrupt"), "{e}");
         fs::write(&p, b"not a safetensors file at all").unwrap();
-        let e = load_model_weights(two(&device, 2), &p).unwrap_err().to_string();
+        let e = load_model_weights(two(&device, 2), &p)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("truncated or corrupt"), "{e}");
         fs::write(&p, &bytes).unwrap();
-        let e = load_model_weights(two(&device, 5), &p).unwrap_err().to_string();
+        let e = load_model_weights(two(&device, 5), &p)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("do not fit") && e.contains("b.weight"), "{e}");
         let e = load_model_weights(two(&device, 2), &dir.path().join("nope"))
             .unwrap_err()

@@ -114,10 +114,8 @@ impl<S: ItemSource, B: Send + 'static> BatchLoader<S, B> {
     }
 
     fn chunks(&self, order: Vec<usize>) -> Vec<Vec<usize>> {
-        let mut chunks: Vec<Vec<usize>> = order
-            .chunks(self.batch_size)
-            .map(|c| c.to_vec())
-            .collect();
+        let mut chunks: Vec<Vec<usize>> =
+            order.chunks(self.batch_size).map(|c| c.to_vec()).collect();
         if self.drop_last && chunks.last().is_some_and(|c| c.len() < self.batch_size) {
             chunks.pop();
         }
@@ -133,8 +131,12 @@ impl<S: ItemSource, B: Send + 'static> BatchLoader<S, B> {
         skip: usize,
         prefetch: bool,
     ) -> Box<dyn Iterator<Item = LoadedBatch<B>> + Send> {
-        let chunks: Vec<(usize, Vec<usize>)> =
-            self.chunks(order).into_iter().enumerate().skip(skip).collect();
+        let chunks: Vec<(usize, Vec<usize>)> = self
+            .chunks(order)
+            .into_iter()
+            .enumerate()
+            .skip(skip)
+            .collect();
         let source = Arc::clone(&self.source);
         let collate = Arc::clone(&self.collate);
         let make = move |(position, idx): (usize, Vec<usize>)| {
@@ -208,7 +210,10 @@ fn load_batch<S: ItemSource, B>(
         },
         Err(e) => {
             // A batch that cannot be collated is skipped as a whole, every index named.
-            skipped.extend(idx.iter().map(|&i| (i, format!("batch collation failed: {e}"))));
+            skipped.extend(
+                idx.iter()
+                    .map(|&i| (i, format!("batch collation failed: {e}"))),
+            );
             LoadedBatch {
                 position,
                 batch: None,
@@ -230,7 +235,11 @@ mod tests {
             self.0
         }
         fn get(&self, i: usize) -> Result<usize, String> {
-            if i == 3 { Err("item 3 is bad".into()) } else { Ok(i) }
+            if i == 3 {
+                Err("item 3 is bad".into())
+            } else {
+                Ok(i)
+            }
         }
     }
 
@@ -256,7 +265,10 @@ mod tests {
                 .iter()
                 .flat_map(|b| b.batch.clone().unwrap_or_default())
                 .collect();
-            let skipped: Vec<usize> = all.iter().flat_map(|b| b.skipped.iter().map(|s| s.0)).collect();
+            let skipped: Vec<usize> = all
+                .iter()
+                .flat_map(|b| b.skipped.iter().map(|s| s.0))
+                .collect();
             assert_eq!(skipped, vec![3]);
             seen.sort();
             assert_eq!(seen, vec![0, 1, 2, 4, 5, 6, 7, 8, 9]);
@@ -283,7 +295,9 @@ mod tests {
 
     #[test]
     fn collation_failure_skips_the_batch() {
-        let l = BatchLoader::new(Numbers(4), 4, |_: Vec<usize>| Err::<(), _>("shapes differ".to_string()));
+        let l = BatchLoader::new(Numbers(4), 4, |_: Vec<usize>| {
+            Err::<(), _>("shapes differ".to_string())
+        });
         let b: Vec<_> = l.sequential(true).collect();
         assert!(b[0].batch.is_none());
         assert!(b[0].skipped.iter().any(|s| s.1.contains("shapes differ")));

@@ -141,7 +141,11 @@ impl MetricsLog {
     /// Keeps only records up to optimizer step `step` (a resume drops rows written after the
     /// checkpoint it continues from).
     pub fn truncate_after(&self, step: u64) -> Result<()> {
-        let kept: Vec<EpochRecord> = self.read()?.into_iter().filter(|r| r.step <= step).collect();
+        let kept: Vec<EpochRecord> = self
+            .read()?
+            .into_iter()
+            .filter(|r| r.step <= step)
+            .collect();
         self.rewrite(&kept)
     }
 
@@ -217,7 +221,10 @@ mod tests {
         assert_eq!(lines[0], METRICS_CSV_HEADER);
         assert_eq!(lines.len(), 3);
         assert_eq!(lines[1], "1,10,1.5,1,,0.25,0.25,0.001,2,4,1,2,0.5,2.5,3");
-        assert_eq!(lines[1].split(',').count(), METRICS_CSV_HEADER.split(',').count());
+        assert_eq!(
+            lines[1].split(',').count(),
+            METRICS_CSV_HEADER.split(',').count()
+        );
         assert_eq!(log.read().unwrap(), vec![rec(1, 10), rec(2, 20)]);
     }
 
@@ -230,7 +237,10 @@ mod tests {
         }
         log.truncate_after(20).unwrap();
         assert_eq!(log.read().unwrap().len(), 2);
-        assert_eq!(fs::read_to_string(log.csv_path()).unwrap().lines().count(), 3);
+        assert_eq!(
+            fs::read_to_string(log.csv_path()).unwrap().lines().count(),
+            3
+        );
     }
 
     #[test]
@@ -238,7 +248,10 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let log = MetricsLog::new(dir.path());
         log.append(&rec(1, 10)).unwrap();
-        let mut f = fs::OpenOptions::new().append(true).open(log.jsonl_path()).unwrap();
+        let mut f = fs::OpenOptions::new()
+            .append(true)
+            .open(log.jsonl_path())
+            .unwrap();
         writeln!(f, "{{broken").unwrap();
         let e = log.read().unwrap_err().to_string();
         assert!(e.contains("line 2"), "{e}");

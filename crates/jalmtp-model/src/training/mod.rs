@@ -18,10 +18,13 @@ mod val;
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_jalmtp;
 
 pub use checkpoint::{
     CHECKPOINT_CONFIG, CHECKPOINT_MODEL, CHECKPOINT_OPTIMIZER, CHECKPOINT_STATE, Checkpoint,
-    TrainState, load_checkpoint_state, load_model_weights, model_to_safetensors, save_checkpoint, stable_param_ids, write_atomic,
+    TrainState, load_checkpoint_state, load_model_weights, model_to_safetensors, save_checkpoint,
+    stable_param_ids, write_atomic,
 };
 pub use clip::clip_global_norm;
 pub use config::{RunConfig, TrainConfig};
@@ -32,3 +35,11 @@ pub use run::RunDir;
 pub use schedule::LrSchedule;
 pub use trainer::{LossParts, StepInfo, Task, TrainObserver, TrainOutcome, Trainer};
 pub use val::{TopK, ValAccumulator, ValMetrics};
+
+mod jalmtp;
+mod predictor;
+
+pub use jalmtp::{
+    InMemorySource, JalMtpRunConfig, JalMtpTask, ScenarioFeatureSource, collate_features, featurize,
+};
+pub use predictor::ModelPredictor;

@@ -44,7 +44,9 @@ impl ItemSource for ToySource {
                 [vx * s, vy * s]
             })
             .collect();
-        let f = (1..=TF).flat_map(|t| [vx * t as f32, vy * t as f32]).collect();
+        let f = (1..=TF)
+            .flat_map(|t| [vx * t as f32, vy * t as f32])
+            .collect();
         Ok((h, f))
     }
 }
@@ -66,12 +68,12 @@ impl Toy {
 impl Task for Toy {
     type Model = Mlp;
     type Batch = Batch;
-    fn init_model(&self, device: &Device) -> Mlp {
-        Mlp {
+    fn init_model(&self, device: &Device) -> Result<Mlp> {
+        Ok(Mlp {
             a: LinearConfig::new(TP * 2, 16).init(device),
             b: LinearConfig::new(16, TF * 2).init(device),
             act: Relu::new(),
-        }
+        })
     }
     fn loss(&self, m: &Mlp, b: &Batch) -> Result<LossParts> {
         let device = m.a.weight.val().device();
@@ -116,7 +118,13 @@ fn cfg(epochs: usize) -> TrainConfig {
 }
 
 fn trainer(cfg: TrainConfig, dir: &Path) -> Trainer<Toy> {
-    Trainer::new(Toy, cfg, RunDir::new(dir), "{\"toy\":true}".into(), Device::flex())
+    Trainer::new(
+        Toy,
+        cfg,
+        RunDir::new(dir),
+        "{\"toy\":true}".into(),
+        Device::flex(),
+    )
 }
 
 fn loaders() -> (BatchLoader<ToySource, Batch>, BatchLoader<ToySource, Batch>) {
@@ -134,15 +142,25 @@ fn final_weights(dir: &Path) -> Vec<u8> {
 fn two_epochs_equal_one_epoch_resume_one_epoch_bit_for_bit() {
     let (tr, va) = loaders();
     let straight = tempfile::tempdir().unwrap();
-    let out = trainer(cfg(2), straight.path()).fit(&tr, &va, false, &mut ()).unwrap();
+    let out = trainer(cfg(2), straight.path())
+        .fit(&tr, &va, false, &mut ())
+        .unwrap();
     assert_eq!(out.state.epoch, 2);
     assert_eq!(out.state.step, 10);
 
     let split = tempfile::tempdir().unwrap();
-    trainer(cfg(1), split.path()).fit(&tr, &va, false, &mut ()).unwrap();
+    trainer(cfg(1), split.path())
+        .fit(&tr, &va, false, &mut ())
+        .unwrap();
     let once = final_weights(split.path());
-    assert_ne!(once, final_weights(straight.path()), "one epoch must differ from two");
-    let out2 = trainer(cfg(2), split.path()).fit(&tr, &va, true, &mut ()).unwrap();
+    assert_ne!(
+        once,
+        final_weights(straight.path()),
+        "one epoch must differ from two"
+    );
+    let out2 = trainer(cfg(2), split.path())
+        .fit(&tr, &va, true, &mut ())
+        .unwrap();
     assert_eq!(out2.state.step, 10);
     assert_eq!(final_weights(split.path()), final_weights(straight.path()));
     // Optimizer state equal too: the same step from both restored optimizers gives the same
@@ -150,7 +168,7 @@ fn two_epochs_equal_one_epoch_resume_one_epoch_bit_for_bit() {
     let step_from = |d: &Path| {
         let run = RunDir::new(d);
         let t = trainer(cfg(2), d);
-        let m = load_model_weights(t.fresh_model(), &run.last().model_path()).unwrap();
+        let m = load_model_weights(t.fresh_model().unwrap(), &run.last().model_path()).unwrap();
         let mut o = run
             .last()
             .load_optimizer(burn::optim::AdamConfig::new().init())
@@ -180,16 +198,25 @@ fn two_epochs_equal_one_epoch_resume_one_epoch_bit_for_bit() {
 fn resume_mid_epoch_after_a_step_budget_is_exact() {
     let (tr, va) = loaders();
     let straight = tempfile::tempdir().unwrap();
-    trainer(cfg(2), straight.path()).fit(&tr, &va, false, &mut ()).unwrap();
+    trainer(cfg(2), straight.path())
+        .fit(&tr, &va, false, &mut ())
+        .unwrap();
 
     let split = tempfile::tempdir().unwrap();
     let mut c = cfg(2);
     c.max_steps = Some(3);
-    let out = trainer(c, split.path()).fit(&tr, &va, false, &mut ()).unwrap();
+    let out = trainer(c, split.path())
+        .fit(&tr, &va, false, &mut ())
+        .unwrap();
     assert!(out.stopped_by_time);
-    assert_eq!((out.state.epoch, out.state.batch_in_epoch, out.state.step), (0, 3, 3));
+    assert_eq!(
+        (out.state.epoch, out.state.batch_in_epoch, out.state.step),
+        (0, 3, 3)
+    );
     assert!(out.records[0].partial);
-    trainer(cfg(2), split.path()).fit(&tr, &va, true, &mut ()).unwrap();
+    trainer(cfg(2), split.path())
+        .fit(&tr, &va, true, &mut ())
+        .unwrap();
     assert_eq!(final_weights(split.path()), final_weights(straight.path()));
 }
 
@@ -199,12 +226,20 @@ fn training_learns_and_writes_the_run_folder() {
     let dir = tempfile::tempdir().unwrap();
     let mut c = cfg(6);
     c.schedule = LrSchedule::Constant;
-    let out = trainer(c, dir.path()).fit(&tr, &va, false, &mut ()).unwrap();
+    let out = trainer(c, dir.path())
+        .fit(&tr, &va, false, &mut ())
+        .unwrap();
     let first = out.records.first().unwrap();
     let last = out.records.last().unwrap();
-    assert!(last.train_loss < 0.5 * first.train_loss, "{first:?} {last:?}");
+    assert!(
+        last.train_loss < 0.5 * first.train_loss,
+        "{first:?} {last:?}"
+    );
     let run = RunDir::new(dir.path());
-    assert_eq!(fs::read_to_string(run.config_path()).unwrap(), "{\"toy\":true}");
+    assert_eq!(
+        fs::read_to_string(run.config_path()).unwrap(),
+        "{\"toy\":true}"
+    );
     assert!(run.last().config_path().exists());
     let best = load_checkpoint_state(&run.best()).unwrap();
     let best_fde = out
@@ -234,7 +269,9 @@ fn refuses_to_overwrite_a_run_and_to_resume_nothing() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("nothing to resume"), "{e}");
-    trainer(cfg(1), dir.path()).fit(&tr, &va, false, &mut ()).unwrap();
+    trainer(cfg(1), dir.path())
+        .fit(&tr, &va, false, &mut ())
+        .unwrap();
     let e = trainer(cfg(1), dir.path())
         .fit(&tr, &va, false, &mut ())
         .unwrap_err()
@@ -246,7 +283,9 @@ fn refuses_to_overwrite_a_run_and_to_resume_nothing() {
 fn resume_with_corrupt_checkpoint_is_a_clear_error() {
     let (tr, va) = loaders();
     let dir = tempfile::tempdir().unwrap();
-    trainer(cfg(1), dir.path()).fit(&tr, &va, false, &mut ()).unwrap();
+    trainer(cfg(1), dir.path())
+        .fit(&tr, &va, false, &mut ())
+        .unwrap();
     let model = RunDir::new(dir.path()).last().model_path();
     let bytes = fs::read(&model).unwrap();
     fs::write(&model, &bytes[..bytes.len() - 10]).unwrap();
@@ -254,7 +293,10 @@ fn resume_with_corrupt_checkpoint_is_a_clear_error() {
         .fit(&tr, &va, true, &mut ())
         .unwrap_err()
         .to_string();
-    assert!(e.contains("model.safetensors") && e.contains("corrupt"), "{e}");
+    assert!(
+        e.contains("model.safetensors") && e.contains("corrupt"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -270,6 +312,9 @@ fn empty_training_set_and_bad_config_are_errors() {
     let mut c = cfg(1);
     c.lr = -1.0;
     let (tr, va) = loaders();
-    let e = trainer(c, dir.path()).fit(&tr, &va, false, &mut ()).unwrap_err().to_string();
+    let e = trainer(c, dir.path())
+        .fit(&tr, &va, false, &mut ())
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("lr"), "{e}");
 }

@@ -17,8 +17,8 @@ use super::error::{Result, TrainError};
 use super::loader::{BatchLoader, ItemSource};
 use super::metrics::EpochRecord;
 use super::run::RunDir;
-use super::val::{ValAccumulator, ValMetrics};
 use super::val::TopK;
+use super::val::{ValAccumulator, ValMetrics};
 
 /// The loss of one batch: the total to minimise and its parts for the log (eqs. 9-12 + L_wp
 /// for JAL-MTP; a task without some part leaves it `None`).
@@ -43,7 +43,7 @@ pub trait Task: Send + Sync + 'static {
     /// A batch of training data.
     type Batch: Send + 'static;
     /// Builds a freshly initialised model on `device` (the loop seeds the device first).
-    fn init_model(&self, device: &Device) -> Self::Model;
+    fn init_model(&self, device: &Device) -> Result<Self::Model>;
     /// Loss of `model` on `batch` (forward on the autodiff device).
     fn loss(&self, model: &Self::Model, batch: &Self::Batch) -> Result<LossParts>;
     /// Top-K predictions with ground truth for validation (`model` is in inference mode).
@@ -107,7 +107,13 @@ impl<T: Task> Trainer<T> {
     /// A trainer writing to `run`; `config_json` is the run config saved as `config.json`
     /// (in the run folder and every checkpoint). `device` is the plain device (the loop adds
     /// autodiff).
-    pub fn new(task: T, cfg: TrainConfig, run: RunDir, config_json: String, device: Device) -> Self {
+    pub fn new(
+        task: T,
+        cfg: TrainConfig,
+        run: RunDir,
+        config_json: String,
+        device: Device,
+    ) -> Self {
         Trainer {
             task: Arc::new(task),
             cfg,
@@ -131,10 +137,10 @@ impl<T: Task> Trainer<T> {
     }
 
     /// A model initialised from the config's seed, with stable parameter ids.
-    pub fn fresh_model(&self) -> T::Model {
+    pub fn fresh_model(&self) -> Result<T::Model> {
         let device = self.device.clone().autodiff();
         device.seed(self.cfg.seed);
-        stable_param_ids(self.task.init_model(&device))
+        Ok(stable_param_ids(self.task.init_model(&device)?))
     }
 
     fn validate<V: ItemSource>(
@@ -178,14 +184,18 @@ impl<T: Task> Trainer<T> {
             )));
         }
         std::fs::create_dir_all(&self.run.root).map_err(|e| TrainError::io(&self.run.root, e))?;
-        let mut model = self.fresh_model();
+        let mut model = self.fresh_model()?;
         let mut optim = self.optimizer();
         let mut state = TrainState::new(self.cfg.seed);
         if resume {
-            let ck = self.run.last().resolve().ok_or_else(|| TrainError::Missing {
-                path: self.run.last().dir,
-                hint: "nothing to resume: train without --resume first".into(),
-            })?;
+            let ck = self
+                .run
+                .last()
+                .resolve()
+                .ok_or_else(|| TrainError::Missing {
+                    path: self.run.last().dir,
+                    hint: "nothing to resume: train without --resume first".into(),
+                })?;
             state = load_checkpoint_state(&ck)?;
             model = load_model_weights(model, &ck.model_path())?;
             optim = ck.load_optimizer(optim)?;
@@ -221,7 +231,12 @@ impl<T: Task> Trainer<T> {
             let mut counts = [0usize; 5];
             let mut scenarios = 0usize;
             let mut skipped = 0usize;
-            for lb in train.epoch(state.shuffle_seed, epoch, state.batch_in_epoch, self.cfg.prefetch) {
+            for lb in train.epoch(
+                state.shuffle_seed,
+                epoch,
+                state.batch_in_epoch,
+                self.cfg.prefetch,
+            ) {
                 if out_of_budget(state.step) {
                     stopped_by_time = true;
                     break;
@@ -231,10 +246,11 @@ impl<T: Task> Trainer<T> {
                     tracing::warn!(index = idx, reason = %why, "training item skipped");
                 }
                 if let Some(batch) = lb.batch {
-                    lr = self
-                        .cfg
-                        .schedule
-                        .lr(self.cfg.lr, state.step as f64 / bpe as f64, self.cfg.epochs);
+                    lr = self.cfg.schedule.lr(
+                        self.cfg.lr,
+                        state.step as f64 / bpe as f64,
+                        self.cfg.epochs,
+                    );
                     let parts = self.task.loss(&model, &batch)?;
                     let loss: f64 = parts.total.clone().into_scalar::<f64>();
                     if !loss.is_finite() {
@@ -286,12 +302,12 @@ impl<T: Task> Trainer<T> {
             }
             let epoch_secs = epoch_start.elapsed().as_secs_f64();
             let done = self.cfg.epochs.is_some_and(|e| state.epoch >= e) || stopped_by_time;
-            let val_metrics = if (!partial && state.epoch % self.cfg.val_every_epochs == 0) || done
-            {
-                self.validate(&model, val, observer)?
-            } else {
-                None
-            };
+            let val_metrics =
+                if (!partial && state.epoch.is_multiple_of(self.cfg.val_every_epochs)) || done {
+                    self.validate(&model, val, observer)?
+                } else {
+                    None
+                };
             state.seconds = seconds_before + session.elapsed().as_secs_f64();
             let mean = |i: usize| (counts[i] > 0).then(|| sums[i] / counts[i] as f64);
             let rec = EpochRecord {
@@ -322,9 +338,21 @@ impl<T: Task> Trainer<T> {
             {
                 state.best_val_min_fde6 = Some(m.min_fde6);
                 state.best_epoch = Some(epoch + 1);
-                save_checkpoint(&self.run.best().dir, &model, &optim, &state, &self.config_json)?;
+                save_checkpoint(
+                    &self.run.best().dir,
+                    &model,
+                    &optim,
+                    &state,
+                    &self.config_json,
+                )?;
             }
-            save_checkpoint(&self.run.last().dir, &model, &optim, &state, &self.config_json)?;
+            save_checkpoint(
+                &self.run.last().dir,
+                &model,
+                &optim,
+                &state,
+                &self.config_json,
+            )?;
             observer.on_epoch(&rec);
             records.push(rec);
             if stopped_by_time {

@@ -105,7 +105,11 @@ impl ValAccumulator {
             for &m in top6 {
                 let (ade, fde) = errs(m);
                 if fde < best.1 {
-                    let p = if norm > 0.0 { f64::from(probs[m]) / norm } else { 0.0 };
+                    let p = if norm > 0.0 {
+                        f64::from(probs[m]) / norm
+                    } else {
+                        0.0
+                    };
                     best = (ade, fde, p);
                 }
             }

@@ -1,0 +1,264 @@
+//! Prediction with a trained JAL-MTP: [`ModelPredictor`] loads a run folder or checkpoint
+//! (weights + the `config.json` beside them) and implements jalmtp-eval's `Predictor`:
+//! features -> forward -> top-6 -> back to the map frame.
+
+use std::path::{Path, PathBuf};
+
+use burn::module::Module;
+use burn::tensor::Device;
+use jalmtp_data::Scenario;
+use jalmtp_data::features::{self, ScenarioFeatures};
+use jalmtp_eval::{EvalError, Prediction, Predictor};
+use rayon::prelude::*;
+
+use super::checkpoint::{CHECKPOINT_CONFIG, CHECKPOINT_MODEL, load_model_weights};
+use super::config::TrainConfig;
+use super::error::{Result, TrainError};
+use super::jalmtp::{JalMtpRunConfig, featurize};
+use super::run::RunDir;
+use crate::config::JalMtpConfig;
+use crate::predictor::{Inputs, JalMtp};
+
+/// Scenarios per forward pass in batched prediction.
+const PREDICT_BATCH: usize = 32;
+
+/// A trained JAL-MTP ready to forecast.
+pub struct ModelPredictor {
+    name: String,
+    model: JalMtp,
+    config: JalMtpRunConfig,
+    weights: PathBuf,
+    k: usize,
+}
+
+/// Where the weights and the config of `path` are.
+fn resolve(path: &Path) -> Result<(PathBuf, PathBuf)> {
+    if path.is_file() {
+        let dir = path.parent().unwrap_or(Path::new("."));
+        let beside = dir.join(CHECKPOINT_CONFIG);
+        if beside.is_file() {
+            return Ok((path.to_path_buf(), beside));
+        }
+        // helper F's checkpoint layout: `<weights>.json` holding the model config only.
+        let same_stem = path.with_extension("json");
+        if same_stem.is_file() {
+            return Ok((path.to_path_buf(), same_stem));
+        }
+        return Err(TrainError::Missing {
+            path: beside,
+            hint: format!(
+                "the config that made {} must lie beside it (config.json)",
+                path.display()
+            ),
+        });
+    }
+    if path.is_dir() {
+        let weights = path.join(CHECKPOINT_MODEL);
+        if weights.is_file() {
+            let own = path.join(CHECKPOINT_CONFIG);
+            let parent = path.parent().map(|p| p.join(CHECKPOINT_CONFIG));
+            let config = if own.is_file() {
+                own
+            } else if let Some(p) = parent.filter(|p| p.is_file()) {
+                p
+            } else {
+                return Err(TrainError::Missing {
+                    path: own,
+                    hint: "a checkpoint needs the config.json of its run beside its weights".into(),
+                });
+            };
+            return Ok((weights, config));
+        }
+        let run = RunDir::new(path);
+        if let Some(ck) = run.best().resolve().or_else(|| run.last().resolve()) {
+            return resolve(&ck.dir);
+        }
+        return Err(TrainError::Missing {
+            path: weights,
+            hint: "not a checkpoint (no model.safetensors) nor a run folder (no best/ or last/)"
+                .into(),
+        });
+    }
+    Err(TrainError::Missing {
+        path: path.to_path_buf(),
+        hint: "expected a run folder, a checkpoint folder or a .safetensors file".into(),
+    })
+}
+
+fn read_config(path: &Path) -> Result<JalMtpRunConfig> {
+    let text = std::fs::read_to_string(path).map_err(|e| TrainError::io(path, e))?;
+    let value: serde_json::Value =
+        serde_json::from_str(&text).map_err(|source| TrainError::Json {
+            path: path.to_path_buf(),
+            source,
+        })?;
+    let json = |source| TrainError::Json {
+        path: path.to_path_buf(),
+        source,
+    };
+    let cfg = if value.get("model").is_some() {
+        serde_json::from_value::<JalMtpRunConfig>(value).map_err(json)?
+    } else {
+        // A bare model config: features follow the model's sizes.
+        let model: JalMtpConfig = serde_json::from_value(value).map_err(json)?;
+        JalMtpRunConfig::for_model(model, TrainConfig::default())
+    };
+    cfg.validate()
+        .map_err(|e| TrainError::checkpoint(path, e.to_string()))?;
+    Ok(cfg)
+}
+
+impl ModelPredictor {
+    /// Loads a run folder (its `best/` checkpoint, else `last/`), a checkpoint folder, or a
+    /// `.safetensors` file, with the config beside it, on the flex CPU device.
+    pub fn load(path: &Path) -> Result<Self> {
+        Self::load_on(path, &Device::flex())
+    }
+
+    /// As [`ModelPredictor::load`], on `device`.
+    pub fn load_on(path: &Path, device: &Device) -> Result<Self> {
+        let (weights, config_path) = resolve(path)?;
+        let config = read_config(&config_path)?;
+        let model = JalMtp::new(&config.model, device)
+            .map_err(|e| TrainError::checkpoint(&config_path, e.to_string()))?;
+        let model = load_model_weights(model, &weights)?;
+        Ok(Self::from_parts(model, config, weights))
+    }
+
+    /// Wraps an already built model (`weights`: where it came from, for messages).
+    pub fn from_parts(model: JalMtp, config: JalMtpRunConfig, weights: PathBuf) -> Self {
+        let k = 6.min(config.model.max_lanes * config.model.modes);
+        ModelPredictor {
+            name: weights.display().to_string(),
+            model,
+            config,
+            weights,
+            k,
+        }
+    }
+
+    /// The run config the model was trained with.
+    pub fn config(&self) -> &JalMtpRunConfig {
+        &self.config
+    }
+
+    /// The weights file.
+    pub fn weights(&self) -> &Path {
+        &self.weights
+    }
+
+    /// Forecasts for already extracted features, one forward pass per [`PREDICT_BATCH`]
+    /// scenarios; trajectories in the map frame.
+    pub fn predict_features(&self, feats: &[ScenarioFeatures]) -> Result<Vec<Prediction>> {
+        let mut out = Vec::with_capacity(feats.len());
+        let device = self
+            .model
+            .devices()
+            .into_iter()
+            .next()
+            .unwrap_or_else(Device::flex);
+        for chunk in feats.chunks(PREDICT_BATCH) {
+            let batch = features::stack(chunk, &self.config.features)
+                .map_err(|e| TrainError::Data(e.to_string()))?;
+            let x = Inputs::from_batch(&batch, &self.config.model, &device)
+                .map_err(|e| TrainError::Data(e.to_string()))?;
+            let o = self.model.forward(&x);
+            let top = self
+                .model
+                .top_k(&o, self.k)
+                .map_err(|e| TrainError::Config(e.to_string()))?;
+            let tr = top
+                .trajectories
+                .into_data()
+                .try_to_vec::<f32>()
+                .map_err(|e| TrainError::Data(format!("reading trajectories: {e:?}")))?;
+            let pr = top
+                .probabilities
+                .into_data()
+                .try_to_vec::<f32>()
+                .map_err(|e| TrainError::Data(format!("reading probabilities: {e:?}")))?;
+            let (k, t) = (self.k, self.config.model.fut_len);
+            for (b, f) in chunk.iter().enumerate() {
+                let trajectories = (0..k)
+                    .map(|m| {
+                        (0..t)
+                            .map(|s| {
+                                let i = ((b * k + m) * t + s) * 2;
+                                f.frame.to_global([f64::from(tr[i]), f64::from(tr[i + 1])])
+                            })
+                            .collect()
+                    })
+                    .collect();
+                let probs: Vec<f64> = pr[b * k..(b + 1) * k]
+                    .iter()
+                    .map(|&p| f64::from(p))
+                    .collect();
+                // top_k renormalises in f32; renormalise in f64 so the sum is 1 to 1e-12.
+                let sum: f64 = probs.iter().sum();
+                let probabilities = probs.iter().map(|p| p / sum.max(1e-12)).collect();
+                out.push(Prediction {
+                    scenario_id: f.scenario_id.clone(),
+                    track_id: f.track_id.clone(),
+                    trajectories,
+                    probabilities,
+                });
+            }
+        }
+        Ok(out)
+    }
+
+    /// Forecasts many scenarios: features in parallel, batched forward passes. A scenario
+    /// whose features fail gets its own error; the others are still predicted.
+    pub fn predict_many(&self, scenarios: &[Scenario]) -> Vec<jalmtp_eval::Result<Prediction>> {
+        let feats: Vec<jalmtp_data::Result<ScenarioFeatures>> = scenarios
+            .par_iter()
+            .map(|s| featurize(s, &self.config.features))
+            .collect();
+        let ok: Vec<ScenarioFeatures> = feats
+            .iter()
+            .filter_map(|f| f.as_ref().ok().cloned())
+            .collect();
+        let mut preds = match self.predict_features(&ok) {
+            Ok(p) => p.into_iter().map(Ok).collect::<Vec<_>>(),
+            Err(e) => {
+                let msg = e.to_string();
+                ok.iter().map(|_| Err(msg.clone())).collect()
+            }
+        }
+        .into_iter();
+        feats
+            .into_iter()
+            .zip(scenarios)
+            .map(|(f, s)| match f {
+                Err(e) => Err(EvalError::from(e)),
+                Ok(_) => match preds.next() {
+                    Some(Ok(p)) => Ok(p),
+                    Some(Err(msg)) => Err(self.error(&s.id, msg)),
+                    None => Err(self.error(&s.id, "prediction missing".into())),
+                },
+            })
+            .collect()
+    }
+
+    fn error(&self, scenario_id: &str, msg: String) -> EvalError {
+        EvalError::Predictor {
+            predictor: self.name.clone(),
+            source: format!("scenario {scenario_id}: {msg}").into(),
+        }
+    }
+}
+
+impl Predictor for ModelPredictor {
+    fn name(&self) -> &str {
+        &self.name
+    }
+
+    fn predict(&self, scenario: &Scenario) -> jalmtp_eval::Result<Prediction> {
+        let f = featurize(scenario, &self.config.features)?;
+        let mut p = self
+            .predict_features(std::slice::from_ref(&f))
+            .map_err(|e| self.error(&scenario.id, e.to_string()))?;
+        p.pop()
+            .ok_or_else(|| self.error(&scenario.id, "prediction missing".into()))
+    }
+}

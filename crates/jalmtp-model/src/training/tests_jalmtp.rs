@@ -1,0 +1,218 @@
+//! The loop driving the real JAL-MTP network at a tiny size (synthetic feature batches built
+//! directly, so these tests do not depend on the feature extraction), and the predictor's
+//! loading errors.
+
+use std::fs;
+use std::path::Path;
+
+use burn::tensor::Device;
+use jalmtp_data::features::{AgentFrame, FeatureBatch, ScenarioFeatures};
+
+use super::*;
+use crate::config::JalMtpConfig;
+
+fn tiny() -> JalMtpConfig {
+    JalMtpConfig {
+        hidden: 8,
+        obs_len: 4,
+        fut_len: 3,
+        max_agents: 2,
+        max_lanes: 2,
+        lane_nodes: 6,
+        modes: 2,
+        window_max: 3,
+        waypoint_lookahead: 2,
+        ..JalMtpConfig::default()
+    }
+}
+
+/// Straight-driving target on lane 0 along x; lane 1 bends left; one social agent behind.
+fn item(i: usize, c: &JalMtpConfig) -> ScenarioFeatures {
+    let v = 1.0 + (i % 4) as f32 * 0.5;
+    let (tp, tf, m, n, h) = (
+        c.obs_len,
+        c.fut_len,
+        c.max_agents,
+        c.max_lanes,
+        c.lane_nodes,
+    );
+    let history = (0..tp)
+        .flat_map(|t| [v * (t as f32 - (tp - 1) as f32), 0.0])
+        .collect();
+    let future = (1..=tf).flat_map(|t| [v * t as f32, 0.0]).collect();
+    let mut lanes = Vec::new();
+    for lane in 0..n {
+        for node in 0..h {
+            let x = -4.0 + 2.0 * node as f32;
+            lanes.extend([x, if lane == 0 { 0.0 } else { 0.05 * x * x }]);
+        }
+    }
+    let mut agents = vec![0.0; m * tp * 2];
+    let mut agents_mask = vec![0.0; m * tp];
+    for t in 0..tp {
+        agents[t * 2] = -8.0 + v * t as f32;
+        agents_mask[t] = 1.0;
+    }
+    let rollouts = (0..m * tf * 2).map(|j| j as f32 * 0.1).collect();
+    ScenarioFeatures {
+        scenario_id: format!("s{i}"),
+        track_id: "focal".into(),
+        frame: AgentFrame {
+            origin: [10.0, 20.0],
+            heading: 0.5,
+        },
+        history,
+        history_mask: vec![1.0; tp],
+        future: Some(future),
+        future_mask: Some(vec![1.0; tf]),
+        agents,
+        agents_mask,
+        rollouts,
+        lanes,
+        lanes_mask: vec![1.0; n],
+        lanes_virtual: false,
+        relation_mask: (0..n * h * m)
+            .map(|j| f32::from(u8::from(j % 3 == 0)))
+            .collect(),
+        relation_offset: (0..n * h * m * 2).map(|j| (j % 5) as f32 * 0.2).collect(),
+    }
+}
+
+struct Synthetic(usize, JalMtpConfig);
+
+impl ItemSource for Synthetic {
+    type Item = ScenarioFeatures;
+    fn len(&self) -> usize {
+        self.0
+    }
+    fn get(&self, i: usize) -> std::result::Result<ScenarioFeatures, String> {
+        Ok(item(i, &self.1))
+    }
+}
+
+/// Concatenation along the batch axis (what `features::stack` does), local to the test.
+fn stack(items: Vec<ScenarioFeatures>) -> std::result::Result<FeatureBatch, String> {
+    let cat = |f: &dyn Fn(&ScenarioFeatures) -> Vec<f32>| items.iter().flat_map(f).collect();
+    Ok(FeatureBatch {
+        batch_size: items.len(),
+        scenario_ids: items.iter().map(|s| s.scenario_id.clone()).collect(),
+        track_ids: items.iter().map(|s| s.track_id.clone()).collect(),
+        frames: items.iter().map(|s| s.frame).collect(),
+        history: cat(&|s| s.history.clone()),
+        history_mask: cat(&|s| s.history_mask.clone()),
+        future: cat(&|s| s.future.clone().unwrap_or_default()),
+        future_mask: cat(&|s| s.future_mask.clone().unwrap_or_default()),
+        agents: cat(&|s| s.agents.clone()),
+        agents_mask: cat(&|s| s.agents_mask.clone()),
+        rollouts: cat(&|s| s.rollouts.clone()),
+        lanes: cat(&|s| s.lanes.clone()),
+        lanes_mask: cat(&|s| s.lanes_mask.clone()),
+        relation_mask: cat(&|s| s.relation_mask.clone()),
+        relation_offset: cat(&|s| s.relation_offset.clone()),
+    })
+}
+
+fn run_cfg(epochs: usize) -> JalMtpRunConfig {
+    let training = TrainConfig {
+        epochs: Some(epochs),
+        batch_size: 4,
+        seed: 11,
+        ..TrainConfig::default()
+    };
+    JalMtpRunConfig::for_model(tiny(), training)
+}
+
+fn train(dir: &Path, epochs: usize, resume: bool) -> TrainOutcome {
+    let cfg = run_cfg(epochs);
+    cfg.validate().unwrap();
+    let json = serde_json::to_string_pretty(&cfg).unwrap();
+    let t = Trainer::new(
+        JalMtpTask::new(cfg.model.clone()),
+        cfg.training.clone(),
+        RunDir::new(dir),
+        json,
+        Device::flex(),
+    );
+    let tr = BatchLoader::new(Synthetic(8, tiny()), 4, stack);
+    let va = BatchLoader::new(Synthetic(4, tiny()), 4, stack);
+    t.fit(&tr, &va, resume, &mut ()).unwrap()
+}
+
+#[test]
+fn jalmtp_trains_and_resumes_exactly() {
+    let straight = tempfile::tempdir().unwrap();
+    let out = train(straight.path(), 2, false);
+    assert_eq!(out.state.step, 4);
+    let r = &out.records[0];
+    assert!(r.train_loss.is_finite());
+    assert!(r.train_loss_reg.is_some() && r.train_loss_wp.is_some());
+    assert!(r.val_min_fde6.is_some_and(f64::is_finite));
+
+    let split = tempfile::tempdir().unwrap();
+    train(split.path(), 1, false);
+    train(split.path(), 2, true);
+    let w = |d: &Path| fs::read(RunDir::new(d).last().model_path()).unwrap();
+    assert_eq!(w(split.path()), w(straight.path()));
+
+    // The run folder loads as a predictor with the config beside the weights.
+    let p = ModelPredictor::load(straight.path()).unwrap();
+    assert_eq!(p.config(), &run_cfg(2));
+    assert!(p.weights().ends_with("best/model.safetensors"));
+}
+
+#[test]
+fn config_mismatch_between_model_and_features_is_named() {
+    let mut cfg = run_cfg(1);
+    cfg.features.obs_len = 7;
+    cfg.features.proposals.nodes = 9;
+    let e = cfg.validate().unwrap_err().to_string();
+    assert!(e.contains("obs_len: model 4 vs features 7"), "{e}");
+    assert!(e.contains("lane_nodes"), "{e}");
+}
+
+#[test]
+fn predictor_loading_errors_are_clear() {
+    let dir = tempfile::tempdir().unwrap();
+    train(dir.path(), 1, false);
+    let run = RunDir::new(dir.path());
+    // Missing path.
+    let e = ModelPredictor::load(&dir.path().join("nope"))
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("nope") && e.contains("run folder"), "{e}");
+    // A folder that is no run.
+    let empty = tempfile::tempdir().unwrap();
+    let e = ModelPredictor::load(empty.path())
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("not a checkpoint"), "{e}");
+    // Missing config.json beside the weights (checkpoint copied out of its run).
+    let lone = tempfile::tempdir().unwrap();
+    let lone_ck = lone.path().join("ck");
+    fs::create_dir(&lone_ck).unwrap();
+    fs::copy(run.last().model_path(), lone_ck.join("model.safetensors")).unwrap();
+    let e = ModelPredictor::load(&lone_ck).err().unwrap().to_string();
+    assert!(e.contains("config.json"), "{e}");
+    // Config / weights mismatch: a config with another hidden size.
+    let mut other = run_cfg(1);
+    other.model.hidden = 16;
+    fs::write(
+        lone_ck.join("config.json"),
+        serde_json::to_string(&other).unwrap(),
+    )
+    .unwrap();
+    let e = ModelPredictor::load(&lone_ck).err().unwrap().to_string();
+    assert!(e.contains("do not fit the model config"), "{e}");
+    // Malformed config.
+    fs::write(lone_ck.join("config.json"), "{\"model\": ").unwrap();
+    let e = ModelPredictor::load(&lone_ck).err().unwrap().to_string();
+    assert!(e.contains("config.json") && e.contains("JSON"), "{e}");
+    // Truncated weights in the run itself.
+    let m = run.best().model_path();
+    let bytes = fs::read(&m).unwrap();
+    fs::write(&m, &bytes[..bytes.len() / 3]).unwrap();
+    let e = ModelPredictor::load(dir.path()).err().unwrap().to_string();
+    assert!(e.contains("truncated or corrupt"), "{e}");
+}
