@@ -107,13 +107,19 @@ impl TrainConfig {
 /// Everything that made a run, saved as `config.json` beside the weights: the model config,
 /// the feature config and the training config (one serde struct, so a checkpoint can always
 /// be reloaded with the config that produced it).
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+///
+/// Each of the three parts may be left out of a `--config` file and then takes its defaults.
+#[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RunConfig<M> {
     /// Network configuration.
+    #[serde(default)]
     pub model: M,
     /// Feature extraction configuration.
+    #[serde(default)]
     pub features: jalmtp_data::features::FeatureConfig,
     /// Training hyper-parameters.
+    #[serde(default)]
     pub training: TrainConfig,
 }
 

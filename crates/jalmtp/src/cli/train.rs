@@ -1,11 +1,247 @@
-//! `jalmtp train`.
+//! `jalmtp train`: trains JAL-MTP on a dataset folder (e.g. one written by `jalmtp simulate`),
+//! validating each epoch, into a run folder with `config.json`, `metrics.csv`,
+//! `metrics.jsonl` and the `best/` and `last/` checkpoints.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, bail};
+use indicatif::{ProgressBar, ProgressStyle};
+use jalmtp_data::Dataset;
+use jalmtp_model::burn::tensor::Device;
+use jalmtp_model::training::{
+    BatchLoader, EpochRecord, JalMtpRunConfig, JalMtpTask, RunDir, ScenarioFeatureSource,
+    StepInfo, TrainObserver, Trainer, collate_features,
+};
 
 /// Arguments of `jalmtp train`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// Training dataset folder (AV2 layout, e.g. from `jalmtp simulate`).
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Validation dataset folder.
+    #[arg(long)]
+    pub val: PathBuf,
+    /// Run folder to write (config, metrics log, checkpoints).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Run config JSON (`{"model": {...}, "features": {...}, "training": {...}}`, every part
+    /// optional); defaults to MODEL.md's network and training settings.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Train this many epochs in total (a resumed run counts the epochs already done).
+    #[arg(long)]
+    pub epochs: Option<usize>,
+    /// Train for this many minutes in this session (stops between steps, checkpoints, and
+    /// can be resumed); with --epochs, whichever ends first.
+    #[arg(long)]
+    pub minutes: Option<f64>,
+    /// Stop after this many optimizer steps in total (smoke tests).
+    #[arg(long)]
+    pub max_steps: Option<u64>,
+    /// Continue the run in --out exactly where its last checkpoint stopped.
+    #[arg(long)]
+    pub resume: bool,
+    /// Seed of the initialisation and of every epoch's shuffle.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Worker threads for data loading and the network (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
+fn read_config(path: &Path) -> anyhow::Result<JalMtpRunConfig> {
+    JalMtpRunConfig::read(path).with_context(|| format!("reading run config {}", path.display()))
+}
+
+/// The run config for `args`: the saved one on `--resume` (a `--config` must agree with it on
+/// the model and the features), else `--config` or the defaults; budget and seed overrides.
+fn effective_config(args: &Args) -> anyhow::Result<JalMtpRunConfig> {
+    let run = RunDir::new(&args.out);
+    let mut cfg = if args.resume {
+        let saved_path = run.config_path();
+        if !saved_path.is_file() {
+            bail!(
+                "--resume: {} not found: nothing to resume (train without --resume first)",
+                saved_path.display()
+            );
+        }
+        let saved = read_config(&saved_path)?;
+        if let Some(p) = &args.config {
+            let given = read_config(p)?;
+            if given.model != saved.model || given.features != saved.features {
+                bail!(
+                    "--config {}: its model/features settings differ from the run's {}; a resumed run keeps them",
+                    p.display(),
+                    saved_path.display()
+                );
+            }
+        }
+        if let Some(s) = args.seed
+            && s != saved.training.seed
+        {
+            bail!(
+                "--seed {s}: the run was started with seed {} and a resumed run keeps it",
+                saved.training.seed
+            );
+        }
+        saved
+    } else {
+        match &args.config {
+            Some(p) => read_config(p)?,
+            None => JalMtpRunConfig::for_model(Default::default(), Default::default()),
+        }
+    };
+    if args.epochs.is_some() || args.minutes.is_some() {
+        cfg.training.epochs = args.epochs;
+        cfg.training.minutes = args.minutes;
+    }
+    if args.max_steps.is_some() {
+        cfg.training.max_steps = args.max_steps;
+    }
+    if let Some(s) = args.seed {
+        cfg.training.seed = s;
+    }
+    cfg.validate().context("invalid run config")?;
+    Ok(cfg)
+}
+
+fn open_dataset(path: &Path, what: &str) -> anyhow::Result<Dataset> {
+    if !path.exists() {
+        bail!("--{what} {}: no such file or folder", path.display());
+    }
+    let ds = Dataset::open(path).with_context(|| format!("--{what} {}", path.display()))?;
+    if ds.is_empty() {
+        bail!("--{what} {}: no scenario found", path.display());
+    }
+    Ok(ds)
+}
+
+/// Progress bar per epoch with loss, learning rate and throughput; one line per epoch.
+struct Progress {
+    bar: Option<ProgressBar>,
+    epoch: usize,
+}
+
+impl Progress {
+    fn bar(&mut self, info: &StepInfo) -> &ProgressBar {
+        if self.epoch != info.epoch || self.bar.is_none() {
+            if let Some(b) = self.bar.take() {
+                b.finish_and_clear();
+            }
+            let b = ProgressBar::new(info.batches_per_epoch as u64);
+            let style = ProgressStyle::with_template(
+                "epoch {prefix} [{bar:30}] {pos}/{len} {msg} ({elapsed} < {eta})",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> ");
+            b.set_style(style);
+            b.set_prefix(info.epoch.to_string());
+            self.bar = Some(b);
+            self.epoch = info.epoch;
+        }
+        // Just set above when absent.
+        self.bar.get_or_insert_with(ProgressBar::hidden)
+    }
+}
+
+impl TrainObserver for Progress {
+    fn on_step(&mut self, info: &StepInfo) {
+        let b = self.bar(info);
+        b.set_position(info.batch as u64);
+        b.set_message(format!(
+            "loss {:.4} lr {:.2e} {:.1} scenarios/s",
+            info.loss, info.lr, info.scenarios_per_s
+        ));
+    }
+
+    fn on_validate(&mut self, done: usize, total: usize) {
+        if let Some(b) = &self.bar {
+            b.set_message(format!("validating {done}/{total}"));
+        }
+    }
+
+    fn on_epoch(&mut self, r: &EpochRecord) {
+        if let Some(b) = self.bar.take() {
+            b.finish_and_clear();
+        }
+        let o = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.3}"));
+        eprintln!(
+            "epoch {}{} step {}: loss {:.4} | val minADE6 {} minFDE6 {} MR6 {} minFDE1 {} | {:.1} scenarios/s, {:.0} s",
+            r.epoch,
+            if r.partial { " (partial)" } else { "" },
+            r.step,
+            r.train_loss,
+            o(r.val_min_ade6),
+            o(r.val_min_fde6),
+            o(r.val_mr6),
+            o(r.val_min_fde1),
+            r.scenarios_per_s.unwrap_or(f64::NAN),
+            r.seconds
+        );
+    }
+}
 
 /// Runs `jalmtp train`.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let _ = args;
-    anyhow::bail!("`jalmtp train` is not implemented yet")
+    if let Some(t) = args.threads {
+        if t == 0 {
+            bail!("--threads must be >= 1");
+        }
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(t)
+            .build_global()
+            .context("--threads: setting up the thread pool")?;
+    }
+    let cfg = effective_config(&args)?;
+    let train_ds = open_dataset(&args.data, "data")?;
+    let val_ds = open_dataset(&args.val, "val")?;
+    let t = &cfg.training;
+    let train = BatchLoader::new(
+        ScenarioFeatureSource::new(train_ds, cfg.features.clone()),
+        t.batch_size,
+        collate_features(cfg.features.clone()),
+    )
+    .drop_last(t.drop_last)
+    .limit(t.max_train_scenarios);
+    let val = BatchLoader::new(
+        ScenarioFeatureSource::new(val_ds, cfg.features.clone()),
+        t.batch_size,
+        collate_features(cfg.features.clone()),
+    )
+    .limit(t.max_val_scenarios);
+    tracing::info!(
+        train = train.len(),
+        val = val.len(),
+        batches_per_epoch = train.batches_per_epoch(),
+        out = %args.out.display(),
+        "training JAL-MTP"
+    );
+    let json = serde_json::to_string_pretty(&cfg).context("serialising the run config")?;
+    let trainer = Trainer::new(
+        JalMtpTask::new(cfg.model.clone()),
+        cfg.training.clone(),
+        RunDir::new(&args.out),
+        json,
+        Device::flex(),
+    );
+    let mut progress = Progress {
+        bar: None,
+        epoch: 0,
+    };
+    let out = trainer
+        .fit(&train, &val, args.resume, &mut progress)
+        .with_context(|| format!("training into {}", args.out.display()))?;
+    let s = &out.state;
+    eprintln!(
+        "{} after epoch {} (step {}, {:.0} s); best val minFDE6 {} at epoch {}; run in {}",
+        if out.stopped_by_time { "stopped by budget" } else { "done" },
+        s.epoch,
+        s.step,
+        s.seconds,
+        s.best_val_min_fde6.map_or("-".into(), |v| format!("{v:.3}")),
+        s.best_epoch.map_or("-".into(), |e| e.to_string()),
+        args.out.display()
+    );
+    Ok(())
 }
