@@ -9,8 +9,8 @@ use indicatif::{ProgressBar, ProgressStyle};
 use jalmtp_data::Dataset;
 use jalmtp_model::burn::tensor::Device;
 use jalmtp_model::training::{
-    BatchLoader, EpochRecord, JalMtpRunConfig, JalMtpTask, RunDir, ScenarioFeatureSource,
-    StepInfo, TrainObserver, Trainer, collate_features,
+    BatchLoader, EpochRecord, JalMtpRunConfig, JalMtpTask, RunDir, ScenarioFeatureSource, StepInfo,
+    TrainObserver, Trainer, collate_features,
 };
 
 /// Arguments of `jalmtp train`.
@@ -235,11 +235,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let s = &out.state;
     eprintln!(
         "{} after epoch {} (step {}, {:.0} s); best val minFDE6 {} at epoch {}; run in {}",
-        if out.stopped_by_time { "stopped by budget" } else { "done" },
+        if out.stopped_by_time {
+            "stopped by budget"
+        } else {
+            "done"
+        },
         s.epoch,
         s.step,
         s.seconds,
-        s.best_val_min_fde6.map_or("-".into(), |v| format!("{v:.3}")),
+        s.best_val_min_fde6
+            .map_or("-".into(), |v| format!("{v:.3}")),
         s.best_epoch.map_or("-".into(), |e| e.to_string()),
         args.out.display()
     );

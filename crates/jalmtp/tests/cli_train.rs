@@ -1,0 +1,207 @@
+//! End-to-end tests of `jalmtp train` through the binary: argument and config errors, and a
+//! tiny training run on simulated data with an exact resume.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn jalmtp(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_jalmtp"))
+        .args(args)
+        .env("RUST_LOG", "warn")
+        .output()
+        .unwrap()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn p(path: &Path) -> &str {
+    path.to_str().unwrap()
+}
+
+/// A tiny network and batch so a few steps take well under a second.
+const TINY: &str = r#"{
+  "model": {"hidden": 8, "max_agents": 4, "max_lanes": 2, "modes": 2, "lane_nodes": 20},
+  "features": {"obs_len": 20, "fut_len": 30, "max_agents": 4, "agent_radius": 50.0,
+               "relation_radius": 7.5, "heading_steps": 5,
+               "proposals": PROPOSALS},
+  "training": {"batch_size": 4, "seed": 5, "prefetch": true}
+}"#;
+
+fn tiny_config(dir: &Path) -> PathBuf {
+    // The proposal config's other fields keep their defaults (written out by serde).
+    let mut prop = serde_json::to_value(jalmtp_data::map::ProposalConfig::default()).unwrap();
+    prop["max_proposals"] = 2.into();
+    prop["nodes"] = 20.into();
+    let text = TINY.replace("PROPOSALS", &prop.to_string());
+    let path = dir.join("tiny.json");
+    fs::write(&path, text).unwrap();
+    path
+}
+
+#[test]
+fn resume_without_a_run_is_a_clear_error() {
+    let d = tempfile::tempdir().unwrap();
+    let o = jalmtp(&[
+        "train",
+        "--data",
+        p(d.path()),
+        "--val",
+        p(d.path()),
+        "--out",
+        p(&d.path().join("run")),
+        "--resume",
+    ]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("nothing to resume"), "{}", stderr(&o));
+}
+
+#[test]
+fn missing_data_folder_is_named() {
+    let d = tempfile::tempdir().unwrap();
+    let missing = d.path().join("no-such-data");
+    let o = jalmtp(&[
+        "train",
+        "--data",
+        p(&missing),
+        "--val",
+        p(&missing),
+        "--out",
+        p(&d.path().join("run")),
+        "--epochs",
+        "1",
+    ]);
+    assert!(!o.status.success());
+    let e = stderr(&o);
+    assert!(e.contains("--data") && e.contains("no-such-data"), "{e}");
+}
+
+#[test]
+fn malformed_and_inconsistent_configs_are_named() {
+    let d = tempfile::tempdir().unwrap();
+    let bad = d.path().join("bad.json");
+    fs::write(&bad, "{\"training\": {\"batch_size\": }").unwrap();
+    let run = d.path().join("run");
+    let o = jalmtp(&[
+        "train",
+        "--data",
+        p(d.path()),
+        "--val",
+        p(d.path()),
+        "--out",
+        p(&run),
+        "--config",
+        p(&bad),
+    ]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("bad.json"), "{}", stderr(&o));
+
+    fs::write(&bad, r#"{"model": {"obs_len": 10}}"#).unwrap();
+    let o = jalmtp(&[
+        "train",
+        "--data",
+        p(d.path()),
+        "--val",
+        p(d.path()),
+        "--out",
+        p(&run),
+        "--config",
+        p(&bad),
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("obs_len: model 10 vs features 20"),
+        "{}",
+        stderr(&o)
+    );
+
+    fs::write(&bad, r#"{"training": {"batch_sise": 3}}"#).unwrap();
+    let o = jalmtp(&[
+        "train",
+        "--data",
+        p(d.path()),
+        "--val",
+        p(d.path()),
+        "--out",
+        p(&run),
+        "--config",
+        p(&bad),
+    ]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("batch_sise"), "{}", stderr(&o));
+}
+
+/// Simulates a small dataset, trains 2 steps, resumes to 4, and checks the run folder.
+/// Needs the simulator, the readers and the feature extraction from `main`.
+#[test]
+#[ignore = "needs `jalmtp simulate` and features::extract, not on main yet"]
+fn trains_on_simulated_data_and_resumes() {
+    let d = tempfile::tempdir().unwrap();
+    let data = d.path().join("sim");
+    let o = jalmtp(&[
+        "simulate",
+        "--out",
+        p(&data),
+        "--scenarios",
+        "8",
+        "--seed",
+        "1",
+    ]);
+    assert!(o.status.success(), "simulate failed: {}", stderr(&o));
+    let cfg = tiny_config(d.path());
+    let run = d.path().join("run");
+    let args = |steps: &str, resume: bool| {
+        let mut a = vec![
+            "train",
+            "--data",
+            p(&data),
+            "--val",
+            p(&data),
+            "--out",
+            p(&run),
+            "--config",
+            p(&cfg),
+            "--epochs",
+            "1",
+            "--max-steps",
+            steps,
+            "--threads",
+            "2",
+        ];
+        if resume {
+            a.push("--resume");
+        }
+        a.into_iter().map(String::from).collect::<Vec<_>>()
+    };
+    let o = Command::new(env!("CARGO_BIN_EXE_jalmtp"))
+        .args(args("1", false))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let state: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(run.join("last/state.json")).unwrap()).unwrap();
+    assert_eq!(state["step"], 1);
+    // Starting again into the same folder without --resume is refused.
+    let o = Command::new(env!("CARGO_BIN_EXE_jalmtp"))
+        .args(args("1", false))
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("--resume"), "{}", stderr(&o));
+    let o = Command::new(env!("CARGO_BIN_EXE_jalmtp"))
+        .args(args("2", true))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let state: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(run.join("last/state.json")).unwrap()).unwrap();
+    assert_eq!(state["step"], 2);
+    let csv = fs::read_to_string(run.join("metrics.csv")).unwrap();
+    assert!(csv.starts_with("epoch,step,train_loss,train_loss_reg,train_loss_lane,train_loss_traj,train_loss_wp,lr,val_min_ade1,val_min_fde1,val_min_ade6,val_min_fde6,val_mr6,val_brier_min_fde6,seconds\n"));
+    assert_eq!(csv.lines().count(), 3);
+    assert!(run.join("config.json").is_file());
+    assert!(run.join("best/model.safetensors").is_file());
+    assert!(run.join("metrics.jsonl").is_file());
+}
