@@ -47,6 +47,9 @@ pub struct LoadedBatch<B> {
     pub size: usize,
     /// Items skipped: (index, reason).
     pub skipped: Vec<(usize, String)>,
+    /// Set when loading the batch panicked (a bug in a reader or the features, not bad
+    /// data): the loader stops after this batch and the caller must fail with this message.
+    pub failure: Option<String>,
 }
 
 type Collate<I, B> = dyn Fn(Vec<I>) -> Result<B, String> + Send + Sync;
@@ -140,16 +143,44 @@ impl<S: ItemSource, B: Send + 'static> BatchLoader<S, B> {
         let source = Arc::clone(&self.source);
         let collate = Arc::clone(&self.collate);
         let make = move |(position, idx): (usize, Vec<usize>)| {
-            load_batch(&*source, &*collate, position, &idx)
+            // A panic while loading must not end the epoch silently (the channel would just
+            // close): it becomes a `failure` the trainer turns into an error.
+            std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                load_batch(&*source, &*collate, position, &idx)
+            }))
+            .unwrap_or_else(|p| {
+                let msg = p
+                    .downcast_ref::<&str>()
+                    .map(|s| s.to_string())
+                    .or_else(|| p.downcast_ref::<String>().cloned())
+                    .unwrap_or_else(|| "unknown panic".into());
+                LoadedBatch {
+                    position,
+                    batch: None,
+                    size: 0,
+                    skipped: Vec::new(),
+                    failure: Some(format!("loading batch {position} panicked: {msg}")),
+                }
+            })
         };
         if !prefetch {
-            return Box::new(chunks.into_iter().map(make));
+            let mut failed = false;
+            return Box::new(chunks.into_iter().map_while(move |c| {
+                if failed {
+                    return None;
+                }
+                let b = make(c);
+                failed = b.failure.is_some();
+                Some(b)
+            }));
         }
         // A bounded channel of 1: at most one batch waits while one trains.
         let (tx, rx) = mpsc::sync_channel(1);
         std::thread::spawn(move || {
             for c in chunks {
-                if tx.send(make(c)).is_err() {
+                let b = make(c);
+                let failed = b.failure.is_some();
+                if tx.send(b).is_err() || failed {
                     break;
                 }
             }
@@ -199,6 +230,7 @@ fn load_batch<S: ItemSource, B>(
             batch: None,
             size: 0,
             skipped,
+            failure: None,
         };
     }
     match collate(items) {
@@ -207,6 +239,7 @@ fn load_batch<S: ItemSource, B>(
             batch: Some(b),
             size,
             skipped,
+            failure: None,
         },
         Err(e) => {
             // A batch that cannot be collated is skipped as a whole, every index named.
@@ -219,6 +252,7 @@ fn load_batch<S: ItemSource, B>(
                 batch: None,
                 size: 0,
                 skipped,
+                failure: None,
             }
         }
     }
@@ -291,6 +325,31 @@ mod tests {
         let seq: Vec<_> = l.sequential(false).collect();
         assert_eq!(seq.len(), 2);
         assert_eq!(seq[0].batch, Some(vec![0, 1, 2]));
+    }
+
+    struct Panics;
+    impl ItemSource for Panics {
+        type Item = usize;
+        fn len(&self) -> usize {
+            8
+        }
+        fn get(&self, i: usize) -> Result<usize, String> {
+            if i >= 4 {
+                panic!("reader bug")
+            }
+            Ok(i)
+        }
+    }
+
+    #[test]
+    fn a_panicking_source_reports_a_failure_and_stops() {
+        let l = BatchLoader::new(Panics, 4, Ok::<Vec<usize>, String>);
+        for prefetch in [false, true] {
+            let b: Vec<_> = l.sequential(prefetch).collect();
+            assert_eq!(b.len(), 2);
+            assert!(b[0].failure.is_none());
+            assert!(b[1].failure.as_deref().unwrap().contains("reader bug"));
+        }
     }
 
     #[test]

@@ -318,3 +318,30 @@ fn empty_training_set_and_bad_config_are_errors() {
         .to_string();
     assert!(e.contains("lr"), "{e}");
 }
+
+struct PanickingSource;
+
+impl ItemSource for PanickingSource {
+    type Item = Item;
+    fn len(&self) -> usize {
+        16
+    }
+    fn get(&self, i: usize) -> std::result::Result<Item, String> {
+        if i == 9 {
+            panic!("not yet implemented: features")
+        }
+        ToySource(16).get(i)
+    }
+}
+
+#[test]
+fn a_panicking_loader_is_an_error_not_a_short_epoch() {
+    let tr = BatchLoader::new(PanickingSource, 8, collate);
+    let va = BatchLoader::new(ToySource(4), 8, collate);
+    let dir = tempfile::tempdir().unwrap();
+    let e = trainer(cfg(1), dir.path())
+        .fit(&tr, &va, false, &mut ())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("panicked") && e.contains("features"), "{e}");
+}

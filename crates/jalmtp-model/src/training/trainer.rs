@@ -153,6 +153,9 @@ impl<T: Task> Trainer<T> {
         let mut acc = ValAccumulator::new();
         let total = val.batches_per_epoch();
         for (i, lb) in val.sequential(self.cfg.prefetch).enumerate() {
+            if let Some(f) = lb.failure {
+                return Err(TrainError::Data(format!("validation data: {f}")));
+            }
             for (idx, why) in &lb.skipped {
                 tracing::warn!(index = idx, reason = %why, "validation item skipped");
             }
@@ -241,6 +244,9 @@ impl<T: Task> Trainer<T> {
                     stopped_by_time = true;
                     break;
                 }
+                if let Some(f) = lb.failure {
+                    return Err(TrainError::Data(format!("training data: {f}")));
+                }
                 skipped += lb.skipped.len();
                 for (idx, why) in &lb.skipped {
                     tracing::warn!(index = idx, reason = %why, "training item skipped");
@@ -290,6 +296,14 @@ impl<T: Task> Trainer<T> {
                     });
                 }
                 state.batch_in_epoch = lb.position + 1;
+            }
+            if !stopped_by_time && state.batch_in_epoch < bpe {
+                // Defensive: the loader yields every batch unless it failed (handled above).
+                return Err(TrainError::Data(format!(
+                    "the data loader ended epoch {} after {} of {bpe} batches",
+                    epoch + 1,
+                    state.batch_in_epoch
+                )));
             }
             if counts[0] == 0 && stopped_by_time {
                 // The budget ran out before this epoch's first step: nothing new to log or save.
