@@ -1,8 +1,4 @@
 //! End-to-end tests of `jalmtp plot --data` (scene images) on the real AV2 fixtures.
-//!
-//! They need the dataset readers and lane proposals (`Dataset::open`, `propose`); until those
-//! land on main they are ignored (run with `cargo test -p jalmtp --test cli_plot_scenes --
-//! --ignored`).
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -45,7 +41,6 @@ fn files(dir: &Path) -> Vec<String> {
 }
 
 #[test]
-#[ignore = "needs Dataset::open and propose from main"]
 fn scenes_png_limit_and_size() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("scenes");
@@ -75,7 +70,6 @@ fn scenes_png_limit_and_size() {
 }
 
 #[test]
-#[ignore = "needs Dataset::open and propose from main"]
 fn scene_svg_with_predictions_names_the_scenario() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("scenes");
@@ -122,7 +116,6 @@ fn scene_svg_with_predictions_names_the_scenario() {
 }
 
 #[test]
-#[ignore = "needs Dataset::open and propose from main"]
 fn bad_selection_is_a_clear_error() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("scenes");
