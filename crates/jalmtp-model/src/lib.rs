@@ -1,6 +1,13 @@
 //! The JAL-MTP network in burn (`MODEL.md`): config with ablation switches, layers, modules,
 //! the predictor, its loss, one training step, and safetensors checkpoints.
 //!
+//! The public API, in the order a trainer uses it: [`JalMtpConfig`] (serde, `MODEL.md`
+//! defaults, ablation switches) -> [`JalMtp::new`] -> [`Inputs::from_batch`] (a
+//! `jalmtp_data::features::FeatureBatch` as tensors) -> [`JalMtp::forward`] -> [`loss`] /
+//! [`JalMtp::top_k`]; [`Trainer::step`] for one Adam step; [`checkpoint::save`] /
+//! [`checkpoint::load`] for weights + config. Parity with the PyTorch twin in
+//! `scripts/torch_twin/` is tested in `tests/parity.rs`.
+//!
 //! ```no_run
 //! use burn::prelude::*;
 //! use jalmtp_model::{JalMtp, JalMtpConfig};

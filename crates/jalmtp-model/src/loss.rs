@@ -73,7 +73,7 @@ fn pick<const D: usize>(t: Tensor<D>, best: &Tensor<2, Int>) -> Tensor<D> {
 /// The loss of `out` against the ground truth in `x`. Errors when no scenario of the batch
 /// has a valid future step.
 pub fn loss(out: &Output, x: &Inputs, cfg: &JalMtpConfig) -> Result<LossOutput> {
-    let [b, n, k, tf, _] = out.trajectories.dims();
+    let [b, _, k, tf, _] = out.trajectories.dims();
     let tp = x.history.dims()[1];
     let dev = x.lanes.device();
     let valid_steps = x.future_mask.clone().sum_dim(1).reshape([b]);
@@ -159,7 +159,6 @@ pub fn loss(out: &Output, x: &Inputs, cfg: &JalMtpConfig) -> Result<LossOutput> 
         den = den + m.sum_dim(2).reshape([b]).mul_scalar(k as f32);
     }
     let waypoint = num / den.clamp_min(1.0);
-    let _ = n;
 
     let per = reg.clone()
         + lane_cls.clone().mul_scalar(cfg.lambda_lane)
