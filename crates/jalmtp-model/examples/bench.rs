@@ -1,5 +1,6 @@
 //! Rough timings at the default size on random inputs: forward at B = 1 and B = 32
-//! (inference, no autodiff) and one training step at B = 32.
+//! (inference, no autodiff) and one training step at B = 32, for the default config and the
+//! `JalMtpConfig::demo()` preset.
 //!
 //! `RAYON_NUM_THREADS=2 cargo run --release -p jalmtp-model --example bench`
 
@@ -64,7 +65,7 @@ fn inputs(cfg: &JalMtpConfig, b: usize, dev: &Device) -> Inputs {
     }
 }
 
-fn time<F: FnMut()>(label: &str, reps: usize, mut f: F) {
+fn time<F: FnMut()>(label: &str, reps: usize, mut f: F) -> f64 {
     f();
     let t0 = Instant::now();
     for _ in 0..reps {
@@ -72,6 +73,17 @@ fn time<F: FnMut()>(label: &str, reps: usize, mut f: F) {
     }
     let ms = t0.elapsed().as_secs_f64() * 1e3 / reps as f64;
     println!("{label}: {ms:.1} ms");
+    ms
+}
+
+fn train(label: &str, cfg: &JalMtpConfig, dev: &Device) {
+    let ad = dev.clone().autodiff();
+    let mut tr = Trainer::new(JalMtp::new(cfg, &ad).unwrap());
+    let x = inputs(cfg, 32, &ad);
+    let ms = time(&format!("train step B=32 ({label})"), 3, || {
+        tr.step(&x).unwrap();
+    });
+    println!("  {:.2} steps/s, {:.0} scenarios/s", 1e3 / ms, 32e3 / ms);
 }
 
 fn main() {
@@ -80,6 +92,15 @@ fn main() {
     dev.seed(1);
     let model = JalMtp::new(&cfg, &dev).unwrap();
     println!("params: {}", jalmtp_model::num_params(&model));
+    // `bench b1`: only the B = 1 forward, many times (for a profiler).
+    if std::env::args().nth(1).as_deref() == Some("b1") {
+        let x = inputs(&cfg, 1, &dev);
+        time("forward B=1", 200, || {
+            let out = model.forward(&x);
+            let _ = out.trajectories.try_into_vec_as::<f32>().unwrap();
+        });
+        return;
+    }
     for b in [1usize, 32] {
         let x = inputs(&cfg, b, &dev);
         time(
@@ -92,10 +113,11 @@ fn main() {
             },
         );
     }
-    let ad = dev.autodiff();
-    let mut tr = Trainer::new(JalMtp::new(&cfg, &ad).unwrap());
-    let x = inputs(&cfg, 32, &ad);
-    time("train step B=32", 3, || {
-        tr.step(&x).unwrap();
-    });
+    train("default", &cfg, &dev);
+    let demo = JalMtpConfig::demo();
+    println!(
+        "demo params: {}",
+        jalmtp_model::num_params(&JalMtp::new(&demo, &dev).unwrap())
+    );
+    train("demo d=32", &demo, &dev);
 }

@@ -107,6 +107,18 @@ impl Default for JalMtpConfig {
 }
 
 impl JalMtpConfig {
+    /// A smaller preset for demos and quick experiments on a laptop CPU: hidden size
+    /// `d = 32` (about a quarter of the default's parameters and work per step), everything
+    /// else (input shapes `T_p`, `T_f`, `M`, `N`, `H`, `K = 6`, ablation switches, loss and
+    /// optimiser) as in [`JalMtpConfig::default`], so it reads the same feature batches.
+    /// Not the paper's model: use the default for reported numbers.
+    pub fn demo() -> Self {
+        JalMtpConfig {
+            hidden: 32,
+            ..Default::default()
+        }
+    }
+
     /// Checks that every size is usable (non-zero, window within the lane, at least 2 observed
     /// steps for the teacher-forced encoder).
     pub fn validate(&self) -> Result<()> {
@@ -171,6 +183,21 @@ mod tests {
         assert_eq!(c.social, Social::S2l);
         assert!(c.selectors);
         c.validate().unwrap();
+    }
+
+    #[test]
+    fn demo_preset_only_shrinks_hidden() {
+        let c = JalMtpConfig::demo();
+        c.validate().unwrap();
+        assert_eq!(c.hidden, 32);
+        let d = JalMtpConfig::default();
+        assert_eq!(
+            JalMtpConfig {
+                hidden: d.hidden,
+                ..c
+            },
+            d
+        );
     }
 
     #[test]

@@ -43,11 +43,20 @@ impl GruCell {
 
     /// One step: `x [R, in]`, `h [R, d]` -> `h' [R, d]`.
     pub fn forward(&self, x: Tensor<2>, h: Tensor<2>) -> Tensor<2> {
-        let d = self.d_hidden();
         let gi = self.input.forward(x);
+        self.forward_gates(gi, h)
+    }
+
+    /// One step from a precomputed input transform `gi = x W_i + b_i [R, 3d]` (lets callers
+    /// batch the input transform of many steps, or of several cells sharing one input, into
+    /// one matmul).
+    pub fn forward_gates(&self, gi: Tensor<2>, h: Tensor<2>) -> Tensor<2> {
+        let d = self.d_hidden();
         let gh = self.hidden.forward(h.clone());
-        let r = sigmoid(gi.clone().narrow(1, 0, d) + gh.clone().narrow(1, 0, d));
-        let z = sigmoid(gi.clone().narrow(1, d, d) + gh.clone().narrow(1, d, d));
+        // r and z in one sigmoid over the first 2d columns.
+        let rz = sigmoid(gi.clone().narrow(1, 0, 2 * d) + gh.clone().narrow(1, 0, 2 * d));
+        let r = rz.clone().narrow(1, 0, d);
+        let z = rz.narrow(1, d, d);
         let n = tanh(gi.narrow(1, 2 * d, d) + r * gh.narrow(1, 2 * d, d));
         // h' = n + z * (h - n) == (1 - z) n + z h
         n.clone() + z * (h - n)
@@ -72,11 +81,19 @@ impl StackedGru {
 
     /// One step: `x [R, in]`, one state `[R, d]` per layer -> the new states (top last).
     pub fn forward(&self, x: Tensor<2>, state: Vec<Tensor<2>>) -> Vec<Tensor<2>> {
-        let mut input = x;
-        let mut out = Vec::with_capacity(state.len());
-        for (cell, h) in self.layers.iter().zip(state) {
-            let h = cell.forward(input, h);
-            input = h.clone();
+        let gi = self.layers[0].input.forward(x);
+        self.forward_gates(gi, state)
+    }
+
+    /// One step with the bottom layer's input transform precomputed (`gi [R, 3d]`, see
+    /// [`GruCell::forward_gates`]).
+    pub fn forward_gates(&self, gi: Tensor<2>, state: Vec<Tensor<2>>) -> Vec<Tensor<2>> {
+        let mut out: Vec<Tensor<2>> = Vec::with_capacity(state.len());
+        for (l, (cell, h)) in self.layers.iter().zip(state).enumerate() {
+            let h = match out.last() {
+                Some(below) if l > 0 => cell.forward(below.clone(), h),
+                _ => cell.forward_gates(gi.clone(), h),
+            };
             out.push(h);
         }
         out

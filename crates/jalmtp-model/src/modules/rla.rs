@@ -16,14 +16,20 @@
 //! features as `e`. Decoder: `T_f` autoregressive steps from `x_0`, `e = relu(W [a, da])`, on
 //! `N x K` rows: the encoder state is replicated `K` times and a learned mode embedding is added
 //! to the top layer. Initial states are zero.
+//!
+//! Speed (exact rewrites, parity-tested against the twin): `E`'s output layer and `W_K`,
+//! `W_V` are folded into per-pass `[d, d]` matrices so `K`, `V`, `E` are never formed (see
+//! [`RlaDecoder::fold`]); the two bottom GRU layers that read the step input share one
+//! matmul; the encoder's waypoint GRU (lane-independent) runs once per scenario, not per lane.
 
 use burn::module::Param;
 use burn::nn::{Linear, LinearConfig};
 use burn::prelude::*;
-use burn::tensor::activation::relu;
+use burn::tensor::activation::{relu, softmax};
 
 use crate::config::{JalMtpConfig, LaneAttention};
-use crate::layers::{GruCell, Mlp, StackedGru, masked_attention};
+use crate::layers::attention::MASKED_LOGIT;
+use crate::layers::{GruCell, Mlp, StackedGru};
 
 /// Attention over a window of lane nodes with the relation features `R`.
 #[derive(Module, Debug)]
@@ -76,15 +82,36 @@ pub struct DecoderOutput {
     pub final_hidden: Tensor<4>,
 }
 
+/// Attention weights folded once per forward pass (exact algebraic rewrites, see
+/// [`RlaDecoder::fold`]).
+#[derive(Debug, Clone)]
+struct Folded {
+    /// `W_Q (W_eo W_K)^T / sqrt(d)` `[d, d]`: the query against `relu(pre)` directly.
+    q: Tensor<2>,
+    /// `W_eo W_V` `[d, d]`.
+    v: Tensor<2>,
+    /// `b_eo W_V` `[1, d]`.
+    v_bias: Option<Tensor<2>>,
+    /// `R` MLP first layer `[3, d]` and bias `[1, d]`, and `W_r2 W_er` `[d, d]` (with `R`).
+    rel: Option<(Tensor<2>, Option<Tensor<2>>, Tensor<2>)>,
+    /// Input transforms of the bottom waypoint-GRU and GRU_next layers side by side
+    /// `[d, 6d]` and bias `[1, 6d]` (both read the same step input).
+    gi: Tensor<2>,
+    gi_bias: Option<Tensor<2>>,
+}
+
 /// Per-lane tables shared by the rows of one forward pass.
 #[derive(Debug, Clone)]
 pub struct LaneTables {
     /// Lane positions `[B * N, H, 2]`.
     pos: Tensor<3>,
-    /// Unit lane directions `[B * N * H, 2]`.
-    dir: Tensor<2>,
-    /// Precomputed lane half of `E`'s first layer `[B * N * H, d]` (window variants).
+    /// Lane positions and unit lane directions `[B * N * H, 4]` (one gather per step).
+    geo: Tensor<2>,
+    /// Precomputed lane half of `E`'s first layer `[B * N * H, d]` (window variants), with
+    /// the folded bias of the `R` half (`b_r2 W_er`) already added.
     e_lane: Option<Tensor<2>>,
+    /// Folded weights of this pass.
+    folded: Folded,
     /// Projected lane vector `[B * N, d]` (pooled / recurrent variants).
     vector: Option<Tensor<2>>,
     b: usize,
@@ -184,6 +211,76 @@ impl RlaDecoder {
         }
     }
 
+    /// Folds the attention's linear maps once per pass. With `P_w = relu(pre_w)` the window
+    /// keys and values are `K_w = P_w W_eo W_K + b_eo W_K`, `V_w = P_w W_eo W_V + b_eo W_V`, so
+    /// - `q . K_w / sqrt(d) = P_w . (h W_Q (W_eo W_K)^T / sqrt(d)) + c`, where `c` is the same
+    ///   for every key of a row and cancels in the softmax;
+    /// - `sum_w p_w V_w = (sum_w p_w P_w) W_eo W_V + b_eo W_V` (the weights sum to 1);
+    /// - `R`'s last layer and `E`'s `R` half compose: `(g W_r2 + b_r2) W_er`.
+    ///
+    /// The `[R, W, d]` keys, values and `E` are never formed: per step only one `[R W, d] x
+    /// [d, d]` matmul remains (the `R` MLP), instead of five.
+    fn fold(&self) -> Folded {
+        let first = |g: &StackedGru| {
+            // Invariant: the stacks are built with 2 layers.
+            let c = &g.layers[0].input;
+            (c.weight.val(), c.bias.as_ref().map(|b| b.val()))
+        };
+        let (w_wp, b_wp) = first(&self.wp_gru);
+        let (w_g, b_g) = first(&self.gru);
+        let gi = Tensor::cat(vec![w_wp, w_g], 1);
+        let gi_bias = match (b_wp, b_g) {
+            (Some(a), Some(b)) => {
+                let n = a.dims()[0] + b.dims()[0];
+                Some(Tensor::cat(vec![a, b], 0).reshape([1, n]))
+            }
+            _ => None,
+        };
+        let dev = gi.device();
+        let Some(att) = &self.attention else {
+            let z = Tensor::zeros([1, 1], &dev);
+            return Folded {
+                q: z.clone(),
+                v: z,
+                v_bias: None,
+                rel: None,
+                gi,
+                gi_bias,
+            };
+        };
+        let w_eo = att.e_out.weight.val();
+        let d = w_eo.dims()[1];
+        let wk = w_eo.clone().matmul(att.wk.weight.val());
+        let q = att
+            .wq
+            .weight
+            .val()
+            .matmul(wk.transpose())
+            .div_scalar((d as f32).sqrt());
+        let v = w_eo.matmul(att.wv.weight.val());
+        let v_bias = att
+            .e_out
+            .bias
+            .as_ref()
+            .map(|b| b.val().reshape([1, d]).matmul(att.wv.weight.val()));
+        let rel = match (&att.rel, &att.e_rel) {
+            (Some(rel), Some(e_rel)) => Some((
+                rel.l1.weight.val(),
+                rel.l1.bias.as_ref().map(|b| b.val().reshape([1, d])),
+                rel.l2.weight.val().matmul(e_rel.weight.val()),
+            )),
+            _ => None,
+        };
+        Folded {
+            q,
+            v,
+            v_bias,
+            rel,
+            gi,
+            gi_bias,
+        }
+    }
+
     /// Builds the per-lane tables from `lanes [B, N, H, 2]` and instance-level lanes
     /// `lane_feats [B, N, H, d]`.
     pub fn lane_tables(&self, lanes: Tensor<4>, lane_feats: Tensor<4>) -> LaneTables {
@@ -198,10 +295,18 @@ impl RlaDecoder {
             Tensor::zeros([b * n, 1, 2], &pos.device())
         };
         let dir = unit_or_x(seg.reshape([b * n * h, 2]));
-        let e_lane = self
-            .attention
-            .as_ref()
-            .map(|a| a.e_lane.forward(lane_feats.clone().reshape([b * n * h, d])));
+        let geo = Tensor::cat(vec![pos.clone().reshape([b * n * h, 2]), dir], 1);
+        let folded = self.fold();
+        let e_lane = self.attention.as_ref().map(|a| {
+            let e = a.e_lane.forward(lane_feats.clone().reshape([b * n * h, d]));
+            match (&a.rel, &a.e_rel) {
+                (Some(rel), Some(e_rel)) => match &rel.l2.bias {
+                    Some(b2) => e + b2.val().reshape([1, d]).matmul(e_rel.weight.val()),
+                    None => e,
+                },
+                _ => e,
+            }
+        });
         let vector = self.lane_vector.as_ref().map(|lv| {
             let f = lane_feats.reshape([b * n, h, d]);
             let v = match &lv.gru {
@@ -218,8 +323,9 @@ impl RlaDecoder {
         });
         LaneTables {
             pos,
-            dir,
+            geo,
             e_lane,
+            folded,
             vector,
             b,
             n,
@@ -262,11 +368,15 @@ impl RlaDecoder {
         }
     }
 
-    /// Nearest node index `[R, 1]` of each row's lane to `p [R, 2]`.
-    fn nearest(pos: &Tensor<3>, p: Tensor<2>) -> Tensor<2, Int> {
+    /// Nearest node indices `[R, 2]` of each row's lane to `a [R, 2]` (column 0) and
+    /// `b [R, 2]` (column 1), in one pass.
+    fn nearest2(pos: &Tensor<3>, a: Tensor<2>, b: Tensor<2>) -> Tensor<2, Int> {
         let [r, h, _] = pos.dims();
-        let d2 = (pos.clone() - p.reshape([r, 1, 2])).square().sum_dim(2);
-        d2.reshape([r, h]).argmin(1)
+        let pts = Tensor::cat(vec![a, b], 1).reshape([r, 2, 1, 2]);
+        let d2 = (pos.clone().unsqueeze_dim::<4>(1) - pts)
+            .square()
+            .sum_dim(3);
+        d2.reshape([r, 2, h]).argmin(2).reshape([r, 2])
     }
 
     /// Lane context `alpha [R, d]` for one step, or `None` for the plain GRU ED.
@@ -282,35 +392,29 @@ impl RlaDecoder {
         if let Some(v) = &rows.vector {
             return Some(v.clone());
         }
-        let att = self.attention.as_ref()?;
+        self.attention.as_ref()?;
         let [r, _] = a_prev.dims();
         let dev = a_prev.device();
         let w = self.window;
         let a_det = a_prev.detach();
-        let idx = if self.variant == LaneAttention::Overall {
-            Tensor::<1, Int>::arange(0..w as i64, &dev)
-                .reshape([1, w])
-                .expand([r, w])
-        } else {
-            let a_node = Self::nearest(&rows.pos, a_det.clone());
-            let b_node = Self::nearest(&rows.pos, b_t.detach());
-            let end = b_node
-                .max_pair(a_node.clone())
-                .min_pair(a_node.clone().add_scalar(w as i64 - 1));
-            let offs = Tensor::<1, Int>::arange(0..w as i64, &dev).reshape([1, w]);
-            let count = end - a_node.clone();
-            let idx =
-                (a_node.expand([r, w]) + offs.clone().expand([r, w])).clamp_max(t.h as i64 - 1);
-            let valid = offs.expand([r, w]).lower_equal(count.expand([r, w]));
-            return Some(self.attend(att, t, rows, idx, Some(valid), h_top, a_det, disp));
-        };
-        Some(self.attend(att, t, rows, idx, None, h_top, a_det, disp))
+        let offs = Tensor::<1, Int>::arange(0..w as i64, &dev).reshape([1, w]);
+        if self.variant == LaneAttention::Overall {
+            let idx = offs.expand([r, w]);
+            return Some(self.attend(t, rows, idx, None, h_top, a_det, disp));
+        }
+        let ab = Self::nearest2(&rows.pos, a_det.clone(), b_t.detach());
+        let a_node = ab.clone().narrow(1, 0, 1);
+        // Window A ..= clamp(B, A, A + W - 1): `count + 1` nodes.
+        let count = (ab.narrow(1, 1, 1) - a_node.clone()).clamp(0, w as i64 - 1);
+        let idx = (a_node.expand([r, w]) + offs.clone().expand([r, w])).clamp_max(t.h as i64 - 1);
+        let valid = offs.expand([r, w]).lower_equal(count.expand([r, w]));
+        Some(self.attend(t, rows, idx, Some(valid), h_top, a_det, disp))
     }
 
+    /// Window attention with the folded weights of [`RlaDecoder::fold`].
     #[allow(clippy::too_many_arguments)]
     fn attend(
         &self,
-        att: &WindowAttention,
         t: &LaneTables,
         rows: &Rows,
         idx: Tensor<2, Int>,
@@ -319,98 +423,152 @@ impl RlaDecoder {
         a_det: Tensor<2>,
         disp: Tensor<2>,
     ) -> Tensor<2> {
+        let f = &t.folded;
         let [r, w] = idx.dims();
         let flat = (idx + rows.base.clone().expand([r, w])).reshape([r * w]);
         // Invariant: window variants always build `e_lane`.
         let e_lane = t.e_lane.clone().expect("window attention builds e_lane");
         let d = e_lane.dims()[1];
         let mut pre = e_lane.select(0, flat.clone()).reshape([r, w, d]);
-        if let (Some(rel), Some(e_rel)) = (&att.rel, &att.e_rel) {
-            let node = t
-                .pos
-                .clone()
-                .reshape([t.b * t.n * t.h, 2])
-                .select(0, flat.clone());
-            let node = node.reshape([r, w, 2]);
-            let dir = t.dir.clone().select(0, flat).reshape([r, w, 2]);
+        if let Some((w1, b1, w2)) = &f.rel {
+            let geo = t.geo.clone().select(0, flat).reshape([r, w, 4]);
+            let node = geo.clone().narrow(2, 0, 2);
+            let dir = geo.narrow(2, 2, 2);
             let dist = (node - a_det.reshape([r, 1, 2])).square().sum_dim(2).sqrt();
-            let u = unit_or_x(disp.detach()).reshape([r, 1, 2]);
-            let (ux, uy) = (u.clone().narrow(2, 0, 1), u.narrow(2, 1, 1));
-            let (vx, vy) = (dir.clone().narrow(2, 0, 1), dir.narrow(2, 1, 1));
-            let cos = ux.clone() * vx.clone() + uy.clone() * vy.clone();
-            let sin = ux * vy - uy * vx;
-            let feats = Tensor::cat(vec![dist, cos, sin], 2);
-            pre = pre + e_rel.forward(rel.forward(feats));
+            // (cos, sin) of the angle from the heading u to the lane direction v:
+            // v . (ux, uy) and v . (-uy, ux), one batched matmul.
+            let u = unit_or_x(disp.detach());
+            let (ux, uy) = (u.clone().narrow(1, 0, 1), u.narrow(1, 1, 1));
+            let rot = Tensor::cat(vec![ux.clone(), uy.clone().neg(), uy, ux], 1).reshape([r, 2, 2]);
+            // 2D matmuls over all R W pairs (one gemm, not R small batched ones).
+            let feats = Tensor::cat(vec![dist, dir.matmul(rot)], 2).reshape([r * w, 3]);
+            let mut g = feats.matmul(w1.clone());
+            if let Some(b1) = b1 {
+                g = g + b1.clone();
+            }
+            pre = pre + relu(g).matmul(w2.clone()).reshape([r, w, d]);
         }
-        let e = att.e_out.forward(relu(pre));
-        masked_attention(
-            att.wq.forward(h_top),
-            att.wk.forward(e.clone()),
-            att.wv.forward(e),
-            valid,
-        )
+        let p_feat = relu(pre);
+        let q = h_top.matmul(f.q.clone()).reshape([r, 1, d]);
+        let scores = q.matmul(p_feat.clone().swap_dims(1, 2)).reshape([r, w]);
+        let scores = match valid {
+            Some(m) => scores.mask_fill(m.bool_not(), MASKED_LOGIT),
+            None => scores,
+        };
+        let p = softmax(scores, 1).reshape([r, 1, w]);
+        let ctx = p.matmul(p_feat).reshape([r, d]).matmul(f.v.clone());
+        match &f.v_bias {
+            Some(b) => ctx + b.clone(),
+            None => ctx,
+        }
     }
 
-    /// One step; returns the new states, the waypoint and the new top state.
+    /// Input transforms of the bottom waypoint-GRU and GRU_next layers for step inputs
+    /// `emb [.., d]` -> `[.., 6d]` (one matmul for both).
+    fn input_gates(&self, t: &LaneTables, emb: Tensor<2>) -> Tensor<2> {
+        let g = emb.matmul(t.folded.gi.clone());
+        match &t.folded.gi_bias {
+            Some(b) => g + b.clone(),
+            None => g,
+        }
+    }
+
+    /// Waypoint half of a step: new waypoint-GRU states and `b_t = a_{t-1} + MLP(h_wp^top)`
+    /// from the bottom layer's input transform `gi [R, 3d]`.
+    fn waypoint_step(
+        &self,
+        wp: Vec<Tensor<2>>,
+        gi: Tensor<2>,
+        a_prev: Tensor<2>,
+    ) -> (Vec<Tensor<2>>, Tensor<2>) {
+        let wp = self.wp_gru.forward_gates(gi, wp);
+        // Invariant: the stacks are built with 2 layers.
+        let wp_top = wp.last().expect("2 layers").clone();
+        let b_t = a_prev + self.wp_head.forward(wp_top);
+        (wp, b_t)
+    }
+
+    /// GRU_next half of a step: lane context on the top state, then GRU_next from the bottom
+    /// layer's input transform `gi [R, 3d]`.
     #[allow(clippy::too_many_arguments)]
-    fn step(
+    fn next_step(
         &self,
         t: &LaneTables,
         rows: &Rows,
         h: Vec<Tensor<2>>,
-        wp: Vec<Tensor<2>>,
+        gi: Tensor<2>,
         a_prev: Tensor<2>,
         disp: Tensor<2>,
-        emb: Tensor<2>,
-    ) -> (Vec<Tensor<2>>, Vec<Tensor<2>>, Tensor<2>) {
-        let wp = self.wp_gru.forward(emb.clone(), wp);
-        // Invariant: the stacks are built with 2 layers.
-        let wp_top = wp.last().expect("2 layers").clone();
-        let b_t = a_prev.clone() + self.wp_head.forward(wp_top);
+        b_t: Tensor<2>,
+    ) -> Vec<Tensor<2>> {
         let mut h = h;
         let top = h.len() - 1;
-        if let Some(alpha) = self.context(t, rows, h[top].clone(), a_prev, disp, b_t.clone()) {
+        if let Some(alpha) = self.context(t, rows, h[top].clone(), a_prev, disp, b_t) {
             h[top] = h[top].clone() + alpha;
         }
-        let h = self.gru.forward(emb, h);
-        (h, wp, b_t)
+        self.gru.forward_gates(gi, h)
     }
 
     /// Teacher-forced encoder over `history [B, T_p, 2]` with motion features
     /// `motion [B, T_p, d]`, one row per lane.
+    ///
+    /// The waypoint GRU sees only the lane-independent motion features, so it runs on `B`
+    /// rows and its outputs are shared by the `N` lanes (identical numbers, `N` times less
+    /// work); the input transforms of all steps are one matmul.
     pub fn encode(&self, t: &LaneTables, history: Tensor<3>, motion: Tensor<3>) -> EncoderState {
         let [b, tp, _] = history.dims();
         let d = motion.dims()[2];
         let n = t.n;
         let dev = history.device();
         let rows = self.rows(t, 1);
-        let per_row = |x: Tensor<3>, c: usize| {
+        let per_row = |x: Tensor<3>| {
+            let [_, s, c] = x.dims();
             x.unsqueeze_dim::<4>(1)
-                .expand([b, n, tp, c])
-                .reshape([b * n, tp, c])
+                .expand([b, n, s, c])
+                .reshape([b * n, s, c])
         };
-        let hist = per_row(history, 2);
-        let mot = per_row(motion, d);
-        let zeros = || vec![Tensor::<2>::zeros([b * n, d], &dev); 2];
-        let (mut h, mut wp) = (zeros(), zeros());
-        let mut wps = Vec::with_capacity(tp - 1);
-        for s in 0..tp - 1 {
+        let per_row2 = |x: Tensor<2>| {
+            let c = x.dims()[1];
+            x.unsqueeze_dim::<3>(1)
+                .expand([b, n, c])
+                .reshape([b * n, c])
+        };
+        let steps = tp - 1;
+        let gi = self
+            .input_gates(t, motion.narrow(1, 0, steps).reshape([b * steps, d]))
+            .reshape([b, steps, 6 * d]);
+        let g3 = gi.dims()[2] / 2;
+        let gi_wp = gi.clone().narrow(2, 0, g3);
+        let gi_next = per_row(gi.narrow(2, g3, g3));
+        // Waypoint GRU on B rows.
+        let mut wp = vec![Tensor::<2>::zeros([b, d], &dev); 2];
+        let mut wps = Vec::with_capacity(steps);
+        for s in 0..steps {
+            let a = history.clone().narrow(1, s, 1).reshape([b, 2]);
+            let g = gi_wp.clone().narrow(1, s, 1).reshape([b, g3]);
+            let (wp2, b_t) = self.waypoint_step(wp, g, a);
+            wp = wp2;
+            wps.push(b_t);
+        }
+        let hist = per_row(history);
+        let mut h = vec![Tensor::<2>::zeros([b * n, d], &dev); 2];
+        for (s, b_t) in wps.iter().enumerate() {
             let a = hist.clone().narrow(1, s, 1).reshape([b * n, 2]);
             let disp = if s == 0 {
                 Tensor::zeros([b * n, 2], &dev)
             } else {
                 a.clone() - hist.clone().narrow(1, s - 1, 1).reshape([b * n, 2])
             };
-            let emb = mot.clone().narrow(1, s, 1).reshape([b * n, d]);
-            let (h2, wp2, b_t) = self.step(t, &rows, h, wp, a, disp, emb);
-            h = h2;
-            wp = wp2;
-            wps.push(b_t);
+            let g = gi_next.clone().narrow(1, s, 1).reshape([b * n, g3]);
+            h = self.next_step(t, &rows, h, g, a, disp, per_row2(b_t.clone()));
         }
+        let waypoints = Tensor::stack::<3>(wps, 1)
+            .unsqueeze_dim::<4>(1)
+            .expand([b, n, steps, 2]);
         EncoderState {
             h,
-            wp,
-            waypoints: Tensor::stack::<3>(wps, 1).reshape([b, n, tp - 1, 2]),
+            wp: wp.into_iter().map(per_row2).collect(),
+            waypoints,
         }
     }
 
@@ -455,9 +613,19 @@ impl RlaDecoder {
                 self.dec_embed
                     .forward(Tensor::cat(vec![a.clone(), disp.clone()], 1)),
             );
-            let (h2, wp2, b_t) = self.step(t, &rows, h, wp, a.clone(), disp, emb);
-            h = h2;
+            let gi = self.input_gates(t, emb);
+            let g3 = gi.dims()[1] / 2;
+            let (wp2, b_t) = self.waypoint_step(wp, gi.clone().narrow(1, 0, g3), a.clone());
             wp = wp2;
+            h = self.next_step(
+                t,
+                &rows,
+                h,
+                gi.narrow(1, g3, g3),
+                a.clone(),
+                disp,
+                b_t.clone(),
+            );
             let a_next = a.clone() + self.traj_head.forward(h[top].clone());
             disp = a_next.clone() - a;
             a = a_next;
