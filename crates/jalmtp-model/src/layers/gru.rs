@@ -138,7 +138,7 @@ mod tests {
         let (x, h) = (0.7f64, -0.4f64);
         let sig = |v: f64| 1.0 / (1.0 + (-v).exp());
         let r = sig(0.5 * x + 0.1 + 1.0 * h + 0.0);
-        let z = sig(-1.0 * x + 0.0 + 0.5 * h + 0.3);
+        let z = sig(-x + 0.5 * h + 0.3);
         let n = (2.0 * x - 0.2 + r * (-1.5 * h + 0.4)).tanh();
         let want = (1.0 - z) * n + z * h;
         let got = c.forward(
