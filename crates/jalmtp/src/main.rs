@@ -30,6 +30,8 @@ enum Command {
     Plot(cli::plot::Args),
     /// Run the built-in benchmarks and print a table.
     Bench(cli::bench::Args),
+    /// Simulate, train, evaluate and plot in one go (the README's main command).
+    Demo(cli::demo::Args),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -49,5 +51,6 @@ fn main() -> anyhow::Result<()> {
         Command::Train(a) => cli::train::run(a),
         Command::Plot(a) => cli::plot::run(a),
         Command::Bench(a) => cli::bench::run(a),
+        Command::Demo(a) => cli::demo::run(a),
     }
 }
