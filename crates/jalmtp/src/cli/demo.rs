@@ -408,6 +408,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         train: Some(train_dir.clone()),
         k: 6,
         horizon: None,
+        // Train and val are separate simulations: a shared track id is a coincidence.
+        nn_exclude_same_track: false,
     };
     let mut models: Vec<(String, PathBuf)> = Vec::new();
     for name in ["cv", "lane-cv", "nn"] {
