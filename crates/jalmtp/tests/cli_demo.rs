@@ -94,7 +94,10 @@ fn quick_demo_writes_everything() {
         .unwrap();
     let fde1 = k1["minFDE"].as_f64().unwrap();
     let cv_row = md.lines().find(|l| l.starts_with("| cv |")).unwrap();
-    assert!(cv_row.contains(&format!("| {fde1:.3} |")), "{cv_row} vs {fde1}");
+    assert!(
+        cv_row.contains(&format!("| {fde1:.3} |")),
+        "{cv_row} vs {fde1}"
+    );
     assert!(stdout.contains("demo finished"), "{stdout}");
 
     // Running again into the same demo folder replaces the previous demo.
