@@ -115,14 +115,15 @@ fn plan(args: &Args) -> anyhow::Result<Plan> {
         };
         (model, training)
     } else {
-        // MODEL.md's network (the model crate has no smaller preset); the time budget ends it.
+        // The model crate's demo preset (MODEL.md's network at d = 32, about 2x faster to
+        // train on 2 cores); the time budget ends it.
         let training = TrainConfig {
             epochs: None,
             minutes: Some(args.minutes.unwrap_or(DEFAULT_MINUTES)),
             seed: args.seed,
             ..TrainConfig::default()
         };
-        (JalMtpConfig::default(), training)
+        (JalMtpConfig::demo(), training)
     };
     let run = JalMtpRunConfig::for_model(model, training);
     run.validate().context("demo run config")?;
