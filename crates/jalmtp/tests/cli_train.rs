@@ -136,7 +136,7 @@ fn malformed_and_inconsistent_configs_are_named() {
 /// Simulates a small dataset, trains 2 steps, resumes to 4, and checks the run folder.
 /// Needs the simulator, the readers and the feature extraction from `main`.
 #[test]
-#[ignore = "needs `jalmtp simulate` and features::extract, not on main yet"]
+#[ignore = "not yet run: main's `jalmtp simulate` does not build (SimMap missing in jalmtp-sim)"]
 fn trains_on_simulated_data_and_resumes() {
     let d = tempfile::tempdir().unwrap();
     let data = d.path().join("sim");
