@@ -96,10 +96,15 @@ pub fn load_predictor(spec: &str, opts: &PredictorOptions) -> anyhow::Result<Box
                     "--model {path}: not a baseline (cv, lane-cv, nn) and no such file or folder"
                 );
             }
-            bail!(
-                "--model {path}: learned models need the model crate's checkpoint loader, which \
-                 is not available yet; use cv, lane-cv or nn"
-            )
+            let model = jalmtp_model::training::ModelPredictor::load(Path::new(path))
+                .with_context(|| format!("--model {path}: loading the learned model"))?;
+            let fut_len = model.config().model.fut_len;
+            if let Some(h) = opts.horizon
+                && h != fut_len
+            {
+                bail!("--model {path}: the model predicts {fut_len} steps, not --horizon {h}");
+            }
+            Box::new(model)
         }
     })
 }
