@@ -36,14 +36,14 @@ fn bench(c: &mut Criterion) {
     g.throughput(Throughput::Elements(n as u64));
     g.sample_size(10);
     g.bench_function("read", |b| {
-        b.iter(|| (0..n).map(|i| ds.load(i).unwrap()).count())
+        b.iter(|| (0..n).map(|i| ds.load(i).unwrap()).collect::<Vec<_>>())
     });
     g.bench_function("lane_graph", |b| {
         b.iter(|| {
             scenarios
                 .iter()
                 .map(|s| LaneGraph::new(Arc::clone(&s.map)))
-                .count()
+                .collect::<Vec<_>>()
         })
     });
     g.bench_function("proposals", |b| {
@@ -52,7 +52,7 @@ fn bench(c: &mut Criterion) {
                 .iter()
                 .zip(&graphs)
                 .map(|(s, gr)| propose_for_focal(s, gr, &cfg).unwrap())
-                .count()
+                .collect::<Vec<_>>()
         })
     });
     g.bench_function("features", |b| {
@@ -61,7 +61,7 @@ fn bench(c: &mut Criterion) {
                 .iter()
                 .zip(&graphs)
                 .map(|(s, gr)| extract(s, gr, &cfg).unwrap())
-                .count()
+                .collect::<Vec<_>>()
         })
     });
     g.finish();
@@ -78,7 +78,7 @@ fn bench(c: &mut Criterion) {
                     let gr = LaneGraph::new(Arc::clone(&s.map));
                     extract(&s, &gr, &cfg).unwrap()
                 })
-                .count()
+                .collect::<Vec<_>>()
         })
     });
     g.finish();
