@@ -118,8 +118,10 @@ fn bad_models_and_outputs_are_clear_errors() {
     let j = out.path().join("p.jsonl");
     assert!(err(&predict("nn", data.path(), &j, &[])).contains("needs --train"));
     assert!(err(&predict("/no/such/model", data.path(), &j, &[])).contains("not a baseline"));
+    // An existing folder that holds no run or checkpoint: the learned-model loader says so.
     let ckpt = out.path().to_str().unwrap();
-    assert!(err(&predict(ckpt, data.path(), &j, &[])).contains("learned models need"));
+    let e = err(&predict(ckpt, data.path(), &j, &[]));
+    assert!(e.contains("loading the learned model"), "{e}");
     let csv = out.path().join("p.csv");
     assert!(err(&predict("cv", data.path(), &csv, &[])).contains("unknown extension"));
     assert!(err(&predict("cv", data.path(), &j, &["--k", "0"])).contains("--k"));
