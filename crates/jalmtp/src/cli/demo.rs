@@ -9,12 +9,10 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
-use jalmtp_data::map::{LaneGraph, ProposalConfig, proposals::propose};
 use jalmtp_data::{Dataset, Scenario};
 use jalmtp_eval::io::{PredictionWriter, read_predictions};
 use jalmtp_eval::{EvalConfig, GroundTruth, MetricsReport, Prediction, evaluate, ground_truth};
@@ -327,26 +325,6 @@ fn horizon_series(r: &ModelResult) -> HorizonSeries {
     }
 }
 
-/// The target's lane proposals, as drawn by `jalmtp plot`.
-fn target_proposals(scenario: &Scenario) -> Vec<Vec<[f64; 2]>> {
-    let history: Vec<[f64; 2]> = scenario
-        .focal()
-        .states
-        .iter()
-        .filter(|s| s.timestep < scenario.num_observed)
-        .map(|s| s.position)
-        .collect();
-    if history.is_empty() {
-        return Vec::new();
-    }
-    let graph = LaneGraph::new(Arc::clone(&scenario.map));
-    propose(&graph, &history, &ProposalConfig::default())
-        .lanes
-        .into_iter()
-        .map(|l| l.nodes)
-        .collect()
-}
-
 /// Runs `jalmtp demo`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let total = Instant::now();
@@ -577,7 +555,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             };
             let plot = ScenePlot::new(s)
                 .config(scene_cfg.clone())
-                .proposals(target_proposals(s))
+                .proposals(super::plot::target_proposals(s))
                 .predictions(&set)
                 .with_context(|| format!("scenario {}: predictions to plot", s.id))?;
             let file = plot_dir.join(format!("scene_{}.png", s.id));

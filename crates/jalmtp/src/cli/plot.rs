@@ -326,7 +326,7 @@ fn run_scenes(args: &Args) -> anyhow::Result<()> {
 }
 
 /// The target's lane proposals (resampled nodes), as the model sees them.
-fn target_proposals(scenario: &Scenario) -> Vec<Vec<[f64; 2]>> {
+pub(crate) fn target_proposals(scenario: &Scenario) -> Vec<Vec<[f64; 2]>> {
     let history: Vec<[f64; 2]> = scenario
         .focal()
         .states
