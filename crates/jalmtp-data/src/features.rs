@@ -499,7 +499,7 @@ fn rollout(track: &Track, t0: usize, first: usize, steps: usize, span: usize) ->
                     let dt2 = (s1.timestep - s2.timestep) as f64 * STEP_S;
                     let v_prev = diff(s1.position, s2.position, dt2);
                     let mut a = diff(v_now, v_prev, 0.5 * (dt1 + dt2));
-                    let norm = a[0].hypot(a[1]);
+                    let norm = (a[0] * a[0] + a[1] * a[1]).sqrt();
                     if norm > MAX_ROLLOUT_ACCEL {
                         a = [
                             a[0] * MAX_ROLLOUT_ACCEL / norm,

@@ -2,8 +2,12 @@
 //! points in metres.
 
 /// Euclidean distance between two points, metres.
+///
+/// `sqrt(dx² + dy²)`, not `hypot`: glibc's overflow-safe `hypot` was 3% of preprocessing, and
+/// map coordinates (|x| < 1e7 m) are nowhere near overflow.
 pub fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
-    (a[0] - b[0]).hypot(a[1] - b[1])
+    let (dx, dy) = (a[0] - b[0], a[1] - b[1]);
+    (dx * dx + dy * dy).sqrt()
 }
 
 /// Cumulative arc length at each vertex: `s[0] = 0`, `s[i] = s[i-1] + |p_i - p_{i-1}|`.

@@ -2,6 +2,11 @@
 
 mod cli;
 
+/// mimalloc instead of glibc malloc: measured faster on the many small, short-lived allocations
+/// of parsing and of burn's tensors (BENCHMARKS.md).
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 use clap::{Parser, Subcommand};
 
 /// Multimodal motion forecasting of road agents (JAL-MTP).

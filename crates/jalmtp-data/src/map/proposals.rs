@@ -153,7 +153,7 @@ pub fn estimate_heading(
     let k = heading_steps.max(1).min(history.len() - 1);
     for from in [history[history.len() - 1 - k], history[0]] {
         let d = [last[0] - from[0], last[1] - from[1]];
-        if d[0].hypot(d[1]) >= STATIONARY_DISPLACEMENT {
+        if (d[0] * d[0] + d[1] * d[1]).sqrt() >= STATIONARY_DISPLACEMENT {
             return Some((d[1].atan2(d[0]), HeadingSource::Motion));
         }
     }

@@ -138,8 +138,24 @@ fn final_weights(dir: &Path) -> Vec<u8> {
     fs::read(RunDir::new(dir).last().model_path()).unwrap()
 }
 
+/// Runs `f` on a private one-thread rayon pool. burn's parallel reductions split work by what
+/// rayon threads steal, so two tests sharing the global pool can sum in different orders and
+/// differ in the last bit (seen: 1 failure in 4 runs); bit-for-bit comparisons need a pool of
+/// their own.
+fn on_own_pool<R: Send>(f: impl FnOnce() -> R + Send) -> R {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap()
+        .install(f)
+}
+
 #[test]
 fn two_epochs_equal_one_epoch_resume_one_epoch_bit_for_bit() {
+    on_own_pool(two_epochs_equal_one_epoch_resume_one_epoch)
+}
+
+fn two_epochs_equal_one_epoch_resume_one_epoch() {
     let (tr, va) = loaders();
     let straight = tempfile::tempdir().unwrap();
     let out = trainer(cfg(2), straight.path())
@@ -196,6 +212,10 @@ fn two_epochs_equal_one_epoch_resume_one_epoch_bit_for_bit() {
 
 #[test]
 fn resume_mid_epoch_after_a_step_budget_is_exact() {
+    on_own_pool(resume_mid_epoch_after_a_step_budget)
+}
+
+fn resume_mid_epoch_after_a_step_budget() {
     let (tr, va) = loaders();
     let straight = tempfile::tempdir().unwrap();
     trainer(cfg(2), straight.path())

@@ -29,6 +29,7 @@ use jalmtp_plot::{
 use jalmtp_sim::{SimConfig, write_dataset};
 use rayon::prelude::*;
 
+use super::plot::horizon_series;
 use super::predict::{PredictorOptions, load_predictor};
 
 /// Arguments of `jalmtp demo`.
@@ -312,19 +313,6 @@ fn results_table(results: &[ModelResult], horizon: usize) -> String {
     s
 }
 
-/// minADE/minFDE (K = 6) at each scored horizon, for the horizon chart.
-fn horizon_series(r: &ModelResult) -> HorizonSeries {
-    let mut rows: Vec<_> = r.report.rows.iter().filter(|row| row.k == 6).collect();
-    rows.sort_by_key(|row| row.horizon_steps);
-    rows.dedup_by_key(|row| row.horizon_steps);
-    HorizonSeries {
-        name: r.name.clone(),
-        horizons_s: rows.iter().map(|row| row.horizon_s).collect(),
-        min_ade: rows.iter().map(|row| row.min_ade).collect(),
-        min_fde: rows.iter().map(|row| row.min_fde).collect(),
-    }
-}
-
 /// Runs `jalmtp demo`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let total = Instant::now();
@@ -582,7 +570,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         // A run stopped before its first logged record has no curve to draw: say so.
         Err(e) => eprintln!("no training curves: {e}"),
     }
-    let series: Vec<HorizonSeries> = results.iter().map(horizon_series).collect();
+    let series: Vec<HorizonSeries> = results
+        .iter()
+        .map(|r| horizon_series(r.name.clone(), &r.report, 6))
+        .collect();
     let file = plot_dir.join("horizon.png");
     save(
         &HorizonPlot::new(&series).context("metric-by-horizon chart")?,

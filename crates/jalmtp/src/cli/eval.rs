@@ -1,13 +1,13 @@
 //! `jalmtp eval`: scores a prediction file against a dataset with the Argoverse metrics and
 //! prints a table (or JSON).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use jalmtp_data::Dataset;
 use jalmtp_eval::io::read_predictions;
-use jalmtp_eval::{EvalConfig, MetricsReport, evaluate, ground_truth};
+use jalmtp_eval::{EvalConfig, GroundTruth, MetricsReport, evaluate, ground_truth};
 use rayon::prelude::*;
 
 /// Arguments of `jalmtp eval`.
@@ -74,14 +74,12 @@ pub fn format_table(r: &MetricsReport) -> String {
     s
 }
 
-/// Runs `jalmtp eval`.
-pub fn run(args: Args) -> anyhow::Result<()> {
-    if args.k == 0 {
-        bail!("--k must be at least 1");
-    }
-    let ds = Dataset::open(&args.data).with_context(|| format!("{}", args.data.display()))?;
+/// Reads the focal tracks' futures of every scenario under `data`, in parallel, with a
+/// progress bar; errors name the scenario file.
+pub fn load_ground_truth(data: &Path) -> anyhow::Result<Vec<GroundTruth>> {
+    let ds = Dataset::open(data).with_context(|| format!("{}", data.display()))?;
     if ds.is_empty() {
-        bail!("{}: no scenario found", args.data.display());
+        bail!("{}: no scenario found", data.display());
     }
     let pb = ProgressBar::new(ds.len() as u64);
     if let Ok(style) = ProgressStyle::with_template("{msg} {bar:40} {pos}/{len} [{elapsed}<{eta}]")
@@ -100,6 +98,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         })
         .collect::<anyhow::Result<Vec<_>>>()?;
     pb.finish_and_clear();
+    Ok(gts)
+}
+
+/// Runs `jalmtp eval`.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    if args.k == 0 {
+        bail!("--k must be at least 1");
+    }
+    let gts = load_ground_truth(&args.data)?;
     let mut ks = vec![1, args.k];
     ks.dedup();
     let cfg = EvalConfig {

@@ -15,8 +15,11 @@ use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use jalmtp_data::map::{LaneGraph, ProposalConfig, proposals::propose};
 use jalmtp_data::{Dataset, Scenario};
+use jalmtp_eval::io::read_predictions as read_prediction_file;
+use jalmtp_eval::{EvalConfig, MetricsReport, evaluate};
 use jalmtp_plot::{
-    CurvesPlot, ImageFormat, PredictionSet, SceneConfig, ScenePlot, TrainingLog, save,
+    CurvesPlot, HorizonPlot, HorizonSeries, ImageFormat, PredictionSet, SceneConfig, ScenePlot,
+    TrainingLog, save,
 };
 use rayon::prelude::*;
 
@@ -38,9 +41,13 @@ pub struct Args {
     /// Plot the training curves of a run's metrics log instead of scenes.
     #[arg(long, value_name = "METRICS_CSV", conflicts_with_all = ["data", "horizon", "scenarios", "limit"])]
     pub curves: Option<PathBuf>,
-    /// Plot minADE/minFDE by horizon for these prediction files (needs --data).
+    /// Plot minADE/minFDE by horizon (each second) for these prediction files, `.jsonl` or
+    /// AV2 submission `.parquet`, scored against --data.
     #[arg(long, value_name = "FILE", num_args = 1..)]
     pub horizon: Vec<PathBuf>,
+    /// K of the minADE/minFDE drawn by --horizon (the top K by probability).
+    #[arg(long, default_value_t = 6)]
+    pub k: usize,
     /// Output folder (created if missing).
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
@@ -96,20 +103,58 @@ fn run_curves(path: &Path, args: &Args) -> anyhow::Result<()> {
 }
 
 fn run_horizon(args: &Args) -> anyhow::Result<()> {
-    if args.data.is_none() {
+    let Some(data) = &args.data else {
         bail!("--horizon needs --data DIR (the ground truth the prediction files are scored on)");
+    };
+    if args.k == 0 {
+        bail!("--k must be at least 1");
     }
     for f in &args.horizon {
         if !f.is_file() {
             bail!("{}: prediction file not found", f.display());
         }
     }
-    // The per-horizon metrics belong to jalmtp-eval; the chart itself is ready
-    // (`jalmtp_plot::HorizonPlot`), the scoring is not wired in until that crate provides it.
-    bail!(
-        "`jalmtp plot --horizon` needs jalmtp-eval's per-horizon metrics, which are not \
-         available in this build yet; use `jalmtp eval` for the numbers"
-    )
+    let gts = crate::cli::eval::load_ground_truth(data)?;
+    let cfg = EvalConfig {
+        ks: vec![args.k],
+        max_k: args.k,
+        exact_k: None,
+        horizon: None,
+        horizon_step: 10,
+        miss_threshold: jalmtp_eval::metrics::DEFAULT_MISS_THRESHOLD,
+    };
+    let mut series = Vec::with_capacity(args.horizon.len());
+    for f in &args.horizon {
+        let preds = read_prediction_file(f).with_context(|| format!("{}", f.display()))?;
+        let report = evaluate(gts.iter().cloned(), preds, &cfg, f)
+            .with_context(|| format!("{}: evaluating", f.display()))?;
+        let name = f.file_stem().map_or_else(
+            || f.display().to_string(),
+            |s| s.to_string_lossy().into_owned(),
+        );
+        series.push(horizon_series(name, &report, args.k));
+    }
+    let file = args
+        .out
+        .join(format!("horizon.{}", args.format.extension()));
+    let plot = HorizonPlot::new(&series).context("plotting by horizon")?;
+    save(&plot, &file, args.format).with_context(|| format!("writing {}", file.display()))?;
+    println!("{}", file.display());
+    Ok(())
+}
+
+/// The K rows of `report` at each scored horizon (each second and the full one), as one chart
+/// line called `name`.
+pub(crate) fn horizon_series(name: String, report: &MetricsReport, k: usize) -> HorizonSeries {
+    let mut rows: Vec<_> = report.rows.iter().filter(|r| r.k == k).collect();
+    rows.sort_by_key(|r| r.horizon_steps);
+    rows.dedup_by_key(|r| r.horizon_steps);
+    HorizonSeries {
+        name,
+        horizons_s: rows.iter().map(|r| r.horizon_s).collect(),
+        min_ade: rows.iter().map(|r| r.min_ade).collect(),
+        min_fde: rows.iter().map(|r| r.min_fde).collect(),
+    }
 }
 
 /// One line of a prediction file.

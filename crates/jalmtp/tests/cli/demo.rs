@@ -1,11 +1,7 @@
-//! End-to-end `jalmtp demo --quick`: every stage runs, every file is written, the table has a
-//! row of finite numbers per model; a foreign output folder is refused.
+// End-to-end `jalmtp demo --quick`: every stage runs, every file is written, the table has a
+// row of finite numbers per model; a foreign output folder is refused.
 
-use std::process::Command;
-
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_jalmtp"))
-}
+use crate::common::*;
 
 const MODELS: [&str; 4] = ["cv", "lane-cv", "nn", "jalmtp"];
 

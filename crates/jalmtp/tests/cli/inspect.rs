@@ -1,22 +1,6 @@
-//! End-to-end tests of `jalmtp inspect` on the real samples.
+// End-to-end tests of `jalmtp inspect` on the real samples.
 
-use std::process::Command;
-
-fn data(rel: &str) -> String {
-    format!("{}/../../../shared/data/{rel}", env!("CARGO_MANIFEST_DIR"))
-}
-
-fn jalmtp(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_jalmtp"))
-        .args(args)
-        .output()
-        .unwrap();
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
+use crate::common::*;
 
 #[test]
 fn inspect_one_scenario_folder() {
@@ -27,7 +11,7 @@ fn inspect_one_scenario_folder() {
         .find(|e| e.path().is_dir())
         .unwrap()
         .path();
-    let (ok, out, err) = jalmtp(&["inspect", entry.to_str().unwrap()]);
+    let (ok, out, err) = outcome(&["inspect", entry.to_str().unwrap()]);
     assert!(ok, "{err}");
     for key in [
         "scenario ",
@@ -44,7 +28,7 @@ fn inspect_one_scenario_folder() {
 
 #[test]
 fn inspect_a_dataset_lists_every_scenario_and_totals() {
-    let (ok, out, err) = jalmtp(&["inspect", &data("av2-real-dev")]);
+    let (ok, out, err) = outcome(&["inspect", &data("av2-real-dev")]);
     assert!(ok, "{err}");
     let lines: Vec<&str> = out.lines().collect();
     assert!(lines[0].contains("88 scenarios"), "{}", lines[0]);
@@ -61,10 +45,10 @@ fn inspect_a_dataset_lists_every_scenario_and_totals() {
 
 #[test]
 fn inspect_reports_bad_paths_and_missing_maps() {
-    let (ok, _, err) = jalmtp(&["inspect", "/nonexistent/scenario"]);
+    let (ok, _, err) = outcome(&["inspect", "/nonexistent/scenario"]);
     assert!(!ok);
     assert!(err.contains("/nonexistent/scenario"), "{err}");
-    let (ok, _, err) = jalmtp(&["inspect", &data("av1-sample/0.csv")]);
+    let (ok, _, err) = outcome(&["inspect", &data("av1-sample/0.csv")]);
     assert!(!ok);
     assert!(err.contains("--av1-map"), "{err}");
 }

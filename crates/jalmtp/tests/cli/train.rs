@@ -1,25 +1,10 @@
-//! End-to-end tests of `jalmtp train` through the binary: argument and config errors, and a
-//! tiny training run on simulated data with an exact resume.
+// End-to-end tests of `jalmtp train` through the binary: argument and config errors, and a
+// tiny training run on simulated data with an exact resume.
 
+use crate::common::*;
 use std::fs;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn jalmtp(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_jalmtp"))
-        .args(args)
-        .env("RUST_LOG", "warn")
-        .output()
-        .unwrap()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn p(path: &Path) -> &str {
-    path.to_str().unwrap()
-}
+use std::process::Command;
 
 /// A tiny network and batch so a few steps take well under a second.
 const TINY: &str = r#"{
@@ -47,11 +32,11 @@ fn resume_without_a_run_is_a_clear_error() {
     let o = jalmtp(&[
         "train",
         "--data",
-        p(d.path()),
+        s(d.path()),
         "--val",
-        p(d.path()),
+        s(d.path()),
         "--out",
-        p(&d.path().join("run")),
+        s(&d.path().join("run")),
         "--resume",
     ]);
     assert!(!o.status.success());
@@ -65,11 +50,11 @@ fn missing_data_folder_is_named() {
     let o = jalmtp(&[
         "train",
         "--data",
-        p(&missing),
+        s(&missing),
         "--val",
-        p(&missing),
+        s(&missing),
         "--out",
-        p(&d.path().join("run")),
+        s(&d.path().join("run")),
         "--epochs",
         "1",
     ]);
@@ -87,13 +72,13 @@ fn malformed_and_inconsistent_configs_are_named() {
     let o = jalmtp(&[
         "train",
         "--data",
-        p(d.path()),
+        s(d.path()),
         "--val",
-        p(d.path()),
+        s(d.path()),
         "--out",
-        p(&run),
+        s(&run),
         "--config",
-        p(&bad),
+        s(&bad),
     ]);
     assert!(!o.status.success());
     assert!(stderr(&o).contains("bad.json"), "{}", stderr(&o));
@@ -102,13 +87,13 @@ fn malformed_and_inconsistent_configs_are_named() {
     let o = jalmtp(&[
         "train",
         "--data",
-        p(d.path()),
+        s(d.path()),
         "--val",
-        p(d.path()),
+        s(d.path()),
         "--out",
-        p(&run),
+        s(&run),
         "--config",
-        p(&bad),
+        s(&bad),
     ]);
     assert!(!o.status.success());
     assert!(
@@ -121,13 +106,13 @@ fn malformed_and_inconsistent_configs_are_named() {
     let o = jalmtp(&[
         "train",
         "--data",
-        p(d.path()),
+        s(d.path()),
         "--val",
-        p(d.path()),
+        s(d.path()),
         "--out",
-        p(&run),
+        s(&run),
         "--config",
-        p(&bad),
+        s(&bad),
     ]);
     assert!(!o.status.success());
     assert!(stderr(&o).contains("batch_sise"), "{}", stderr(&o));
@@ -142,7 +127,7 @@ fn trains_on_simulated_data_and_resumes() {
     let o = jalmtp(&[
         "simulate",
         "--out",
-        p(&data),
+        s(&data),
         "--scenarios",
         "8",
         "--seed",
@@ -155,13 +140,13 @@ fn trains_on_simulated_data_and_resumes() {
         let mut a = vec![
             "train",
             "--data",
-            p(&data),
+            s(&data),
             "--val",
-            p(&data),
+            s(&data),
             "--out",
-            p(&run),
+            s(&run),
             "--config",
-            p(&cfg),
+            s(&cfg),
             "--epochs",
             "1",
             "--max-steps",

@@ -1,32 +1,7 @@
-//! End-to-end tests of `jalmtp plot --data` (scene images) on the real AV2 fixtures.
+// End-to-end tests of `jalmtp plot --data` (scene images) on the real AV2 fixtures.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn shared_data() -> PathBuf {
-    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data"))
-}
-
-fn jalmtp(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_jalmtp"))
-        .args(args)
-        .output()
-        .expect("run jalmtp")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
-fn png_size(bytes: &[u8]) -> (u32, u32) {
-    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "not a PNG");
-    let be = |i: usize| u32::from_be_bytes([bytes[i], bytes[i + 1], bytes[i + 2], bytes[i + 3]]);
-    (be(16), be(20))
-}
+use crate::common::*;
+use std::path::Path;
 
 const DEV: &str = "av2-real-dev";
 const ID: &str = "adcf7d18-000-293bdc1c";

@@ -1,33 +1,6 @@
-//! End-to-end tests of `jalmtp plot`.
+// End-to-end tests of `jalmtp plot`.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn shared_data() -> PathBuf {
-    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data"))
-}
-
-fn jalmtp(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_jalmtp"))
-        .args(args)
-        .output()
-        .expect("run jalmtp")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
-/// Width and height from a PNG's IHDR chunk (bytes 16..24, big endian).
-fn png_size(bytes: &[u8]) -> (u32, u32) {
-    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "not a PNG");
-    let be = |i: usize| u32::from_be_bytes([bytes[i], bytes[i + 1], bytes[i + 2], bytes[i + 3]]);
-    (be(16), be(20))
-}
+use crate::common::*;
 
 const METRICS: &str = "epoch,train_loss,val_loss,val_min_ade6,val_min_fde6,val_mr6,lr\n\
                        1,3.0,3.2,1.6,3.4,0.55,0.001\n\
@@ -97,7 +70,7 @@ fn curves_bad_input_is_a_clear_error() {
 }
 
 #[test]
-fn nothing_to_plot_and_horizon_not_ready() {
+fn nothing_to_plot_and_bad_horizon_input() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("plots");
     let o = jalmtp(&["plot", "--out", s(&out)]);
@@ -109,6 +82,7 @@ fn nothing_to_plot_and_horizon_not_ready() {
     let o = jalmtp(&["plot", "--horizon", s(&f), "--out", s(&out)]);
     assert!(!o.status.success());
     assert!(stderr(&o).contains("needs --data"), "{}", stderr(&o));
+    // An empty prediction file covers none of the dataset's scenarios: named, not plotted.
     let data = shared_data().join("av2-real-dev");
     let o = jalmtp(&[
         "plot",
@@ -119,6 +93,54 @@ fn nothing_to_plot_and_horizon_not_ready() {
         "--out",
         s(&out),
     ]);
-    assert!(!o.status.success());
-    assert!(stderr(&o).contains("per-horizon metrics"), "{}", stderr(&o));
+    let e = err(&o);
+    assert!(e.contains("a.jsonl") && e.contains("no prediction"), "{e}");
+    assert!(!out.join("horizon.png").exists());
+}
+
+#[test]
+fn horizon_chart_of_two_prediction_files() {
+    let data = small_dataset(3);
+    let dir = tempfile::tempdir().unwrap();
+    let mut files = Vec::new();
+    for model in ["cv", "lane-cv"] {
+        let f = dir.path().join(format!("{model}.jsonl"));
+        ok(&jalmtp(&[
+            "predict",
+            "--model",
+            model,
+            "--data",
+            s(data.path()),
+            "--out",
+            s(&f),
+        ]));
+        files.push(f);
+    }
+    let out = dir.path().join("plots");
+    let stdout = ok(&jalmtp(&[
+        "plot",
+        "--horizon",
+        s(&files[0]),
+        s(&files[1]),
+        "--data",
+        s(data.path()),
+        "--out",
+        s(&out),
+    ]));
+    let png = out.join("horizon.png");
+    assert!(stdout.contains("horizon.png"), "{stdout}");
+    assert_eq!(png_size(&std::fs::read(&png).unwrap()), (1200, 500));
+    // --k 0 is refused before anything is read.
+    let e = err(&jalmtp(&[
+        "plot",
+        "--horizon",
+        s(&files[0]),
+        "--data",
+        s(data.path()),
+        "--k",
+        "0",
+        "--out",
+        s(&out),
+    ]));
+    assert!(e.contains("--k"), "{e}");
 }

@@ -1,45 +1,14 @@
-//! End-to-end tests of `jalmtp eval` on real Argoverse 2 scenarios, with good and bad
-//! prediction files.
+// End-to-end tests of `jalmtp eval` on real Argoverse 2 scenarios, with good and bad
+// prediction files.
 
+use crate::common::*;
 use std::io::Write;
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
+use std::process::Output;
 
 use jalmtp::data::Dataset;
 use jalmtp::eval::io::JsonlWriter;
 use jalmtp::eval::{MetricsReport, Prediction, ground_truth};
-
-fn shared_data() -> PathBuf {
-    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data"))
-}
-
-/// Copies the first `n` scenario folders of av2-real-dev into a temporary dataset.
-fn small_dataset(n: usize) -> tempfile::TempDir {
-    let src = shared_data().join("av2-real-dev");
-    let mut dirs: Vec<PathBuf> = std::fs::read_dir(&src)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.is_dir())
-        .collect();
-    dirs.sort();
-    let tmp = tempfile::tempdir().unwrap();
-    for d in dirs.iter().take(n) {
-        let dst = tmp.path().join(d.file_name().unwrap());
-        std::fs::create_dir(&dst).unwrap();
-        for f in std::fs::read_dir(d).unwrap() {
-            let f = f.unwrap().path();
-            std::fs::copy(&f, dst.join(f.file_name().unwrap())).unwrap();
-        }
-    }
-    tmp
-}
-
-fn jalmtp(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_jalmtp"))
-        .args(args)
-        .output()
-        .unwrap()
-}
 
 fn eval(data: &Path, preds: &Path, extra: &[&str]) -> Output {
     let mut a = vec![
@@ -51,20 +20,6 @@ fn eval(data: &Path, preds: &Path, extra: &[&str]) -> Output {
     ];
     a.extend_from_slice(extra);
     jalmtp(&a)
-}
-
-fn stdout_ok(o: &Output) -> String {
-    assert!(
-        o.status.success(),
-        "failed: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-fn err(o: &Output) -> String {
-    assert!(!o.status.success(), "should fail");
-    String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
 /// Perfect predictions (the ground truth itself) plus one 3 m off, K = 2.
@@ -98,8 +53,7 @@ fn perfect_guess_scores_by_hand() {
     let out = tempfile::tempdir().unwrap();
     let f = out.path().join("p.jsonl");
     write(&f, &perfect(data.path()));
-    let r: MetricsReport =
-        serde_json::from_str(&stdout_ok(&eval(data.path(), &f, &["--json"]))).unwrap();
+    let r: MetricsReport = serde_json::from_str(&ok(&eval(data.path(), &f, &["--json"]))).unwrap();
     assert_eq!(r.num_scenarios, 3);
     // K = 6 finds the exact one (p = 0.25): p-minFDE = -ln 0.25, p-MR = 0.75, brier 0.5625.
     let k6 = r.row(6, 30).unwrap();
@@ -113,12 +67,12 @@ fn perfect_guess_scores_by_hand() {
     // Per-horizon rows at 1 s and 2 s.
     assert!(r.row(1, 10).is_some() && r.row(6, 20).is_some());
     // The table and the miss threshold option.
-    let table = stdout_ok(&eval(data.path(), &f, &["--miss-threshold", "3.5"]));
+    let table = ok(&eval(data.path(), &f, &["--miss-threshold", "3.5"]));
     assert!(
         table.contains("brier-minFDE") && table.contains("3 scenarios"),
         "{table}"
     );
-    let r: MetricsReport = serde_json::from_str(&stdout_ok(&eval(
+    let r: MetricsReport = serde_json::from_str(&ok(&eval(
         data.path(),
         &f,
         &[
@@ -153,7 +107,7 @@ fn cv_predictions_round_trip_through_eval_in_both_formats() {
             f.to_str().unwrap(),
         ]);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        tables.push(stdout_ok(&eval(data.path(), &f, &[])));
+        tables.push(ok(&eval(data.path(), &f, &[])));
     }
     assert_eq!(tables[0], tables[1]);
 }

@@ -1,10 +1,6 @@
-//! End-to-end `jalmtp simulate`: writes the AV2 layout, reproducible, bad input is an error.
+// End-to-end `jalmtp simulate`: writes the AV2 layout, reproducible, bad input is an error.
 
-use std::process::Command;
-
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_jalmtp"))
-}
+use crate::common::*;
 
 #[test]
 fn simulate_writes_av2_layout() {

@@ -1,42 +1,11 @@
-//! End-to-end tests of `jalmtp predict` on real Argoverse 2 scenarios.
+// End-to-end tests of `jalmtp predict` on real Argoverse 2 scenarios.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use crate::common::*;
+use std::path::Path;
+use std::process::Output;
 
 use jalmtp::eval::io::{read_jsonl, read_submission};
 use jalmtp::eval::prediction::Prediction;
-
-fn shared_data() -> PathBuf {
-    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data"))
-}
-
-/// Copies the first `n` scenario folders of av2-real-dev into a temporary dataset.
-fn small_dataset(n: usize) -> tempfile::TempDir {
-    let src = shared_data().join("av2-real-dev");
-    let mut dirs: Vec<PathBuf> = std::fs::read_dir(&src)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.is_dir())
-        .collect();
-    dirs.sort();
-    let tmp = tempfile::tempdir().unwrap();
-    for d in dirs.iter().take(n) {
-        let dst = tmp.path().join(d.file_name().unwrap());
-        std::fs::create_dir(&dst).unwrap();
-        for f in std::fs::read_dir(d).unwrap() {
-            let f = f.unwrap().path();
-            std::fs::copy(&f, dst.join(f.file_name().unwrap())).unwrap();
-        }
-    }
-    tmp
-}
-
-fn jalmtp(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_jalmtp"))
-        .args(args)
-        .output()
-        .unwrap()
-}
 
 fn predict(model: &str, data: &Path, out: &Path, extra: &[&str]) -> Output {
     let mut a = vec![
@@ -50,19 +19,6 @@ fn predict(model: &str, data: &Path, out: &Path, extra: &[&str]) -> Output {
     ];
     a.extend_from_slice(extra);
     jalmtp(&a)
-}
-
-fn ok(o: &Output) {
-    assert!(
-        o.status.success(),
-        "failed: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-}
-
-fn err(o: &Output) -> String {
-    assert!(!o.status.success(), "should fail");
-    String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
 fn read_all(p: &Path) -> Vec<Prediction> {

@@ -1,17 +1,6 @@
-//! End-to-end tests of `jalmtp proposals` on the real av2-real-dev scenarios.
+// End-to-end tests of `jalmtp proposals` on the real av2-real-dev scenarios.
 
-use std::process::Command;
-
-fn data(rel: &str) -> String {
-    format!("{}/../../../shared/data/{rel}", env!("CARGO_MANIFEST_DIR"))
-}
-
-fn jalmtp(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_jalmtp"))
-        .args(args)
-        .output()
-        .unwrap()
-}
+use crate::common::*;
 
 #[test]
 fn proposals_are_json_lines_in_dataset_order_on_stdout_and_in_a_file() {

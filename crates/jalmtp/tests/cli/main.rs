@@ -1,0 +1,14 @@
+//! End-to-end tests of the `jalmtp` binary, one module per subcommand, in one test binary so
+//! the build links (and stores) one large executable instead of nine.
+
+mod common;
+
+mod demo;
+mod eval;
+mod inspect;
+mod plot;
+mod plot_scenes;
+mod predict;
+mod proposals;
+mod simulate;
+mod train;
