@@ -19,8 +19,8 @@ use jalmtp_eval::{EvalConfig, GroundTruth, MetricsReport, Prediction, evaluate, 
 use jalmtp_model::JalMtpConfig;
 use jalmtp_model::burn::tensor::Device;
 use jalmtp_model::training::{
-    BatchLoader, EpochRecord, JalMtpRunConfig, JalMtpTask, ModelPredictor, RunDir,
-    ScenarioFeatureSource, StepInfo, TrainConfig, TrainObserver, Trainer, collate_features,
+    BatchLoader, JalMtpRunConfig, JalMtpTask, ModelPredictor, RunDir, ScenarioFeatureSource,
+    TrainConfig, Trainer, collate_features,
 };
 use jalmtp_plot::{
     CurvesPlot, HorizonPlot, HorizonSeries, ImageFormat, PredictionSet, SceneConfig, ScenePlot,
@@ -196,59 +196,6 @@ fn bar(len: u64, what: &str) -> ProgressBar {
     }
     pb.set_message(what.to_string());
     pb
-}
-
-/// Training progress: one bar per epoch, one line per validated epoch.
-struct TrainProgress {
-    bar: Option<ProgressBar>,
-    epoch: usize,
-}
-
-impl TrainObserver for TrainProgress {
-    fn on_step(&mut self, info: &StepInfo) {
-        if self.epoch != info.epoch || self.bar.is_none() {
-            if let Some(b) = self.bar.take() {
-                b.finish_and_clear();
-            }
-            let b = bar(
-                info.batches_per_epoch as u64,
-                &format!("epoch {}", info.epoch),
-            );
-            self.bar = Some(b);
-            self.epoch = info.epoch;
-        }
-        if let Some(b) = &self.bar {
-            b.set_position(info.batch as u64);
-            b.set_message(format!(
-                "epoch {} loss {:.3} {:.0} scen/s",
-                info.epoch, info.loss, info.scenarios_per_s
-            ));
-        }
-    }
-
-    fn on_validate(&mut self, done: usize, total: usize) {
-        if let Some(b) = &self.bar {
-            b.set_message(format!("validating {done}/{total}"));
-        }
-    }
-
-    fn on_epoch(&mut self, r: &EpochRecord) {
-        if let Some(b) = self.bar.take() {
-            b.finish_and_clear();
-        }
-        let o = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.3}"));
-        eprintln!(
-            "epoch {}{} step {}: loss {:.4} | val minADE6 {} minFDE6 {} MR6 {} | {:.0} s",
-            r.epoch,
-            if r.partial { " (partial)" } else { "" },
-            r.step,
-            r.train_loss,
-            o(r.val_min_ade6),
-            o(r.val_min_fde6),
-            o(r.val_mr6),
-            r.seconds
-        );
-    }
 }
 
 /// Loads every scenario of `ds` in parallel (the validation set is small; it is reused by
@@ -436,10 +383,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         json,
         Device::flex(),
     );
-    let mut progress = TrainProgress {
-        bar: None,
-        epoch: 0,
-    };
+    let mut progress = super::train::Progress::default();
     let outcome = trainer
         .fit(&train_loader, &val_loader, false, &mut progress)
         .with_context(|| format!("training into {}", run_dir.display()))?;

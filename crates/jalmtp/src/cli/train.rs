@@ -118,7 +118,9 @@ fn open_dataset(path: &Path, what: &str) -> anyhow::Result<Dataset> {
 }
 
 /// Progress bar per epoch with loss, learning rate and throughput; one line per epoch.
-struct Progress {
+/// Shared with `jalmtp demo`.
+#[derive(Default)]
+pub(crate) struct Progress {
     bar: Option<ProgressBar>,
     epoch: usize,
 }
