@@ -170,6 +170,12 @@ fn forward_shapes_all_variants_and_top_k() {
             };
             let x = Inputs::from_batch(&zero_batch(&cfg, 2), &cfg, &dev).unwrap();
             let model = JalMtp::new(&cfg, &dev).unwrap();
+            // Only GRU ED skips the lane features (computing them unused leaked autodiff graph).
+            assert_eq!(
+                model.rla.uses_lane_features(),
+                la != LaneAttention::None,
+                "{la:?}"
+            );
             let out = model.forward(&x);
             assert_eq!(out.trajectories.dims(), [2, 3, 2, 7, 2]);
             assert_eq!(out.traj_logits.dims(), [2, 3, 2]);

@@ -281,11 +281,18 @@ impl RlaDecoder {
         }
     }
 
+    /// Whether the decoder reads the instance-level lane features (every variant but the plain
+    /// GRU ED). When it does not, the caller must not compute them: burn's autodiff keeps the
+    /// graph of a tracked tensor that never reaches the loss, and GRU ED training grew by
+    /// ~3 MB per step until it did not (BENCHMARKS.md).
+    pub fn uses_lane_features(&self) -> bool {
+        self.attention.is_some() || self.lane_vector.is_some()
+    }
+
     /// Builds the per-lane tables from `lanes [B, N, H, 2]` and instance-level lanes
-    /// `lane_feats [B, N, H, d]`.
-    pub fn lane_tables(&self, lanes: Tensor<4>, lane_feats: Tensor<4>) -> LaneTables {
+    /// `lane_feats [B, N, H, d]` (`None` exactly when [`Self::uses_lane_features`] is false).
+    pub fn lane_tables(&self, lanes: Tensor<4>, lane_feats: Option<Tensor<4>>) -> LaneTables {
         let [b, n, h, _] = lanes.dims();
-        let d = lane_feats.dims()[3];
         let pos = lanes.reshape([b * n, h, 2]);
         let seg = if h > 1 {
             let diff = pos.clone().narrow(1, 1, h - 1) - pos.clone().narrow(1, 0, h - 1);
@@ -297,8 +304,9 @@ impl RlaDecoder {
         let dir = unit_or_x(seg.reshape([b * n * h, 2]));
         let geo = Tensor::cat(vec![pos.clone().reshape([b * n * h, 2]), dir], 1);
         let folded = self.fold();
-        let e_lane = self.attention.as_ref().map(|a| {
-            let e = a.e_lane.forward(lane_feats.clone().reshape([b * n * h, d]));
+        let e_lane = self.attention.as_ref().zip(lane_feats.clone()).map(|(a, f)| {
+            let d = f.dims()[3];
+            let e = a.e_lane.forward(f.reshape([b * n * h, d]));
             match (&a.rel, &a.e_rel) {
                 (Some(rel), Some(e_rel)) => match &rel.l2.bias {
                     Some(b2) => e + b2.val().reshape([1, d]).matmul(e_rel.weight.val()),
@@ -307,8 +315,9 @@ impl RlaDecoder {
                 _ => e,
             }
         });
-        let vector = self.lane_vector.as_ref().map(|lv| {
-            let f = lane_feats.reshape([b * n, h, d]);
+        let vector = self.lane_vector.as_ref().zip(lane_feats).map(|(lv, f)| {
+            let d = f.dims()[3];
+            let f = f.reshape([b * n, h, d]);
             let v = match &lv.gru {
                 Some(g) => {
                     let mut s = Tensor::zeros([b * n, d], &f.device());
