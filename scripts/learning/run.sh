@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Learning benchmark of issue 5: JAL-MTP against the paper's GRU ED baseline and the
-# lane-following baseline, trained for the same wall-clock budget on simulated data, scored on
-# simulated validation data from another seed (so other procedural maps).
+# lane-following baseline, trained for the same wall-clock budget on simulated data (seed 10).
+# The best checkpoint is picked on a validation set (seed 11) and scored on a held-out test set
+# (seed 12); each seed generates other procedural maps.
 #
 #   scripts/learning/run.sh [OUT_DIR] [MINUTES] [TRAIN_SCENARIOS]
 #
@@ -16,6 +17,7 @@ cargo build --release -p jalmtp
 mkdir -p "$out"
 [ -d "$out/train" ] || $bin simulate --out "$out/train" --scenarios "$n_train" --seed 10 --quiet
 [ -d "$out/val" ] || $bin simulate --out "$out/val" --scenarios 300 --seed 11 --quiet
+[ -d "$out/test" ] || $bin simulate --out "$out/test" --scenarios 300 --seed 12 --quiet
 for m in jalmtp gru_ed; do
   RUST_LOG=warn /usr/bin/time -v -o "$out/$m.time" $bin train --data "$out/train" --val "$out/val" \
     --out "$out/run-$m" --config "scripts/learning/$m.json" --minutes "$minutes" --threads 1 \
@@ -23,15 +25,15 @@ for m in jalmtp gru_ed; do
 done
 wait
 for m in jalmtp gru_ed; do
-  $bin predict --model "$out/run-$m" --data "$out/val" --out "$out/$m.jsonl"
+  $bin predict --model "$out/run-$m" --data "$out/test" --out "$out/test-$m.jsonl"
 done
-$bin predict --model lane-cv --data "$out/val" --out "$out/lane-cv.jsonl"
-$bin predict --model cv --data "$out/val" --out "$out/cv.jsonl"
+$bin predict --model lane-cv --data "$out/test" --out "$out/test-lane-cv.jsonl"
+$bin predict --model cv --data "$out/test" --out "$out/test-cv.jsonl"
 for m in jalmtp gru_ed lane-cv cv; do
   echo "== $m"
-  $bin eval --data "$out/val" --predictions "$out/$m.jsonl"
+  $bin eval --data "$out/test" --predictions "$out/test-$m.jsonl"
 done | tee "$out/results.txt"
 for m in jalmtp gru_ed; do
   echo "$m: $(grep -E 'Maximum resident' "$out/$m.time")"
 done | tee -a "$out/results.txt"
-$bin plot --horizon "$out"/{jalmtp,gru_ed,lane-cv,cv}.jsonl --data "$out/val" --out "$out/plots"
+$bin plot --horizon "$out"/test-{jalmtp,gru_ed,lane-cv,cv}.jsonl --data "$out/test" --out "$out/plots"
