@@ -198,10 +198,7 @@ impl JalMtp {
         let cfg = &self.config;
         let [b, n] = x.lanes_mask.dims();
         let k = cfg.modes;
-        let lane_feats = self
-            .rla
-            .uses_lane_features()
-            .then(|| self.lane_features(x));
+        let lane_feats = self.rla.uses_lane_features().then(|| self.lane_features(x));
         let tables = self.rla.lane_tables(x.lanes.clone(), lane_feats);
         let motion = self.motion_encoder.forward(x.history.clone());
         let mut state = self.rla.encode(&tables, x.history.clone(), motion.clone());

@@ -186,9 +186,11 @@ pub fn read_scenario(path: &Path, map: Arc<VectorMap>) -> Result<Scenario> {
         format: "parquet",
         message,
     };
-    let file = File::open(path).map_err(|e| DataError::io(path, e))?;
+    // The whole file in one read (a scenario is ~150 KB): reading through `File` costs a
+    // seek and a small read per column chunk and page header.
+    let bytes = bytes::Bytes::from(std::fs::read(path).map_err(|e| DataError::io(path, e))?);
     let builder =
-        ParquetRecordBatchReaderBuilder::try_new(file).map_err(|e| malformed(e.to_string()))?;
+        ParquetRecordBatchReaderBuilder::try_new(bytes).map_err(|e| malformed(e.to_string()))?;
 
     // Find the columns by name; anything else in the file is not read at all.
     let schema = builder.schema().clone();

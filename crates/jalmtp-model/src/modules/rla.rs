@@ -304,17 +304,21 @@ impl RlaDecoder {
         let dir = unit_or_x(seg.reshape([b * n * h, 2]));
         let geo = Tensor::cat(vec![pos.clone().reshape([b * n * h, 2]), dir], 1);
         let folded = self.fold();
-        let e_lane = self.attention.as_ref().zip(lane_feats.clone()).map(|(a, f)| {
-            let d = f.dims()[3];
-            let e = a.e_lane.forward(f.reshape([b * n * h, d]));
-            match (&a.rel, &a.e_rel) {
-                (Some(rel), Some(e_rel)) => match &rel.l2.bias {
-                    Some(b2) => e + b2.val().reshape([1, d]).matmul(e_rel.weight.val()),
-                    None => e,
-                },
-                _ => e,
-            }
-        });
+        let e_lane = self
+            .attention
+            .as_ref()
+            .zip(lane_feats.clone())
+            .map(|(a, f)| {
+                let d = f.dims()[3];
+                let e = a.e_lane.forward(f.reshape([b * n * h, d]));
+                match (&a.rel, &a.e_rel) {
+                    (Some(rel), Some(e_rel)) => match &rel.l2.bias {
+                        Some(b2) => e + b2.val().reshape([1, d]).matmul(e_rel.weight.val()),
+                        None => e,
+                    },
+                    _ => e,
+                }
+            });
         let vector = self.lane_vector.as_ref().zip(lane_feats).map(|(lv, f)| {
             let d = f.dims()[3];
             let f = f.reshape([b * n, h, d]);

@@ -19,8 +19,8 @@ use jalmtp_eval::{EvalConfig, GroundTruth, MetricsReport, Prediction, evaluate, 
 use jalmtp_model::JalMtpConfig;
 use jalmtp_model::burn::tensor::Device;
 use jalmtp_model::training::{
-    BatchLoader, JalMtpRunConfig, JalMtpTask, ModelPredictor, RunDir, ScenarioFeatureSource,
-    TrainConfig, Trainer, collate_features,
+    BatchLoader, JalMtpRunConfig, JalMtpTask, LrSchedule, ModelPredictor, RunDir,
+    ScenarioFeatureSource, TrainConfig, Trainer, collate_features,
 };
 use jalmtp_plot::{
     CurvesPlot, HorizonPlot, HorizonSeries, ImageFormat, PredictionSet, SceneConfig, ScenePlot,
@@ -45,7 +45,7 @@ pub struct Args {
     /// Simulated validation scenarios (default 300; 10 with --quick).
     #[arg(long)]
     pub val_scenarios: Option<u64>,
-    /// Training budget in minutes (default 8, so the demo ends in about 12 min on 2 cores).
+    /// Training budget in minutes (default 12, so the demo ends in about 13 min on 2 cores).
     #[arg(long)]
     pub minutes: Option<f64>,
     /// Seed of the training set and of the network (the validation set uses seed + 1, so its
@@ -75,7 +75,11 @@ struct Plan {
 
 /// Default training budget, minutes: with simulation, baselines, prediction and plots the
 /// default demo stays under ~15 minutes on 2 cores.
-const DEFAULT_MINUTES: f64 = 8.0;
+const DEFAULT_MINUTES: f64 = 12.0;
+
+/// Training throughput of the demo preset on 2 cores, scenarios/s (BENCHMARKS.md: 19-22), used
+/// to stretch the cosine schedule over the epochs the time budget will hold.
+const DEMO_SCENARIOS_PER_S: f64 = 20.0;
 
 fn plan(args: &Args) -> anyhow::Result<Plan> {
     let (train_n, val_n, scenes) = if args.quick {
@@ -116,10 +120,21 @@ fn plan(args: &Args) -> anyhow::Result<Plan> {
     } else {
         // The model crate's demo preset (MODEL.md's network at d = 32, about 2x faster to
         // train on 2 cores); the time budget ends it.
+        // A time budget has no epoch count for a step schedule to count down from, and with a
+        // constant rate the validation minFDE6 swung by 0.5 m between epochs (8-minute demo:
+        // 2.50 best, 3.02 the epoch before): decay along a cosine to 10% over the epochs the
+        // budget is expected to hold, so the last checkpoints are the settled ones.
+        let minutes = args.minutes.unwrap_or(DEFAULT_MINUTES);
+        let expected_epochs =
+            (minutes * 60.0 * DEMO_SCENARIOS_PER_S / train_scenarios as f64).max(1.0);
         let training = TrainConfig {
             epochs: None,
-            minutes: Some(args.minutes.unwrap_or(DEFAULT_MINUTES)),
+            minutes: Some(minutes),
             seed: args.seed,
+            schedule: LrSchedule::Cosine {
+                epochs: Some(expected_epochs),
+                min_factor: 0.1,
+            },
             ..TrainConfig::default()
         };
         (JalMtpConfig::demo(), training)
@@ -570,6 +585,14 @@ mod tests {
         let p = plan(&args(false)).unwrap();
         assert_eq!((p.train_scenarios, p.val_scenarios), (2000, 300));
         assert_eq!(p.run.training.minutes, Some(DEFAULT_MINUTES));
+        // 12 min x 60 s x 20 scenarios/s over 2000 scenarios: the cosine spans 7.2 epochs.
+        match p.run.training.schedule {
+            LrSchedule::Cosine { epochs, min_factor } => {
+                assert!((epochs.unwrap() - 7.2).abs() < 1e-9, "{epochs:?}");
+                assert_eq!(min_factor, 0.1);
+            }
+            other => panic!("expected a cosine schedule, got {other:?}"),
+        }
         assert_eq!((p.train_seed, p.val_seed), (3, 4));
         let q = plan(&args(true)).unwrap();
         assert_eq!((q.train_scenarios, q.val_scenarios), (40, 10));
