@@ -10,7 +10,18 @@ use jalmtp_model::burn::prelude::*;
 use jalmtp_model::burn::tensor::Distribution;
 use jalmtp_model::{Inputs, JalMtp, JalMtpConfig, Trainer};
 
-fn inputs(cfg: &JalMtpConfig, b: usize, dev: &Device) -> Inputs {
+/// The allocator of the `jalmtp` binary, so that these timings are the ones users get.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
+/// The binary's allocator setting too (`crates/jalmtp/src/main.rs`): freed memory stays
+/// mapped (mimalloc's option 15, `purge_delay`, = -1).
+fn keep_freed_memory() {
+    // SAFETY: sets a process-global integer option.
+    unsafe { libmimalloc_sys::mi_option_set(15, -1) }
+}
+
+pub fn inputs(cfg: &JalMtpConfig, b: usize, dev: &Device) -> Inputs {
     let (tp, tf, m, n, h) = (
         cfg.obs_len,
         cfg.fut_len,
@@ -87,6 +98,7 @@ fn train(label: &str, cfg: &JalMtpConfig, dev: &Device) {
 }
 
 fn main() {
+    keep_freed_memory();
     let cfg = JalMtpConfig::default();
     let dev = Device::flex();
     dev.seed(1);

@@ -7,6 +7,20 @@ mod cli;
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
+/// mimalloc's `purge_delay` option: its index in mimalloc v3's `mi_option_t` (the C library
+/// `libmimalloc-sys` builds), which the crate has no constant for. A test pins it.
+const MI_OPTION_PURGE_DELAY: libmimalloc_sys::mi_option_t = 15;
+
+/// Keeps freed memory mapped instead of returning it to the OS. A training step allocates its
+/// activations (~1.4 GB at the default size, B = 32) and frees them after backward; with
+/// mimalloc's default purge (after 1 s) every step faulted them in again and the kernel zeroed
+/// them: 20% of a step (BENCHMARKS.md). The peak resident size does not change.
+fn keep_freed_memory() {
+    // SAFETY: sets a process-global integer option; it takes no pointers and mimalloc allows
+    // it at any time.
+    unsafe { libmimalloc_sys::mi_option_set(MI_OPTION_PURGE_DELAY, -1) }
+}
+
 use clap::{Parser, Subcommand};
 
 /// Multimodal motion forecasting of road agents (JAL-MTP).
@@ -40,6 +54,7 @@ enum Command {
 }
 
 fn main() -> anyhow::Result<()> {
+    keep_freed_memory();
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()
@@ -57,5 +72,25 @@ fn main() -> anyhow::Result<()> {
         Command::Plot(a) => cli::plot::run(a),
         Command::Bench(a) => cli::bench::run(a),
         Command::Demo(a) => cli::demo::run(a),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Index 15 is `purge_delay`: its documented default (1000 ms in mimalloc v3) before, and
+    /// the value set after. A renumbered enum in a new mimalloc fails here, not silently.
+    #[test]
+    fn purge_delay_option_is_the_one_set() {
+        if std::env::var_os("MIMALLOC_PURGE_DELAY").is_some() {
+            return; // The environment overrides the default this test checks.
+        }
+        // SAFETY: reads and sets process-global integer options.
+        let before = unsafe { libmimalloc_sys::mi_option_get(MI_OPTION_PURGE_DELAY) };
+        assert_eq!(before, 1000, "option 15 is not purge_delay");
+        keep_freed_memory();
+        let after = unsafe { libmimalloc_sys::mi_option_get(MI_OPTION_PURGE_DELAY) };
+        assert_eq!(after, -1);
     }
 }

@@ -14,9 +14,9 @@
 //! PyTorch mapping: `weight_ih = input.weight^T` (`[3d, in]`), `bias_ih = input.bias`,
 //! `weight_hh = hidden.weight^T`, `bias_hh = hidden.bias`.
 
+use super::activation::{sigmoid, tanh};
 use burn::nn::{Linear, LinearConfig};
 use burn::prelude::*;
-use burn::tensor::activation::{sigmoid, tanh};
 
 /// One GRU layer, one time step.
 #[derive(Module, Debug)]

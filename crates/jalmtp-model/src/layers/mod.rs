@@ -1,5 +1,6 @@
 //! Reusable blocks: GRU cells, MLPs, 1D convolutions, masked attention.
 
+pub mod activation;
 pub mod attention;
 pub mod conv;
 pub mod gru;
