@@ -142,7 +142,7 @@ fn final_weights(dir: &Path) -> Vec<u8> {
 /// rayon threads steal, so two tests sharing the global pool can sum in different orders and
 /// differ in the last bit (seen: 1 failure in 4 runs); bit-for-bit comparisons need a pool of
 /// their own.
-fn on_own_pool<R: Send>(f: impl FnOnce() -> R + Send) -> R {
+pub(super) fn on_own_pool<R: Send>(f: impl FnOnce() -> R + Send) -> R {
     rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .build()

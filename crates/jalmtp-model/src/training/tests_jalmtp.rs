@@ -140,6 +140,11 @@ fn train(dir: &Path, epochs: usize, resume: bool) -> TrainOutcome {
 
 #[test]
 fn jalmtp_trains_and_resumes_exactly() {
+    // Bit-for-bit comparison: a rayon pool of its own (see `on_own_pool`).
+    super::tests::on_own_pool(trains_and_resumes_exactly)
+}
+
+fn trains_and_resumes_exactly() {
     let straight = tempfile::tempdir().unwrap();
     let out = train(straight.path(), 2, false);
     assert_eq!(out.state.step, 4);

@@ -39,7 +39,10 @@ pub struct Args {
     /// Stop after this many optimizer steps in total (smoke tests).
     #[arg(long)]
     pub max_steps: Option<u64>,
-    /// Continue the run in --out exactly where its last checkpoint stopped.
+    /// Continue the run in --out exactly where its last checkpoint stopped (weights, Adam
+    /// state, schedule, epoch order, position in the epoch). Bit for bit the same weights as an
+    /// uninterrupted run with RAYON_NUM_THREADS=1; with more threads burn's parallel sums may
+    /// differ in the last bit.
     #[arg(long)]
     pub resume: bool,
     /// Seed of the initialisation and of every epoch's shuffle.
