@@ -2,7 +2,7 @@
 //! (inference, no autodiff) and one training step at B = 32, for the default config and the
 //! `JalMtpConfig::demo()` preset.
 //!
-//! `RAYON_NUM_THREADS=2 cargo run --release -p jalmtp-model --example bench`
+//! `RAYON_NUM_THREADS=2 cargo run --release -p jalmtp-model --example bench [b1 | ops]`
 
 use std::time::Instant;
 
@@ -14,14 +14,60 @@ use jalmtp_model::{Inputs, JalMtp, JalMtpConfig, Trainer};
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
-/// The binary's allocator setting too (`crates/jalmtp/src/main.rs`): freed memory stays
-/// mapped (mimalloc's option 15, `purge_delay`, = -1).
+/// The binary's allocator setting too: freed memory stays mapped unless the environment sets
+/// `MIMALLOC_PURGE_DELAY` (a copy of `keep_freed_memory` in `crates/jalmtp/src/main.rs`, whose
+/// test pins option 15 as `purge_delay`; an example cannot call into the binary).
 fn keep_freed_memory() {
-    // SAFETY: sets a process-global integer option.
-    unsafe { libmimalloc_sys::mi_option_set(15, -1) }
+    if std::env::var_os("MIMALLOC_PURGE_DELAY").is_none() {
+        // SAFETY: sets a process-global integer option.
+        unsafe { libmimalloc_sys::mi_option_set(15, -1) }
+    }
 }
 
-pub fn inputs(cfg: &JalMtpConfig, b: usize, dev: &Device) -> Inputs {
+/// `bench ops`: single burn-flex ops on the decoder's B = 1 row shape `[36, 64]`.
+fn ops(dev: &Device) {
+    use jalmtp_model::burn::tensor::activation::{relu, sigmoid, tanh};
+    let r = |s: [usize; 2]| Tensor::<2>::random(s, Distribution::Normal(0.0, 1.0), dev);
+    let (a, b, w, big, w64) = (
+        r([36, 64]),
+        r([36, 64]),
+        r([64, 192]),
+        r([576, 64]),
+        r([64, 64]),
+    );
+    let us = |label: &str, f: &dyn Fn() -> Tensor<2>| {
+        for _ in 0..50 {
+            let _ = f();
+        }
+        let t0 = Instant::now();
+        for _ in 0..2000 {
+            let _ = f();
+        }
+        println!(
+            "{label}: {:.2} us",
+            t0.elapsed().as_secs_f64() * 1e6 / 2000.0
+        );
+    };
+    us("add [36, 64]", &|| a.clone() + b.clone());
+    us("exp [36, 64]", &|| a.clone().exp());
+    us("sigmoid [36, 64] (burn)", &|| sigmoid(a.clone()));
+    us("tanh [36, 64] (burn)", &|| tanh(a.clone()));
+    us("sigmoid [36, 64] (one exp)", &|| {
+        jalmtp_model::layers::activation::sigmoid(a.clone())
+    });
+    us("tanh [36, 64] (one exp)", &|| {
+        jalmtp_model::layers::activation::tanh(a.clone())
+    });
+    us("relu [576, 64]", &|| relu(big.clone()));
+    us("matmul [36, 64] x [64, 192]", &|| {
+        a.clone().matmul(w.clone())
+    });
+    us("matmul [576, 64] x [64, 64]", &|| {
+        big.clone().matmul(w64.clone())
+    });
+}
+
+fn inputs(cfg: &JalMtpConfig, b: usize, dev: &Device) -> Inputs {
     let (tp, tf, m, n, h) = (
         cfg.obs_len,
         cfg.fut_len,
@@ -104,6 +150,10 @@ fn main() {
     dev.seed(1);
     let model = JalMtp::new(&cfg, &dev).unwrap();
     println!("params: {}", jalmtp_model::num_params(&model));
+    if std::env::args().nth(1).as_deref() == Some("ops") {
+        ops(&dev);
+        return;
+    }
     // `bench b1`: only the B = 1 forward, many times (for a profiler).
     if std::env::args().nth(1).as_deref() == Some("b1") {
         let x = inputs(&cfg, 1, &dev);

@@ -14,8 +14,12 @@ const MI_OPTION_PURGE_DELAY: libmimalloc_sys::mi_option_t = 15;
 /// Keeps freed memory mapped instead of returning it to the OS. A training step allocates its
 /// activations (~1.4 GB at the default size, B = 32) and frees them after backward; with
 /// mimalloc's default purge (after 1 s) every step faulted them in again and the kernel zeroed
-/// them: 20% of a step (BENCHMARKS.md). The peak resident size does not change.
+/// them: 20% of a step (BENCHMARKS.md). The peak resident size does not change. An explicit
+/// `MIMALLOC_PURGE_DELAY` in the environment wins (and reproduces the old behaviour).
 fn keep_freed_memory() {
+    if std::env::var_os("MIMALLOC_PURGE_DELAY").is_some() {
+        return;
+    }
     // SAFETY: sets a process-global integer option; it takes no pointers and mimalloc allows
     // it at any time.
     unsafe { libmimalloc_sys::mi_option_set(MI_OPTION_PURGE_DELAY, -1) }
