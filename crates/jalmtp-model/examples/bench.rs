@@ -2,7 +2,7 @@
 //! (inference, no autodiff) and one training step at B = 32, for the default config and the
 //! `JalMtpConfig::demo()` preset.
 //!
-//! `RAYON_NUM_THREADS=2 cargo run --release -p jalmtp-model --example bench [b1 | ops]`
+//! `RAYON_NUM_THREADS=2 cargo run --release -p jalmtp-model --example bench [b1 | train [STEPS] | ops]`
 
 use std::time::Instant;
 
@@ -160,6 +160,20 @@ fn main() {
         time("forward B=1", 200, || {
             let out = model.forward(&x);
             let _ = out.trajectories.try_into_vec_as::<f32>().unwrap();
+        });
+        return;
+    }
+    // `bench train`: only training steps at the default size, many of them (for a profiler).
+    if std::env::args().nth(1).as_deref() == Some("train") {
+        let ad = dev.clone().autodiff();
+        let mut tr = Trainer::new(JalMtp::new(&cfg, &ad).unwrap());
+        let x = inputs(&cfg, 32, &ad);
+        let steps = std::env::args()
+            .nth(2)
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(10);
+        time("train step B=32 (default)", steps, || {
+            tr.step(&x).unwrap();
         });
         return;
     }

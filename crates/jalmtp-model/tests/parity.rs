@@ -157,6 +157,29 @@ fn run(name: &str) {
         atol,
     ));
 
+    // Inference: the untracked forward takes the fused kernels and the row-parallel decoder
+    // (`layers::fused`, `modules::rla`); same fixtures, same tolerance.
+    let plain = Device::flex();
+    let infer = checkpoint::load(&dir.join("weights.safetensors"), &plain).unwrap();
+    let xi = Inputs::from_batch(&batch(&read(&dir.join("inputs.json"))), &cfg, &plain).unwrap();
+    let oi = infer.forward(&xi);
+    assert!(!oi.trajectories.is_tracked());
+    let (tr, wp) = (&o["trajectories"], &o["waypoints"]);
+    note(check("inference trajectories", oi.trajectories, tr, atol));
+    note(check("inference waypoints", oi.waypoints, wp, atol));
+    note(check(
+        "inference lane_logits",
+        oi.lane_logits,
+        &o["lane_logits"],
+        atol,
+    ));
+    note(check(
+        "inference traj_logits",
+        oi.traj_logits,
+        &o["traj_logits"],
+        atol,
+    ));
+
     // Loss terms.
     let l = loss(&out, &x, &cfg).unwrap();
     for (k, t) in [

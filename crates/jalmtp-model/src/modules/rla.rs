@@ -29,7 +29,7 @@ use burn::tensor::activation::{relu, softmax};
 
 use crate::config::{JalMtpConfig, LaneAttention};
 use crate::layers::attention::MASKED_LOGIT;
-use crate::layers::{GruCell, Mlp, StackedGru};
+use crate::layers::{GruCell, Mlp, StackedGru, fused};
 
 /// Attention over a window of lane nodes with the relation features `R`.
 #[derive(Module, Debug)]
@@ -114,9 +114,23 @@ pub struct LaneTables {
     folded: Folded,
     /// Projected lane vector `[B * N, d]` (pooled / recurrent variants).
     vector: Option<Tensor<2>>,
+    /// Plain copies of the tables for the fused inference attention (untracked passes of the
+    /// window variants only).
+    raw: Option<RawTables>,
     b: usize,
     n: usize,
     h: usize,
+}
+
+/// Row-major values of the lane tables and of the `R` MLP's first layer, read once per pass.
+#[derive(Debug, Clone)]
+struct RawTables {
+    /// `[B * N * H, 4]`: position and unit direction of every node.
+    geo: Vec<f32>,
+    /// `[B * N * H, d]`: the lane half of `E`'s first layer.
+    e_lane: Vec<f32>,
+    /// `R` MLP first layer `[3, d]` and bias `[d]` (with `R`).
+    rel: Option<(Vec<f32>, Option<Vec<f32>>)>,
 }
 
 /// Rows of one pass: lane positions per row and the row's offset in the flattened node table.
@@ -124,6 +138,10 @@ struct Rows {
     pos: Tensor<3>,
     base: Tensor<2, Int>,
     vector: Option<Tensor<2>>,
+    /// Index of the first row in the pass and rows per lane (the lane of row `i` is
+    /// `(start + i) / reps`), for the fused attention.
+    start: usize,
+    reps: usize,
 }
 
 /// The RLA encoder-decoder.
@@ -150,6 +168,17 @@ pub struct RlaDecoder {
     window: usize,
     lookahead: usize,
     modes: usize,
+}
+
+/// How many blocks of rows the decoder runs side by side: inference only (autodiff's graph
+/// stays on one thread), one block per rayon thread, at most one per 8 rows. The rows are
+/// independent (each reads only its own state and the shared lane tables), so at batch 1 the
+/// two cores split the 36 lane x mode rows instead of one core running ~1,800 small ops.
+fn decoder_chunks(rows: usize, tracked: bool) -> usize {
+    if tracked {
+        return 1;
+    }
+    rayon::current_num_threads().min(rows / 8).max(1)
 }
 
 fn unit_or_x(v: Tensor<2>) -> Tensor<2> {
@@ -334,12 +363,14 @@ impl RlaDecoder {
             };
             lv.proj.forward(v)
         });
+        let raw = self.raw_tables(&geo, e_lane.as_ref(), &folded);
         LaneTables {
             pos,
             geo,
             e_lane,
             folded,
             vector,
+            raw,
             b,
             n,
             h,
@@ -378,7 +409,34 @@ impl RlaDecoder {
                 .vector
                 .clone()
                 .map(|v| if reps == 1 { v } else { rep2(v) }),
+            start: 0,
+            reps,
         }
+    }
+
+    /// The tables' values for [`Self::context_fused`], when nothing is tracked by autodiff.
+    fn raw_tables(
+        &self,
+        geo: &Tensor<2>,
+        e_lane: Option<&Tensor<2>>,
+        f: &Folded,
+    ) -> Option<RawTables> {
+        let read = |t: &Tensor<2>| fused::values(t).map(|d| fused::slice(&d).to_vec());
+        let rel = match &f.rel {
+            Some((w1, b1, _)) => Some((
+                read(w1)?,
+                match b1 {
+                    Some(b) => Some(read(b)?),
+                    None => None,
+                },
+            )),
+            None => None,
+        };
+        Some(RawTables {
+            geo: read(geo)?,
+            e_lane: read(e_lane?)?,
+            rel,
+        })
     }
 
     /// Nearest node indices `[R, 2]` of each row's lane to `a [R, 2]` (column 0) and
@@ -406,6 +464,22 @@ impl RlaDecoder {
             return Some(v.clone());
         }
         self.attention.as_ref()?;
+        if let Some(alpha) = self.context_fused(t, rows, &h_top, &a_prev, &disp, &b_t) {
+            return Some(alpha);
+        }
+        Some(self.context_ops(t, rows, h_top, a_prev, disp, b_t))
+    }
+
+    /// [`Self::context`] of the window variants with burn's ops (tracked passes).
+    fn context_ops(
+        &self,
+        t: &LaneTables,
+        rows: &Rows,
+        h_top: Tensor<2>,
+        a_prev: Tensor<2>,
+        disp: Tensor<2>,
+        b_t: Tensor<2>,
+    ) -> Tensor<2> {
         let [r, _] = a_prev.dims();
         let dev = a_prev.device();
         let w = self.window;
@@ -413,7 +487,7 @@ impl RlaDecoder {
         let offs = Tensor::<1, Int>::arange(0..w as i64, &dev).reshape([1, w]);
         if self.variant == LaneAttention::Overall {
             let idx = offs.expand([r, w]);
-            return Some(self.attend(t, rows, idx, None, h_top, a_det, disp));
+            return self.attend(t, rows, idx, None, h_top, a_det, disp);
         }
         let ab = Self::nearest2(&rows.pos, a_det.clone(), b_t.detach());
         let a_node = ab.clone().narrow(1, 0, 1);
@@ -421,7 +495,149 @@ impl RlaDecoder {
         let count = (ab.narrow(1, 1, 1) - a_node.clone()).clamp(0, w as i64 - 1);
         let idx = (a_node.expand([r, w]) + offs.clone().expand([r, w])).clamp_max(t.h as i64 - 1);
         let valid = offs.expand([r, w]).lower_equal(count.expand([r, w]));
-        Some(self.attend(t, rows, idx, Some(valid), h_top, a_det, disp))
+        self.attend(t, rows, idx, Some(valid), h_top, a_det, disp)
+    }
+
+    /// [`Self::context`] for the window variants in one pass over plain slices (inference;
+    /// `None` when autodiff tracks an input, and the burn ops below run). Same arithmetic:
+    /// nearest nodes `A`, `B`, the window, `R`'s features and first layer, then (after the one
+    /// `[R W, d] x [d, d]` matmul) `relu`, scores, masked softmax and the weighted sum.
+    fn context_fused(
+        &self,
+        t: &LaneTables,
+        rows: &Rows,
+        h_top: &Tensor<2>,
+        a_prev: &Tensor<2>,
+        disp: &Tensor<2>,
+        b_t: &Tensor<2>,
+    ) -> Option<Tensor<2>> {
+        let raw = t.raw.as_ref()?;
+        let f = &t.folded;
+        let [r, d] = h_top.dims();
+        let (w, hn) = (self.window, t.h);
+        let overall = self.variant == LaneAttention::Overall;
+        let dev = h_top.device();
+        let q_d = fused::values(&h_top.clone().matmul(f.q.clone()))?;
+        let (a_d, b_d, disp_d) = (
+            fused::values(a_prev)?,
+            fused::values(b_t)?,
+            fused::values(disp)?,
+        );
+        let (a, b, dsp) = (
+            fused::slice(&a_d),
+            fused::slice(&b_d),
+            fused::slice(&disp_d),
+        );
+        // Window node (global index into the tables) and validity of every (row, slot).
+        let mut node = vec![0usize; r * w];
+        let mut valid = vec![false; r * w];
+        for i in 0..r {
+            let lane = (rows.start + i) / rows.reps;
+            let first = lane * hn;
+            let nearest = |px: f32, py: f32| {
+                let (mut best, mut at) = (f32::INFINITY, 0usize);
+                for j in 0..hn {
+                    let g = &raw.geo[(first + j) * 4..(first + j) * 4 + 2];
+                    let (dx, dy) = (g[0] - px, g[1] - py);
+                    let d2 = dx * dx + dy * dy;
+                    if d2 < best {
+                        (best, at) = (d2, j);
+                    }
+                }
+                at
+            };
+            let (start, count) = if overall {
+                (0, w - 1)
+            } else {
+                let na = nearest(a[2 * i], a[2 * i + 1]);
+                let nb = nearest(b[2 * i], b[2 * i + 1]);
+                (na, nb.saturating_sub(na).min(w - 1))
+            };
+            for s in 0..w {
+                node[i * w + s] = first + (start + s).min(hn - 1);
+                valid[i * w + s] = s <= count;
+            }
+        }
+        let mut pre = vec![0.0f32; r * w * d];
+        for (slot, p) in pre.chunks_exact_mut(d).enumerate() {
+            let g = node[slot];
+            p.copy_from_slice(&raw.e_lane[g * d..(g + 1) * d]);
+        }
+        if let (Some((w1, b1)), Some((_, _, w2))) = (&raw.rel, &f.rel) {
+            let mut hidden = vec![0.0f32; r * w * d];
+            fused::wide(|| {
+                for (slot, out) in hidden.chunks_exact_mut(d).enumerate() {
+                    let i = slot / w;
+                    let geo = &raw.geo[node[slot] * 4..node[slot] * 4 + 4];
+                    let (dx, dy) = (geo[0] - a[2 * i], geo[1] - a[2 * i + 1]);
+                    let dist = (dx * dx + dy * dy).sqrt();
+                    let (hx, hy) = (dsp[2 * i], dsp[2 * i + 1]);
+                    let norm = (hx * hx + hy * hy).sqrt();
+                    let (ux, uy) = if norm > 1e-6 {
+                        (hx / norm, hy / norm)
+                    } else {
+                        (1.0, 0.0)
+                    };
+                    let cos = geo[2] * ux + geo[3] * uy;
+                    let sin = geo[2] * -uy + geo[3] * ux;
+                    for j in 0..d {
+                        let mut v = dist * w1[j] + cos * w1[d + j] + sin * w1[2 * d + j];
+                        if let Some(b1) = b1 {
+                            v += b1[j];
+                        }
+                        out[j] = v.max(0.0);
+                    }
+                }
+            });
+            let g = fused::tensor(hidden, [r * w, d], &dev).matmul(w2.clone());
+            let g_d = fused::values(&g)?;
+            for (p, x) in pre.iter_mut().zip(fused::slice(&g_d)) {
+                *p += x;
+            }
+        }
+        let q = fused::slice(&q_d);
+        let mut ctx = vec![0.0f32; r * d];
+        let mut scores = vec![0.0f32; w];
+        fused::wide(|| {
+            for (i, c) in ctx.chunks_exact_mut(d).enumerate() {
+                let rows_pre = &mut pre[i * w * d..(i + 1) * w * d];
+                let qi = &q[i * d..(i + 1) * d];
+                let mut max = f32::NEG_INFINITY;
+                for (s, p) in rows_pre.chunks_exact_mut(d).enumerate() {
+                    let mut dot = 0.0f32;
+                    for (x, qj) in p.iter_mut().zip(qi) {
+                        *x = x.max(0.0);
+                        dot += *x * qj;
+                    }
+                    scores[s] = dot;
+                    if valid[i * w + s] {
+                        max = max.max(dot);
+                    }
+                }
+                let mut sum = 0.0f32;
+                for (s, sc) in scores.iter_mut().enumerate() {
+                    *sc = if valid[i * w + s] {
+                        fused::exp(*sc - max)
+                    } else {
+                        0.0
+                    };
+                    sum += *sc;
+                }
+                for (s, p) in rows_pre.chunks_exact(d).enumerate() {
+                    let ps = scores[s] / sum;
+                    if ps != 0.0 {
+                        for (cj, x) in c.iter_mut().zip(p) {
+                            *cj += ps * x;
+                        }
+                    }
+                }
+            }
+        });
+        let alpha = fused::tensor(ctx, [r, d], &dev).matmul(f.v.clone());
+        Some(match &f.v_bias {
+            Some(b) => alpha + b.clone(),
+            None => alpha,
+        })
     }
 
     /// Window attention with the folded weights of [`RlaDecoder::fold`].
@@ -613,13 +829,74 @@ impl RlaDecoder {
             .unsqueeze_dim::<3>(0)
             .expand([b * n, k, d]);
         h[top] = h[top].clone() + modes.reshape([r, d]);
-        let mut wp: Vec<Tensor<2>> = state.wp.into_iter().map(rep).collect();
+        let wp: Vec<Tensor<2>> = state.wp.into_iter().map(rep).collect();
         let last = |i: usize| {
             let x = history.clone().narrow(1, i, 1).reshape([b, 1, 2]);
             x.expand([b, n * k, 2]).reshape([r, 2])
         };
-        let mut a = last(tp - 1);
-        let mut disp = a.clone() - last(tp - 2);
+        let a = last(tp - 1);
+        let disp = a.clone() - last(tp - 2);
+        let chunks = decoder_chunks(r, h[top].is_tracked());
+        let step_rows = |c: usize| {
+            let (start, end) = (c * r / chunks, (c + 1) * r / chunks);
+            let len = end - start;
+            let cut = |x: &Tensor<2>| x.clone().narrow(0, start, len);
+            let part = Rows {
+                pos: rows.pos.clone().narrow(0, start, len),
+                base: rows.base.clone().narrow(0, start, len),
+                vector: rows.vector.as_ref().map(cut),
+                start,
+                reps: rows.reps,
+            };
+            self.decode_rows(
+                t,
+                &part,
+                h.iter().map(cut).collect(),
+                wp.iter().map(cut).collect(),
+                cut(&a),
+                cut(&disp),
+                fut_len,
+            )
+        };
+        let (traj, wps, last_h) = if chunks == 1 {
+            step_rows(0)
+        } else {
+            use rayon::prelude::*;
+            let parts: Vec<_> = (0..chunks).into_par_iter().map(step_rows).collect();
+            let mut cols = (Vec::new(), Vec::new(), Vec::new());
+            for (tr, w, hh) in parts {
+                cols.0.push(tr);
+                cols.1.push(w);
+                cols.2.push(hh);
+            }
+            (
+                Tensor::cat(cols.0, 0),
+                Tensor::cat(cols.1, 0),
+                Tensor::cat(cols.2, 0),
+            )
+        };
+        DecoderOutput {
+            trajectories: traj.reshape([b, n, k, fut_len, 2]),
+            waypoints: wps.reshape([b, n, k, fut_len, 2]),
+            final_hidden: last_h.reshape([b, n, k, d]),
+        }
+    }
+
+    /// The decoder's step loop on one block of rows: trajectories and waypoints `[R, T_f, 2]`
+    /// and the final top-layer state `[R, d]`.
+    #[allow(clippy::too_many_arguments)]
+    fn decode_rows(
+        &self,
+        t: &LaneTables,
+        rows: &Rows,
+        h: Vec<Tensor<2>>,
+        wp: Vec<Tensor<2>>,
+        a: Tensor<2>,
+        disp: Tensor<2>,
+        fut_len: usize,
+    ) -> (Tensor<3>, Tensor<3>, Tensor<2>) {
+        let (mut h, mut wp, mut a, mut disp) = (h, wp, a, disp);
+        let top = h.len() - 1;
         let (mut traj, mut wps) = (Vec::with_capacity(fut_len), Vec::with_capacity(fut_len));
         for _ in 0..fut_len {
             let emb = relu(
@@ -632,7 +909,7 @@ impl RlaDecoder {
             wp = wp2;
             h = self.next_step(
                 t,
-                &rows,
+                rows,
                 h,
                 gi.narrow(1, g3, g3),
                 a.clone(),
@@ -645,15 +922,81 @@ impl RlaDecoder {
             traj.push(a.clone());
             wps.push(b_t);
         }
-        DecoderOutput {
-            trajectories: Tensor::stack::<3>(traj, 1).reshape([b, n, k, fut_len, 2]),
-            waypoints: Tensor::stack::<3>(wps, 1).reshape([b, n, k, fut_len, 2]),
-            final_hidden: h[top].clone().reshape([b, n, k, d]),
-        }
+        (
+            Tensor::stack::<3>(traj, 1),
+            Tensor::stack::<3>(wps, 1),
+            h[top].clone(),
+        )
     }
 
     /// The waypoint lookahead (steps).
     pub fn lookahead(&self) -> usize {
         self.lookahead
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use burn::tensor::Distribution;
+
+    /// The fused inference attention gives the burn ops' numbers for every window variant,
+    /// with windows of every length (positions near and between lane nodes), a stationary
+    /// agent (the heading falls back to the x-axis) and rows of several lanes and modes.
+    #[test]
+    fn fused_context_matches_the_burn_ops() {
+        for variant in [
+            LaneAttention::Rla,
+            LaneAttention::Overall,
+            LaneAttention::WindowNoR,
+        ] {
+            let dev = Device::flex();
+            dev.seed(7);
+            let cfg = JalMtpConfig {
+                lane_attention: variant,
+                hidden: 16,
+                lane_nodes: 12,
+                window_max: 5,
+                ..JalMtpConfig::default()
+            };
+            let dec = RlaDecoder::new(&cfg, &dev);
+            let (b, n, h, d, k) = (2, 3, cfg.lane_nodes, cfg.hidden, 2);
+            // Lanes along x with 2 m spacing, each offset and bent a little.
+            let xs = Tensor::<1, Int>::arange(0..h as i64, &dev)
+                .float()
+                .mul_scalar(2.0)
+                .reshape([1, 1, h, 1]);
+            let bend = xs.clone().square().mul_scalar(0.02);
+            let lanes = Tensor::cat(vec![xs, bend], 3).expand([b, n, h, 2])
+                + Tensor::random([b, n, 1, 2], Distribution::Normal(0.0, 1.0), &dev);
+            let feats = Tensor::random([b, n, h, d], Distribution::Normal(0.0, 1.0), &dev);
+            let tables = dec.lane_tables(lanes, Some(feats));
+            assert!(
+                tables.raw.is_some(),
+                "{variant:?}: untracked tables are read"
+            );
+            let rows = dec.rows(&tables, k);
+            let r = b * n * k;
+            let along = |hi: f64| Tensor::<2>::random([r, 1], Distribution::Uniform(0.0, hi), &dev);
+            let across = Tensor::random([r, 1], Distribution::Normal(0.0, 1.0), &dev);
+            let a_prev = Tensor::cat(vec![along(2.0 * h as f64), across], 1);
+            // b_t 0-14 m ahead: windows from 1 node up to the cap of 5.
+            let ahead = Tensor::cat(vec![along(14.0), Tensor::zeros([r, 1], &dev)], 1);
+            let b_t = a_prev.clone() + ahead;
+            let disp = Tensor::random([r, 2], Distribution::Normal(0.0, 1.0), &dev).mask_fill(
+                Tensor::<1, Int>::arange(0..r as i64, &dev)
+                    .reshape([r, 1])
+                    .lower_elem(2)
+                    .expand([r, 2]),
+                0.0,
+            );
+            let h_top = Tensor::random([r, d], Distribution::Normal(0.0, 1.0), &dev);
+            let fused = dec
+                .context_fused(&tables, &rows, &h_top, &a_prev, &disp, &b_t)
+                .expect("untracked inputs take the fused path");
+            let ops = dec.context_ops(&tables, &rows, h_top, a_prev, disp, b_t);
+            let diff = (fused - ops).abs().max().into_scalar::<f32>();
+            assert!(diff < 1e-5, "{variant:?}: max |fused - ops| = {diff}");
+        }
     }
 }
