@@ -170,12 +170,15 @@ pub struct RlaDecoder {
     modes: usize,
 }
 
-/// How many blocks of rows the decoder runs side by side: inference only (autodiff's graph
-/// stays on one thread), one block per rayon thread, at most one per 8 rows. The rows are
-/// independent (each reads only its own state and the shared lane tables), so at batch 1 the
-/// two cores split the 36 lane x mode rows instead of one core running ~1,800 small ops.
+/// How many blocks of rows the decoder runs side by side, each on its own scoped thread:
+/// inference only (autodiff's graph stays on one thread), one block per rayon thread, at most
+/// one per 8 rows, and none when the caller already runs inside the rayon pool (it
+/// parallelises over scenarios itself). The rows are independent (each reads only its own
+/// state and the shared lane tables), so at batch 1 the two cores split the 36 lane x mode rows
+/// instead of one core running ~1,800 small ops. Scoped threads, not rayon tasks: with rayon,
+/// about half the calls ran both blocks on one worker (the ops inside use rayon themselves).
 fn decoder_chunks(rows: usize, tracked: bool) -> usize {
-    if tracked {
+    if tracked || rayon::current_thread_index().is_some() {
         return 1;
     }
     rayon::current_num_threads().min(rows / 8).max(1)
@@ -861,8 +864,17 @@ impl RlaDecoder {
         let (traj, wps, last_h) = if chunks == 1 {
             step_rows(0)
         } else {
-            use rayon::prelude::*;
-            let parts: Vec<_> = (0..chunks).into_par_iter().map(step_rows).collect();
+            let parts: Vec<_> = std::thread::scope(|sc| {
+                let hs: Vec<_> = (1..chunks)
+                    .map(|c| sc.spawn(move || step_rows(c)))
+                    .collect();
+                let mut parts = vec![step_rows(0)];
+                for h in hs {
+                    // A panic in a block is the caller's panic, as in the serial loop.
+                    parts.push(h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)));
+                }
+                parts
+            });
             let mut cols = (Vec::new(), Vec::new(), Vec::new());
             for (tr, w, hh) in parts {
                 cols.0.push(tr);
