@@ -56,21 +56,42 @@ pub fn tanh(x: f32) -> f32 {
     1.0 - 2.0 / (exp(2.0 * x) + 1.0)
 }
 
-/// The values of an untracked `f32` tensor (contiguous, row-major), or `None` when autodiff
-/// tracks it or it cannot be read as `f32`: the caller then takes burn's ops.
-pub fn values<const D: usize>(t: &Tensor<D>) -> Option<TensorData> {
-    if t.is_tracked() {
-        return None;
-    }
-    let data = t.clone().try_into_data().ok()?;
-    data.as_slice::<f32>().ok()?;
-    Some(data)
+/// The values of a tensor that autodiff does not track, row-major `f32`.
+#[derive(Debug)]
+pub struct Values {
+    data: TensorData,
+    device: Device,
 }
 
-/// Borrows the `f32` values that [`values`] checked.
-pub fn slice(data: &TensorData) -> &[f32] {
-    // `values` only returns data that reads as f32.
-    data.as_slice::<f32>().unwrap_or(&[])
+impl Values {
+    /// Moves the values out of `t`, without a copy when nothing else holds its buffer (a
+    /// clone shares it, and then burn copies). `Err(t)` when autodiff tracks `t` or it does not
+    /// read as contiguous `f32`: the caller then takes burn's ops.
+    #[allow(clippy::result_large_err)] // The tensor comes back as it went in; no allocation.
+    pub fn of<const D: usize>(t: Tensor<D>) -> Result<Self, Tensor<D>> {
+        if t.is_tracked() {
+            return Err(t);
+        }
+        let device = t.device();
+        // Invariant: reading an untracked tensor fails only on a device error, which the CPU
+        // backend does not have (the same read as every `into_data` in burn).
+        let data = t.into_data();
+        if data.as_slice::<f32>().is_ok() {
+            Ok(Values { data, device })
+        } else {
+            Err(Tensor::from_data(data, &device))
+        }
+    }
+
+    /// The values (checked readable by [`Values::of`]).
+    pub fn as_slice(&self) -> &[f32] {
+        self.data.as_slice::<f32>().unwrap_or(&[])
+    }
+
+    /// Back into a tensor (for a fallback after a later input failed to read).
+    pub fn into_tensor<const D: usize>(self) -> Tensor<D> {
+        Tensor::from_data(self.data, &self.device)
+    }
 }
 
 /// A tensor from row-major values on `device`.
@@ -80,65 +101,200 @@ pub fn tensor<const D: usize>(v: Vec<f32>, shape: [usize; D], device: &Device) -
 
 /// A GRU layer's update from its input and hidden transforms, PyTorch semantics:
 /// `r, z = sigmoid(gi + gh)` (first `2d` columns), `n = tanh(gi_n + r * gh_n)`,
-/// `h' = n + z * (h - n)`. Shapes `gi, gh [R, 3d]`, `h [R, d]`. `None` when any input is
-/// tracked by autodiff.
-pub fn gru_update(gi: &Tensor<2>, gh: &Tensor<2>, h: &Tensor<2>) -> Option<Tensor<2>> {
+/// `h' = n + z * (h - n)`. Shapes `gi, gh [R, 3d]`, `h [R, d]`. The inputs come back
+/// unchanged (`Err`) when autodiff tracks one of them or the shapes do not fit.
+#[allow(clippy::type_complexity, clippy::result_large_err)] // The inputs come back as they went in.
+pub fn gru_update(
+    gi: Tensor<2>,
+    gh: Tensor<2>,
+    h: Tensor<2>,
+) -> Result<Tensor<2>, (Tensor<2>, Tensor<2>, Tensor<2>)> {
     let [r, d] = h.dims();
-    if gi.dims() != [r, 3 * d] || gh.dims() != [r, 3 * d] {
-        return None;
+    let fits = gi.dims() == [r, 3 * d] && gh.dims() == [r, 3 * d];
+    if !fits || gi.is_tracked() || gh.is_tracked() || h.is_tracked() {
+        return Err((gi, gh, h));
     }
-    let (gi_d, gh_d, h_d) = (values(gi)?, values(gh)?, values(h)?);
-    let (gi_s, gh_s, h_s) = (slice(&gi_d), slice(&gh_d), slice(&h_d));
+    let device = h.device();
+    let (gi, gh, h) = match (Values::of(gi), Values::of(gh), Values::of(h)) {
+        (Ok(a), Ok(b), Ok(c)) => (a, b, c),
+        (a, b, c) => {
+            let back = |v: Result<Values, Tensor<2>>| v.map_or_else(|t| t, Values::into_tensor);
+            return Err((back(a), back(b), back(c)));
+        }
+    };
     let mut out = vec![0.0f32; r * d];
-    wide(|| gru_rows(gi_s, gh_s, h_s, &mut out, d));
-    Some(tensor(out, [r, d], &h.device()))
+    gru_rows(gi.as_slice(), gh.as_slice(), h.as_slice(), &mut out, d);
+    Ok(tensor(out, [r, d], &device))
 }
 
+/// Defines `fn name(args)` whose body is compiled three times, for AVX-512, AVX2 and the
+/// baseline SSE2, and picks the widest the CPU has at run time: the kernels are plain loops that
+/// the compiler vectorises 16, 8 or 4 lanes wide. Same operations in the same order on every
+/// path (no FMA contraction), so results do not depend on the CPU. (A macro rather than the
+/// `multiversion` crate: three small kernels do not need a proc-macro dependency.)
+macro_rules! wide_fn {
+    ($(#[$m:meta])* $vis:vis fn $name:ident($($a:ident: $t:ty),* $(,)?) $body:block) => {
+        $(#[$m])*
+        #[allow(clippy::too_many_arguments)]
+        $vis fn $name($($a: $t),*) {
+            #[inline(always)]
+            #[allow(clippy::too_many_arguments)]
+            fn body($($a: $t),*) $body
+            #[cfg(target_arch = "x86_64")]
+            {
+                #[target_feature(enable = "avx512f")]
+                #[allow(clippy::too_many_arguments)]
+                fn avx512($($a: $t),*) {
+                    body($($a),*)
+                }
+                #[target_feature(enable = "avx2")]
+                #[allow(clippy::too_many_arguments)]
+                fn avx2($($a: $t),*) {
+                    body($($a),*)
+                }
+                if std::arch::is_x86_feature_detected!("avx512f") {
+                    // SAFETY: the CPU supports AVX-512F (checked on the line above).
+                    return unsafe { avx512($($a),*) };
+                }
+                if std::arch::is_x86_feature_detected!("avx2") {
+                    // SAFETY: the CPU supports AVX2 (checked on the line above).
+                    return unsafe { avx2($($a),*) };
+                }
+            }
+            body($($a),*)
+        }
+    };
+}
+
+/// Lanes of the partial sums in [`dot`]: a float sum is only vectorised when written as
+/// independent lanes (the compiler may not reorder it).
+const LANES: usize = 16;
+
+/// `sum_j a_j b_j`, summed in [`LANES`] interleaved partial sums.
 #[inline(always)]
-fn gru_rows(gi: &[f32], gh: &[f32], h: &[f32], out: &mut [f32], d: usize) {
-    for (row, o) in out.chunks_exact_mut(d).enumerate() {
-        let gi_row = &gi[row * 3 * d..(row + 1) * 3 * d];
-        let gh_row = &gh[row * 3 * d..(row + 1) * 3 * d];
-        let h_row = &h[row * d..(row + 1) * d];
-        let (gi_r, rest) = gi_row.split_at(d);
-        let (gi_z, gi_n) = rest.split_at(d);
-        let (gh_r, rest) = gh_row.split_at(d);
-        let (gh_z, gh_n) = rest.split_at(d);
-        for j in 0..d {
-            let rg = sigmoid(gi_r[j] + gh_r[j]);
-            let zg = sigmoid(gi_z[j] + gh_z[j]);
-            let ng = tanh(gi_n[j] + rg * gh_n[j]);
-            o[j] = ng + zg * (h_row[j] - ng);
+fn dot(a: &[f32], b: &[f32]) -> f32 {
+    let mut acc = [0.0f32; LANES];
+    let (ca, cb) = (a.chunks_exact(LANES), b.chunks_exact(LANES));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for l in 0..LANES {
+            acc[l] += x[l] * y[l];
+        }
+    }
+    let tail: f32 = ra.iter().zip(rb).map(|(x, y)| x * y).sum();
+    acc.iter().sum::<f32>() + tail
+}
+
+wide_fn! {
+    /// GRU updates of `R` rows: `gi, gh [R, 3d]`, `h [R, d]` into `out [R, d]` (see
+    /// [`gru_update`]).
+    fn gru_rows(gi: &[f32], gh: &[f32], h: &[f32], out: &mut [f32], d: usize) {
+        for (row, o) in out.chunks_exact_mut(d).enumerate() {
+            let gi_row = &gi[row * 3 * d..(row + 1) * 3 * d];
+            let gh_row = &gh[row * 3 * d..(row + 1) * 3 * d];
+            let h_row = &h[row * d..(row + 1) * d];
+            let (gi_r, rest) = gi_row.split_at(d);
+            let (gi_z, gi_n) = rest.split_at(d);
+            let (gh_r, rest) = gh_row.split_at(d);
+            let (gh_z, gh_n) = rest.split_at(d);
+            for j in 0..d {
+                let rg = sigmoid(gi_r[j] + gh_r[j]);
+                let zg = sigmoid(gi_z[j] + gh_z[j]);
+                let ng = tanh(gi_n[j] + rg * gh_n[j]);
+                o[j] = ng + zg * (h_row[j] - ng);
+            }
         }
     }
 }
 
-/// Runs `f` compiled for the widest vector unit the CPU has (AVX-512, else AVX2, else the
-/// baseline SSE2): the kernels above are plain loops that the compiler vectorises, 16, 8 or 4
-/// lanes wide. Same operations in the same order on every path (no FMA contraction), so the
-/// results do not depend on the CPU.
-#[inline(always)]
-pub fn wide<F: FnOnce()>(f: F) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        #[target_feature(enable = "avx512f")]
-        fn avx512<F: FnOnce()>(f: F) {
-            f()
-        }
-        #[target_feature(enable = "avx2")]
-        fn avx2<F: FnOnce()>(f: F) {
-            f()
-        }
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the CPU supports AVX-512F (checked on the line above).
-            return unsafe { avx512(f) };
-        }
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU supports AVX2 (checked on the line above).
-            return unsafe { avx2(f) };
+wide_fn! {
+    /// First layer of the relation MLP `R` for every (row, window slot):
+    /// `out[s] = relu([D, cos, sin] W1 + b1)` (`W1 [3, d]`), where for slot `s` of row
+    /// `i = s / w`, node `nodes[s]` of `geo [nodes, 4]` (position, unit direction): `D` is
+    /// its distance from `a_i`, and `(cos, sin)` the angle from the heading `disp_i`
+    /// (the x-axis when `|disp_i| <= 1e-6`) to the lane direction.
+    pub fn relation_hidden(
+        geo: &[f32],
+        nodes: &[usize],
+        a: &[f32],
+        disp: &[f32],
+        w1: &[f32],
+        b1: Option<&[f32]>,
+        w: usize,
+        out: &mut [f32],
+    ) {
+        let d = w1.len() / 3;
+        let (w_d, w_c, w_s) = (&w1[..d], &w1[d..2 * d], &w1[2 * d..3 * d]);
+        for (slot, o) in out.chunks_exact_mut(d).enumerate() {
+            let i = slot / w;
+            let g = &geo[nodes[slot] * 4..nodes[slot] * 4 + 4];
+            let (dx, dy) = (g[0] - a[2 * i], g[1] - a[2 * i + 1]);
+            let dist = (dx * dx + dy * dy).sqrt();
+            let (hx, hy) = (disp[2 * i], disp[2 * i + 1]);
+            let norm = (hx * hx + hy * hy).sqrt();
+            let (ux, uy) = if norm > 1e-6 {
+                (hx / norm, hy / norm)
+            } else {
+                (1.0, 0.0)
+            };
+            let cos = g[2] * ux + g[3] * uy;
+            let sin = g[2] * -uy + g[3] * ux;
+            match b1 {
+                Some(b1) => {
+                    for j in 0..d {
+                        o[j] = (dist * w_d[j] + cos * w_c[j] + sin * w_s[j] + b1[j]).max(0.0);
+                    }
+                }
+                None => {
+                    for j in 0..d {
+                        o[j] = (dist * w_d[j] + cos * w_c[j] + sin * w_s[j]).max(0.0);
+                    }
+                }
+            }
         }
     }
-    f()
+}
+
+wide_fn! {
+    /// Attention of each row over its window: `p = relu(pre [R, w, d])` (in place), scores
+    /// `q_i . p_s` over the valid slots, softmax, and `ctx_i = sum_s softmax_s p_s` into
+    /// `ctx [R, d]` (zeroed by the caller). Every row has at least one valid slot.
+    pub fn window_attention(
+        pre: &mut [f32],
+        q: &[f32],
+        valid: &[bool],
+        w: usize,
+        d: usize,
+        ctx: &mut [f32],
+    ) {
+        let mut scores = vec![0.0f32; w];
+        for (i, c) in ctx.chunks_exact_mut(d).enumerate() {
+            let win = &mut pre[i * w * d..(i + 1) * w * d];
+            let qi = &q[i * d..(i + 1) * d];
+            let ok = &valid[i * w..(i + 1) * w];
+            let mut max = f32::NEG_INFINITY;
+            for (s, p) in win.chunks_exact_mut(d).enumerate() {
+                for x in p.iter_mut() {
+                    *x = x.max(0.0);
+                }
+                scores[s] = dot(p, qi);
+                if ok[s] {
+                    max = max.max(scores[s]);
+                }
+            }
+            let mut sum = 0.0f32;
+            for (sc, &v) in scores.iter_mut().zip(ok) {
+                *sc = if v { exp(*sc - max) } else { 0.0 };
+                sum += *sc;
+            }
+            for (p, sc) in win.chunks_exact(d).zip(&scores) {
+                let ps = sc / sum;
+                for (cj, x) in c.iter_mut().zip(p) {
+                    *cj += ps * x;
+                }
+            }
+        }
+    }
 }
 
 #[cfg(test)]
@@ -187,7 +343,8 @@ mod tests {
         let gi = Tensor::<2>::random([r, 3 * d], dist, &dev);
         let gh = Tensor::<2>::random([r, 3 * d], dist, &dev);
         let h = Tensor::<2>::random([r, d], dist, &dev);
-        let got = gru_update(&gi, &gh, &h).expect("untracked inputs take the fused kernel");
+        let got = gru_update(gi.clone(), gh.clone(), h.clone())
+            .unwrap_or_else(|_| panic!("untracked inputs take the fused kernel"));
         let sig = burn::tensor::activation::sigmoid;
         let rz = sig(gi.clone().narrow(1, 0, 2 * d) + gh.clone().narrow(1, 0, 2 * d));
         let n = burn::tensor::activation::tanh(
@@ -203,9 +360,10 @@ mod tests {
         let dev = Device::flex().autodiff();
         let gi = Tensor::<2>::ones([2, 6], &dev).require_grad();
         let h = Tensor::<2>::ones([2, 2], &dev);
-        assert!(gru_update(&gi, &gi, &h).is_none());
+        assert!(gru_update(gi.clone(), gi.clone(), h).is_err());
         let plain = Device::flex();
         let gi = Tensor::<2>::ones([2, 6], &plain);
-        assert!(gru_update(&gi, &gi, &Tensor::<2>::ones([2, 3], &plain)).is_none());
+        let back = gru_update(gi.clone(), gi, Tensor::<2>::ones([2, 3], &plain));
+        assert!(back.is_err_and(|(a, _, c)| a.dims() == [2, 6] && c.dims() == [2, 3]));
     }
 }

@@ -53,9 +53,10 @@ impl GruCell {
     pub fn forward_gates(&self, gi: Tensor<2>, h: Tensor<2>) -> Tensor<2> {
         let d = self.d_hidden();
         let gh = self.hidden.forward(h.clone());
-        if let Some(out) = super::fused::gru_update(&gi, &gh, &h) {
-            return out;
-        }
+        let (gi, gh, h) = match super::fused::gru_update(gi, gh, h) {
+            Ok(out) => return out,
+            Err(back) => back,
+        };
         // r and z in one sigmoid over the first 2d columns.
         let rz = sigmoid(gi.clone().narrow(1, 0, 2 * d) + gh.clone().narrow(1, 0, 2 * d));
         let r = rz.clone().narrow(1, 0, d);

@@ -424,7 +424,11 @@ impl RlaDecoder {
         e_lane: Option<&Tensor<2>>,
         f: &Folded,
     ) -> Option<RawTables> {
-        let read = |t: &Tensor<2>| fused::values(t).map(|d| fused::slice(&d).to_vec());
+        let read = |t: &Tensor<2>| {
+            fused::Values::of(t.clone())
+                .ok()
+                .map(|v| v.as_slice().to_vec())
+        };
         let rel = match &f.rel {
             Some((w1, b1, _)) => Some((
                 read(w1)?,
@@ -520,17 +524,14 @@ impl RlaDecoder {
         let (w, hn) = (self.window, t.h);
         let overall = self.variant == LaneAttention::Overall;
         let dev = h_top.device();
-        let q_d = fused::values(&h_top.clone().matmul(f.q.clone()))?;
-        let (a_d, b_d, disp_d) = (
-            fused::values(a_prev)?,
-            fused::values(b_t)?,
-            fused::values(disp)?,
+        let read = |t: Tensor<2>| fused::Values::of(t).ok();
+        let q_v = read(h_top.clone().matmul(f.q.clone()))?;
+        let (a_v, b_v, disp_v) = (
+            read(a_prev.clone())?,
+            read(b_t.clone())?,
+            read(disp.clone())?,
         );
-        let (a, b, dsp) = (
-            fused::slice(&a_d),
-            fused::slice(&b_d),
-            fused::slice(&disp_d),
-        );
+        let (a, b, dsp) = (a_v.as_slice(), b_v.as_slice(), disp_v.as_slice());
         // Window node (global index into the tables) and validity of every (row, slot).
         let mut node = vec![0usize; r * w];
         let mut valid = vec![false; r * w];
@@ -568,74 +569,16 @@ impl RlaDecoder {
         }
         if let (Some((w1, b1)), Some((_, _, w2))) = (&raw.rel, &f.rel) {
             let mut hidden = vec![0.0f32; r * w * d];
-            fused::wide(|| {
-                for (slot, out) in hidden.chunks_exact_mut(d).enumerate() {
-                    let i = slot / w;
-                    let geo = &raw.geo[node[slot] * 4..node[slot] * 4 + 4];
-                    let (dx, dy) = (geo[0] - a[2 * i], geo[1] - a[2 * i + 1]);
-                    let dist = (dx * dx + dy * dy).sqrt();
-                    let (hx, hy) = (dsp[2 * i], dsp[2 * i + 1]);
-                    let norm = (hx * hx + hy * hy).sqrt();
-                    let (ux, uy) = if norm > 1e-6 {
-                        (hx / norm, hy / norm)
-                    } else {
-                        (1.0, 0.0)
-                    };
-                    let cos = geo[2] * ux + geo[3] * uy;
-                    let sin = geo[2] * -uy + geo[3] * ux;
-                    for j in 0..d {
-                        let mut v = dist * w1[j] + cos * w1[d + j] + sin * w1[2 * d + j];
-                        if let Some(b1) = b1 {
-                            v += b1[j];
-                        }
-                        out[j] = v.max(0.0);
-                    }
-                }
-            });
+            let b1 = b1.as_deref();
+            fused::relation_hidden(&raw.geo, &node, a, dsp, w1, b1, w, &mut hidden);
             let g = fused::tensor(hidden, [r * w, d], &dev).matmul(w2.clone());
-            let g_d = fused::values(&g)?;
-            for (p, x) in pre.iter_mut().zip(fused::slice(&g_d)) {
+            let g_v = read(g)?;
+            for (p, x) in pre.iter_mut().zip(g_v.as_slice()) {
                 *p += x;
             }
         }
-        let q = fused::slice(&q_d);
         let mut ctx = vec![0.0f32; r * d];
-        let mut scores = vec![0.0f32; w];
-        fused::wide(|| {
-            for (i, c) in ctx.chunks_exact_mut(d).enumerate() {
-                let rows_pre = &mut pre[i * w * d..(i + 1) * w * d];
-                let qi = &q[i * d..(i + 1) * d];
-                let mut max = f32::NEG_INFINITY;
-                for (s, p) in rows_pre.chunks_exact_mut(d).enumerate() {
-                    let mut dot = 0.0f32;
-                    for (x, qj) in p.iter_mut().zip(qi) {
-                        *x = x.max(0.0);
-                        dot += *x * qj;
-                    }
-                    scores[s] = dot;
-                    if valid[i * w + s] {
-                        max = max.max(dot);
-                    }
-                }
-                let mut sum = 0.0f32;
-                for (s, sc) in scores.iter_mut().enumerate() {
-                    *sc = if valid[i * w + s] {
-                        fused::exp(*sc - max)
-                    } else {
-                        0.0
-                    };
-                    sum += *sc;
-                }
-                for (s, p) in rows_pre.chunks_exact(d).enumerate() {
-                    let ps = scores[s] / sum;
-                    if ps != 0.0 {
-                        for (cj, x) in c.iter_mut().zip(p) {
-                            *cj += ps * x;
-                        }
-                    }
-                }
-            }
-        });
+        fused::window_attention(&mut pre, q_v.as_slice(), &valid, w, d, &mut ctx);
         let alpha = fused::tensor(ctx, [r, d], &dev).matmul(f.v.clone());
         Some(match &f.v_bias {
             Some(b) => alpha + b.clone(),
@@ -966,7 +909,8 @@ mod tests {
             dev.seed(7);
             let cfg = JalMtpConfig {
                 lane_attention: variant,
-                hidden: 16,
+                // Not a multiple of the kernels' 16 lanes: the tails are covered too.
+                hidden: 20,
                 lane_nodes: 12,
                 window_max: 5,
                 ..JalMtpConfig::default()
