@@ -73,21 +73,44 @@ fn pick<const D: usize>(t: Tensor<D>, best: &Tensor<2, Int>) -> Tensor<D> {
 /// The loss of `out` against the ground truth in `x`. Errors when no scenario of the batch
 /// has a valid future step.
 pub fn loss(out: &Output, x: &Inputs, cfg: &JalMtpConfig) -> Result<LossOutput> {
-    let [b, _, k, tf, _] = out.trajectories.dims();
-    let tp = x.history.dims()[1];
-    let dev = x.lanes.device();
-    let valid_steps = x.future_mask.clone().sum_dim(1).reshape([b]);
-    let has_gt: Vec<f32> = valid_steps
+    loss_part(out, x, cfg, scenarios_with_ground_truth(x)?)
+}
+
+/// Per scenario of `x`: 1 when it has at least one ground-truth step, else 0.
+fn has_ground_truth(x: &Inputs) -> Result<Vec<f32>> {
+    let [b, _] = x.future_mask.dims();
+    Ok(x.future_mask
         .clone()
+        .sum_dim(1)
+        .reshape([b])
         .try_into_vec_as::<f32>()
         .map_err(|e| ModelError::Config(format!("reading future_mask: {e:?}")))?
         .into_iter()
         .map(|v| if v > 0.0 { 1.0 } else { 0.0 })
-        .collect();
-    let count: f32 = has_gt.iter().sum();
-    if count == 0.0 {
+        .collect())
+}
+
+/// How many scenarios of `x` have ground truth (the loss averages over them).
+pub fn scenarios_with_ground_truth(x: &Inputs) -> Result<f32> {
+    Ok(has_ground_truth(x)?.iter().sum())
+}
+
+/// The loss of a part of a batch, averaged over the `batch_count` scenarios with ground truth of
+/// the whole batch (not of the part), so that the parts' losses and gradients add up to the
+/// whole batch's. Errors when `batch_count` is 0.
+pub fn loss_part(
+    out: &Output,
+    x: &Inputs,
+    cfg: &JalMtpConfig,
+    batch_count: f32,
+) -> Result<LossOutput> {
+    let [b, _, k, tf, _] = out.trajectories.dims();
+    let tp = x.history.dims()[1];
+    let dev = x.lanes.device();
+    if batch_count <= 0.0 {
         return Err(ModelError::NoGroundTruth);
     }
+    let (has_gt, count) = (has_ground_truth(x)?, batch_count);
     let weight = Tensor::<1>::from_data(TensorData::new(has_gt, [b]), &dev).div_scalar(count);
 
     let d1 = lane_distance(x);

@@ -37,6 +37,24 @@ pub struct Inputs {
     pub relation_offset: Tensor<5>,
 }
 
+impl Inputs {
+    /// Scenarios `start .. start + len` of the batch (views, no copy).
+    pub fn scenarios(&self, start: usize, len: usize) -> Inputs {
+        Inputs {
+            history: self.history.clone().narrow(0, start, len),
+            history_mask: self.history_mask.clone().narrow(0, start, len),
+            future: self.future.clone().narrow(0, start, len),
+            future_mask: self.future_mask.clone().narrow(0, start, len),
+            agents: self.agents.clone().narrow(0, start, len),
+            agents_mask: self.agents_mask.clone().narrow(0, start, len),
+            lanes: self.lanes.clone().narrow(0, start, len),
+            lanes_mask: self.lanes_mask.clone().narrow(0, start, len),
+            relation_mask: self.relation_mask.clone().narrow(0, start, len),
+            relation_offset: self.relation_offset.clone().narrow(0, start, len),
+        }
+    }
+}
+
 fn tensor<const D: usize>(
     field: &'static str,
     data: &[f32],

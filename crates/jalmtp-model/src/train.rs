@@ -1,11 +1,11 @@
 //! One training step: forward, loss, backward, Adam (lr 1e-3) with gradient clipping.
 
 use burn::optim::grad_clipping::GradientClippingConfig;
-use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::optim::{AdamConfig, GradientsAccumulator, GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
 
 use crate::error::{ModelError, Result};
-use crate::loss::loss;
+use crate::loss::{loss_part, scenarios_with_ground_truth};
 use crate::predictor::{Inputs, JalMtp};
 
 /// Loss values of one step (before the update).
@@ -57,8 +57,62 @@ impl Trainer {
     /// One step on `x`; returns the loss before the update. Errors on a batch without ground
     /// truth or a non-finite loss (the model is then left unchanged).
     pub fn step(&mut self, x: &Inputs) -> Result<StepLoss> {
-        let out = self.model.forward(x);
-        let l = loss(&out, x, self.model.config())?;
+        let (values, grads) = gradients(&self.model, x)?;
+        if !values.total.is_finite() {
+            return Err(ModelError::NonFinite("loss"));
+        }
+        self.model = self.optim.step(self.lr, self.model.clone(), grads);
+        Ok(values)
+    }
+}
+
+/// How many parts a training batch of `b` scenarios is split into: one per rayon thread (at
+/// most one per scenario), and one when the caller already runs inside the rayon pool.
+fn parts(b: usize) -> usize {
+    if rayon::current_thread_index().is_some() {
+        return 1;
+    }
+    rayon::current_num_threads().min(b).max(1)
+}
+
+/// Loss values and gradients of `model` (on an autodiff device) on the batch `x`.
+///
+/// The batch is split into [`parts`] of consecutive scenarios, each run forward and backward on
+/// its own scoped thread with its own copy of the parameters (`Module::fork`: new autodiff
+/// leaves, same parameter ids), so that the parts build separate autodiff graphs that do not
+/// share a lock. Each part's loss is averaged over the whole batch's scenarios with ground
+/// truth ([`loss_part`]), so the parts' gradients add up to the whole batch's (up to float
+/// rounding); they are summed in part order, so a run is reproducible for a given thread count.
+/// Burn-flex's ops are too small to use two cores inside one graph: this is what does.
+/// When the loss is not finite the gradients are empty (the caller must not step).
+pub fn gradients(model: &JalMtp, x: &Inputs) -> Result<(StepLoss, GradientsParams)> {
+    gradients_in_parts(model, x, parts(x.history.dims()[0]))
+}
+
+/// [`gradients`] with an explicit number of parts (tests compare 1 with several).
+pub fn gradients_in_parts(
+    model: &JalMtp,
+    x: &Inputs,
+    parts: usize,
+) -> Result<(StepLoss, GradientsParams)> {
+    let b = x.history.dims()[0];
+    let parts = parts.clamp(1, b.max(1));
+    let count = scenarios_with_ground_truth(x)?;
+    let cfg = model.config();
+    let run = |p: usize| -> Result<(StepLoss, GradientsParams)> {
+        let (start, end) = (p * b / parts, (p + 1) * b / parts);
+        let (m, xp) = if parts == 1 {
+            (model.clone(), x.clone())
+        } else {
+            let device = model.devices().into_iter().next();
+            let m = match device {
+                Some(d) => model.clone().fork(&d),
+                None => model.clone(),
+            };
+            (m, x.scenarios(start, end - start))
+        };
+        let out = m.forward(&xp);
+        let l = loss_part(&out, &xp, cfg, count)?;
         let values = StepLoss {
             total: scalar(l.total.clone())?,
             reg: scalar(l.reg)?,
@@ -67,10 +121,41 @@ impl Trainer {
             waypoint: scalar(l.waypoint)?,
         };
         if !values.total.is_finite() {
-            return Err(ModelError::NonFinite("loss"));
+            return Ok((values, GradientsParams::new()));
         }
-        let grads = GradientsParams::from_grads(l.total.backward(), &self.model);
-        self.model = self.optim.step(self.lr, self.model.clone(), grads);
-        Ok(values)
+        Ok((values, GradientsParams::from_grads(l.total.backward(), &m)))
+    };
+    if parts == 1 {
+        return run(0);
     }
+    let results: Vec<Result<(StepLoss, GradientsParams)>> = std::thread::scope(|sc| {
+        let handles: Vec<_> = (1..parts).map(|p| sc.spawn(move || run(p))).collect();
+        let mut results = vec![run(0)];
+        for h in handles {
+            // A panic in a part is the caller's panic, as in the serial loop.
+            results.push(h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)));
+        }
+        results
+    });
+    let mut total = StepLoss {
+        total: 0.0,
+        reg: 0.0,
+        lane_cls: 0.0,
+        traj_cls: 0.0,
+        waypoint: 0.0,
+    };
+    let mut acc = GradientsAccumulator::<JalMtp>::new();
+    for r in results {
+        let (v, g) = r?;
+        total.total += v.total;
+        total.reg += v.reg;
+        total.lane_cls += v.lane_cls;
+        total.traj_cls += v.traj_cls;
+        total.waypoint += v.waypoint;
+        acc.accumulate(model, g);
+    }
+    if !total.total.is_finite() {
+        return Ok((total, GradientsParams::new()));
+    }
+    Ok((total, acc.grads()))
 }

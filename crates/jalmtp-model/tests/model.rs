@@ -292,3 +292,103 @@ fn training_reduces_loss_on_fixed_batch() {
     assert!(last.total < 0.9 * first.total, "{first:?} -> {last:?}");
     assert!(last.waypoint < first.waypoint, "waypoint branch trains");
 }
+
+/// The batch split across threads gives the whole batch's loss and gradients: the same step,
+/// two graphs. Also with a scenario without ground truth (its part still averages over the
+/// whole batch's count).
+#[test]
+fn split_batch_gradients_match_the_whole_batch() {
+    use burn::module::ParamId;
+    use burn::store::ModuleSnapshot;
+    use jalmtp_model::train::gradients_in_parts;
+    let dev = Device::flex().autodiff();
+    let dir = fixtures().join("rla_s2l");
+    let model = checkpoint::load(&dir.join("weights.safetensors"), &dev).unwrap();
+    let cfg = model.config().clone();
+    let text = std::fs::read_to_string(dir.join("inputs.json")).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let f = |k: &str| -> Vec<f32> {
+        v[k]["data"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap() as f32)
+            .collect()
+    };
+    let mut b = zero_batch(&cfg, 2);
+    b.history = f("history");
+    b.history_mask = f("history_mask");
+    b.future = f("future");
+    b.future_mask = f("future_mask");
+    b.agents = f("agents");
+    b.agents_mask = f("agents_mask");
+    b.lanes = f("lanes");
+    b.lanes_mask = f("lanes_mask");
+    b.relation_mask = f("relation_mask");
+    b.relation_offset = f("relation_offset");
+    for no_gt_second in [false, true] {
+        if no_gt_second {
+            let tf = cfg.fut_len;
+            b.future_mask[tf..].iter_mut().for_each(|m| *m = 0.0);
+        }
+        let x = Inputs::from_batch(&b, &cfg, &dev).unwrap();
+        let (whole, g1) = gradients_in_parts(&model, &x, 1).unwrap();
+        let (split, g2) = gradients_in_parts(&model, &x, 2).unwrap();
+        let close = |a: f32, b: f32| (a - b).abs() <= 1e-5 * (1.0 + a.abs());
+        assert!(
+            close(whole.total, split.total)
+                && close(whole.reg, split.reg)
+                && close(whole.lane_cls, split.lane_cls)
+                && close(whole.traj_cls, split.traj_cls)
+                && close(whole.waypoint, split.waypoint),
+            "{whole:?} vs {split:?}"
+        );
+        let mut compared = 0;
+        for s in model.collect(None, None, false) {
+            let id = ParamId::from(s.param_id.unwrap());
+            let diff = |a: Option<Vec<f32>>, b: Option<Vec<f32>>| match (a, b) {
+                (Some(a), Some(b)) => {
+                    assert_eq!(a.len(), b.len(), "{}", s.name);
+                    // Relative to the tensor's largest entry, with an absolute floor: the lane
+                    // selector's output bias has a true gradient of exactly 0 (a constant added
+                    // to every lane's logit), so both sides are rounding noise there.
+                    let scale = a.iter().fold(0.0f32, |m, x| m.max(x.abs()));
+                    let worst = a
+                        .iter()
+                        .zip(&b)
+                        .fold(0.0f32, |m, (x, y)| m.max((x - y).abs()));
+                    worst / (1e-3 * scale + 1e-6)
+                }
+                (None, None) => 0.0,
+                (a, b) => panic!(
+                    "{}: gradient in one only ({} / {})",
+                    s.name,
+                    a.is_some(),
+                    b.is_some()
+                ),
+            };
+            let err = match s.shape.len() {
+                1 => diff(
+                    g1.get::<1>(id).map(|t| t.try_into_vec_as::<f32>().unwrap()),
+                    g2.get::<1>(id).map(|t| t.try_into_vec_as::<f32>().unwrap()),
+                ),
+                2 => diff(
+                    g1.get::<2>(id).map(|t| t.try_into_vec_as::<f32>().unwrap()),
+                    g2.get::<2>(id).map(|t| t.try_into_vec_as::<f32>().unwrap()),
+                ),
+                3 => diff(
+                    g1.get::<3>(id).map(|t| t.try_into_vec_as::<f32>().unwrap()),
+                    g2.get::<3>(id).map(|t| t.try_into_vec_as::<f32>().unwrap()),
+                ),
+                r => panic!("rank {r}"),
+            };
+            assert!(
+                err <= 1.0,
+                "{} (no GT in part 2: {no_gt_second}): err/tol {err}",
+                s.name
+            );
+            compared += 1;
+        }
+        assert!(compared > 20, "every parameter compared ({compared})");
+    }
+}

@@ -12,7 +12,7 @@ use jalmtp_data::{Dataset, Scenario};
 use super::config::RunConfig;
 use super::error::{Result, TrainError};
 use super::loader::ItemSource;
-use super::trainer::{LossParts, Task};
+use super::trainer::{LossParts, StepGrads, Task};
 use super::val::TopK;
 use crate::config::JalMtpConfig;
 use crate::predictor::{Inputs, JalMtp};
@@ -221,6 +221,22 @@ impl Task for JalMtpTask {
             lane: values(l.lane_cls),
             traj: values(l.traj_cls),
             wp: values(l.waypoint),
+        })
+    }
+
+    fn gradients(&self, model: &JalMtp, batch: &FeatureBatch) -> Result<StepGrads> {
+        let device = model_device(model)?;
+        let x = Inputs::from_batch(batch, &self.config, &device)
+            .map_err(|e| TrainError::Data(e.to_string()))?;
+        let (l, grads) =
+            crate::train::gradients(model, &x).map_err(|e| TrainError::Data(e.to_string()))?;
+        Ok(StepGrads {
+            grads,
+            loss: l.total as f64,
+            reg: Some(l.reg as f64),
+            lane: Some(l.lane_cls as f64),
+            traj: Some(l.traj_cls as f64),
+            wp: Some(l.waypoint as f64),
         })
     }
 

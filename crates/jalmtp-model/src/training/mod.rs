@@ -33,7 +33,7 @@ pub use loader::{BatchLoader, ItemSource, LoadedBatch, epoch_permutation};
 pub use metrics::{EpochRecord, METRICS_CSV_HEADER, MetricsLog};
 pub use run::RunDir;
 pub use schedule::LrSchedule;
-pub use trainer::{LossParts, StepInfo, Task, TrainObserver, TrainOutcome, Trainer};
+pub use trainer::{LossParts, StepGrads, StepInfo, Task, TrainObserver, TrainOutcome, Trainer};
 pub use val::{TopK, ValAccumulator, ValMetrics};
 
 mod jalmtp;

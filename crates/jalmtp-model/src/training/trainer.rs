@@ -48,6 +48,43 @@ pub trait Task: Send + Sync + 'static {
     fn loss(&self, model: &Self::Model, batch: &Self::Batch) -> Result<LossParts>;
     /// Top-K predictions with ground truth for validation (`model` is in inference mode).
     fn predict(&self, model: &Self::Model, batch: &Self::Batch) -> Result<TopK>;
+    /// Loss values and gradients of one step. The default is [`Task::loss`] and one backward
+    /// pass; JAL-MTP splits the batch across threads instead (`train::gradients`). When the
+    /// loss is not finite the gradients may be empty: the loop stops before stepping.
+    fn gradients(&self, model: &Self::Model, batch: &Self::Batch) -> Result<StepGrads> {
+        let parts = self.loss(model, batch)?;
+        let loss: f64 = parts.total.clone().into_scalar::<f64>();
+        let grads = if loss.is_finite() {
+            GradientsParams::from_grads(parts.total.backward(), model)
+        } else {
+            GradientsParams::new()
+        };
+        Ok(StepGrads {
+            grads,
+            loss,
+            reg: parts.reg,
+            lane: parts.lane,
+            traj: parts.traj,
+            wp: parts.wp,
+        })
+    }
+}
+
+/// Gradients and loss values of one step.
+#[derive(Debug)]
+pub struct StepGrads {
+    /// Gradients of the total loss, by parameter.
+    pub grads: GradientsParams,
+    /// Total loss value.
+    pub loss: f64,
+    /// Regression loss value.
+    pub reg: Option<f64>,
+    /// Lane-classification loss value.
+    pub lane: Option<f64>,
+    /// Trajectory-classification loss value.
+    pub traj: Option<f64>,
+    /// Waypoint loss value.
+    pub wp: Option<f64>,
 }
 
 /// Progress of one optimizer step (for progress bars).
@@ -257,8 +294,8 @@ impl<T: Task> Trainer<T> {
                         state.step as f64 / bpe as f64,
                         self.cfg.epochs,
                     );
-                    let parts = self.task.loss(&model, &batch)?;
-                    let loss: f64 = parts.total.clone().into_scalar::<f64>();
+                    let parts = self.task.gradients(&model, &batch)?;
+                    let loss = parts.loss;
                     if !loss.is_finite() {
                         return Err(TrainError::NonFiniteLoss {
                             step: state.step,
@@ -266,7 +303,7 @@ impl<T: Task> Trainer<T> {
                             value: loss,
                         });
                     }
-                    let mut grads = GradientsParams::from_grads(parts.total.backward(), &model);
+                    let mut grads = parts.grads;
                     let grad_norm = match self.cfg.grad_clip_norm {
                         Some(c) => clip_global_norm(&model, &mut grads, c),
                         None => f64::NAN,
