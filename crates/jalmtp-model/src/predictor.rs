@@ -212,7 +212,51 @@ impl JalMtp {
     }
 
     /// Full forward pass.
+    ///
+    /// Inference (parameters not tracked by autodiff) on several scenarios runs one part of the
+    /// batch per rayon thread, each on its own scoped thread (scenarios are independent; outside
+    /// the rayon pool only, where the caller does not parallelise already); a single scenario
+    /// splits its decoder rows instead (`RlaDecoder::decode`).
     pub fn forward(&self, x: &Inputs) -> Output {
+        let b = x.history.dims()[0];
+        let tracked = self.rla.mode_embedding.val().is_tracked();
+        let parts = if tracked || rayon::current_thread_index().is_some() {
+            1
+        } else {
+            rayon::current_num_threads().min(b).max(1)
+        };
+        if parts == 1 {
+            return self.forward_part(x, None);
+        }
+        let run = |p: usize| {
+            let (start, end) = (p * b / parts, (p + 1) * b / parts);
+            self.forward_part(&x.scenarios(start, end - start), Some(1))
+        };
+        let outs: Vec<Output> = std::thread::scope(|sc| {
+            let handles: Vec<_> = (1..parts).map(|p| sc.spawn(move || run(p))).collect();
+            let mut outs = vec![run(0)];
+            for h in handles {
+                // A panic in a part is the caller's panic, as in the serial pass.
+                outs.push(h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)));
+            }
+            outs
+        });
+        let cat5 = |f: fn(&Output) -> Tensor<5>| Tensor::cat(outs.iter().map(f).collect(), 0);
+        Output {
+            trajectories: cat5(|o| o.trajectories.clone()),
+            waypoints: cat5(|o| o.waypoints.clone()),
+            encoder_waypoints: Tensor::cat(
+                outs.iter().map(|o| o.encoder_waypoints.clone()).collect(),
+                0,
+            ),
+            lane_logits: Tensor::cat(outs.iter().map(|o| o.lane_logits.clone()).collect(), 0),
+            traj_logits: Tensor::cat(outs.iter().map(|o| o.traj_logits.clone()).collect(), 0),
+        }
+    }
+
+    /// The forward pass on one part of a batch; `blocks` fixes the decoder's row blocks
+    /// (`None`: its own choice).
+    fn forward_part(&self, x: &Inputs, blocks: Option<usize>) -> Output {
         let cfg = &self.config;
         let [b, n] = x.lanes_mask.dims();
         let k = cfg.modes;
@@ -242,9 +286,14 @@ impl JalMtp {
         let top = state.h.len() - 1;
         let h_enc = state.h[top].clone().reshape([b, n, d]);
         let encoder_waypoints = state.waypoints.clone();
-        let dec = self
-            .rla
-            .decode(&tables, state, x.history.clone(), cfg.fut_len);
+        let dec = match blocks {
+            Some(n) => self
+                .rla
+                .decode_in_blocks(&tables, state, x.history.clone(), cfg.fut_len, n),
+            None => self
+                .rla
+                .decode(&tables, state, x.history.clone(), cfg.fut_len),
+        };
         let invalid = x.lanes_mask.clone().lower_elem(0.5);
         let lane_logits = match &self.lane_selector {
             Some(s) => s.forward(h_enc),

@@ -254,13 +254,10 @@ fn checkpoint_round_trip_and_corrupt_files() {
     assert!(e.to_string().contains("m.json"), "{e}");
 }
 
-#[test]
-fn training_reduces_loss_on_fixed_batch() {
-    let dev = Device::flex().autodiff();
-    dev.seed(7);
+/// The `rla_s2l` parity fixture: its weights on `dev` and its two input scenarios.
+fn rla_s2l_fixture(dev: &Device) -> (JalMtp, FeatureBatch) {
     let dir = fixtures().join("rla_s2l");
-    let model = checkpoint::load(&dir.join("weights.safetensors"), &dev).unwrap();
-    let cfg = model.config().clone();
+    let model = checkpoint::load(&dir.join("weights.safetensors"), dev).unwrap();
     let text = std::fs::read_to_string(dir.join("inputs.json")).unwrap();
     let v: serde_json::Value = serde_json::from_str(&text).unwrap();
     let f = |k: &str| -> Vec<f32> {
@@ -271,7 +268,7 @@ fn training_reduces_loss_on_fixed_batch() {
             .map(|x| x.as_f64().unwrap() as f32)
             .collect()
     };
-    let mut b = zero_batch(&cfg, 2);
+    let mut b = zero_batch(model.config(), 2);
     b.history = f("history");
     b.history_mask = f("history_mask");
     b.future = f("future");
@@ -282,6 +279,15 @@ fn training_reduces_loss_on_fixed_batch() {
     b.lanes_mask = f("lanes_mask");
     b.relation_mask = f("relation_mask");
     b.relation_offset = f("relation_offset");
+    (model, b)
+}
+
+#[test]
+fn training_reduces_loss_on_fixed_batch() {
+    let dev = Device::flex().autodiff();
+    dev.seed(7);
+    let (model, b) = rla_s2l_fixture(&dev);
+    let cfg = model.config().clone();
     let x = Inputs::from_batch(&b, &cfg, &dev).unwrap();
     let mut tr = Trainer::new(model);
     let first = tr.step(&x).unwrap();
@@ -302,30 +308,8 @@ fn split_batch_gradients_match_the_whole_batch() {
     use burn::store::ModuleSnapshot;
     use jalmtp_model::train::gradients_in_parts;
     let dev = Device::flex().autodiff();
-    let dir = fixtures().join("rla_s2l");
-    let model = checkpoint::load(&dir.join("weights.safetensors"), &dev).unwrap();
+    let (model, mut b) = rla_s2l_fixture(&dev);
     let cfg = model.config().clone();
-    let text = std::fs::read_to_string(dir.join("inputs.json")).unwrap();
-    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
-    let f = |k: &str| -> Vec<f32> {
-        v[k]["data"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|x| x.as_f64().unwrap() as f32)
-            .collect()
-    };
-    let mut b = zero_batch(&cfg, 2);
-    b.history = f("history");
-    b.history_mask = f("history_mask");
-    b.future = f("future");
-    b.future_mask = f("future_mask");
-    b.agents = f("agents");
-    b.agents_mask = f("agents_mask");
-    b.lanes = f("lanes");
-    b.lanes_mask = f("lanes_mask");
-    b.relation_mask = f("relation_mask");
-    b.relation_offset = f("relation_offset");
     for no_gt_second in [false, true] {
         if no_gt_second {
             let tf = cfg.fut_len;

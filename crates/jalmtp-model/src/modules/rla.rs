@@ -748,13 +748,30 @@ impl RlaDecoder {
     }
 
     /// Autoregressive decoder from `x_0` (last row of `history [B, T_p, 2]`) for `fut_len` steps
-    /// on `N x K` rows per scenario.
+    /// on `N x K` rows per scenario; inference splits the rows across threads (see
+    /// `decoder_chunks`).
     pub fn decode(
         &self,
         t: &LaneTables,
         state: EncoderState,
         history: Tensor<3>,
         fut_len: usize,
+    ) -> DecoderOutput {
+        let [b, _, _] = history.dims();
+        let rows = b * t.n * self.modes;
+        let top = state.h.len() - 1;
+        let blocks = decoder_chunks(rows, state.h[top].is_tracked());
+        self.decode_in_blocks(t, state, history, fut_len, blocks)
+    }
+
+    /// [`Self::decode`] with the rows in `blocks` blocks on as many threads (1: this thread).
+    pub fn decode_in_blocks(
+        &self,
+        t: &LaneTables,
+        state: EncoderState,
+        history: Tensor<3>,
+        fut_len: usize,
+        blocks: usize,
     ) -> DecoderOutput {
         let [b, tp, _] = history.dims();
         let (n, k) = (t.n, self.modes);
@@ -782,7 +799,7 @@ impl RlaDecoder {
         };
         let a = last(tp - 1);
         let disp = a.clone() - last(tp - 2);
-        let chunks = decoder_chunks(r, h[top].is_tracked());
+        let chunks = blocks.clamp(1, r.max(1));
         let step_rows = |c: usize| {
             let (start, end) = (c * r / chunks, (c + 1) * r / chunks);
             let len = end - start;
