@@ -77,9 +77,10 @@ struct Plan {
 /// default demo stays under ~15 minutes on 2 cores.
 const DEFAULT_MINUTES: f64 = 12.0;
 
-/// Training throughput of the demo preset on 2 cores, scenarios/s (the demo measured 28-33),
-/// used to stretch the cosine schedule over the epochs the time budget will hold.
-const DEMO_SCENARIOS_PER_S: f64 = 30.0;
+/// Training throughput of the demo preset on 2 cores, scenarios/s, validation included (the
+/// demo measured 62-67 with the batch split across the two cores; 28-33 before), used to
+/// stretch the cosine schedule over the epochs the time budget will hold.
+const DEMO_SCENARIOS_PER_S: f64 = 62.0;
 
 fn plan(args: &Args) -> anyhow::Result<Plan> {
     let (train_n, val_n, scenes) = if args.quick {
@@ -585,10 +586,10 @@ mod tests {
         let p = plan(&args(false)).unwrap();
         assert_eq!((p.train_scenarios, p.val_scenarios), (2000, 300));
         assert_eq!(p.run.training.minutes, Some(DEFAULT_MINUTES));
-        // 12 min x 60 s x 30 scenarios/s over 2000 scenarios: the cosine spans 10.8 epochs.
+        // 12 min x 60 s x 62 scenarios/s over 2000 scenarios: the cosine spans 22.32 epochs.
         match p.run.training.schedule {
             LrSchedule::Cosine { epochs, min_factor } => {
-                assert!((epochs.unwrap() - 10.8).abs() < 1e-9, "{epochs:?}");
+                assert!((epochs.unwrap() - 22.32).abs() < 1e-9, "{epochs:?}");
                 assert_eq!(min_factor, 0.1);
             }
             other => panic!("expected a cosine schedule, got {other:?}"),
