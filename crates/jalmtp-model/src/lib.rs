@@ -39,3 +39,13 @@ pub fn num_params(model: &JalMtp) -> usize {
     use burn::module::Module;
     model.num_params()
 }
+
+/// Serialises the tests that draw from burn's random generator. Its state is one per process
+/// (`Device::seed` resets it, every random init draws from it), so a test seeding and building
+/// a model while another test draws numbers got other weights: the bit-for-bit resume tests
+/// failed about 1 run in 4 (first blamed on the shared rayon pool).
+#[cfg(test)]
+pub(crate) fn rng_lock() -> std::sync::MutexGuard<'static, ()> {
+    static RNG: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    RNG.lock().unwrap_or_else(|e| e.into_inner())
+}

@@ -90,6 +90,7 @@ mod tests {
 
     #[test]
     fn dilated_conv_hand_computed() {
+        let _rng = crate::rng_lock();
         let dev = Device::flex();
         let mut c = Conv1dSame::new(1, 1, 2, &dev);
         c.conv.weight = Param::from_tensor(Tensor::from_data([[[1.0f32, 10.0, 100.0]]], &dev));
@@ -105,6 +106,7 @@ mod tests {
 
     #[test]
     fn displacements() {
+        let _rng = crate::rng_lock();
         let dev = Device::flex();
         let p = Tensor::<3>::from_data([[[0.0f32, 0.0], [1.0, 2.0], [3.0, 2.0]]], &dev);
         let v = with_displacements(p).try_into_vec_as::<f32>().unwrap();
@@ -113,6 +115,7 @@ mod tests {
 
     #[test]
     fn multiscale_keeps_length() {
+        let _rng = crate::rng_lock();
         let dev = Device::flex();
         let m = MultiScaleConv::new(4, 8, &dev);
         let y = m.forward(Tensor::zeros([3, 7, 4], &dev));

@@ -120,6 +120,7 @@ mod tests {
     /// d = 1, in = 1, hand-computed with the PyTorch formulas.
     #[test]
     fn hand_computed_step() {
+        let _rng = crate::rng_lock();
         let dev = Device::flex();
         let mut c = GruCell::new(1, 1, &dev);
         // (r, z, n) columns.
@@ -156,6 +157,7 @@ mod tests {
     /// The packed cell agrees with burn's own `nn::Gru` (reset after) given the same gates.
     #[test]
     fn matches_burn_gru_sequence() {
+        let _rng = crate::rng_lock();
         let dev = Device::flex();
         dev.seed(3);
         let (din, d, t, rows) = (3, 4, 5, 2);

@@ -35,6 +35,7 @@ mod tests {
 
     #[test]
     fn hand_computed() {
+        let _rng = crate::rng_lock();
         let dev = Device::flex();
         let mut m = Mlp::new(2, 2, 1, &dev);
         // W1 = [[1, -1], [2, 1]] ([in, out]), b1 = [0, 0.5]; W2 = [[1], [3]], b2 = [-1].

@@ -917,6 +917,7 @@ mod tests {
     /// agent (the heading falls back to the x-axis) and rows of several lanes and modes.
     #[test]
     fn fused_context_matches_the_burn_ops() {
+        let _rng = crate::rng_lock();
         for variant in [
             LaneAttention::Rla,
             LaneAttention::Overall,

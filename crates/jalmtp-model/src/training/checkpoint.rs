@@ -324,6 +324,7 @@ mod tests {
 
     #[test]
     fn atomic_write_replaces_content_and_leaves_no_temp() {
+        let _rng = crate::rng_lock();
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("f.json");
         write_atomic(&p, b"one").unwrap();
@@ -335,6 +336,7 @@ mod tests {
 
     #[test]
     fn checkpoint_round_trips_weights_and_optimizer_exactly() {
+        let _rng = crate::rng_lock();
         let device = Device::flex().autodiff();
         let dir = tempfile::tempdir().unwrap();
         let ck = dir.path().join("last");
@@ -369,6 +371,7 @@ mod tests {
 
     #[test]
     fn truncated_and_mismatched_weights_are_clear_errors() {
+        let _rng = crate::rng_lock();
         let device = Device::flex();
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join(CHECKPOINT_MODEL);
@@ -396,6 +399,7 @@ mod tests {
 
     #[test]
     fn corrupt_optimizer_and_state_are_clear_errors() {
+        let _rng = crate::rng_lock();
         let dir = tempfile::tempdir().unwrap();
         let c = Checkpoint::new(dir.path());
         fs::write(c.optimizer_path(), b"garbage").unwrap();
@@ -411,6 +415,7 @@ mod tests {
 
     #[test]
     fn resolve_falls_back_to_interrupted_swap() {
+        let _rng = crate::rng_lock();
         let dir = tempfile::tempdir().unwrap();
         let ck = dir.path().join("last");
         assert!(Checkpoint::new(&ck).resolve().is_none());

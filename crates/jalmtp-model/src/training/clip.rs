@@ -86,6 +86,7 @@ mod tests {
 
     #[test]
     fn clips_to_the_global_norm_like_pytorch() {
+        let _rng = crate::rng_lock();
         let device = Device::flex().autodiff();
         let model: Linear = LinearConfig::new(2, 1).init(&device);
         // loss = 100 * sum(W x + b) with x = (3, 4): dL/dW = (300, 400), dL/db = 100.
@@ -117,6 +118,7 @@ mod tests {
 
     #[test]
     fn small_gradients_are_untouched() {
+        let _rng = crate::rng_lock();
         let device = Device::flex().autodiff();
         let model: Linear = LinearConfig::new(2, 1).init(&device);
         let x = Tensor::<2>::from_data(TensorData::new(vec![0.3f32, 0.4], [1, 2]), &device);

@@ -152,6 +152,7 @@ pub(super) fn on_own_pool<R: Send>(f: impl FnOnce() -> R + Send) -> R {
 
 #[test]
 fn two_epochs_equal_one_epoch_resume_one_epoch_bit_for_bit() {
+    let _rng = crate::rng_lock();
     on_own_pool(two_epochs_equal_one_epoch_resume_one_epoch)
 }
 
@@ -212,6 +213,7 @@ fn two_epochs_equal_one_epoch_resume_one_epoch() {
 
 #[test]
 fn resume_mid_epoch_after_a_step_budget_is_exact() {
+    let _rng = crate::rng_lock();
     on_own_pool(resume_mid_epoch_after_a_step_budget)
 }
 
@@ -242,6 +244,7 @@ fn resume_mid_epoch_after_a_step_budget() {
 
 #[test]
 fn training_learns_and_writes_the_run_folder() {
+    let _rng = crate::rng_lock();
     let (tr, va) = loaders();
     let dir = tempfile::tempdir().unwrap();
     let mut c = cfg(6);
@@ -282,6 +285,7 @@ fn training_learns_and_writes_the_run_folder() {
 
 #[test]
 fn refuses_to_overwrite_a_run_and_to_resume_nothing() {
+    let _rng = crate::rng_lock();
     let (tr, va) = loaders();
     let dir = tempfile::tempdir().unwrap();
     let e = trainer(cfg(1), dir.path())
@@ -301,6 +305,7 @@ fn refuses_to_overwrite_a_run_and_to_resume_nothing() {
 
 #[test]
 fn resume_with_corrupt_checkpoint_is_a_clear_error() {
+    let _rng = crate::rng_lock();
     let (tr, va) = loaders();
     let dir = tempfile::tempdir().unwrap();
     trainer(cfg(1), dir.path())
@@ -321,6 +326,7 @@ fn resume_with_corrupt_checkpoint_is_a_clear_error() {
 
 #[test]
 fn empty_training_set_and_bad_config_are_errors() {
+    let _rng = crate::rng_lock();
     let va = BatchLoader::new(ToySource(10), 8, collate);
     let empty = BatchLoader::new(ToySource(0), 8, collate);
     let dir = tempfile::tempdir().unwrap();
@@ -356,6 +362,7 @@ impl ItemSource for PanickingSource {
 
 #[test]
 fn a_panicking_loader_is_an_error_not_a_short_epoch() {
+    let _rng = crate::rng_lock();
     let tr = BatchLoader::new(PanickingSource, 8, collate);
     let va = BatchLoader::new(ToySource(4), 8, collate);
     let dir = tempfile::tempdir().unwrap();

@@ -140,6 +140,7 @@ fn train(dir: &Path, epochs: usize, resume: bool) -> TrainOutcome {
 
 #[test]
 fn jalmtp_trains_and_resumes_exactly() {
+    let _rng = crate::rng_lock();
     // Bit-for-bit comparison: a rayon pool of its own (see `on_own_pool`).
     super::tests::on_own_pool(trains_and_resumes_exactly)
 }
@@ -167,6 +168,7 @@ fn trains_and_resumes_exactly() {
 
 #[test]
 fn config_mismatch_between_model_and_features_is_named() {
+    let _rng = crate::rng_lock();
     let mut cfg = run_cfg(1);
     cfg.features.obs_len = 7;
     cfg.features.proposals.nodes = 9;
@@ -177,6 +179,7 @@ fn config_mismatch_between_model_and_features_is_named() {
 
 #[test]
 fn predictor_loading_errors_are_clear() {
+    let _rng = crate::rng_lock();
     let dir = tempfile::tempdir().unwrap();
     train(dir.path(), 1, false);
     let run = RunDir::new(dir.path());
