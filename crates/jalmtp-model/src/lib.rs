@@ -23,6 +23,7 @@ pub mod error;
 pub mod layers;
 pub mod loss;
 pub mod modules;
+mod parallel;
 pub mod predictor;
 pub mod train;
 pub mod training;

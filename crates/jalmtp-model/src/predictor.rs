@@ -219,27 +219,16 @@ impl JalMtp {
     /// splits its decoder rows instead (`RlaDecoder::decode`).
     pub fn forward(&self, x: &Inputs) -> Output {
         let b = x.history.dims()[0];
-        let tracked = self.rla.mode_embedding.val().is_tracked();
-        let parts = if tracked || rayon::current_thread_index().is_some() {
+        let parts = if self.rla.mode_embedding.val().is_tracked() {
             1
         } else {
-            rayon::current_num_threads().min(b).max(1)
+            crate::parallel::parts(b, 1)
         };
         if parts == 1 {
             return self.forward_part(x, None);
         }
-        let run = |p: usize| {
-            let (start, end) = (p * b / parts, (p + 1) * b / parts);
-            self.forward_part(&x.scenarios(start, end - start), Some(1))
-        };
-        let outs: Vec<Output> = std::thread::scope(|sc| {
-            let handles: Vec<_> = (1..parts).map(|p| sc.spawn(move || run(p))).collect();
-            let mut outs = vec![run(0)];
-            for h in handles {
-                // A panic in a part is the caller's panic, as in the serial pass.
-                outs.push(h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)));
-            }
-            outs
+        let outs = crate::parallel::in_parts(b, parts, |r| {
+            self.forward_part(&x.scenarios(r.start, r.len()), Some(1))
         });
         let cat5 = |f: fn(&Output) -> Tensor<5>| Tensor::cat(outs.iter().map(f).collect(), 0);
         Output {

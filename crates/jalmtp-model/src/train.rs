@@ -66,19 +66,10 @@ impl Trainer {
     }
 }
 
-/// How many parts a training batch of `b` scenarios is split into: one per rayon thread (at
-/// most one per scenario), and one when the caller already runs inside the rayon pool.
-fn parts(b: usize) -> usize {
-    if rayon::current_thread_index().is_some() {
-        return 1;
-    }
-    rayon::current_num_threads().min(b).max(1)
-}
-
 /// Loss values and gradients of `model` (on an autodiff device) on the batch `x`.
 ///
-/// The batch is split into [`parts`] of consecutive scenarios, each run forward and backward on
-/// its own scoped thread with its own copy of the parameters (`Module::fork`: new autodiff
+/// The batch is split into parts of consecutive scenarios, one per rayon thread (none inside
+/// the rayon pool; `parallel::parts`), each run forward and backward on its own scoped thread with its own copy of the parameters (`Module::fork`: new autodiff
 /// leaves, same parameter ids), so that the parts build separate autodiff graphs that do not
 /// share a lock. Each part's loss is averaged over the whole batch's scenarios with ground
 /// truth ([`loss_part`]), so the parts' gradients add up to the whole batch's (up to float
@@ -86,7 +77,7 @@ fn parts(b: usize) -> usize {
 /// Burn-flex's ops are too small to use two cores inside one graph: this is what does.
 /// When the loss is not finite the gradients are empty (the caller must not step).
 pub fn gradients(model: &JalMtp, x: &Inputs) -> Result<(StepLoss, GradientsParams)> {
-    gradients_in_parts(model, x, parts(x.history.dims()[0]))
+    gradients_in_parts(model, x, crate::parallel::parts(x.history.dims()[0], 1))
 }
 
 /// [`gradients`] with an explicit number of parts (tests compare 1 with several).
@@ -99,44 +90,38 @@ pub fn gradients_in_parts(
     let parts = parts.clamp(1, b.max(1));
     let count = scenarios_with_ground_truth(x)?;
     let cfg = model.config();
-    let run = |p: usize| -> Result<(StepLoss, GradientsParams)> {
-        let (start, end) = (p * b / parts, (p + 1) * b / parts);
-        let (m, xp) = if parts == 1 {
-            (model.clone(), x.clone())
-        } else {
-            let device = model.devices().into_iter().next();
-            let m = match device {
-                Some(d) => model.clone().fork(&d),
-                None => model.clone(),
+    let mut results =
+        crate::parallel::in_parts(b, parts, |r| -> Result<(StepLoss, GradientsParams)> {
+            let (m, xp) = if parts == 1 {
+                (model.clone(), x.clone())
+            } else {
+                let device = model.devices().into_iter().next();
+                let m = match device {
+                    Some(d) => model.clone().fork(&d),
+                    None => model.clone(),
+                };
+                (m, x.scenarios(r.start, r.len()))
             };
-            (m, x.scenarios(start, end - start))
-        };
-        let out = m.forward(&xp);
-        let l = loss_part(&out, &xp, cfg, count)?;
-        let values = StepLoss {
-            total: scalar(l.total.clone())?,
-            reg: scalar(l.reg)?,
-            lane_cls: scalar(l.lane_cls)?,
-            traj_cls: scalar(l.traj_cls)?,
-            waypoint: scalar(l.waypoint)?,
-        };
-        if !values.total.is_finite() {
-            return Ok((values, GradientsParams::new()));
-        }
-        Ok((values, GradientsParams::from_grads(l.total.backward(), &m)))
-    };
-    if parts == 1 {
-        return run(0);
+            let out = m.forward(&xp);
+            let l = loss_part(&out, &xp, cfg, count)?;
+            let values = StepLoss {
+                total: scalar(l.total.clone())?,
+                reg: scalar(l.reg)?,
+                lane_cls: scalar(l.lane_cls)?,
+                traj_cls: scalar(l.traj_cls)?,
+                waypoint: scalar(l.waypoint)?,
+            };
+            if !values.total.is_finite() {
+                return Ok((values, GradientsParams::new()));
+            }
+            Ok((values, GradientsParams::from_grads(l.total.backward(), &m)))
+        });
+    // One part: its gradients as they are (no accumulation), as before the split existed.
+    if parts == 1
+        && let Some(single) = results.pop()
+    {
+        return single;
     }
-    let results: Vec<Result<(StepLoss, GradientsParams)>> = std::thread::scope(|sc| {
-        let handles: Vec<_> = (1..parts).map(|p| sc.spawn(move || run(p))).collect();
-        let mut results = vec![run(0)];
-        for h in handles {
-            // A panic in a part is the caller's panic, as in the serial loop.
-            results.push(h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)));
-        }
-        results
-    });
     let mut total = StepLoss {
         total: 0.0,
         reg: 0.0,

@@ -30,6 +30,7 @@ use burn::tensor::activation::{relu, softmax};
 use crate::config::{JalMtpConfig, LaneAttention};
 use crate::layers::attention::MASKED_LOGIT;
 use crate::layers::{GruCell, Mlp, StackedGru, fused};
+use crate::parallel;
 
 /// Attention over a window of lane nodes with the relation features `R`.
 #[derive(Module, Debug)]
@@ -170,18 +171,12 @@ pub struct RlaDecoder {
     modes: usize,
 }
 
-/// How many blocks of rows the decoder runs side by side, each on its own scoped thread:
-/// inference only (autodiff's graph stays on one thread), one block per rayon thread, at most
-/// one per 8 rows, and none when the caller already runs inside the rayon pool (it
-/// parallelises over scenarios itself). The rows are independent (each reads only its own
-/// state and the shared lane tables), so at batch 1 the two cores split the 36 lane x mode rows
-/// instead of one core running ~1,800 small ops. Scoped threads, not rayon tasks: with rayon,
-/// about half the calls ran both blocks on one worker (the ops inside use rayon themselves).
+/// How many blocks of rows the decoder runs side by side ([`parallel::parts`]): inference
+/// only (autodiff's graph stays on one thread), at least 8 rows a block. The rows are
+/// independent (each reads only its own state and the shared lane tables), so at batch 1 the
+/// two cores split the 36 lane x mode rows instead of one core running ~1,800 small ops.
 fn decoder_chunks(rows: usize, tracked: bool) -> usize {
-    if tracked || rayon::current_thread_index().is_some() {
-        return 1;
-    }
-    rayon::current_num_threads().min(rows / 8).max(1)
+    if tracked { 1 } else { parallel::parts(rows, 8) }
 }
 
 fn unit_or_x(v: Tensor<2>) -> Tensor<2> {
@@ -765,7 +760,7 @@ impl RlaDecoder {
     }
 
     /// [`Self::decode`] with the rows in `blocks` blocks on as many threads (1: this thread).
-    pub fn decode_in_blocks(
+    pub(crate) fn decode_in_blocks(
         &self,
         t: &LaneTables,
         state: EncoderState,
@@ -799,10 +794,8 @@ impl RlaDecoder {
         };
         let a = last(tp - 1);
         let disp = a.clone() - last(tp - 2);
-        let chunks = blocks.clamp(1, r.max(1));
-        let step_rows = |c: usize| {
-            let (start, end) = (c * r / chunks, (c + 1) * r / chunks);
-            let len = end - start;
+        let parts = parallel::in_parts(r, blocks, |range| {
+            let (start, len) = (range.start, range.len());
             let cut = |x: &Tensor<2>| x.clone().narrow(0, start, len);
             let part = Rows {
                 pos: rows.pos.clone().narrow(0, start, len),
@@ -820,33 +813,18 @@ impl RlaDecoder {
                 cut(&disp),
                 fut_len,
             )
-        };
-        let (traj, wps, last_h) = if chunks == 1 {
-            step_rows(0)
-        } else {
-            let parts: Vec<_> = std::thread::scope(|sc| {
-                let hs: Vec<_> = (1..chunks)
-                    .map(|c| sc.spawn(move || step_rows(c)))
-                    .collect();
-                let mut parts = vec![step_rows(0)];
-                for h in hs {
-                    // A panic in a block is the caller's panic, as in the serial loop.
-                    parts.push(h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)));
-                }
-                parts
-            });
-            let mut cols = (Vec::new(), Vec::new(), Vec::new());
-            for (tr, w, hh) in parts {
-                cols.0.push(tr);
-                cols.1.push(w);
-                cols.2.push(hh);
-            }
-            (
-                Tensor::cat(cols.0, 0),
-                Tensor::cat(cols.1, 0),
-                Tensor::cat(cols.2, 0),
-            )
-        };
+        });
+        let (mut traj, mut wps, mut last_h) = (Vec::new(), Vec::new(), Vec::new());
+        for (tr, w, hh) in parts {
+            traj.push(tr);
+            wps.push(w);
+            last_h.push(hh);
+        }
+        let (traj, wps, last_h) = (
+            Tensor::cat(traj, 0),
+            Tensor::cat(wps, 0),
+            Tensor::cat(last_h, 0),
+        );
         DecoderOutput {
             trajectories: traj.reshape([b, n, k, fut_len, 2]),
             waypoints: wps.reshape([b, n, k, fut_len, 2]),

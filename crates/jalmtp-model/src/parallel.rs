@@ -1,0 +1,67 @@
+//! Splitting independent work (scenarios of a batch, rows of the decoder) across the cores.
+//!
+//! burn-flex's ops on these small tensors are too small to use two cores inside one op, so the
+//! network splits its work instead: consecutive ranges, one per rayon thread, each on a scoped
+//! thread. Scoped threads rather than rayon tasks: with rayon, about half the calls ran both
+//! halves on one worker (the ops inside use rayon themselves; BENCHMARKS.md).
+
+use std::ops::Range;
+
+/// How many parts `n` independent items are split into: one per rayon thread, each of at
+/// least `min_len` items, and 1 when the caller already runs inside the rayon pool (it
+/// parallelises itself).
+pub(crate) fn parts(n: usize, min_len: usize) -> usize {
+    if rayon::current_thread_index().is_some() {
+        return 1;
+    }
+    rayon::current_num_threads().min(n / min_len.max(1)).max(1)
+}
+
+/// `f` over `parts` consecutive ranges of `0..n` (part 0 on this thread, the others on scoped
+/// threads), results in part order. A panic in a part is the caller's panic.
+pub(crate) fn in_parts<T: Send>(
+    n: usize,
+    parts: usize,
+    f: impl Fn(Range<usize>) -> T + Sync,
+) -> Vec<T> {
+    let parts = parts.clamp(1, n.max(1));
+    let range = |p: usize| p * n / parts..(p + 1) * n / parts;
+    if parts == 1 {
+        return vec![f(range(0))];
+    }
+    std::thread::scope(|sc| {
+        let f = &f;
+        let handles: Vec<_> = (1..parts).map(|p| sc.spawn(move || f(range(p)))).collect();
+        let mut out = Vec::with_capacity(parts);
+        out.push(f(range(0)));
+        for h in handles {
+            out.push(h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)));
+        }
+        out
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ranges_cover_every_item_once_in_order() {
+        for (n, parts) in [(36, 2), (7, 3), (5, 8), (1, 2), (32, 1)] {
+            let got = in_parts(n, parts, |r| r.collect::<Vec<_>>());
+            assert_eq!(got.len(), parts.min(n));
+            assert!(got.iter().all(|r| !r.is_empty()), "{n}/{parts}: {got:?}");
+            assert_eq!(got.concat(), (0..n).collect::<Vec<_>>(), "{n}/{parts}");
+        }
+    }
+
+    #[test]
+    fn no_split_inside_the_rayon_pool() {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        assert_eq!(pool.install(|| parts(100, 1)), 1);
+        assert_eq!(parts(100, 200), 1);
+    }
+}
