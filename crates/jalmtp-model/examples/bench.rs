@@ -52,12 +52,6 @@ fn ops(dev: &Device) {
     us("exp [36, 64]", &|| a.clone().exp());
     us("sigmoid [36, 64] (burn)", &|| sigmoid(a.clone()));
     us("tanh [36, 64] (burn)", &|| tanh(a.clone()));
-    us("sigmoid [36, 64] (one exp)", &|| {
-        jalmtp_model::layers::activation::sigmoid(a.clone())
-    });
-    us("tanh [36, 64] (one exp)", &|| {
-        jalmtp_model::layers::activation::tanh(a.clone())
-    });
     us("relu [576, 64]", &|| relu(big.clone()));
     us("matmul [36, 64] x [64, 192]", &|| {
         a.clone().matmul(w.clone())

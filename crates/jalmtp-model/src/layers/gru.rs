@@ -14,9 +14,9 @@
 //! PyTorch mapping: `weight_ih = input.weight^T` (`[3d, in]`), `bias_ih = input.bias`,
 //! `weight_hh = hidden.weight^T`, `bias_hh = hidden.bias`.
 
-use super::activation::{sigmoid, tanh};
 use burn::nn::{Linear, LinearConfig};
 use burn::prelude::*;
+use burn::tensor::activation::{sigmoid, tanh};
 
 /// One GRU layer, one time step.
 #[derive(Module, Debug)]
@@ -53,6 +53,7 @@ impl GruCell {
     pub fn forward_gates(&self, gi: Tensor<2>, h: Tensor<2>) -> Tensor<2> {
         let d = self.d_hidden();
         let gh = self.hidden.forward(h.clone());
+        // Inference: one fused pass. Tracked (training): burn's ops, whose backward it needs.
         let (gi, gh, h) = match super::fused::gru_update(gi, gh, h) {
             Ok(out) => return out,
             Err(back) => back,

@@ -1,6 +1,5 @@
 //! Reusable blocks: GRU cells, MLPs, 1D convolutions, masked attention.
 
-pub mod activation;
 pub mod attention;
 pub mod conv;
 pub mod fused;
