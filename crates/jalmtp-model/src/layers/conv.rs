@@ -106,7 +106,6 @@ mod tests {
 
     #[test]
     fn displacements() {
-        let _rng = crate::rng_lock();
         let dev = Device::flex();
         let p = Tensor::<3>::from_data([[[0.0f32, 0.0], [1.0, 2.0], [3.0, 2.0]]], &dev);
         let v = with_displacements(p).try_into_vec_as::<f32>().unwrap();

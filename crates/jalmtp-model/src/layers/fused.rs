@@ -57,7 +57,7 @@ pub fn tanh(x: f32) -> f32 {
 }
 
 /// The values of a tensor that autodiff does not track, row-major `f32`.
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 pub struct Values {
     data: TensorData,
     device: Device,
@@ -311,7 +311,6 @@ mod tests {
 
     #[test]
     fn exp_matches_f64_within_a_few_ulps() {
-        let _rng = crate::rng_lock();
         for x in grid() {
             let want = (x as f64).clamp(-86.5, 88.0).exp();
             let got = exp(x) as f64;
@@ -324,7 +323,6 @@ mod tests {
 
     #[test]
     fn sigmoid_and_tanh_match_f64() {
-        let _rng = crate::rng_lock();
         for x in grid() {
             let xd = x as f64;
             let s = 1.0 / (1.0 + (-xd).exp());
@@ -360,7 +358,6 @@ mod tests {
 
     #[test]
     fn tracked_or_misshaped_inputs_are_refused() {
-        let _rng = crate::rng_lock();
         let dev = Device::flex().autodiff();
         let gi = Tensor::<2>::ones([2, 6], &dev).require_grad();
         let h = Tensor::<2>::ones([2, 2], &dev);

@@ -127,11 +127,11 @@ pub struct LaneTables {
 #[derive(Debug, Clone)]
 struct RawTables {
     /// `[B * N * H, 4]`: position and unit direction of every node.
-    geo: Vec<f32>,
+    geo: fused::Values,
     /// `[B * N * H, d]`: the lane half of `E`'s first layer.
-    e_lane: Vec<f32>,
+    e_lane: fused::Values,
     /// `R` MLP first layer `[3, d]` and bias `[d]` (with `R`).
-    rel: Option<(Vec<f32>, Option<Vec<f32>>)>,
+    rel: Option<(fused::Values, Option<fused::Values>)>,
 }
 
 /// Rows of one pass: lane positions per row and the row's offset in the flattened node table.
@@ -419,11 +419,7 @@ impl RlaDecoder {
         e_lane: Option<&Tensor<2>>,
         f: &Folded,
     ) -> Option<RawTables> {
-        let read = |t: &Tensor<2>| {
-            fused::Values::of(t.clone())
-                .ok()
-                .map(|v| v.as_slice().to_vec())
-        };
+        let read = |t: &Tensor<2>| fused::Values::of(t.clone()).ok();
         let rel = match &f.rel {
             Some((w1, b1, _)) => Some((
                 read(w1)?,
@@ -514,6 +510,7 @@ impl RlaDecoder {
         b_t: &Tensor<2>,
     ) -> Option<Tensor<2>> {
         let raw = t.raw.as_ref()?;
+        let (geo, e_lane) = (raw.geo.as_slice(), raw.e_lane.as_slice());
         let f = &t.folded;
         let [r, d] = h_top.dims();
         let (w, hn) = (self.window, t.h);
@@ -536,7 +533,7 @@ impl RlaDecoder {
             let nearest = |px: f32, py: f32| {
                 let (mut best, mut at) = (f32::INFINITY, 0usize);
                 for j in 0..hn {
-                    let g = &raw.geo[(first + j) * 4..(first + j) * 4 + 2];
+                    let g = &geo[(first + j) * 4..(first + j) * 4 + 2];
                     let (dx, dy) = (g[0] - px, g[1] - py);
                     let d2 = dx * dx + dy * dy;
                     if d2 < best {
@@ -560,12 +557,12 @@ impl RlaDecoder {
         let mut pre = vec![0.0f32; r * w * d];
         for (slot, p) in pre.chunks_exact_mut(d).enumerate() {
             let g = node[slot];
-            p.copy_from_slice(&raw.e_lane[g * d..(g + 1) * d]);
+            p.copy_from_slice(&e_lane[g * d..(g + 1) * d]);
         }
         if let (Some((w1, b1)), Some((_, _, w2))) = (&raw.rel, &f.rel) {
             let mut hidden = vec![0.0f32; r * w * d];
-            let b1 = b1.as_deref();
-            fused::relation_hidden(&raw.geo, &node, a, dsp, w1, b1, w, &mut hidden);
+            let (w1, b1) = (w1.as_slice(), b1.as_ref().map(fused::Values::as_slice));
+            fused::relation_hidden(geo, &node, a, dsp, w1, b1, w, &mut hidden);
             let g = fused::tensor(hidden, [r * w, d], &dev).matmul(w2.clone());
             let g_v = read(g)?;
             for (p, x) in pre.iter_mut().zip(g_v.as_slice()) {

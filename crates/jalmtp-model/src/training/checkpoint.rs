@@ -324,7 +324,6 @@ mod tests {
 
     #[test]
     fn atomic_write_replaces_content_and_leaves_no_temp() {
-        let _rng = crate::rng_lock();
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("f.json");
         write_atomic(&p, b"one").unwrap();
@@ -415,7 +414,6 @@ mod tests {
 
     #[test]
     fn resolve_falls_back_to_interrupted_swap() {
-        let _rng = crate::rng_lock();
         let dir = tempfile::tempdir().unwrap();
         let ck = dir.path().join("last");
         assert!(Checkpoint::new(&ck).resolve().is_none());
