@@ -38,7 +38,7 @@ pub type MapReader = fn(&Path) -> Result<VectorMap>;
 /// An indexed dataset; scenarios are loaded lazily so memory does not grow with its size.
 #[derive(Clone)]
 pub struct Dataset {
-    /// Entries sorted by id.
+    /// Entries sorted by id (by dataset, then id, after [`Dataset::concat`]).
     pub entries: Vec<DatasetEntry>,
     /// AV1 city map, read once by [`Dataset::open_av1`] and shared by every scenario.
     av1_map: Option<Arc<VectorMap>>,
@@ -153,6 +153,46 @@ impl Dataset {
             av1_map,
             map_reader: av2_map::read_log_map,
         })
+    }
+
+    /// The union of several datasets, entries in the order given (one dataset is returned as
+    /// it is). Errors on an empty list, on an id present in two of them (the same folder given
+    /// twice, say) and on Argoverse 1 datasets, whose shared city map is per dataset.
+    pub fn concat(sets: Vec<Dataset>) -> Result<Dataset> {
+        if sets.len() == 1 {
+            return sets
+                .into_iter()
+                .next()
+                .ok_or_else(|| DataError::invalid("dataset", "no dataset to combine"));
+        }
+        let mut it = sets.into_iter();
+        let Some(mut first) = it.next() else {
+            return Err(DataError::invalid("dataset", "no dataset to combine"));
+        };
+        let mut seen: std::collections::HashSet<String> =
+            first.entries.iter().map(|e| e.id.clone()).collect();
+        for d in it {
+            if first.av1_map.is_some() || d.av1_map.is_some() {
+                return Err(DataError::invalid(
+                    "dataset",
+                    "Argoverse 1 datasets cannot be combined (each has its own city map)",
+                ));
+            }
+            for e in d.entries {
+                if !seen.insert(e.id.clone()) {
+                    return Err(DataError::invalid(
+                        "dataset",
+                        format!(
+                            "scenario id {} is in two of the datasets combined ({})",
+                            e.id,
+                            e.scenario_path.display()
+                        ),
+                    ));
+                }
+                first.entries.push(e);
+            }
+        }
+        Ok(first)
     }
 
     /// Replaces the AV2 log-map reader (for maps in another format, a cache, or tests).
@@ -291,6 +331,34 @@ fn av2_entry(parquet: &Path) -> Result<DatasetEntry> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn memory_entry(id: &str) -> DatasetEntry {
+        DatasetEntry {
+            id: id.into(),
+            scenario_path: PathBuf::from(format!("{id}.parquet")),
+            map_path: PathBuf::from("map.json"),
+            format: SourceFormat::Av2,
+        }
+    }
+
+    fn memory_set(ids: &[&str]) -> Dataset {
+        Dataset {
+            entries: ids.iter().map(|id| memory_entry(id)).collect(),
+            av1_map: None,
+            map_reader: av2_map::read_log_map,
+        }
+    }
+
+    #[test]
+    fn concat_keeps_every_entry_and_refuses_repeated_ids() {
+        let d = Dataset::concat(vec![memory_set(&["a", "b"]), memory_set(&["c"])]).unwrap();
+        let ids: Vec<&str> = d.entries.iter().map(|e| e.id.as_str()).collect();
+        assert_eq!(ids, ["a", "b", "c"]);
+        let err = Dataset::concat(vec![memory_set(&["a"]), memory_set(&["a"])]).unwrap_err();
+        assert!(err.to_string().contains("scenario id a"), "{err}");
+        assert!(Dataset::concat(vec![]).is_err());
+        assert_eq!(Dataset::concat(vec![memory_set(&["x"])]).unwrap().len(), 1);
+    }
 
     #[test]
     fn ids_sort_numerically_after_non_numeric() {

@@ -62,58 +62,7 @@ fn ops(dev: &Device) {
 }
 
 fn inputs(cfg: &JalMtpConfig, b: usize, dev: &Device) -> Inputs {
-    let (tp, tf, m, n, h) = (
-        cfg.obs_len,
-        cfg.fut_len,
-        cfg.max_agents,
-        cfg.max_lanes,
-        cfg.lane_nodes,
-    );
-    let nrm = |s: f64| Distribution::Normal(0.0, s);
-    let t = Tensor::<1, Int>::arange(0..tp as i64, dev)
-        .float()
-        .sub_scalar(tp as f32 - 1.0);
-    let history = Tensor::cat(
-        vec![
-            t.clone().reshape([1, tp, 1]),
-            t.zeros_like().reshape([1, tp, 1]),
-        ],
-        2,
-    )
-    .expand([b, tp, 2]);
-    let s = Tensor::<1, Int>::arange(0..h as i64, dev)
-        .float()
-        .mul_scalar(2.0)
-        .sub_scalar(10.0);
-    let lanes = Tensor::cat(
-        vec![
-            s.clone().reshape([1, 1, h, 1]),
-            s.zeros_like().reshape([1, 1, h, 1]),
-        ],
-        3,
-    )
-    .expand([b, n, h, 2])
-        + Tensor::random([b, n, 1, 2], nrm(3.0), dev);
-    let ft = Tensor::<1, Int>::arange(1..tf as i64 + 1, dev).float();
-    Inputs {
-        history,
-        history_mask: Tensor::ones([b, tp], dev),
-        future: Tensor::cat(
-            vec![
-                ft.clone().reshape([1, tf, 1]),
-                ft.zeros_like().reshape([1, tf, 1]),
-            ],
-            2,
-        )
-        .expand([b, tf, 2]),
-        future_mask: Tensor::ones([b, tf], dev),
-        agents: Tensor::random([b, m, tp, 2], nrm(10.0), dev),
-        agents_mask: Tensor::ones([b, m, tp], dev),
-        lanes,
-        lanes_mask: Tensor::ones([b, n], dev),
-        relation_mask: Tensor::random([b, n, h, m], Distribution::Bernoulli(0.3), dev),
-        relation_offset: Tensor::random([b, n, h, m, 2], nrm(3.0), dev),
-    }
+    jalmtp_model::bench::synthetic_inputs(cfg, b, dev)
 }
 
 fn time<F: FnMut()>(label: &str, reps: usize, mut f: F) -> f64 {

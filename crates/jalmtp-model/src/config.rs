@@ -4,6 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{ModelError, Result};
+use crate::selection::Selection;
 
 /// How the decoder looks at its lane (paper Table II).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -79,6 +80,25 @@ pub struct JalMtpConfig {
     pub learning_rate: f64,
     /// Gradient clipping norm (per parameter tensor, burn's `GradientClipping::Norm`).
     pub grad_clip: f32,
+    /// Add the mode embedding to the decoder's input at every step, not only to its initial
+    /// state (MODEL.md: only the state; a config without this field means `false`).
+    #[serde(default)]
+    pub mode_input: bool,
+    /// Temperature of the trajectory labels `softmax(-D2 / tau)`, metres (MODEL.md: 1; a
+    /// config without this field means 1).
+    #[serde(default = "one")]
+    pub traj_label_temperature: f32,
+    /// Detach the trajectories fed to the trajectory selector, so that its loss does not move
+    /// them (the speed peer detaches; a config without this field means `false`).
+    #[serde(default)]
+    pub traj_selector_detach: bool,
+    /// How the final forecasts are chosen among the `N x K` candidates
+    /// ([`crate::selection`]; the paper's plain top-k is [`Selection::TopK`]).
+    pub selection: Selection,
+    /// Temperature of the final probabilities (`score^(1/T)`, renormalised over the kept):
+    /// 1 leaves the scores as they are; `jalmtp train` fits it on the validation set at the end
+    /// of a run and stores it here.
+    pub score_temperature: f32,
 }
 
 impl Default for JalMtpConfig {
@@ -102,8 +122,17 @@ impl Default for JalMtpConfig {
             lambda_wp: 1.0,
             learning_rate: 1e-3,
             grad_clip: 5.0,
+            mode_input: false,
+            traj_label_temperature: 1.0,
+            traj_selector_detach: false,
+            selection: Selection::default_rule(),
+            score_temperature: 1.0,
         }
     }
+}
+
+fn one() -> f32 {
+    1.0
 }
 
 impl JalMtpConfig {
@@ -154,7 +183,55 @@ impl JalMtpConfig {
         if !(self.grad_clip.is_finite() && self.grad_clip > 0.0) {
             return Err(ModelError::Config("grad_clip must be > 0".into()));
         }
+        if !(self.score_temperature.is_finite() && self.score_temperature > 0.0) {
+            return Err(ModelError::Config(format!(
+                "score_temperature must be finite and > 0 (got {})",
+                self.score_temperature
+            )));
+        }
+        self.selection.validate().map_err(ModelError::Config)?;
+        if !(self.traj_label_temperature.is_finite() && self.traj_label_temperature > 0.0) {
+            return Err(ModelError::Config(format!(
+                "traj_label_temperature must be finite and > 0 (got {})",
+                self.traj_label_temperature
+            )));
+        }
         Ok(())
+    }
+
+    /// The fields that shape the weights (sizes, variants, switches that add or remove
+    /// modules) in which `other` differs from `self`, as `name: self vs other`: weights of one
+    /// load into a network of the other exactly when this is empty.
+    pub fn weight_shape_differences(&self, other: &JalMtpConfig) -> Vec<String> {
+        let mut out = Vec::new();
+        let mut cmp = |name: &str, a: String, b: String| {
+            if a != b {
+                out.push(format!("{name}: {a} vs {b}"));
+            }
+        };
+        cmp("hidden", self.hidden.to_string(), other.hidden.to_string());
+        cmp(
+            "fut_len",
+            self.fut_len.to_string(),
+            other.fut_len.to_string(),
+        );
+        cmp("modes", self.modes.to_string(), other.modes.to_string());
+        cmp(
+            "lane_attention",
+            format!("{:?}", self.lane_attention),
+            format!("{:?}", other.lane_attention),
+        );
+        cmp(
+            "social",
+            format!("{:?}", self.social),
+            format!("{:?}", other.social),
+        );
+        cmp(
+            "selectors",
+            self.selectors.to_string(),
+            other.selectors.to_string(),
+        );
+        out
     }
 
     /// Nodes in the attention window: `window_max`, or all `H` for [`LaneAttention::Overall`].

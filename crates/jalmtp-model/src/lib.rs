@@ -17,6 +17,7 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod bench;
 pub mod checkpoint;
 pub mod config;
 pub mod error;
@@ -25,6 +26,7 @@ pub mod loss;
 pub mod modules;
 mod parallel;
 pub mod predictor;
+pub mod selection;
 pub mod train;
 pub mod training;
 
@@ -33,6 +35,7 @@ pub use config::{JalMtpConfig, LaneAttention, Social};
 pub use error::{ModelError, Result};
 pub use loss::{LossOutput, loss};
 pub use predictor::{Inputs, JalMtp, Output, TopK};
+pub use selection::Selection;
 pub use train::{StepLoss, Trainer};
 
 /// Number of trainable scalars of `model`.

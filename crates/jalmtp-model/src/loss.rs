@@ -70,6 +70,11 @@ fn pick<const D: usize>(t: Tensor<D>, best: &Tensor<2, Int>) -> Tensor<D> {
     out.reshape(shape)
 }
 
+/// [`pick`], or `t` itself when only the best lane was decoded (its lane axis has size 1).
+fn pick_decoded<const D: usize>(t: Tensor<D>, best: &Tensor<2, Int>, decoded: bool) -> Tensor<D> {
+    if decoded { t } else { pick(t, best) }
+}
+
 /// The loss of `out` against the ground truth in `x`. Errors when no scenario of the batch
 /// has a valid future step.
 pub fn loss(out: &Output, x: &Inputs, cfg: &JalMtpConfig) -> Result<LossOutput> {
@@ -115,6 +120,9 @@ pub fn loss_part(
 
     let d1 = lane_distance(x);
     let best = d1.clone().argmin(1);
+    // The best lane's rows: picked from all lanes, or the only lane decoded (`forward_train`
+    // decodes exactly `argmin D1`, the same lane).
+    let decoded_best = out.decoded_lane.is_some();
     let fm = x.future_mask.clone().reshape([b, 1, tf]);
     let fm_den = x
         .future_mask
@@ -124,7 +132,7 @@ pub fn loss_part(
         .reshape([b, 1]);
 
     // Regression on the best lane.
-    let pred = pick(out.trajectories.clone(), &best).reshape([b, k, tf, 2]);
+    let pred = pick_decoded(out.trajectories.clone(), &best, decoded_best).reshape([b, k, tf, 2]);
     let diff = pred - x.future.clone().reshape([b, 1, tf, 2]);
     let l1 = diff.clone().abs().sum_dim(3).reshape([b, k, tf]);
     let ade_l1 = (l1 * fm.clone()).sum_dim(2).reshape([b, k]) / fm_den.clone();
@@ -139,8 +147,8 @@ pub fn loss_part(
             .neg();
         let l2 = diff.detach().square().sum_dim(3).sqrt().reshape([b, k, tf]);
         let d2 = (l2 * fm).sum_dim(2).reshape([b, k]) / fm_den;
-        let y_traj = softmax(d2.neg(), 1);
-        let logits = pick(out.traj_logits.clone(), &best).reshape([b, k]);
+        let y_traj = softmax(d2.div_scalar(cfg.traj_label_temperature).neg(), 1);
+        let logits = pick_decoded(out.traj_logits.clone(), &best, decoded_best).reshape([b, k]);
         let traj_cls = (y_traj * log_softmax(logits, 1))
             .sum_dim(1)
             .reshape([b])
@@ -173,7 +181,7 @@ pub fn loss_part(
     // Decoder step j (input a at timeline index tp - 1 + j) -> target index tp - 1 + j + la.
     let n_d = tf.min((tf + 1).saturating_sub(la));
     if n_d > 0 {
-        let wp = pick(out.waypoints.clone(), &best).reshape([b, k, tf, 2]);
+        let wp = pick_decoded(out.waypoints.clone(), &best, decoded_best).reshape([b, k, tf, 2]);
         let wp = wp.narrow(2, 0, n_d);
         let target = c.narrow(1, tp - 1 + la, n_d).reshape([b, 1, n_d, 2]);
         let m = cm.narrow(1, tp - 1 + la, n_d).reshape([b, 1, n_d]);

@@ -41,6 +41,49 @@ pub(crate) fn in_parts<T: Send>(
     })
 }
 
+/// How many threads may run `parts` parts side by side: one per rayon thread, at most
+/// `parts`, and 1 inside the rayon pool.
+pub(crate) fn threads_for(parts: usize) -> usize {
+    if rayon::current_thread_index().is_some() {
+        return 1;
+    }
+    rayon::current_num_threads().clamp(1, parts.max(1))
+}
+
+/// `f` over `parts` consecutive ranges of `0..n`, run on `threads` threads (thread `j` takes
+/// parts `j, j + threads, ...`), results in part order. The ranges depend on `parts` only, so
+/// the results do not depend on the number of threads.
+pub(crate) fn in_parts_on<T: Send>(
+    n: usize,
+    parts: usize,
+    threads: usize,
+    f: impl Fn(Range<usize>) -> T + Sync,
+) -> Vec<T> {
+    let parts = parts.clamp(1, n.max(1));
+    let threads = threads.clamp(1, parts);
+    let range = |p: usize| p * n / parts..(p + 1) * n / parts;
+    if threads == 1 {
+        return (0..parts).map(|p| f(range(p))).collect();
+    }
+    let run = |j: usize| -> Vec<(usize, T)> {
+        (j..parts)
+            .step_by(threads)
+            .map(|p| (p, f(range(p))))
+            .collect()
+    };
+    let mut all: Vec<(usize, T)> = std::thread::scope(|sc| {
+        let run = &run;
+        let handles: Vec<_> = (1..threads).map(|j| sc.spawn(move || run(j))).collect();
+        let mut out = run(0);
+        for h in handles {
+            out.extend(h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)));
+        }
+        out
+    });
+    all.sort_by_key(|(p, _)| *p);
+    all.into_iter().map(|(_, t)| t).collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -52,6 +95,19 @@ mod tests {
             assert_eq!(got.len(), parts.min(n));
             assert!(got.iter().all(|r| !r.is_empty()), "{n}/{parts}: {got:?}");
             assert_eq!(got.concat(), (0..n).collect::<Vec<_>>(), "{n}/{parts}");
+        }
+    }
+
+    #[test]
+    fn parts_do_not_depend_on_the_thread_count() {
+        for (n, parts) in [(32, 4), (7, 3), (5, 8), (1, 2)] {
+            let want = in_parts_on(n, parts, 1, |r| r.collect::<Vec<_>>());
+            assert_eq!(want.concat(), (0..n).collect::<Vec<_>>());
+            assert_eq!(want.len(), parts.min(n));
+            for threads in [2, 3, 16] {
+                let got = in_parts_on(n, parts, threads, |r| r.collect::<Vec<_>>());
+                assert_eq!(got, want, "{n}/{parts} on {threads} threads");
+            }
         }
     }
 

@@ -11,6 +11,7 @@ use crate::modules::{
     LaneEncoder, LaneSelector, MotionEncoder, RlaDecoder, S2l, SocialEncoder, SocialGat,
     TrajectorySelector,
 };
+use crate::selection::{self, Candidates, Selection};
 
 /// Model inputs as tensors (agent-centric frame), shapes from the config.
 #[derive(Debug, Clone)]
@@ -131,6 +132,10 @@ pub struct Output {
     pub lane_logits: Tensor<2>,
     /// Trajectory logits `[B, N, K]` (zeros with selectors off).
     pub traj_logits: Tensor<3>,
+    /// `Some(lane [B])` when only that lane of each scenario was decoded
+    /// ([`JalMtp::forward_train`]): `trajectories`, `waypoints` and `traj_logits` then have a
+    /// lane axis of size 1 holding that lane; `None` when every lane was decoded.
+    pub decoded_lane: Option<Tensor<1, Int>>,
 }
 
 /// The final `K` predictions.
@@ -194,6 +199,14 @@ impl JalMtp {
         &self.config
     }
 
+    /// The same weights with another selection rule and score temperature for
+    /// [`Self::top_k`] (checked by the caller: [`Selection::validate`], temperature > 0).
+    pub fn with_selection(mut self, rule: Selection, temperature: f32) -> Self {
+        self.config.selection = rule;
+        self.config.score_temperature = temperature;
+        self
+    }
+
     /// Instance-level lane features `[B, N, H, d]` (lane encoder, then S2L when enabled).
     pub fn lane_features(&self, x: &Inputs) -> Tensor<4> {
         let lanes = self.lane_encoder.forward(x.lanes.clone());
@@ -225,10 +238,10 @@ impl JalMtp {
             crate::parallel::parts(b, 1)
         };
         if parts == 1 {
-            return self.forward_part(x, None);
+            return self.forward_part(x, None, None);
         }
         let outs = crate::parallel::in_parts(b, parts, |r| {
-            self.forward_part(&x.scenarios(r.start, r.len()), Some(1))
+            self.forward_part(&x.scenarios(r.start, r.len()), Some(1), None)
         });
         let cat5 = |f: fn(&Output) -> Tensor<5>| Tensor::cat(outs.iter().map(f).collect(), 0);
         Output {
@@ -240,12 +253,30 @@ impl JalMtp {
             ),
             lane_logits: Tensor::cat(outs.iter().map(|o| o.lane_logits.clone()).collect(), 0),
             traj_logits: Tensor::cat(outs.iter().map(|o| o.traj_logits.clone()).collect(), 0),
+            decoded_lane: None,
         }
     }
 
+    /// The training forward pass: like [`Self::forward`], but the decoder runs only on the
+    /// lane closest to the ground truth (`argmin D1`, [`crate::loss::lane_distance`]), the
+    /// only lane whose trajectories, waypoints and trajectory logits the loss reads (MODEL.md:
+    /// `L_reg` is decoded only on that lane). The lane selector still scores every lane. The
+    /// loss and its gradients equal those of the all-lane pass; the decoder, ~81% of a
+    /// forward's work, does `K` rows per scenario instead of `N x K`.
+    pub fn forward_train(&self, x: &Inputs) -> Output {
+        let best = crate::loss::lane_distance(x).argmin(1);
+        let b = best.dims()[0];
+        self.forward_part(x, None, Some(best.reshape([b])))
+    }
+
     /// The forward pass on one part of a batch; `blocks` fixes the decoder's row blocks
-    /// (`None`: its own choice).
-    fn forward_part(&self, x: &Inputs, blocks: Option<usize>) -> Output {
+    /// (`None`: its own choice); `lane [B]` decodes only that lane of each scenario.
+    fn forward_part(
+        &self,
+        x: &Inputs,
+        blocks: Option<usize>,
+        lane: Option<Tensor<1, Int>>,
+    ) -> Output {
         let cfg = &self.config;
         let [b, n] = x.lanes_mask.dims();
         let k = cfg.modes;
@@ -275,6 +306,14 @@ impl JalMtp {
         let top = state.h.len() - 1;
         let h_enc = state.h[top].clone().reshape([b, n, d]);
         let encoder_waypoints = state.waypoints.clone();
+        let (tables, state) = match &lane {
+            Some(l) => {
+                let state = self.rla.select_state(&tables, state, l.clone());
+                (self.rla.select_lane(&tables, l.clone()), state)
+            }
+            None => (tables, state),
+        };
+        let n_dec = if lane.is_some() { 1 } else { n };
         let dec = match blocks {
             Some(n) => self
                 .rla
@@ -290,8 +329,11 @@ impl JalMtp {
         }
         .mask_fill(invalid, MASKED_LOGIT);
         let traj_logits = match &self.traj_selector {
+            Some(s) if cfg.traj_selector_detach => {
+                s.forward(dec.final_hidden, dec.trajectories.clone().detach())
+            }
             Some(s) => s.forward(dec.final_hidden, dec.trajectories.clone()),
-            None => Tensor::zeros([b, n, k], &x.lanes.device()),
+            None => Tensor::zeros([b, n_dec, k], &x.lanes.device()),
         };
         Output {
             trajectories: dec.trajectories,
@@ -299,25 +341,77 @@ impl JalMtp {
             encoder_waypoints,
             lane_logits,
             traj_logits,
+            decoded_lane: lane,
         }
     }
 
-    /// Final score = P(lane) x P(mode | lane) over the `N x K` candidates; keeps the best `k`
-    /// and renormalises them to probabilities (tie order follows the backend's sort).
+    /// The final `k` forecasts with the config's selection rule and score temperature
+    /// ([`Self::select`]).
     pub fn top_k(&self, out: &Output, k: usize) -> Result<TopK> {
+        let cfg = &self.config;
+        self.select(out, k, cfg.selection, cfg.score_temperature)
+    }
+
+    /// Final score = P(lane) x P(mode | lane) over the `N x K` candidates; keeps `k` of them by
+    /// `rule` ([`crate::selection`]) and turns their scores into probabilities with
+    /// `temperature`, most probable first (ties keep the candidate order). Needs every lane
+    /// decoded (an [`Self::forward`] output).
+    pub fn select(
+        &self,
+        out: &Output,
+        k: usize,
+        rule: Selection,
+        temperature: f32,
+    ) -> Result<TopK> {
         let [b, n, m, t, _] = out.trajectories.dims();
+        if out.decoded_lane.is_some() {
+            return Err(ModelError::Config(
+                "top-k needs every lane decoded (forward, not forward_train)".into(),
+            ));
+        }
         if k == 0 || k > n * m {
             return Err(ModelError::Config(format!(
                 "top-k needs 1 <= k <= N x K = {} (got {k})",
                 n * m
             )));
         }
-        let p_lane = softmax(out.lane_logits.clone(), 1).reshape([b, n, 1]);
+        let dev = out.trajectories.device();
+        let p_lane = softmax(out.lane_logits.clone(), 1);
         let p_mode = softmax(out.traj_logits.clone(), 2);
-        let score = (p_lane * p_mode).reshape([b, n * m]);
-        let (top, idx) = score.topk_with_indices(k, 1);
-        let sum = top.clone().sum_dim(1).clamp_min(1e-12);
-        let probabilities = top / sum;
+        let score = (p_lane.clone().reshape([b, n, 1]) * p_mode).reshape([b, n * m]);
+        let ends = out
+            .trajectories
+            .clone()
+            .narrow(3, t - 1, 1)
+            .reshape([b, n * m * 2]);
+        let read = |x: Tensor<2>, what: &str| {
+            x.into_data()
+                .try_to_vec::<f32>()
+                .map_err(|e| ModelError::Config(format!("reading {what}: {e:?}")))
+        };
+        let (lanes_v, scores_v, ends_v) = (
+            read(p_lane, "lane probabilities")?,
+            read(score, "scores")?,
+            read(ends, "endpoints")?,
+        );
+        let mut idx = Vec::with_capacity(b * k);
+        let mut probs = Vec::with_capacity(b * k);
+        for i in 0..b {
+            let c = Candidates {
+                lanes: n,
+                modes: m,
+                lane_probs: &lanes_v[i * n..(i + 1) * n],
+                scores: &scores_v[i * n * m..(i + 1) * n * m],
+                endpoints: &ends_v[i * n * m * 2..(i + 1) * n * m * 2],
+            };
+            let mut kept = c.select(rule, k);
+            kept.sort_by(|&x, &y| c.scores[y].total_cmp(&c.scores[x]).then(x.cmp(&y)));
+            let s: Vec<f32> = kept.iter().map(|&j| c.scores[j]).collect();
+            probs.extend(selection::probabilities(&s, temperature));
+            idx.extend(kept.iter().map(|&j| j as i64));
+        }
+        let idx = Tensor::<2, Int>::from_data(TensorData::new(idx, [b, k]), &dev);
+        let probabilities = Tensor::<2>::from_data(TensorData::new(probs, [b, k]), &dev);
         let flat = out.trajectories.clone().reshape([b, n * m, t * 2]);
         let gather_idx = idx.clone().reshape([b, k, 1]).expand([b, k, t * 2]);
         let trajectories = flat.gather(1, gather_idx).reshape([b, k, t, 2]);

@@ -66,21 +66,29 @@ impl Trainer {
     }
 }
 
-/// Loss values and gradients of `model` (on an autodiff device) on the batch `x`.
-///
-/// The batch is split into parts of consecutive scenarios, one per rayon thread (none inside
-/// the rayon pool; `parallel::parts`), each run forward and backward on its own scoped thread with its own copy of the parameters (`Module::fork`: new autodiff
-/// leaves, same parameter ids), so that the parts build separate autodiff graphs that do not
-/// share a lock. Each part's loss is averaged over the whole batch's scenarios with ground
-/// truth ([`loss_part`]), so the parts' gradients add up to the whole batch's (up to float
-/// rounding); they are summed in part order, so a run is reproducible for a given thread count.
-/// Burn-flex's ops are too small to use two cores inside one graph: this is what does.
-/// When the loss is not finite the gradients are empty (the caller must not step).
+/// How many parts a training batch is split into by default ([`gradients`]): a property of
+/// the run, not of the machine, so that a run gives the same weights on any number of threads.
+pub const DEFAULT_PARTS: usize = 2;
+
+/// Loss values and gradients of `model` (on an autodiff device) on the batch `x`, split into
+/// [`DEFAULT_PARTS`] parts (see [`gradients_in_parts`]).
 pub fn gradients(model: &JalMtp, x: &Inputs) -> Result<(StepLoss, GradientsParams)> {
-    gradients_in_parts(model, x, crate::parallel::parts(x.history.dims()[0], 1))
+    gradients_in_parts(model, x, DEFAULT_PARTS)
 }
 
-/// [`gradients`] with an explicit number of parts (tests compare 1 with several).
+/// Loss values and gradients of `model` on `x`, with the batch split into `parts` parts of
+/// consecutive scenarios.
+///
+/// Each part runs forward ([`JalMtp::forward_train`]: only the lane closest to the ground
+/// truth is decoded) and backward with its own copy of the parameters (`Module::fork`: new
+/// autodiff leaves, same parameter ids), so that the parts build separate autodiff graphs that
+/// do not share a lock, and the parts run side by side on up to one thread per rayon thread
+/// (none inside the rayon pool; `parallel::in_parts_on`). Each part's loss is averaged over the
+/// whole batch's scenarios with ground truth ([`loss_part`]), so the parts' gradients add up to
+/// the whole batch's (up to float rounding); they are summed in part order. The parts depend on
+/// `parts` only, never on the thread count, so a run gives the same weights on 1, 2 or 16
+/// threads. Burn-flex's ops are too small to use two cores inside one graph: this is what does.
+/// When the loss is not finite the gradients are empty (the caller must not step).
 pub fn gradients_in_parts(
     model: &JalMtp,
     x: &Inputs,
@@ -90,8 +98,12 @@ pub fn gradients_in_parts(
     let parts = parts.clamp(1, b.max(1));
     let count = scenarios_with_ground_truth(x)?;
     let cfg = model.config();
-    let mut results =
-        crate::parallel::in_parts(b, parts, |r| -> Result<(StepLoss, GradientsParams)> {
+    let threads = crate::parallel::threads_for(parts);
+    let mut results = crate::parallel::in_parts_on(
+        b,
+        parts,
+        threads,
+        |r| -> Result<(StepLoss, GradientsParams)> {
             let (m, xp) = if parts == 1 {
                 (model.clone(), x.clone())
             } else {
@@ -102,7 +114,7 @@ pub fn gradients_in_parts(
                 };
                 (m, x.scenarios(r.start, r.len()))
             };
-            let out = m.forward(&xp);
+            let out = m.forward_train(&xp);
             let l = loss_part(&out, &xp, cfg, count)?;
             let values = StepLoss {
                 total: scalar(l.total.clone())?,
@@ -115,7 +127,8 @@ pub fn gradients_in_parts(
                 return Ok((values, GradientsParams::new()));
             }
             Ok((values, GradientsParams::from_grads(l.total.backward(), &m)))
-        });
+        },
+    );
     // One part: its gradients as they are (no accumulation), as before the split existed.
     if parts == 1
         && let Some(single) = results.pop()

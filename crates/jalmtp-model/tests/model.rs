@@ -103,6 +103,7 @@ fn loss_hand_computed() {
         encoder_waypoints: Tensor::zeros([1, 2, 1, 2], &dev),
         lane_logits: Tensor::zeros([1, 2], &dev),
         traj_logits: Tensor::zeros([1, 2, 2], &dev),
+        decoded_lane: None,
     };
     let l = loss(&out, &x, &cfg).unwrap();
     let get = |v: &Tensor<1>| v.clone().into_scalar::<f32>();
@@ -299,13 +300,64 @@ fn training_reduces_loss_on_fixed_batch() {
     assert!(last.waypoint < first.waypoint, "waypoint branch trains");
 }
 
+/// The worst gradient difference of each parameter, relative to `rel` of the tensor's largest
+/// entry with an absolute floor of 1e-6 (the lane selector's output bias has a true gradient
+/// of exactly 0, a constant added to every lane's logit, so both sides are rounding noise
+/// there): `err <= 1` passes. Panics when one side has a gradient the other lacks.
+fn grad_errors(
+    model: &JalMtp,
+    g1: &burn::optim::GradientsParams,
+    g2: &burn::optim::GradientsParams,
+    rel: f32,
+) -> Vec<(String, f32)> {
+    use burn::module::ParamId;
+    use burn::store::ModuleSnapshot;
+    let mut out = Vec::new();
+    for s in model.collect(None, None, false) {
+        let id = ParamId::from(s.param_id.unwrap());
+        let diff = |a: Option<Vec<f32>>, b: Option<Vec<f32>>| match (a, b) {
+            (Some(a), Some(b)) => {
+                assert_eq!(a.len(), b.len(), "{}", s.name);
+                let scale = a.iter().fold(0.0f32, |m, x| m.max(x.abs()));
+                let worst = a
+                    .iter()
+                    .zip(&b)
+                    .fold(0.0f32, |m, (x, y)| m.max((x - y).abs()));
+                worst / (rel * scale + 1e-6)
+            }
+            (None, None) => 0.0,
+            (a, b) => panic!(
+                "{}: gradient in one only ({} / {})",
+                s.name,
+                a.is_some(),
+                b.is_some()
+            ),
+        };
+        let err = match s.shape.len() {
+            1 => diff(
+                g1.get::<1>(id).map(|t| t.try_into_vec_as::<f32>().unwrap()),
+                g2.get::<1>(id).map(|t| t.try_into_vec_as::<f32>().unwrap()),
+            ),
+            2 => diff(
+                g1.get::<2>(id).map(|t| t.try_into_vec_as::<f32>().unwrap()),
+                g2.get::<2>(id).map(|t| t.try_into_vec_as::<f32>().unwrap()),
+            ),
+            3 => diff(
+                g1.get::<3>(id).map(|t| t.try_into_vec_as::<f32>().unwrap()),
+                g2.get::<3>(id).map(|t| t.try_into_vec_as::<f32>().unwrap()),
+            ),
+            r => panic!("rank {r}"),
+        };
+        out.push((s.name.clone(), err));
+    }
+    out
+}
+
 /// The batch split across threads gives the whole batch's loss and gradients: the same step,
 /// two graphs. Also with a scenario without ground truth (its part still averages over the
 /// whole batch's count).
 #[test]
 fn split_batch_gradients_match_the_whole_batch() {
-    use burn::module::ParamId;
-    use burn::store::ModuleSnapshot;
     use jalmtp_model::train::gradients_in_parts;
     let dev = Device::flex().autodiff();
     let (model, mut b) = rla_s2l_fixture(&dev);
@@ -327,52 +379,74 @@ fn split_batch_gradients_match_the_whole_batch() {
                 && close(whole.waypoint, split.waypoint),
             "{whole:?} vs {split:?}"
         );
-        let mut compared = 0;
-        for s in model.collect(None, None, false) {
-            let id = ParamId::from(s.param_id.unwrap());
-            let diff = |a: Option<Vec<f32>>, b: Option<Vec<f32>>| match (a, b) {
-                (Some(a), Some(b)) => {
-                    assert_eq!(a.len(), b.len(), "{}", s.name);
-                    // Relative to the tensor's largest entry, with an absolute floor: the lane
-                    // selector's output bias has a true gradient of exactly 0 (a constant added
-                    // to every lane's logit), so both sides are rounding noise there.
-                    let scale = a.iter().fold(0.0f32, |m, x| m.max(x.abs()));
-                    let worst = a
-                        .iter()
-                        .zip(&b)
-                        .fold(0.0f32, |m, (x, y)| m.max((x - y).abs()));
-                    worst / (1e-3 * scale + 1e-6)
-                }
-                (None, None) => 0.0,
-                (a, b) => panic!(
-                    "{}: gradient in one only ({} / {})",
-                    s.name,
-                    a.is_some(),
-                    b.is_some()
-                ),
-            };
-            let err = match s.shape.len() {
-                1 => diff(
-                    g1.get::<1>(id).map(|t| t.try_into_vec_as::<f32>().unwrap()),
-                    g2.get::<1>(id).map(|t| t.try_into_vec_as::<f32>().unwrap()),
-                ),
-                2 => diff(
-                    g1.get::<2>(id).map(|t| t.try_into_vec_as::<f32>().unwrap()),
-                    g2.get::<2>(id).map(|t| t.try_into_vec_as::<f32>().unwrap()),
-                ),
-                3 => diff(
-                    g1.get::<3>(id).map(|t| t.try_into_vec_as::<f32>().unwrap()),
-                    g2.get::<3>(id).map(|t| t.try_into_vec_as::<f32>().unwrap()),
-                ),
-                r => panic!("rank {r}"),
-            };
+        let errs = grad_errors(&model, &g1, &g2, 1e-3);
+        for (name, err) in &errs {
             assert!(
-                err <= 1.0,
-                "{} (no GT in part 2: {no_gt_second}): err/tol {err}",
-                s.name
+                *err <= 1.0,
+                "{name} (no GT in part 2: {no_gt_second}): err/tol {err}"
             );
-            compared += 1;
         }
-        assert!(compared > 20, "every parameter compared ({compared})");
+        assert!(errs.len() > 20, "every parameter compared ({})", errs.len());
+    }
+}
+
+/// Training decodes only the lane closest to the ground truth (`forward_train`); the loss and
+/// every gradient equal those of the pass that decodes all lanes and picks that lane (loss terms
+/// within 1e-5, gradients within 1e-4 of each tensor's largest entry), for every lane-attention
+/// and social variant, with and without selectors.
+#[test]
+fn best_lane_decoding_matches_all_lanes() {
+    let dev = Device::flex().autodiff();
+    let (_, b) = rla_s2l_fixture(&dev);
+    let base = rla_s2l_fixture(&dev).0.config().clone();
+    let variants = [
+        (LaneAttention::Rla, Social::S2l, true),
+        (LaneAttention::Rla, Social::S2l, false),
+        (LaneAttention::Overall, Social::Gat, true),
+        (LaneAttention::WindowNoR, Social::None, true),
+        (LaneAttention::Pooled, Social::S2l, true),
+        (LaneAttention::RecurrentVector, Social::S2l, true),
+        (LaneAttention::None, Social::None, true),
+    ];
+    for (att, social, selectors) in variants {
+        let cfg = JalMtpConfig {
+            lane_attention: att,
+            social,
+            selectors,
+            ..base.clone()
+        };
+        let model = JalMtp::new(&cfg, &dev).unwrap();
+        let x = Inputs::from_batch(&b, &cfg, &dev).unwrap();
+        let all = model.forward(&x);
+        let best = model.forward_train(&x);
+        let [bs, n, k, tf, _] = all.trajectories.dims();
+        assert!(n > 1, "the fixture has several lanes");
+        assert_eq!(best.trajectories.dims(), [bs, 1, k, tf, 2]);
+        let la = loss(&all, &x, &cfg).unwrap();
+        let lb = loss(&best, &x, &cfg).unwrap();
+        let v = |t: &Tensor<1>| t.clone().into_scalar::<f32>();
+        for (name, a, b) in [
+            ("total", &la.total, &lb.total),
+            ("reg", &la.reg, &lb.reg),
+            ("lane_cls", &la.lane_cls, &lb.lane_cls),
+            ("traj_cls", &la.traj_cls, &lb.traj_cls),
+            ("waypoint", &la.waypoint, &lb.waypoint),
+        ] {
+            let (a, b) = (v(a), v(b));
+            assert!(
+                (a - b).abs() <= 1e-5 * (1.0 + a.abs()),
+                "{att:?}/{social:?}/{selectors}: {name} {a} vs {b}"
+            );
+        }
+        let g1 = burn::optim::GradientsParams::from_grads(la.total.backward(), &model);
+        let g2 = burn::optim::GradientsParams::from_grads(lb.total.backward(), &model);
+        let errs = grad_errors(&model, &g1, &g2, 1e-4);
+        for (name, err) in &errs {
+            assert!(
+                *err <= 1.0,
+                "{att:?}/{social:?}/{selectors}: {name} err/tol {err}"
+            );
+        }
+        assert!(errs.len() > 10, "parameters compared ({})", errs.len());
     }
 }

@@ -149,7 +149,10 @@ fn run(name: &str) {
         &o["traj_logits"],
         atol,
     ));
-    let top = model.top_k(&out, cfg.modes).unwrap();
+    // The twin keeps the paper's plain top-k at temperature 1.
+    let top = model
+        .select(&out, cfg.modes, jalmtp_model::Selection::TopK, 1.0)
+        .unwrap();
     note(check(
         "top_k_probs",
         top.probabilities,

@@ -169,6 +169,7 @@ pub struct RlaDecoder {
     window: usize,
     lookahead: usize,
     modes: usize,
+    mode_input: bool,
 }
 
 /// How many blocks of rows the decoder runs side by side ([`parallel::parts`]): inference
@@ -235,6 +236,7 @@ impl RlaDecoder {
             window: cfg.window_len(),
             lookahead: cfg.waypoint_lookahead,
             modes: cfg.modes,
+            mode_input: cfg.mode_input,
         }
     }
 
@@ -372,6 +374,54 @@ impl RlaDecoder {
             b,
             n,
             h,
+        }
+    }
+
+    /// The tables of one lane per scenario, `lane [B]` (indices into `0..N`): the tables of a
+    /// pass that decodes only that lane (training: the lane closest to the ground truth, the
+    /// only one the loss reads). Selecting rows is exact: every row reads only its own lane.
+    pub fn select_lane(&self, t: &LaneTables, lane: Tensor<1, Int>) -> LaneTables {
+        let (b, n, h) = (t.b, t.n, t.h);
+        let dev = t.pos.device();
+        let rows = Tensor::<1, Int>::arange(0..b as i64, &dev).mul_scalar(n as i64) + lane;
+        let per_lane = |x: &Tensor<2>| {
+            let c = x.dims()[1];
+            x.clone()
+                .reshape([b * n, h * c])
+                .select(0, rows.clone())
+                .reshape([b * h, c])
+        };
+        let geo = per_lane(&t.geo);
+        let e_lane = t.e_lane.as_ref().map(per_lane);
+        let raw = self.raw_tables(&geo, e_lane.as_ref(), &t.folded);
+        LaneTables {
+            pos: t.pos.clone().select(0, rows.clone()),
+            geo,
+            e_lane,
+            folded: t.folded.clone(),
+            vector: t.vector.clone().map(|v| v.select(0, rows.clone())),
+            raw,
+            b,
+            n: 1,
+            h,
+        }
+    }
+
+    /// The encoder state of the rows of one lane per scenario, `lane [B]` (see
+    /// [`Self::select_lane`]); the encoder waypoints keep every lane.
+    pub fn select_state(
+        &self,
+        t: &LaneTables,
+        state: EncoderState,
+        lane: Tensor<1, Int>,
+    ) -> EncoderState {
+        let dev = lane.device();
+        let rows = Tensor::<1, Int>::arange(0..t.b as i64, &dev).mul_scalar(t.n as i64) + lane;
+        let pick = |v: Vec<Tensor<2>>| v.into_iter().map(|x| x.select(0, rows.clone())).collect();
+        EncoderState {
+            h: pick(state.h),
+            wp: pick(state.wp),
+            waypoints: state.waypoints,
         }
     }
 
@@ -783,7 +833,11 @@ impl RlaDecoder {
             .val()
             .unsqueeze_dim::<3>(0)
             .expand([b * n, k, d]);
-        h[top] = h[top].clone() + modes.reshape([r, d]);
+        let modes = modes.reshape([r, d]);
+        h[top] = h[top].clone() + modes.clone();
+        // With `mode_input`, every step's input embedding carries the mode too, so that the
+        // modes cannot forget which they are (the GRU contracts the initial difference).
+        let mode_input = self.mode_input.then_some(modes);
         let wp: Vec<Tensor<2>> = state.wp.into_iter().map(rep).collect();
         let last = |i: usize| {
             let x = history.clone().narrow(1, i, 1).reshape([b, 1, 2]);
@@ -808,6 +862,7 @@ impl RlaDecoder {
                 wp.iter().map(cut).collect(),
                 cut(&a),
                 cut(&disp),
+                mode_input.as_ref().map(cut),
                 fut_len,
             )
         });
@@ -840,6 +895,7 @@ impl RlaDecoder {
         wp: Vec<Tensor<2>>,
         a: Tensor<2>,
         disp: Tensor<2>,
+        mode_input: Option<Tensor<2>>,
         fut_len: usize,
     ) -> (Tensor<3>, Tensor<3>, Tensor<2>) {
         let (mut h, mut wp, mut a, mut disp) = (h, wp, a, disp);
@@ -850,6 +906,10 @@ impl RlaDecoder {
                 self.dec_embed
                     .forward(Tensor::cat(vec![a.clone(), disp.clone()], 1)),
             );
+            let emb = match &mode_input {
+                Some(m) => emb + m.clone(),
+                None => emb,
+            };
             let gi = self.input_gates(t, emb);
             let g3 = gi.dims()[1] / 2;
             let (wp2, b_t) = self.waypoint_step(wp, gi.clone().narrow(1, 0, g3), a.clone());

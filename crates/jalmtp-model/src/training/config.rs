@@ -41,6 +41,11 @@ pub struct TrainConfig {
     pub max_train_scenarios: Option<usize>,
     /// Load and featurise the next batch on a thread while the current one trains.
     pub prefetch: bool,
+    /// Parts each batch is split into, each with its own autodiff graph, run side by side on
+    /// up to one thread each (JAL-MTP: `train::gradients_in_parts`). A property of the run, not
+    /// of the machine: the same config gives the same weights on any number of threads. A batch
+    /// smaller than `parts` is split into one part per scenario.
+    pub parts: usize,
 }
 
 impl Default for TrainConfig {
@@ -62,6 +67,7 @@ impl Default for TrainConfig {
             max_val_scenarios: None,
             max_train_scenarios: None,
             prefetch: true,
+            parts: crate::train::DEFAULT_PARTS,
         }
     }
 }
@@ -96,6 +102,9 @@ impl TrainConfig {
             && !(c.is_finite() && c > 0.0)
         {
             return Err(format!("grad_clip_norm must be > 0, got {c}"));
+        }
+        if self.parts == 0 {
+            return Err("parts must be >= 1".into());
         }
         if self.val_every_epochs == 0 {
             return Err("val_every_epochs must be >= 1".into());

@@ -212,7 +212,7 @@ impl Task for JalMtpTask {
         let device = model_device(model)?;
         let x = Inputs::from_batch(batch, &self.config, &device)
             .map_err(|e| TrainError::Data(e.to_string()))?;
-        let out = model.forward(&x);
+        let out = model.forward_train(&x);
         let l = crate::loss::loss(&out, &x, &self.config)
             .map_err(|e| TrainError::Data(e.to_string()))?;
         Ok(LossParts {
@@ -224,12 +224,12 @@ impl Task for JalMtpTask {
         })
     }
 
-    fn gradients(&self, model: &JalMtp, batch: &FeatureBatch) -> Result<StepGrads> {
+    fn gradients(&self, model: &JalMtp, batch: &FeatureBatch, parts: usize) -> Result<StepGrads> {
         let device = model_device(model)?;
         let x = Inputs::from_batch(batch, &self.config, &device)
             .map_err(|e| TrainError::Data(e.to_string()))?;
-        let (l, grads) =
-            crate::train::gradients(model, &x).map_err(|e| TrainError::Data(e.to_string()))?;
+        let (l, grads) = crate::train::gradients_in_parts(model, &x, parts)
+            .map_err(|e| TrainError::Data(e.to_string()))?;
         Ok(StepGrads {
             grads,
             loss: l.total as f64,

@@ -42,4 +42,4 @@ mod predictor;
 pub use jalmtp::{
     InMemorySource, JalMtpRunConfig, JalMtpTask, ScenarioFeatureSource, collate_features, featurize,
 };
-pub use predictor::ModelPredictor;
+pub use predictor::{ModelPredictor, store_temperature};

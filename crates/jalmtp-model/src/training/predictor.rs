@@ -137,6 +137,53 @@ impl ModelPredictor {
         }
     }
 
+    /// Keeps `k` forecasts per scenario (default 6, or `N x K` when smaller). Errors unless
+    /// `1 <= k <= N x K`.
+    pub fn with_k(mut self, k: usize) -> Result<Self> {
+        let most = self.config.model.max_lanes * self.config.model.modes;
+        if k == 0 || k > most {
+            return Err(TrainError::Config(format!(
+                "k must be in 1..={most} (N x K candidates of this model), got {k}"
+            )));
+        }
+        self.k = k;
+        Ok(self)
+    }
+
+    /// Chooses the final forecasts with `rule` instead of the config's.
+    pub fn with_selection(mut self, rule: crate::selection::Selection) -> Result<Self> {
+        rule.validate().map_err(TrainError::Config)?;
+        self.config.model.selection = rule;
+        self.model = self
+            .model
+            .with_selection(rule, self.config.model.score_temperature);
+        Ok(self)
+    }
+
+    /// Uses `temperature` for the final probabilities instead of the config's.
+    pub fn with_temperature(mut self, temperature: f32) -> Result<Self> {
+        if !(temperature.is_finite() && temperature > 0.0) {
+            return Err(TrainError::Config(format!(
+                "temperature must be finite and > 0, got {temperature}"
+            )));
+        }
+        self.config.model.score_temperature = temperature;
+        self.model = self
+            .model
+            .with_selection(self.config.model.selection, temperature);
+        Ok(self)
+    }
+
+    /// Forecasts kept per scenario.
+    pub fn k(&self) -> usize {
+        self.k
+    }
+
+    /// The network.
+    pub fn model(&self) -> &JalMtp {
+        &self.model
+    }
+
     /// The run config the model was trained with.
     pub fn config(&self) -> &JalMtpRunConfig {
         &self.config
@@ -207,6 +254,57 @@ impl ModelPredictor {
         Ok(out)
     }
 
+    /// The score temperature that makes this model's final probabilities best calibrated on
+    /// `feats` (validation scenarios with ground truth at the last step; the others are
+    /// skipped): the minimiser of the mean negative log-likelihood of the kept forecast
+    /// closest to the ground truth at the last step ([`crate::selection::fit_temperature`]),
+    /// with the model's selection rule. 1 when no scenario has ground truth.
+    pub fn fit_temperature(&self, feats: &[ScenarioFeatures]) -> Result<f32> {
+        let device = self
+            .model
+            .devices()
+            .into_iter()
+            .next()
+            .unwrap_or_else(Device::flex);
+        let (k, t) = (self.k, self.config.model.fut_len);
+        let model = self
+            .model
+            .clone()
+            .with_selection(self.config.model.selection, 1.0);
+        let mut samples = Vec::new();
+        for chunk in feats.chunks(PREDICT_BATCH) {
+            let batch = features::stack(chunk, &self.config.features)
+                .map_err(|e| TrainError::Data(e.to_string()))?;
+            let x = Inputs::from_batch(&batch, &self.config.model, &device)
+                .map_err(|e| TrainError::Data(e.to_string()))?;
+            let o = model.forward(&x);
+            let top = model
+                .top_k(&o, k)
+                .map_err(|e| TrainError::Config(e.to_string()))?;
+            let read = |d: burn::tensor::TensorData, what: &str| {
+                d.try_to_vec::<f32>()
+                    .map_err(|e| TrainError::Data(format!("reading {what}: {e:?}")))
+            };
+            let tr = read(top.trajectories.into_data(), "trajectories")?;
+            let pr = read(top.probabilities.into_data(), "probabilities")?;
+            for b in 0..batch.batch_size {
+                if batch.future_mask[b * t + t - 1] <= 0.0 {
+                    continue;
+                }
+                let g = &batch.future[(b * t + t - 1) * 2..(b * t + t) * 2];
+                let fde = |m: usize| {
+                    let i = ((b * k + m) * t + t - 1) * 2;
+                    (tr[i] - g[0]).hypot(tr[i + 1] - g[1])
+                };
+                let best = (0..k)
+                    .min_by(|&x, &y| fde(x).total_cmp(&fde(y)))
+                    .unwrap_or(0);
+                samples.push((pr[b * k..(b + 1) * k].to_vec(), best));
+            }
+        }
+        Ok(crate::selection::fit_temperature(&samples))
+    }
+
     /// Forecasts many scenarios: features in parallel, batched forward passes. A scenario
     /// whose features fail gets its own error; the others are still predicted.
     pub fn predict_many(&self, scenarios: &[Scenario]) -> Vec<jalmtp_eval::Result<Prediction>> {
@@ -246,6 +344,22 @@ impl ModelPredictor {
             source: format!("scenario {scenario_id}: {msg}").into(),
         }
     }
+}
+
+/// Stores `temperature` as the score temperature in the config of the checkpoint folder
+/// `checkpoint` (its `config.json`, rewritten atomically; the run's own `config.json`, which
+/// `--resume` compares against, is left alone).
+pub fn store_temperature(checkpoint: &Path, temperature: f32) -> Result<()> {
+    let path = checkpoint.join(CHECKPOINT_CONFIG);
+    let mut cfg = read_config(&path)?;
+    cfg.model.score_temperature = temperature;
+    cfg.validate()
+        .map_err(|e| TrainError::checkpoint(&path, e.to_string()))?;
+    let json = serde_json::to_string_pretty(&cfg).map_err(|source| TrainError::Json {
+        path: path.clone(),
+        source,
+    })?;
+    super::checkpoint::write_atomic(&path, json.as_bytes())
 }
 
 impl Predictor for ModelPredictor {

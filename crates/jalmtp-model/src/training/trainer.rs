@@ -48,10 +48,17 @@ pub trait Task: Send + Sync + 'static {
     fn loss(&self, model: &Self::Model, batch: &Self::Batch) -> Result<LossParts>;
     /// Top-K predictions with ground truth for validation (`model` is in inference mode).
     fn predict(&self, model: &Self::Model, batch: &Self::Batch) -> Result<TopK>;
-    /// Loss values and gradients of one step. The default is [`Task::loss`] and one backward
-    /// pass; JAL-MTP splits the batch across threads instead (`train::gradients`). When the
+    /// Loss values and gradients of one step, the batch split into `parts` parts
+    /// ([`TrainConfig::parts`]; a task may ignore it). The default is [`Task::loss`] and one
+    /// backward pass; JAL-MTP runs the parts on threads (`train::gradients_in_parts`). When the
     /// loss is not finite the gradients may be empty: the loop stops before stepping.
-    fn gradients(&self, model: &Self::Model, batch: &Self::Batch) -> Result<StepGrads> {
+    fn gradients(
+        &self,
+        model: &Self::Model,
+        batch: &Self::Batch,
+        parts: usize,
+    ) -> Result<StepGrads> {
+        let _ = parts;
         let parts = self.loss(model, batch)?;
         let loss: f64 = parts.total.clone().into_scalar::<f64>();
         let grads = if loss.is_finite() {
@@ -138,6 +145,7 @@ pub struct Trainer<T: Task> {
     run: RunDir,
     config_json: String,
     device: Device,
+    init: Option<std::path::PathBuf>,
 }
 
 impl<T: Task> Trainer<T> {
@@ -157,7 +165,17 @@ impl<T: Task> Trainer<T> {
             run,
             config_json,
             device,
+            init: None,
         }
+    }
+
+    /// Starts a new run from the weights in `weights` (a `model.safetensors` of a model of the
+    /// same shapes, e.g. another run's best checkpoint) instead of a fresh initialisation; the
+    /// optimizer state, schedule and step counter start anew. Ignored by `--resume`, which
+    /// continues from the run's own last checkpoint.
+    pub fn with_init(mut self, weights: std::path::PathBuf) -> Self {
+        self.init = Some(weights);
+        self
     }
 
     /// The task.
@@ -245,6 +263,8 @@ impl<T: Task> Trainer<T> {
                 "{} already holds a training run: pass --resume to continue it, or choose another --out",
                 self.run.root.display()
             )));
+        } else if let Some(init) = &self.init {
+            model = load_model_weights(model, init)?;
         }
         super::checkpoint::write_atomic(&self.run.config_path(), self.config_json.as_bytes())?;
 
@@ -294,7 +314,7 @@ impl<T: Task> Trainer<T> {
                         state.step as f64 / bpe as f64,
                         self.cfg.epochs,
                     );
-                    let parts = self.task.gradients(&model, &batch)?;
+                    let parts = self.task.gradients(&model, &batch, self.cfg.parts)?;
                     let loss = parts.loss;
                     if !loss.is_finite() {
                         return Err(TrainError::NonFiniteLoss {

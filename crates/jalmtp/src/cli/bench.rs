@@ -27,6 +27,33 @@ pub struct Args {
 pub enum Target {
     /// Read + lane graph + proposals + features on a dataset, per scenario and in parallel.
     Preprocess(PreprocessArgs),
+    /// The network: forward + top-6 at batch 1 and at `--batch`, training steps at `--batch`
+    /// (synthetic inputs of the model's shapes; medians).
+    Model(ModelArgs),
+}
+
+/// Arguments of `jalmtp bench model`.
+#[derive(Debug, clap::Args)]
+pub struct ModelArgs {
+    /// Hidden size d (MODEL.md: 64; the demo preset: 32).
+    #[arg(long, default_value_t = 64)]
+    pub hidden: usize,
+    /// Batch size of the batched forward and of the training steps.
+    #[arg(long, default_value_t = 32)]
+    pub batch: usize,
+    /// Forward passes at batch 1 (a third as many, at least 3, at `--batch`).
+    #[arg(long, default_value_t = 30)]
+    pub reps: usize,
+    /// Training steps timed.
+    #[arg(long, default_value_t = 5)]
+    pub train_steps: usize,
+    /// Threads (0: one per core).
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+    /// Print one JSON object (`forward_b1_ms`, `forward_b32_ms`, `train_step_b32_ms`,
+    /// `train_scenarios_per_s`, ...; `b32` is the `--batch` given) instead of a table.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// Arguments of `jalmtp bench preprocess`.
@@ -47,6 +74,7 @@ pub struct PreprocessArgs {
 pub fn run(args: Args) -> anyhow::Result<()> {
     match args.target {
         Target::Preprocess(a) => run_preprocess(a),
+        Target::Model(a) => run_model(a),
     }
 }
 
@@ -169,5 +197,52 @@ fn run_preprocess(a: PreprocessArgs) -> anyhow::Result<()> {
         ),
         None => println!("proposal recall: no scenario with a ground-truth final position"),
     }
+    Ok(())
+}
+
+fn run_model(a: ModelArgs) -> anyhow::Result<()> {
+    if a.batch == 0 || a.hidden == 0 {
+        bail!("--batch and --hidden must be >= 1");
+    }
+    let cfg = jalmtp_model::JalMtpConfig {
+        hidden: a.hidden,
+        ..Default::default()
+    };
+    if a.threads > 0 {
+        // The global pool: the network splits its work only outside the rayon pool, by the
+        // global pool's thread count.
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(a.threads)
+            .build_global()
+            .context("--threads: setting up the thread pool")?;
+    }
+    let t = jalmtp_model::bench::measure(&cfg, a.batch, a.reps, a.train_steps)
+        .context("benchmarking the network")?;
+    if a.json {
+        println!("{}", serde_json::to_string(&t)?);
+        return Ok(());
+    }
+    let threads = if a.threads > 0 {
+        a.threads
+    } else {
+        rayon::current_num_threads()
+    };
+    println!(
+        "network d = {}, {} parameters, {threads} threads (medians)",
+        a.hidden, t.params
+    );
+    println!("| measurement | value |");
+    println!("| --- | --: |");
+    println!("| forward + top-6, B = 1 | {:.2} ms |", t.forward_b1_ms);
+    println!(
+        "| forward + top-6, B = {} | {:.1} ms ({:.0} scenarios/s) |",
+        t.batch,
+        t.forward_b32_ms,
+        t.batch as f64 * 1e3 / t.forward_b32_ms
+    );
+    println!(
+        "| training step, B = {} | {:.1} ms ({:.1} scenarios/s) |",
+        t.batch, t.train_step_b32_ms, t.train_scenarios_per_s
+    );
     Ok(())
 }

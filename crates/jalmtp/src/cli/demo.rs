@@ -340,6 +340,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         horizon: None,
         // Train and val are separate simulations: a shared track id is a coincidence.
         nn_exclude_same_track: false,
+        ..PredictorOptions::default()
     };
     let mut models: Vec<(String, PathBuf)> = Vec::new();
     for name in ["cv", "lane-cv", "nn"] {

@@ -33,9 +33,18 @@ pub struct Args {
     /// sets cut from one log into overlapping windows, e.g. av2-real-dev).
     #[arg(long)]
     pub nn_exclude_same_track: bool,
-    /// Trajectories per scenario for the multimodal predictors (lane-cv, nn).
+    /// Trajectories per scenario (lane-cv, nn and learned models).
     #[arg(long, default_value_t = 6)]
     pub k: usize,
+    /// Learned models: how the final forecasts are chosen among the lane x mode candidates,
+    /// instead of the checkpoint's rule: `top-k` (the paper's), `lane-first`, `nms[:RADIUS]`,
+    /// `lane-first-nms[:MIN_LANE_PROB:RADIUS]`.
+    #[arg(long)]
+    pub selection: Option<String>,
+    /// Learned models: temperature of the final probabilities instead of the checkpoint's
+    /// (fitted by `jalmtp train`; 1 = the raw scores).
+    #[arg(long)]
+    pub temperature: Option<f32>,
     /// Steps to forecast (default: the scenario's future length, else 30 for AV1 / 60 for AV2).
     #[arg(long)]
     pub horizon: Option<usize>,
@@ -52,6 +61,10 @@ pub struct PredictorOptions {
     pub horizon: Option<usize>,
     /// Nearest neighbour: exclude entries of the query's track id.
     pub nn_exclude_same_track: bool,
+    /// Learned models: selection rule (`Selection::parse` spelling).
+    pub selection: Option<String>,
+    /// Learned models: score temperature.
+    pub temperature: Option<f32>,
 }
 
 /// Builds the predictor named by `spec`. Adding a learned model is one match arm: its crate
@@ -96,8 +109,19 @@ pub fn load_predictor(spec: &str, opts: &PredictorOptions) -> anyhow::Result<Box
                     "--model {path}: not a baseline (cv, lane-cv, nn) and no such file or folder"
                 );
             }
-            let model = jalmtp_model::training::ModelPredictor::load(Path::new(path))
-                .with_context(|| format!("--model {path}: loading the learned model"))?;
+            let mut model = jalmtp_model::training::ModelPredictor::load(Path::new(path))
+                .with_context(|| format!("--model {path}: loading the learned model"))?
+                .with_k(opts.k)
+                .with_context(|| format!("--model {path}: --k"))?;
+            if let Some(sel) = &opts.selection {
+                let rule = jalmtp_model::Selection::parse(sel)
+                    .map_err(anyhow::Error::msg)
+                    .context("--selection")?;
+                model = model.with_selection(rule).context("--selection")?;
+            }
+            if let Some(t) = opts.temperature {
+                model = model.with_temperature(t).context("--temperature")?;
+            }
             let fut_len = model.config().model.fut_len;
             if let Some(h) = opts.horizon
                 && h != fut_len
@@ -167,6 +191,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         k: args.k,
         horizon: args.horizon,
         nn_exclude_same_track: args.nn_exclude_same_track,
+        selection: args.selection.clone(),
+        temperature: args.temperature,
     };
     let predictor = load_predictor(&args.model, &opts)?;
     let ds = Dataset::open(&args.data).with_context(|| format!("{}", args.data.display()))?;

@@ -16,9 +16,10 @@ use jalmtp_model::training::{
 /// Arguments of `jalmtp train`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Training dataset folder (AV2 layout, e.g. from `jalmtp simulate`).
-    #[arg(long)]
-    pub data: PathBuf,
+    /// Training dataset folder (AV2 layout, e.g. from `jalmtp simulate`); give it several times
+    /// to train on the union of several folders (e.g. simulated and real), shuffled together.
+    #[arg(long, required = true)]
+    pub data: Vec<PathBuf>,
     /// Validation dataset folder.
     #[arg(long)]
     pub val: PathBuf,
@@ -48,6 +49,13 @@ pub struct Args {
     /// Seed of the initialisation and of every epoch's shuffle.
     #[arg(long)]
     pub seed: Option<u64>,
+    /// Start a new run from the weights of this run folder (its best checkpoint) or
+    /// checkpoint, e.g. to fine-tune a simulator-trained model on real data. The model and
+    /// features settings are that run's unless `--config` gives them (the weights' shapes
+    /// must then match: a clear error names the fields that differ); the optimizer, schedule
+    /// and step counter start anew.
+    #[arg(long, conflicts_with = "resume")]
+    pub init: Option<PathBuf>,
     /// Worker threads for data loading and the network (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
@@ -89,6 +97,27 @@ fn effective_config(args: &Args) -> anyhow::Result<JalMtpRunConfig> {
             );
         }
         saved
+    } else if let Some(init) = &args.init {
+        let from = init_config(init)?;
+        match &args.config {
+            Some(p) => {
+                let given = read_config(p)?;
+                let diff = given.model.weight_shape_differences(&from.model);
+                if !diff.is_empty() {
+                    bail!(
+                        "--config {} and --init {}: the weights do not fit the network ({}; --config vs --init)",
+                        p.display(),
+                        init.display(),
+                        diff.join(", ")
+                    );
+                }
+                given
+            }
+            None => JalMtpRunConfig {
+                training: Default::default(),
+                ..from
+            },
+        }
     } else {
         match &args.config {
             Some(p) => read_config(p)?,
@@ -107,6 +136,40 @@ fn effective_config(args: &Args) -> anyhow::Result<JalMtpRunConfig> {
     }
     cfg.validate().context("invalid run config")?;
     Ok(cfg)
+}
+
+/// The run config of the checkpoint `--init` names, with the score temperature back at 1
+/// (a new run fits its own).
+fn init_config(init: &Path) -> anyhow::Result<JalMtpRunConfig> {
+    let p = jalmtp_model::training::ModelPredictor::load(init).with_context(|| {
+        format!(
+            "--init {}: loading the weights to start from",
+            init.display()
+        )
+    })?;
+    let mut cfg = p.config().clone();
+    cfg.model.score_temperature = 1.0;
+    Ok(cfg)
+}
+
+/// The weights file `--init` names.
+fn init_weights(init: &Path) -> anyhow::Result<PathBuf> {
+    let p = jalmtp_model::training::ModelPredictor::load(init).with_context(|| {
+        format!(
+            "--init {}: loading the weights to start from",
+            init.display()
+        )
+    })?;
+    Ok(p.weights().to_path_buf())
+}
+
+/// The training set: one folder, or the union of several (ids must not repeat).
+fn open_training_data(paths: &[PathBuf]) -> anyhow::Result<Dataset> {
+    let mut sets = Vec::with_capacity(paths.len());
+    for p in paths {
+        sets.push(open_dataset(p, "data")?);
+    }
+    Dataset::concat(sets).context("--data: combining the training folders")
 }
 
 fn open_dataset(path: &Path, what: &str) -> anyhow::Result<Dataset> {
@@ -187,6 +250,45 @@ impl TrainObserver for Progress {
     }
 }
 
+/// Fits the score temperature of the run's best checkpoint on the validation set and stores it
+/// in that checkpoint's config (`best/config.json`), printing the fitted value.
+fn calibrate_best(run: &Path, val: &Path, cfg: &JalMtpRunConfig) -> anyhow::Result<()> {
+    use jalmtp_model::training::{ModelPredictor, featurize, store_temperature};
+    use rayon::prelude::*;
+    let Some(best) = RunDir::new(run).best().resolve() else {
+        return Ok(());
+    };
+    if !cfg.model.selectors {
+        return Ok(());
+    }
+    let ds = open_dataset(val, "val")?;
+    let n = cfg
+        .training
+        .max_val_scenarios
+        .unwrap_or(ds.len())
+        .min(ds.len());
+    let feats: Vec<_> = (0..n)
+        .into_par_iter()
+        .filter_map(|i| {
+            let s = ds.load(i).ok()?;
+            featurize(&s, &cfg.features).ok()
+        })
+        .collect();
+    let predictor = ModelPredictor::load(&best.dir)
+        .with_context(|| format!("{}: loading the best checkpoint", best.dir.display()))?;
+    let t = predictor
+        .fit_temperature(&feats)
+        .with_context(|| format!("{}: fitting the score temperature", val.display()))?;
+    store_temperature(&best.dir, t)
+        .with_context(|| format!("{}: storing the score temperature", best.dir.display()))?;
+    eprintln!(
+        "score temperature {t:.3} fitted on {} validation scenarios, stored in {}",
+        feats.len(),
+        best.dir.join("config.json").display()
+    );
+    Ok(())
+}
+
 /// Runs `jalmtp train`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(t) = args.threads {
@@ -199,7 +301,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .context("--threads: setting up the thread pool")?;
     }
     let cfg = effective_config(&args)?;
-    let train_ds = open_dataset(&args.data, "data")?;
+    let train_ds = open_training_data(&args.data)?;
     let val_ds = open_dataset(&args.val, "val")?;
     let t = &cfg.training;
     let train = BatchLoader::new(
@@ -223,13 +325,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "training JAL-MTP"
     );
     let json = serde_json::to_string_pretty(&cfg).context("serialising the run config")?;
-    let trainer = Trainer::new(
+    let mut trainer = Trainer::new(
         JalMtpTask::new(cfg.model.clone()),
         cfg.training.clone(),
         RunDir::new(&args.out),
         json,
         Device::flex(),
     );
+    if let Some(init) = &args.init {
+        trainer = trainer.with_init(init_weights(init)?);
+    }
     let mut progress = Progress {
         bar: None,
         epoch: 0,
@@ -237,6 +342,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let out = trainer
         .fit(&train, &val, args.resume, &mut progress)
         .with_context(|| format!("training into {}", args.out.display()))?;
+    calibrate_best(&args.out, &args.val, &cfg)?;
     let s = &out.state;
     eprintln!(
         "{} after epoch {} (step {}, {:.0} s); best val minFDE6 {} at epoch {}; run in {}",

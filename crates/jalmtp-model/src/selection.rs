@@ -1,0 +1,383 @@
+//! The final choice of `k` forecasts among the `N x K` candidates (lane x mode) and their
+//! probabilities.
+//!
+//! Every candidate has a score `P(lane) x P(mode | lane)`. The paper keeps the `k` highest
+//! ([`Selection::TopK`]). With a trajectory selector that spreads its probability over the
+//! modes of one lane, those are often all six modes of the most probable lane, and the six
+//! forecasts then lie within a few metres of each other (issue #11: 94% of simulated and 84%
+//! of real validation scenarios). The other rules keep the forecasts apart:
+//! - [`Selection::LaneFirst`]: the best mode of every lane (most probable lane first) before a
+//!   second mode of any lane, then the rest by score;
+//! - [`Selection::Nms`]: by score, skipping a candidate whose endpoint lies within `radius`
+//!   metres of a kept one's (non-maximum suppression on endpoints, as MTR and DenseTNT do),
+//!   then the skipped ones by score if fewer than `k` passed.
+//!
+//! Probabilities are the kept scores raised to `1 / temperature` and renormalised over the `k`
+//! kept (temperature 1: the scores as they are; fitted on validation data, see
+//! [`fit_temperature`]).
+
+use serde::{Deserialize, Serialize};
+
+/// How the final forecasts are chosen among the candidates.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Selection {
+    /// The `k` highest scores (the paper's top-k).
+    TopK,
+    /// The best mode of each lane, lanes in order of probability, then the rest by score.
+    LaneFirst,
+    /// Non-maximum suppression on endpoints within `radius` metres, then the rest by score.
+    Nms {
+        /// Suppression radius, metres.
+        radius: f32,
+    },
+    /// [`Selection::LaneFirst`] among lanes with `P(lane) >= min_lane_prob`, then
+    /// [`Selection::Nms`] with `radius` over every candidate left.
+    LaneFirstNms {
+        /// Lanes less probable than this get no guaranteed slot.
+        min_lane_prob: f32,
+        /// Suppression radius of the second stage, metres.
+        radius: f32,
+    },
+}
+
+impl Default for Selection {
+    /// [`Selection::default_rule`].
+    fn default() -> Self {
+        Selection::default_rule()
+    }
+}
+
+impl Selection {
+    /// The default rule with its default parameters.
+    pub fn default_rule() -> Self {
+        Selection::LaneFirstNms {
+            min_lane_prob: 0.05,
+            radius: 2.0,
+        }
+    }
+
+    /// Parses `top-k`, `lane-first`, `nms[:RADIUS]` or `lane-first-nms[:MIN_LANE_PROB:RADIUS]`
+    /// (the CLI's `--selection`; defaults 2 m and 0.05), checking the parameters.
+    pub fn parse(text: &str) -> Result<Self, String> {
+        let mut it = text.split(':');
+        let name = it.next().unwrap_or_default();
+        let args: Vec<&str> = it.collect();
+        let num = |s: &str, what: &str| {
+            s.parse::<f32>()
+                .map_err(|_| format!("selection {text:?}: {what} {s:?} is not a number"))
+        };
+        let rule = match (name, args.as_slice()) {
+            ("top-k", []) => Selection::TopK,
+            ("lane-first", []) => Selection::LaneFirst,
+            ("nms", []) => Selection::Nms { radius: 2.0 },
+            ("nms", [r]) => Selection::Nms {
+                radius: num(r, "radius")?,
+            },
+            ("lane-first-nms", []) => Selection::default_rule(),
+            ("lane-first-nms", [p, r]) => Selection::LaneFirstNms {
+                min_lane_prob: num(p, "min_lane_prob")?,
+                radius: num(r, "radius")?,
+            },
+            _ => {
+                return Err(format!(
+                    "selection {text:?}: expected top-k, lane-first, nms[:RADIUS] or \
+                     lane-first-nms[:MIN_LANE_PROB:RADIUS]"
+                ));
+            }
+        };
+        rule.validate()?;
+        Ok(rule)
+    }
+
+    /// Checks the parameters (finite, radius >= 0, probability in [0, 1]).
+    pub fn validate(&self) -> Result<(), String> {
+        let radius_ok = |r: f32| r.is_finite() && r >= 0.0;
+        match *self {
+            Selection::TopK | Selection::LaneFirst => Ok(()),
+            Selection::Nms { radius } if radius_ok(radius) => Ok(()),
+            Selection::LaneFirstNms {
+                min_lane_prob,
+                radius,
+            } if radius_ok(radius) && (0.0..=1.0).contains(&min_lane_prob) => Ok(()),
+            other => Err(format!("selection parameters out of range: {other:?}")),
+        }
+    }
+}
+
+/// The candidates of one scenario.
+#[derive(Debug, Clone, Copy)]
+pub struct Candidates<'a> {
+    /// Lanes `N`.
+    pub lanes: usize,
+    /// Modes per lane `K`.
+    pub modes: usize,
+    /// `P(lane)` `[N]` (0 for padded lanes).
+    pub lane_probs: &'a [f32],
+    /// `P(lane) x P(mode | lane)` `[N * K]`, candidate `lane * K + mode`.
+    pub scores: &'a [f32],
+    /// Endpoints `[N * K, 2]`.
+    pub endpoints: &'a [f32],
+}
+
+impl Candidates<'_> {
+    fn order_by_score(&self) -> Vec<usize> {
+        let mut order: Vec<usize> = (0..self.lanes * self.modes).collect();
+        // Stable sort: ties keep the candidate order.
+        order.sort_by(|&a, &b| self.scores[b].total_cmp(&self.scores[a]));
+        order
+    }
+
+    fn lanes_first(&self, min_lane_prob: f32, kept: &mut Vec<usize>, k: usize) {
+        let mut lanes: Vec<usize> = (0..self.lanes)
+            .filter(|&l| self.lane_probs[l] > 0.0 && self.lane_probs[l] >= min_lane_prob)
+            .collect();
+        lanes.sort_by(|&a, &b| self.lane_probs[b].total_cmp(&self.lane_probs[a]));
+        for l in lanes {
+            if kept.len() == k {
+                break;
+            }
+            let m = self.modes;
+            let best = (l * m..(l + 1) * m).max_by(|&a, &b| {
+                // Highest score; the lowest index among equals.
+                self.scores[a].total_cmp(&self.scores[b]).then(b.cmp(&a))
+            });
+            if let Some(c) = best {
+                kept.push(c);
+            }
+        }
+    }
+
+    fn far_from(&self, c: usize, kept: &[usize], radius: f32) -> bool {
+        let (x, y) = (self.endpoints[2 * c], self.endpoints[2 * c + 1]);
+        kept.iter().all(|&o| {
+            let (dx, dy) = (self.endpoints[2 * o] - x, self.endpoints[2 * o + 1] - y);
+            dx * dx + dy * dy > radius * radius
+        })
+    }
+
+    fn fill(&self, kept: &mut Vec<usize>, k: usize, radius: Option<f32>) {
+        let order = self.order_by_score();
+        if let Some(r) = radius {
+            for &c in &order {
+                if kept.len() == k {
+                    return;
+                }
+                if !kept.contains(&c) && self.far_from(c, kept, r) {
+                    kept.push(c);
+                }
+            }
+        }
+        for &c in &order {
+            if kept.len() == k {
+                return;
+            }
+            if !kept.contains(&c) {
+                kept.push(c);
+            }
+        }
+    }
+
+    /// The `k` candidates `rule` keeps, in the order kept (not yet sorted by probability).
+    pub fn select(&self, rule: Selection, k: usize) -> Vec<usize> {
+        let k = k.min(self.lanes * self.modes);
+        let mut kept = Vec::with_capacity(k);
+        match rule {
+            Selection::TopK => self.fill(&mut kept, k, None),
+            Selection::LaneFirst => {
+                self.lanes_first(0.0, &mut kept, k);
+                self.fill(&mut kept, k, None);
+            }
+            Selection::Nms { radius } => self.fill(&mut kept, k, Some(radius)),
+            Selection::LaneFirstNms {
+                min_lane_prob,
+                radius,
+            } => {
+                self.lanes_first(min_lane_prob, &mut kept, k);
+                self.fill(&mut kept, k, Some(radius));
+            }
+        }
+        kept
+    }
+}
+
+/// Probabilities of the kept scores: `s^(1 / temperature)`, renormalised (uniform when every
+/// kept score is 0), computed in log space so that a small temperature does not underflow.
+pub fn probabilities(scores: &[f32], temperature: f32) -> Vec<f32> {
+    let t = f64::from(temperature.max(1e-6));
+    let logs: Vec<f64> = scores
+        .iter()
+        .map(|&s| f64::from(s.max(1e-30)).ln() / t)
+        .collect();
+    let max = logs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let w: Vec<f64> = logs.iter().map(|l| (l - max).exp()).collect();
+    let sum: f64 = w.iter().sum();
+    if !(sum.is_finite() && sum > 0.0) {
+        let n = scores.len().max(1);
+        return vec![1.0 / n as f32; scores.len()];
+    }
+    w.iter().map(|v| (v / sum) as f32).collect()
+}
+
+/// The temperature that minimises the mean negative log-likelihood of the best kept forecast
+/// (the one closest to the ground truth), over `(scores of the kept, index of the best)` pairs
+/// of validation scenarios: a grid over `[0.05, 20]` in log steps, then a finer one around its
+/// best. Returns 1 when there is nothing to fit on.
+pub fn fit_temperature(samples: &[(Vec<f32>, usize)]) -> f32 {
+    if samples.is_empty() {
+        return 1.0;
+    }
+    let nll = |t: f32| -> f64 {
+        samples
+            .iter()
+            .map(|(s, best)| {
+                let p = probabilities(s, t);
+                -f64::from(p.get(*best).copied().unwrap_or(0.0).max(1e-12)).ln()
+            })
+            .sum::<f64>()
+            / samples.len() as f64
+    };
+    let grid = |lo: f64, hi: f64, n: usize| -> f32 {
+        let mut best = (f64::INFINITY, 1.0f32);
+        for i in 0..=n {
+            let t = (lo.ln() + (hi.ln() - lo.ln()) * i as f64 / n as f64).exp() as f32;
+            let v = nll(t);
+            if v < best.0 {
+                best = (v, t);
+            }
+        }
+        best.1
+    };
+    let coarse = f64::from(grid(0.05, 20.0, 60));
+    grid(coarse / 1.2, coarse * 1.2, 20)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two lanes, three modes; lane 0 is likely and its modes end 1 m apart; lane 1's best
+    /// mode ends 10 m away.
+    fn scene() -> (Vec<f32>, Vec<f32>, Vec<f32>) {
+        let lane_probs = vec![0.8, 0.2];
+        let scores = vec![0.4, 0.25, 0.15, 0.1, 0.06, 0.04];
+        let endpoints = vec![
+            0.0, 0.0, 1.0, 0.0, 2.0, 0.0, // lane 0
+            0.0, 10.0, 0.0, 10.5, 5.0, 10.0, // lane 1
+        ];
+        (lane_probs, scores, endpoints)
+    }
+
+    fn cands<'a>(l: &'a [f32], s: &'a [f32], e: &'a [f32]) -> Candidates<'a> {
+        Candidates {
+            lanes: 2,
+            modes: 3,
+            lane_probs: l,
+            scores: s,
+            endpoints: e,
+        }
+    }
+
+    #[test]
+    fn each_rule_keeps_what_it_says() {
+        let (l, s, e) = scene();
+        let c = cands(&l, &s, &e);
+        assert_eq!(c.select(Selection::TopK, 3), vec![0, 1, 2]);
+        assert_eq!(c.select(Selection::LaneFirst, 3), vec![0, 3, 1]);
+        // Radius 1.5 m: mode 1 (1 m from mode 0) and mode 4 (0.5 m from mode 3) are skipped.
+        assert_eq!(c.select(Selection::Nms { radius: 1.5 }, 3), vec![0, 2, 3]);
+        assert_eq!(
+            c.select(Selection::Nms { radius: 1.5 }, 5),
+            vec![0, 2, 3, 5, 1]
+        );
+        let lf = |p| Selection::LaneFirstNms {
+            min_lane_prob: p,
+            radius: 1.5,
+        };
+        assert_eq!(c.select(lf(0.1), 3), vec![0, 3, 2]);
+        // Lane 1 below the threshold: no guaranteed slot, plain NMS order.
+        assert_eq!(c.select(lf(0.5), 3), vec![0, 2, 3]);
+        assert_eq!(c.select(Selection::TopK, 10).len(), 6);
+    }
+
+    #[test]
+    fn padded_lanes_get_no_slot() {
+        let l = vec![1.0, 0.0];
+        let s = vec![0.5, 0.3, 0.2, 0.0, 0.0, 0.0];
+        let (_, _, e) = scene();
+        let c = cands(&l, &s, &e);
+        assert_eq!(c.select(Selection::LaneFirst, 2), vec![0, 1]);
+    }
+
+    #[test]
+    fn probabilities_follow_the_temperature() {
+        let p = probabilities(&[0.6, 0.3, 0.1], 1.0);
+        assert!((p[0] - 0.6).abs() < 1e-6 && (p[2] - 0.1).abs() < 1e-6);
+        let sharp = probabilities(&[0.6, 0.3, 0.1], 0.5);
+        // (0.36, 0.09, 0.01) / 0.46
+        assert!((sharp[0] - 0.36 / 0.46).abs() < 1e-6, "{sharp:?}");
+        let flat = probabilities(&[0.6, 0.3, 0.1], 1e6);
+        assert!(flat.iter().all(|v| (v - 1.0 / 3.0).abs() < 1e-4));
+        assert_eq!(probabilities(&[0.0, 0.0], 1.0), vec![0.5, 0.5]);
+        let tiny = probabilities(&[1e-20, 1e-25], 0.05);
+        assert!((tiny[0] - 1.0).abs() < 1e-6, "no underflow: {tiny:?}");
+    }
+
+    #[test]
+    fn fitted_temperature_sharpens_an_underconfident_model() {
+        // The first forecast is the best 90% of the time but gets only 40%: T < 1 helps.
+        let mut samples = Vec::new();
+        for i in 0..100 {
+            samples.push((vec![0.4, 0.3, 0.3], if i < 90 { 0 } else { 1 }));
+        }
+        let t = fit_temperature(&samples);
+        assert!(t < 0.5, "{t}");
+        let p = probabilities(&[0.4, 0.3, 0.3], t);
+        assert!((p[0] - 0.9).abs() < 0.03, "{p:?}");
+        assert_eq!(fit_temperature(&[]), 1.0);
+    }
+
+    #[test]
+    fn parses_the_cli_spelling() {
+        assert_eq!(Selection::parse("top-k"), Ok(Selection::TopK));
+        assert_eq!(
+            Selection::parse("nms:3.5"),
+            Ok(Selection::Nms { radius: 3.5 })
+        );
+        assert_eq!(
+            Selection::parse("lane-first-nms:0.1:2"),
+            Ok(Selection::LaneFirstNms {
+                min_lane_prob: 0.1,
+                radius: 2.0
+            })
+        );
+        assert_eq!(
+            Selection::parse("lane-first-nms"),
+            Ok(Selection::default_rule())
+        );
+        for bad in [
+            "",
+            "topk",
+            "nms:x",
+            "nms:-1",
+            "lane-first:1",
+            "lane-first-nms:0.1",
+        ] {
+            assert!(Selection::parse(bad).is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn validation_names_bad_parameters() {
+        assert!(Selection::default_rule().validate().is_ok());
+        assert!(Selection::Nms { radius: -1.0 }.validate().is_err());
+        assert!(
+            Selection::LaneFirstNms {
+                min_lane_prob: 2.0,
+                radius: 1.0
+            }
+            .validate()
+            .is_err()
+        );
+    }
+}
