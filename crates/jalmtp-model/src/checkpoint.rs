@@ -38,8 +38,11 @@ pub fn save(model: &JalMtp, weights: &Path) -> Result<()> {
 pub fn load(weights: &Path, device: &Device) -> Result<JalMtp> {
     let cfg_path = config_path(weights);
     let text = std::fs::read_to_string(&cfg_path).map_err(|e| err(&cfg_path, e))?;
-    let cfg: JalMtpConfig =
+    let mut value: serde_json::Value =
         serde_json::from_str(&text).map_err(|e| err(&cfg_path, format!("bad config: {e}")))?;
+    crate::config::fill_saved_defaults(&mut value);
+    let cfg: JalMtpConfig =
+        serde_json::from_value(value).map_err(|e| err(&cfg_path, format!("bad config: {e}")))?;
     let mut model = JalMtp::new(&cfg, device)?;
     load_weights(&mut model, weights)?;
     Ok(model)

@@ -81,16 +81,13 @@ pub struct JalMtpConfig {
     /// Gradient clipping norm (per parameter tensor, burn's `GradientClipping::Norm`).
     pub grad_clip: f32,
     /// Add the mode embedding to the decoder's input at every step, not only to its initial
-    /// state (MODEL.md: only the state; a config without this field means `false`).
-    #[serde(default)]
+    /// state (MODEL.md: only the state). Without it the GRU forgets the mode within a few
+    /// steps and the K modes of a lane collapse onto one trajectory (issue #11).
     pub mode_input: bool,
-    /// Temperature of the trajectory labels `softmax(-D2 / tau)`, metres (MODEL.md: 1; a
-    /// config without this field means 1).
-    #[serde(default = "one")]
+    /// Temperature of the trajectory labels `softmax(-D2 / tau)`, metres (MODEL.md: 1).
     pub traj_label_temperature: f32,
     /// Detach the trajectories fed to the trajectory selector, so that its loss does not move
-    /// them (the speed peer detaches; a config without this field means `false`).
-    #[serde(default)]
+    /// them (as the speed peer does).
     pub traj_selector_detach: bool,
     /// How the final forecasts are chosen among the `N x K` candidates
     /// ([`crate::selection`]; the paper's plain top-k is [`Selection::TopK`]).
@@ -122,17 +119,29 @@ impl Default for JalMtpConfig {
             lambda_wp: 1.0,
             learning_rate: 1e-3,
             grad_clip: 5.0,
-            mode_input: false,
+            mode_input: true,
             traj_label_temperature: 1.0,
-            traj_selector_detach: false,
+            traj_selector_detach: true,
             selection: Selection::default_rule(),
             score_temperature: 1.0,
         }
     }
 }
 
-fn one() -> f32 {
-    1.0
+/// Keys added to the config after checkpoints were first written, with the value that
+/// rebuilds the network a config saved without them was trained as.
+const SAVED_BEFORE: [(&str, bool); 2] = [("mode_input", false), ("traj_selector_detach", false)];
+
+/// Fills the keys a model config saved by an earlier version lacks with the values of the
+/// network it describes (see `SAVED_BEFORE`), so that an old checkpoint loads as the network it
+/// was trained as, not as today's default. Only for configs written by jalmtp (checkpoints,
+/// run folders): a hand-written `--config` takes today's defaults for what it leaves out.
+pub fn fill_saved_defaults(model: &mut serde_json::Value) {
+    if let Some(obj) = model.as_object_mut() {
+        for (key, value) in SAVED_BEFORE {
+            obj.entry(key).or_insert(serde_json::Value::Bool(value));
+        }
+    }
 }
 
 impl JalMtpConfig {
@@ -246,6 +255,26 @@ impl JalMtpConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_saved_config_without_the_new_keys_keeps_its_network() {
+        let mut old = serde_json::json!({"hidden": 8});
+        fill_saved_defaults(&mut old);
+        let c: JalMtpConfig = serde_json::from_value(old).unwrap();
+        assert!(!c.mode_input && !c.traj_selector_detach);
+        let mut new = serde_json::to_value(JalMtpConfig::default()).unwrap();
+        fill_saved_defaults(&mut new);
+        let c: JalMtpConfig = serde_json::from_value(new).unwrap();
+        assert!(
+            c.mode_input && c.traj_selector_detach,
+            "present keys are kept"
+        );
+        let fresh: JalMtpConfig = serde_json::from_str("{}").unwrap();
+        assert!(
+            fresh.mode_input,
+            "a hand-written config takes today's defaults"
+        );
+    }
 
     #[test]
     fn defaults_match_model_md() {

@@ -83,7 +83,24 @@ impl JalMtpRunConfig {
         }
     }
 
-    /// Reads a run config JSON file.
+    /// Reads a run config that jalmtp saved (a run folder's or a checkpoint's `config.json`):
+    /// model keys it lacks predate them and take the values of the network it describes
+    /// ([`crate::config::fill_saved_defaults`]).
+    pub fn read_saved(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| TrainError::io(path, e))?;
+        let json = |source| TrainError::Json {
+            path: path.to_path_buf(),
+            source,
+        };
+        let mut value: serde_json::Value = serde_json::from_str(&text).map_err(json)?;
+        if let Some(m) = value.get_mut("model") {
+            crate::config::fill_saved_defaults(m);
+        }
+        serde_json::from_value(value).map_err(json)
+    }
+
+    /// Reads a run config JSON file (a hand-written `--config`: what it leaves out takes
+    /// today's defaults).
     pub fn read(path: &Path) -> Result<Self> {
         let text = std::fs::read_to_string(path).map_err(|e| TrainError::io(path, e))?;
         serde_json::from_str(&text).map_err(|source| TrainError::Json {

@@ -87,11 +87,16 @@ fn resolve(path: &Path) -> Result<(PathBuf, PathBuf)> {
 
 fn read_config(path: &Path) -> Result<JalMtpRunConfig> {
     let text = std::fs::read_to_string(path).map_err(|e| TrainError::io(path, e))?;
-    let value: serde_json::Value =
+    let mut value: serde_json::Value =
         serde_json::from_str(&text).map_err(|source| TrainError::Json {
             path: path.to_path_buf(),
             source,
         })?;
+    // A checkpoint's config is written by jalmtp: keys it lacks predate them.
+    match value.get_mut("model") {
+        Some(m) => crate::config::fill_saved_defaults(m),
+        None => crate::config::fill_saved_defaults(&mut value),
+    }
     let json = |source| TrainError::Json {
         path: path.to_path_buf(),
         source,

@@ -77,7 +77,8 @@ fn effective_config(args: &Args) -> anyhow::Result<JalMtpRunConfig> {
                 saved_path.display()
             );
         }
-        let saved = read_config(&saved_path)?;
+        let saved = JalMtpRunConfig::read_saved(&saved_path)
+            .with_context(|| format!("reading the run's config {}", saved_path.display()))?;
         if let Some(p) = &args.config {
             let given = read_config(p)?;
             if given.model != saved.model || given.features != saved.features {

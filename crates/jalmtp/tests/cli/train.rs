@@ -189,3 +189,179 @@ fn trains_on_simulated_data_and_resumes() {
     assert!(run.join("best/model.safetensors").is_file());
     assert!(run.join("metrics.jsonl").is_file());
 }
+
+fn simulate(out: &Path, n: &str, seed: &str) {
+    let o = jalmtp(&[
+        "simulate",
+        "--out",
+        s(out),
+        "--scenarios",
+        n,
+        "--seed",
+        seed,
+    ]);
+    assert!(o.status.success(), "simulate failed: {}", stderr(&o));
+}
+
+/// `jalmtp train` with the tiny config on `data` into `run`, plus `extra` flags.
+fn train(data: &[&Path], run: &Path, cfg: &Path, extra: &[&str]) -> std::process::Output {
+    let mut a: Vec<String> = vec!["train".into()];
+    for d in data {
+        a.push("--data".into());
+        a.push(s(d).into());
+    }
+    for x in ["--val", s(data[0]), "--out", s(run), "--config", s(cfg)] {
+        a.push(x.into());
+    }
+    a.extend(extra.iter().map(|x| x.to_string()));
+    Command::new(env!("CARGO_BIN_EXE_jalmtp"))
+        .args(&a)
+        .output()
+        .unwrap()
+}
+
+/// The batch parts come from the run config, not from the machine: 1 and 2 threads give the
+/// same weights bit for bit, and a run resumed on another thread count ends where an
+/// uninterrupted one does.
+#[test]
+fn weights_do_not_depend_on_the_thread_count_and_resume_across_them() {
+    let d = tempfile::tempdir().unwrap();
+    let data = d.path().join("sim");
+    simulate(&data, "8", "3");
+    let cfg = tiny_config(d.path());
+    let weights = |run: &Path| fs::read(run.join("last/model.safetensors")).unwrap();
+    let (one, two, split) = (
+        d.path().join("one"),
+        d.path().join("two"),
+        d.path().join("split"),
+    );
+    for (run, threads) in [(&one, "1"), (&two, "2")] {
+        let o = train(
+            &[&data],
+            run,
+            &cfg,
+            &["--max-steps", "4", "--epochs", "2", "--threads", threads],
+        );
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    assert!(
+        weights(&one) == weights(&two),
+        "1 vs 2 threads: weights differ"
+    );
+    let o = train(
+        &[&data],
+        &split,
+        &cfg,
+        &["--max-steps", "2", "--epochs", "2", "--threads", "2"],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = train(
+        &[&data],
+        &split,
+        &cfg,
+        &[
+            "--max-steps",
+            "4",
+            "--epochs",
+            "2",
+            "--threads",
+            "1",
+            "--resume",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        weights(&split) == weights(&one),
+        "resumed on 1 thread after 2: weights differ"
+    );
+}
+
+/// `--init` starts a new run from another run's weights (and its config); a `--config` whose
+/// network does not fit them is refused naming the field. Several `--data` folders train on
+/// their union; the same folder twice is refused.
+#[test]
+fn init_from_a_run_and_train_on_several_folders() {
+    let d = tempfile::tempdir().unwrap();
+    let (a, b) = (d.path().join("a"), d.path().join("b"));
+    simulate(&a, "4", "5");
+    simulate(&b, "4", "6");
+    let cfg = tiny_config(d.path());
+    let first = d.path().join("first");
+    let o = train(
+        &[&a, &b],
+        &first,
+        &cfg,
+        &["--max-steps", "2", "--epochs", "1"],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let m: serde_json::Value = serde_json::from_str(
+        &fs::read_to_string(first.join("metrics.jsonl"))
+            .unwrap()
+            .lines()
+            .last()
+            .unwrap(),
+    )
+    .unwrap();
+    assert_eq!(
+        m["step"], 2,
+        "8 scenarios of two folders in batches of 4: {m}"
+    );
+
+    let tuned = d.path().join("tuned");
+    let o = Command::new(env!("CARGO_BIN_EXE_jalmtp"))
+        .args([
+            "train",
+            "--data",
+            s(&b),
+            "--val",
+            s(&b),
+            "--out",
+            s(&tuned),
+            "--init",
+            s(&first),
+            "--max-steps",
+            "1",
+            "--epochs",
+            "1",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let saved: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(tuned.join("config.json")).unwrap()).unwrap();
+    assert_eq!(
+        saved["model"]["hidden"], 8,
+        "the init run's network: {saved}"
+    );
+    assert_eq!(
+        saved["training"]["batch_size"], 32,
+        "training settings start anew"
+    );
+
+    let wide = d.path().join("wide.json");
+    let text = fs::read_to_string(&cfg)
+        .unwrap()
+        .replace("\"hidden\": 8", "\"hidden\": 16");
+    fs::write(&wide, text).unwrap();
+    let o = train(
+        &[&b],
+        &d.path().join("bad"),
+        &wide,
+        &["--init", s(&first), "--max-steps", "1", "--epochs", "1"],
+    );
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("hidden: 16 vs 8"), "{}", stderr(&o));
+
+    let o = train(
+        &[&a, &a],
+        &d.path().join("twice"),
+        &cfg,
+        &["--max-steps", "1", "--epochs", "1"],
+    );
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("in two of the datasets"),
+        "{}",
+        stderr(&o)
+    );
+}
