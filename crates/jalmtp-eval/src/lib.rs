@@ -18,6 +18,8 @@ pub mod predictor;
 pub use error::{EvalError, Result};
 pub use evaluate::{EvalConfig, Evaluator, evaluate};
 pub use ground_truth::{GroundTruth, ground_truth};
-pub use metrics::{MetricSpec, MetricsAccumulator, MetricsReport, MetricsRow, ScenarioMetrics};
+pub use metrics::{
+    CalibrationReport, MetricSpec, MetricsAccumulator, MetricsReport, MetricsRow, ScenarioMetrics,
+};
 pub use prediction::{Prediction, PredictionRules};
 pub use predictor::Predictor;

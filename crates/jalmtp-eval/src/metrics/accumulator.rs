@@ -3,6 +3,7 @@
 //! scenario sets merge, which lets rayon score in parallel.
 
 use crate::error::{EvalError, Result};
+use crate::metrics::calibration::{CalibrationAccumulator, CalibrationReport, top_one_outcome};
 use crate::metrics::{MetricSpec, ScenarioMetrics, scenario_metrics};
 
 /// Running sums of every metric of one [`MetricSpec`].
@@ -92,6 +93,10 @@ pub struct MetricsReport {
     pub num_scenarios: usize,
     /// One row per metric variant.
     pub rows: Vec<MetricsRow>,
+    /// Top-1 calibration and collapse at the variant with the largest K and, among those, the
+    /// longest horizon (the main K = 6 row); `None` only in reports written before it existed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub calibration: Option<CalibrationReport>,
 }
 
 impl MetricsReport {
@@ -108,6 +113,7 @@ impl MetricsReport {
 pub struct MetricsAccumulator {
     specs: Vec<MetricSpec>,
     sums: Vec<Sums>,
+    calibration: CalibrationAccumulator,
 }
 
 impl MetricsAccumulator {
@@ -132,7 +138,17 @@ impl MetricsAccumulator {
             }
         }
         let sums = vec![Sums::default(); specs.len()];
-        Ok(MetricsAccumulator { specs, sums })
+        // Non-empty, checked above.
+        let main = specs
+            .iter()
+            .copied()
+            .max_by_key(|s| (s.k, s.horizon))
+            .ok_or_else(|| EvalError::Config("no metric variants requested".into()))?;
+        Ok(MetricsAccumulator {
+            specs,
+            sums,
+            calibration: CalibrationAccumulator::new(main)?,
+        })
     }
 
     /// The standard variant list: for each `k` in `ks`, the full `horizon` first, then every
@@ -171,7 +187,14 @@ impl MetricsAccumulator {
         &self.specs
     }
 
-    /// Scores one scenario under every variant and adds it (see [`scenario_metrics`]).
+    /// The variant the top-1 calibration and collapse are scored at (largest K, then longest
+    /// horizon).
+    pub fn calibration_spec(&self) -> &MetricSpec {
+        self.calibration.spec()
+    }
+
+    /// Scores one scenario under every variant and adds it (see [`scenario_metrics`] and
+    /// [`top_one_outcome`]).
     pub fn update(
         &mut self,
         trajectories: &[Vec<[f64; 2]>],
@@ -184,9 +207,11 @@ impl MetricsAccumulator {
             .iter()
             .map(|s| scenario_metrics(trajectories, probabilities, gt, s))
             .collect::<Result<Vec<_>>>()?;
+        let top1 = top_one_outcome(trajectories, probabilities, gt, self.calibration.spec())?;
         for (sum, m) in self.sums.iter_mut().zip(&ms) {
             sum.add(m);
         }
+        self.calibration.add(&top1);
         Ok(())
     }
 
@@ -197,6 +222,7 @@ impl MetricsAccumulator {
                 "cannot merge accumulators over different metric variants".into(),
             ));
         }
+        self.calibration.merge(&other.calibration)?;
         for (a, b) in self.sums.iter_mut().zip(&other.sums) {
             a.merge(b);
         }
@@ -238,6 +264,7 @@ impl MetricsAccumulator {
         Ok(MetricsReport {
             num_scenarios: n,
             rows,
+            calibration: Some(self.calibration.finish()?),
         })
     }
 }
@@ -267,6 +294,33 @@ mod tests {
         assert_eq!(row.mr, 0.5);
         assert_eq!(row.p_mr, 0.5, "p = 1 on the hit: 1 - p = 0");
         assert_eq!(row.brier_min_ade, 2.0);
+        // Calibration at K = 6, 3 steps: one trajectory each, p1 = 1 and always the best.
+        let c = r.calibration.as_ref().unwrap();
+        assert_eq!((c.k, c.horizon_steps, c.count), (6, 3, 2));
+        assert_eq!((c.ece, c.top1_brier, c.collapse_share), (0.0, 0.0, 1.0));
+        assert_eq!(c.bins[9].count, 2);
+    }
+
+    #[test]
+    fn calibration_streams_with_the_rows() {
+        let specs = MetricsAccumulator::standard_specs(&[1, 2], 2, 1, 2.0);
+        let mut a = MetricsAccumulator::new(specs).unwrap();
+        assert_eq!(
+            (a.calibration_spec().k, a.calibration_spec().horizon),
+            (2, 2)
+        );
+        let gt = vec![[0.0, 0.0], [10.0, 0.0]];
+        let right = vec![[0.0, 0.0], [10.0, 0.0]];
+        let wrong = vec![[0.0, 0.0], [10.0, 8.0]];
+        // p1 = 0.8 on the right one, then p1 = 0.8 on the wrong one: bin 8, observed 0.5.
+        a.update(&[right.clone(), wrong.clone()], &[0.8, 0.2], &gt)
+            .unwrap();
+        a.update(&[right, wrong], &[0.2, 0.8], &gt).unwrap();
+        let c = a.finish().unwrap().calibration.unwrap();
+        assert!((c.ece - 0.3).abs() < 1e-12, "{}", c.ece);
+        assert!((c.top1_brier - (0.04 + 0.64) / 2.0).abs() < 1e-12);
+        assert_eq!(c.bins[8].observed, Some(0.5));
+        assert_eq!(c.collapse_share, 0.0, "endpoints 8 m apart");
     }
 
     #[test]

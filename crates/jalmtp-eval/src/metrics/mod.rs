@@ -22,10 +22,18 @@
 //! probabilities summing to 1, normalisation is optional) and has no p-minADE / p-MR.
 //! On a valid AV2 submission scored with `k = 6` the numbers coincide; with `k = 1` both take
 //! the most probable trajectory.
+//!
+//! Beyond the leaderboards, [`calibration`] scores how well the top-1 probability is calibrated
+//! (ECE, Brier of "the top-ranked trajectory is the best one") and how often the kept forecasts
+//! collapse (all endpoints within 5 m), with the same ranking and renormalisation.
 
 pub mod accumulator;
+pub mod calibration;
 
 pub use accumulator::{MetricsAccumulator, MetricsReport, MetricsRow};
+pub use calibration::{
+    CalibrationAccumulator, CalibrationBin, CalibrationReport, TopOneOutcome, top_one_outcome,
+};
 
 use crate::error::{EvalError, Result};
 
