@@ -4,13 +4,16 @@
 //!   agents' histories, ground truth, the K predictions with their probabilities, the lane
 //!   proposals), framed on the target with an equal aspect ratio;
 //! - [`horizon::HorizonPlot`]: minADE / minFDE by prediction horizon, one line per model;
-//! - [`curves::CurvesPlot`]: training curves from a run's `metrics.csv`.
+//! - [`curves::CurvesPlot`]: training curves from a run's `metrics.csv`;
+//! - [`calibration::CalibrationPlot`]: reliability diagram of the top-1 probability, one line per
+//!   model, with the scenario count of each bin.
 //!
 //! Every figure implements [`Figure`]; [`save`] writes it, [`render_rgb`] and [`render_svg`]
 //! draw it in memory (tests inspect the pixels). Text uses DejaVu Sans, embedded in the binary,
 //! so nothing depends on the fonts installed on the machine.
 #![warn(missing_docs)]
 
+pub mod calibration;
 mod clip;
 pub mod curves;
 pub mod error;
@@ -24,6 +27,7 @@ use std::path::Path;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
+pub use calibration::{CalibrationPlot, CalibrationSeries, ReliabilityBin};
 pub use curves::{CurvesPlot, TrainingLog};
 pub use error::{PlotError, Result};
 pub use horizon::{HorizonPlot, HorizonSeries};

@@ -23,13 +23,13 @@ use jalmtp_model::training::{
     ScenarioFeatureSource, TrainConfig, Trainer, collate_features,
 };
 use jalmtp_plot::{
-    CurvesPlot, HorizonPlot, HorizonSeries, ImageFormat, PredictionSet, SceneConfig, ScenePlot,
-    TrainingLog, save,
+    CalibrationPlot, CalibrationSeries, CurvesPlot, HorizonPlot, HorizonSeries, ImageFormat,
+    PredictionSet, SceneConfig, ScenePlot, TrainingLog, save,
 };
 use jalmtp_sim::{SimConfig, write_dataset};
 use rayon::prelude::*;
 
-use super::plot::horizon_series;
+use super::plot::{calibration_series, horizon_series};
 use super::predict::{PredictorOptions, load_predictor};
 
 /// Arguments of `jalmtp demo`.
@@ -250,18 +250,22 @@ struct ModelResult {
     report: MetricsReport,
 }
 
-/// Markdown table of the full-horizon K = 1 and K = 6 rows, one row per model.
+/// Markdown table of the full-horizon K = 1 and K = 6 rows, one row per model, then the top-1
+/// calibration at K = 6 (ECE, Brier of "the top-ranked is the best") and the share of
+/// scenarios whose six endpoints lie within 5 m of each other.
 fn results_table(results: &[ModelResult], horizon: usize) -> String {
     let mut s = String::from(
-        "| model | minADE1 | minFDE1 | MR1 | minADE6 | minFDE6 | MR6 | p-minFDE6 | brier-minFDE6 |\n\
-         |---|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+        "| model | minADE1 | minFDE1 | MR1 | minADE6 | minFDE6 | MR6 | p-minFDE6 | brier-minFDE6 \
+         | top-1 ECE | top-1 Brier | collapsed |\n\
+         |---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
     );
     for r in results {
         let one = r.report.row(1, horizon);
         let six = r.report.row(6, horizon);
+        let cal = r.report.calibration.as_ref();
         let f = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.3}"));
         s.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
             r.name,
             f(one.map(|r| r.min_ade)),
             f(one.map(|r| r.min_fde)),
@@ -271,6 +275,9 @@ fn results_table(results: &[ModelResult], horizon: usize) -> String {
             f(six.map(|r| r.mr)),
             f(six.map(|r| r.p_min_fde)),
             f(six.map(|r| r.brier_min_fde)),
+            f(cal.map(|c| c.ece)),
+            f(cal.map(|c| c.top1_brier)),
+            f(cal.map(|c| c.collapse_share)),
         ));
     }
     s
@@ -541,6 +548,21 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ImageFormat::Png,
     )
     .context("plotting the metric-by-horizon chart")?;
+    plots.push(file);
+    let series: Vec<CalibrationSeries> = results
+        .iter()
+        .filter_map(|r| {
+            let c = r.report.calibration.as_ref()?;
+            Some(calibration_series(r.name.clone(), c))
+        })
+        .collect();
+    let file = plot_dir.join("calibration.png");
+    save(
+        &CalibrationPlot::new(&series).context("reliability diagram")?,
+        &file,
+        ImageFormat::Png,
+    )
+    .context("plotting the reliability diagram")?;
     plots.push(file);
     timings.push(("plots", t.elapsed().as_secs_f64()));
 

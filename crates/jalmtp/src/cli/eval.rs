@@ -1,5 +1,6 @@
 //! `jalmtp eval`: scores a prediction file against a dataset with the Argoverse metrics and
-//! prints a table (or JSON).
+//! prints a table (or JSON), then the top-1 calibration (ECE, Brier) and collapse share at the
+//! largest K.
 
 use std::path::{Path, PathBuf};
 
@@ -7,7 +8,9 @@ use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use jalmtp_data::Dataset;
 use jalmtp_eval::io::read_predictions;
-use jalmtp_eval::{EvalConfig, GroundTruth, MetricsReport, evaluate, ground_truth};
+use jalmtp_eval::{
+    CalibrationReport, EvalConfig, GroundTruth, MetricsReport, evaluate, ground_truth,
+};
 use rayon::prelude::*;
 
 /// Arguments of `jalmtp eval`.
@@ -71,7 +74,26 @@ pub fn format_table(r: &MetricsReport) -> String {
         r.num_scenarios,
         r.rows.first().map_or(0.0, |row| row.miss_threshold)
     ));
+    if let Some(c) = &r.calibration {
+        s.push_str(&format_calibration(c));
+    }
     s
+}
+
+/// The top-1 calibration and collapse lines under the table.
+pub fn format_calibration(c: &CalibrationReport) -> String {
+    format!(
+        "top-1 (K = {}, {:.1} s): ECE {:.3} (10 bins), Brier {:.3}, accuracy {:.3}, mean p {:.3}; \
+         collapsed (all endpoints within {} m) {:.1}%\n",
+        c.k,
+        c.horizon_s,
+        c.ece,
+        c.top1_brier,
+        c.top1_accuracy,
+        c.mean_top1_probability,
+        c.collapse_radius_m,
+        100.0 * c.collapse_share
+    )
 }
 
 /// Reads the focal tracks' futures of every scenario under `data`, in parallel, with a

@@ -4,7 +4,9 @@
 //! - scenes: `--data DIR [--predictions FILE] [--scenario ID ...] [--limit N]`, one image per
 //!   scenario in `--out`;
 //! - curves: `--curves RUN_DIR/metrics.csv`, one `curves.<ext>` in `--out`;
-//! - horizon: `--horizon A.jsonl B.jsonl --data DIR`, one `horizon.<ext>` in `--out`.
+//! - horizon: `--horizon A.jsonl B.jsonl --data DIR`, one `horizon.<ext>` in `--out`;
+//! - calibration: `--calibration A.jsonl B.jsonl --data DIR`, one `calibration.<ext>` in `--out`
+//!   (the top-1 reliability diagram of `jalmtp eval`'s calibration table).
 
 use std::collections::HashMap;
 use std::io::BufRead;
@@ -16,10 +18,10 @@ use indicatif::{ProgressBar, ProgressStyle};
 use jalmtp_data::map::{LaneGraph, ProposalConfig, proposals::propose};
 use jalmtp_data::{Dataset, Scenario};
 use jalmtp_eval::io::read_predictions as read_prediction_file;
-use jalmtp_eval::{EvalConfig, MetricsReport, evaluate};
+use jalmtp_eval::{CalibrationReport, EvalConfig, MetricsReport, evaluate};
 use jalmtp_plot::{
-    CurvesPlot, HorizonPlot, HorizonSeries, ImageFormat, PredictionSet, SceneConfig, ScenePlot,
-    TrainingLog, save,
+    CalibrationPlot, CalibrationSeries, CurvesPlot, HorizonPlot, HorizonSeries, ImageFormat,
+    PredictionSet, ReliabilityBin, SceneConfig, ScenePlot, TrainingLog, save,
 };
 use rayon::prelude::*;
 
@@ -30,7 +32,7 @@ pub struct Args {
     #[arg(long, value_name = "DIR")]
     pub data: Option<PathBuf>,
     /// Prediction file (JSON lines: scenario_id, track_id, trajectories, probabilities).
-    #[arg(long, value_name = "FILE", conflicts_with_all = ["curves", "horizon"])]
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["curves", "horizon", "calibration"])]
     pub predictions: Option<PathBuf>,
     /// Only these scenario ids (repeat the flag or list several after it).
     #[arg(long = "scenario", value_name = "ID", num_args = 1..)]
@@ -39,13 +41,18 @@ pub struct Args {
     #[arg(long, value_name = "N")]
     pub limit: Option<usize>,
     /// Plot the training curves of a run's metrics log instead of scenes.
-    #[arg(long, value_name = "METRICS_CSV", conflicts_with_all = ["data", "horizon", "scenarios", "limit"])]
+    #[arg(long, value_name = "METRICS_CSV", conflicts_with_all = ["data", "horizon", "calibration", "scenarios", "limit"])]
     pub curves: Option<PathBuf>,
     /// Plot minADE/minFDE by horizon (each second) for these prediction files, `.jsonl` or
     /// AV2 submission `.parquet`, scored against --data.
     #[arg(long, value_name = "FILE", num_args = 1..)]
     pub horizon: Vec<PathBuf>,
-    /// K of the minADE/minFDE drawn by --horizon (the top K by probability).
+    /// Draw the top-1 reliability diagram (10 bins, counts below) of these prediction files,
+    /// `.jsonl` or AV2 submission `.parquet`, scored against --data.
+    #[arg(long, value_name = "FILE", num_args = 1.., conflicts_with = "horizon")]
+    pub calibration: Vec<PathBuf>,
+    /// K of the minADE/minFDE drawn by --horizon and of the top-1 probability drawn by
+    /// --calibration (the top K by probability, renormalised).
     #[arg(long, default_value_t = 6)]
     pub k: usize,
     /// Output folder (created if missing).
@@ -79,6 +86,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if !args.horizon.is_empty() {
         return run_horizon(&args);
     }
+    if !args.calibration.is_empty() {
+        return run_calibration(&args);
+    }
     run_scenes(&args)
 }
 
@@ -102,14 +112,21 @@ fn run_curves(path: &Path, args: &Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn run_horizon(args: &Args) -> anyhow::Result<()> {
+/// Scores each of `files` against `--data` at K = `--k` (rows every `horizon_step` steps) and
+/// names each report after its file's stem.
+fn score_files(
+    args: &Args,
+    files: &[PathBuf],
+    flag: &str,
+    horizon_step: usize,
+) -> anyhow::Result<Vec<(String, MetricsReport)>> {
     let Some(data) = &args.data else {
-        bail!("--horizon needs --data DIR (the ground truth the prediction files are scored on)");
+        bail!("{flag} needs --data DIR (the ground truth the prediction files are scored on)");
     };
     if args.k == 0 {
         bail!("--k must be at least 1");
     }
-    for f in &args.horizon {
+    for f in files {
         if !f.is_file() {
             bail!("{}: prediction file not found", f.display());
         }
@@ -120,11 +137,11 @@ fn run_horizon(args: &Args) -> anyhow::Result<()> {
         max_k: args.k,
         exact_k: None,
         horizon: None,
-        horizon_step: 10,
+        horizon_step,
         miss_threshold: jalmtp_eval::metrics::DEFAULT_MISS_THRESHOLD,
     };
-    let mut series = Vec::with_capacity(args.horizon.len());
-    for f in &args.horizon {
+    let mut out = Vec::with_capacity(files.len());
+    for f in files {
         let preds = read_prediction_file(f).with_context(|| format!("{}", f.display()))?;
         let report = evaluate(gts.iter().cloned(), preds, &cfg, f)
             .with_context(|| format!("{}: evaluating", f.display()))?;
@@ -132,8 +149,16 @@ fn run_horizon(args: &Args) -> anyhow::Result<()> {
             || f.display().to_string(),
             |s| s.to_string_lossy().into_owned(),
         );
-        series.push(horizon_series(name, &report, args.k));
+        out.push((name, report));
     }
+    Ok(out)
+}
+
+fn run_horizon(args: &Args) -> anyhow::Result<()> {
+    let series: Vec<HorizonSeries> = score_files(args, &args.horizon, "--horizon", 10)?
+        .into_iter()
+        .map(|(name, report)| horizon_series(name, &report, args.k))
+        .collect();
     let file = args
         .out
         .join(format!("horizon.{}", args.format.extension()));
@@ -141,6 +166,46 @@ fn run_horizon(args: &Args) -> anyhow::Result<()> {
     save(&plot, &file, args.format).with_context(|| format!("writing {}", file.display()))?;
     println!("{}", file.display());
     Ok(())
+}
+
+fn run_calibration(args: &Args) -> anyhow::Result<()> {
+    let mut series = Vec::with_capacity(args.calibration.len());
+    for (name, report) in score_files(args, &args.calibration, "--calibration", 0)? {
+        let Some(c) = &report.calibration else {
+            bail!("{name}: the evaluation has no calibration table");
+        };
+        println!(
+            "{name}: {}",
+            crate::cli::eval::format_calibration(c).trim_end()
+        );
+        series.push(calibration_series(name, c));
+    }
+    let file = args
+        .out
+        .join(format!("calibration.{}", args.format.extension()));
+    let plot = CalibrationPlot::new(&series).context("plotting the reliability diagram")?;
+    save(&plot, &file, args.format).with_context(|| format!("writing {}", file.display()))?;
+    println!("{}", file.display());
+    Ok(())
+}
+
+/// An evaluation's reliability table as one diagram series called `name`.
+pub(crate) fn calibration_series(name: String, c: &CalibrationReport) -> CalibrationSeries {
+    CalibrationSeries {
+        name,
+        ece: Some(c.ece),
+        bins: c
+            .bins
+            .iter()
+            .map(|b| ReliabilityBin {
+                lo: b.lo,
+                hi: b.hi,
+                count: b.count,
+                mean_p: b.mean_p,
+                observed: b.observed,
+            })
+            .collect(),
+    }
 }
 
 /// The K rows of `report` at each scored horizon (each second and the full one), as one chart
@@ -269,7 +334,10 @@ fn file_stem(id: &str) -> String {
 
 fn run_scenes(args: &Args) -> anyhow::Result<()> {
     let Some(data) = &args.data else {
-        bail!("nothing to plot: give --data DIR (scenes), --curves FILE or --horizon FILES");
+        bail!(
+            "nothing to plot: give --data DIR (scenes), --curves FILE, --horizon FILES or \
+             --calibration FILES"
+        );
     };
     let dataset =
         Dataset::open(data).with_context(|| format!("opening dataset {}", data.display()))?;

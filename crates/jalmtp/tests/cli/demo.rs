@@ -31,6 +31,7 @@ fn quick_demo_writes_everything() {
         "run/metrics.csv",
         "plots/horizon.png",
         "plots/curves.png",
+        "plots/calibration.png",
     ] {
         assert!(out_dir.join(f).is_file(), "{f} missing\n{stdout}\n{stderr}");
     }
@@ -60,7 +61,8 @@ fn quick_demo_writes_everything() {
     assert!(train_ids.iter().all(|n| n.starts_with("sim-5-")));
     assert!(out_dir.join("data/val/sim-6-0000009").is_dir());
 
-    // The printed table (and results.md): one row per model, nine finite numbers each.
+    // The printed table (and results.md): one row per model, eleven finite numbers each (eight
+    // Argoverse metrics, top-1 ECE, top-1 Brier, collapse share).
     let md = std::fs::read_to_string(out_dir.join("results.md")).unwrap();
     for text in [stdout.as_ref(), md.as_str()] {
         for m in MODELS {
@@ -75,7 +77,7 @@ fn quick_demo_writes_everything() {
                 .skip(1)
                 .map(|c| c.parse::<f64>().unwrap_or(f64::NAN))
                 .collect();
-            assert_eq!(nums.len(), 8, "{row}");
+            assert_eq!(nums.len(), 11, "{row}");
             assert!(nums.iter().all(|v| v.is_finite() && *v >= 0.0), "{row}");
         }
     }
@@ -94,6 +96,13 @@ fn quick_demo_writes_everything() {
         cv_row.contains(&format!("| {fde1:.3} |")),
         "{cv_row} vs {fde1}"
     );
+    // The calibration table is in results.json too: cv keeps one trajectory, so p1 = 1, it is
+    // always the best one and its single endpoint is "collapsed".
+    let cal = &json["models"]["cv"]["report"]["calibration"];
+    assert_eq!(cal["k"], 6);
+    assert_eq!(cal["ece"].as_f64(), Some(0.0));
+    assert_eq!(cal["collapse_share"].as_f64(), Some(1.0));
+    assert_eq!(cal["bins"].as_array().map(Vec::len), Some(10));
     assert!(stdout.contains("demo finished"), "{stdout}");
 
     // Running again into the same demo folder replaces the previous demo.

@@ -161,3 +161,77 @@ fn bad_prediction_files_are_named_errors() {
     );
     assert!(err(&eval(data.path(), &f, &["--k", "0"])).contains("--k"));
 }
+
+#[test]
+fn calibration_fields_of_cv_and_lane_cv() {
+    let data = small_dataset(4);
+    let out = tempfile::tempdir().unwrap();
+    let mut reports = Vec::new();
+    for model in ["cv", "lane-cv"] {
+        let f = out.path().join(format!("{model}.jsonl"));
+        ok(&jalmtp(&[
+            "predict",
+            "--model",
+            model,
+            "--data",
+            s(data.path()),
+            "--out",
+            s(&f),
+        ]));
+        let json = ok(&eval(data.path(), &f, &["--json"]));
+        let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+        let c = &v["calibration"];
+        for key in [
+            "k",
+            "horizon_steps",
+            "count",
+            "ece",
+            "top1_brier",
+            "top1_accuracy",
+            "mean_top1_probability",
+            "collapse_radius_m",
+            "collapse_share",
+            "bins",
+        ] {
+            assert!(
+                !c[key].is_null(),
+                "{model}: no calibration key {key} in {json}"
+            );
+        }
+        assert_eq!((c["k"].as_u64(), c["count"].as_u64()), (Some(6), Some(4)));
+        assert_eq!(
+            c["horizon_steps"].as_u64(),
+            v["rows"][1]["horizon_steps"].as_u64()
+        );
+        let bins = c["bins"].as_array().unwrap();
+        assert_eq!(bins.len(), 10);
+        let counted: u64 = bins.iter().map(|b| b["count"].as_u64().unwrap()).sum();
+        assert_eq!(counted, 4, "every scenario is in one bin");
+        for key in ["ece", "top1_brier", "collapse_share"] {
+            let x = c[key].as_f64().unwrap();
+            assert!((0.0..=1.0).contains(&x), "{model}: {key} = {x}");
+        }
+        // The existing keys are untouched.
+        assert!(v["rows"][0]["brier-minFDE"].is_number());
+        let table = ok(&eval(data.path(), &f, &[]));
+        assert!(
+            table.contains("ECE") && table.contains("collapsed"),
+            "{table}"
+        );
+        reports.push(serde_json::from_str::<MetricsReport>(&json).unwrap());
+    }
+    // cv: one forecast, p1 = 1, always the best, a single endpoint counts as collapsed.
+    let cv = reports[0].calibration.as_ref().unwrap();
+    assert_eq!((cv.ece, cv.top1_brier, cv.collapse_share), (0.0, 0.0, 1.0));
+    assert_eq!(cv.bins[9].count, 4);
+    // lane-cv: several lanes, p1 below 1 somewhere, so some mass below the top bin.
+    let lane = reports[1].calibration.as_ref().unwrap();
+    assert!(lane.mean_top1_probability < 1.0, "{lane:?}");
+    let mean_from_bins: f64 = lane
+        .bins
+        .iter()
+        .filter_map(|b| b.mean_p.map(|m| m * b.count as f64))
+        .sum::<f64>()
+        / 4.0;
+    assert!((mean_from_bins - lane.mean_top1_probability).abs() < 1e-12);
+}

@@ -144,3 +144,82 @@ fn horizon_chart_of_two_prediction_files() {
     ]));
     assert!(e.contains("--k"), "{e}");
 }
+
+#[test]
+fn reliability_diagram_of_two_prediction_files() {
+    let data = small_dataset(3);
+    let dir = tempfile::tempdir().unwrap();
+    let mut files = Vec::new();
+    for model in ["cv", "lane-cv"] {
+        let f = dir.path().join(format!("{model}.jsonl"));
+        ok(&jalmtp(&[
+            "predict",
+            "--model",
+            model,
+            "--data",
+            s(data.path()),
+            "--out",
+            s(&f),
+        ]));
+        files.push(f);
+    }
+    let out = dir.path().join("plots");
+    let stdout = ok(&jalmtp(&[
+        "plot",
+        "--calibration",
+        s(&files[0]),
+        s(&files[1]),
+        "--data",
+        s(data.path()),
+        "--out",
+        s(&out),
+    ]));
+    let png = std::fs::read(out.join("calibration.png")).unwrap();
+    assert_eq!(png_size(&png), (800, 900));
+    assert!(png.len() > 10_000, "{} bytes", png.len());
+    assert!(stdout.contains("calibration.png"), "{stdout}");
+    // One summary line per file, named after its stem.
+    assert!(
+        stdout.contains("cv: top-1") && stdout.contains("lane-cv: top-1"),
+        "{stdout}"
+    );
+    // The legend names the files (SVG keeps the text).
+    ok(&jalmtp(&[
+        "plot",
+        "--calibration",
+        s(&files[0]),
+        s(&files[1]),
+        "--data",
+        s(data.path()),
+        "--out",
+        s(&out),
+        "--format",
+        "svg",
+    ]));
+    let svg = std::fs::read_to_string(out.join("calibration.svg")).unwrap();
+    assert!(
+        svg.contains("lane-cv (ECE") && svg.contains("cv (ECE"),
+        "legend"
+    );
+    // Without --data it is a named error; --horizon and --calibration do not mix.
+    let e = err(&jalmtp(&[
+        "plot",
+        "--calibration",
+        s(&files[0]),
+        "--out",
+        s(&out),
+    ]));
+    assert!(e.contains("--calibration needs --data"), "{e}");
+    let e = err(&jalmtp(&[
+        "plot",
+        "--calibration",
+        s(&files[0]),
+        "--horizon",
+        s(&files[1]),
+        "--data",
+        s(data.path()),
+        "--out",
+        s(&out),
+    ]));
+    assert!(e.contains("cannot be used with"), "{e}");
+}
