@@ -201,6 +201,7 @@ impl Figure for CalibrationPlot<'_> {
         bars.configure_mesh()
             .x_desc("predicted top-1 probability (bin)")
             .y_desc("scenarios")
+            .y_label_formatter(&|v| format!("{v:.0}"))
             .label_style((FONT, 13))
             .axis_desc_style((FONT, 14))
             .light_line_style(RGBColor(245, 245, 245))
