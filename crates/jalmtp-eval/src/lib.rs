@@ -14,6 +14,7 @@ pub mod io;
 pub mod metrics;
 pub mod prediction;
 pub mod predictor;
+pub mod stats;
 
 pub use error::{EvalError, Result};
 pub use evaluate::{EvalConfig, Evaluator, evaluate};

@@ -4,7 +4,8 @@
 //!   agents' histories, ground truth, the K predictions with their probabilities, the lane
 //!   proposals), framed on the target with an equal aspect ratio;
 //! - [`horizon::HorizonPlot`]: minADE / minFDE by prediction horizon, one line per model;
-//! - [`curves::CurvesPlot`]: training curves from a run's `metrics.csv`.
+//! - [`curves::CurvesPlot`]: training curves from a run's `metrics.csv`;
+//! - [`histogram::HistogramPlot`]: overlaid histograms of one statistic, one per dataset.
 //!
 //! Every figure implements [`Figure`]; [`save`] writes it, [`render_rgb`] and [`render_svg`]
 //! draw it in memory (tests inspect the pixels). Text uses DejaVu Sans, embedded in the binary,
@@ -15,6 +16,7 @@ mod clip;
 pub mod curves;
 pub mod error;
 mod font;
+pub mod histogram;
 pub mod horizon;
 mod lines;
 pub mod scene;
@@ -26,6 +28,7 @@ use plotters::prelude::*;
 
 pub use curves::{CurvesPlot, TrainingLog};
 pub use error::{PlotError, Result};
+pub use histogram::{HistogramPlot, HistogramSeries};
 pub use horizon::{HorizonPlot, HorizonSeries};
 pub use scene::{PredictionSet, SceneConfig, ScenePlot};
 

@@ -171,6 +171,26 @@ pub struct TrafficConfig {
     pub max_parked: usize,
     /// Largest number of pedestrians per procedural map.
     pub max_pedestrians: usize,
+    /// Smallest number of parked cars per procedural map (drawn uniformly up to `max_parked`;
+    /// fewer where the map has fewer parking spots).
+    pub min_parked: usize,
+    /// Smallest number of pedestrians per procedural map (drawn uniformly up to
+    /// `max_pedestrians`).
+    pub min_pedestrians: usize,
+    /// Smallest and largest number of cyclists per procedural map; they ride the paths beside
+    /// the road (the sidewalks) at 3-6 m/s, off the lanes.
+    pub cyclists: [usize; 2],
+    /// Smallest and largest number of static objects (AV2 `static`: bins, cones, poles the
+    /// labellers tracked) per procedural map, standing beside the road.
+    pub static_objects: [usize; 2],
+    /// Each vehicle keeps a constant offset from the lane centre drawn uniformly from
+    /// `[-lateral_bias, lateral_bias]`, metres (drivers off-centre in wide urban lanes; on top
+    /// of the correlated lateral noise).
+    pub lateral_bias: f64,
+    /// Standard deviation of white noise added to every recorded position, metres (labelling
+    /// noise; velocities then become finite differences of the noisy positions, as in the
+    /// real logs). 0: exact positions and velocities.
+    pub observation_noise_std: f64,
 }
 
 impl Default for TrafficConfig {
@@ -192,6 +212,12 @@ impl Default for TrafficConfig {
             accel_noise_std: 0.08,
             max_parked: 4,
             max_pedestrians: 4,
+            min_parked: 0,
+            min_pedestrians: 0,
+            cyclists: [0, 0],
+            static_objects: [0, 0],
+            lateral_bias: 0.0,
+            observation_noise_std: 0.0,
         }
     }
 }
@@ -266,6 +292,14 @@ pub struct MiningConfig {
     /// Attempts (fresh sub-seeds) before giving up when no vehicle is observed over the whole
     /// window.
     pub max_attempts: usize,
+    /// Focal candidates must travel at least this far over the window, metres (the real sets
+    /// cut one scenario per moving vehicle); 0 accepts standing vehicles. When no vehicle
+    /// qualifies, every fully observed vehicle is a candidate.
+    pub min_focal_travel: f64,
+    /// Other agents are recorded only at the steps where they are within this distance of the
+    /// focal agent, metres (a sensor's range: tracks enter and leave, leaving fragments);
+    /// 0 records every agent on the map at every step.
+    pub visible_radius: f64,
 }
 
 impl Default for MiningConfig {
@@ -274,6 +308,8 @@ impl Default for MiningConfig {
             interesting_bias: 1.0,
             scored_radius: 50.0,
             max_attempts: 8,
+            min_focal_travel: 0.0,
+            visible_radius: 0.0,
         }
     }
 }
@@ -313,6 +349,90 @@ impl SimConfig {
             },
             ..SimConfig::default()
         }
+    }
+
+    /// Names accepted by [`SimConfig::preset`].
+    pub const PRESETS: [&'static str; 2] = ["default", "av2"];
+
+    /// A named preset: `default` ([`SimConfig::default`]) or `av2` ([`SimConfig::av2`]).
+    pub fn preset(name: &str) -> SimResult<SimConfig> {
+        match name {
+            "default" => Ok(SimConfig::default()),
+            "av2" => Ok(SimConfig::av2()),
+            other => Err(SimError::config(
+                "preset",
+                format!(
+                    "unknown preset {other:?} (expected one of {})",
+                    SimConfig::PRESETS.join(", ")
+                ),
+            )),
+        }
+    }
+
+    /// Traffic fitted to real Argoverse 2 logs (`jalmtp stats` on `av2-real-train`, checked on
+    /// `av2-real-dev`; BENCHMARKS.md has the table): the real sets' horizon (20 observed + 30
+    /// future steps), slower urban speeds, mostly straight routes, a focal picked uniformly
+    /// among the moving vehicles, dense scenes (parked cars, pedestrians, cyclists) seen within
+    /// a sensor's range, and labelling noise on the positions.
+    pub fn av2() -> Self {
+        let d = SimConfig::default();
+        SimConfig {
+            num_observed: 20,
+            num_future: 30,
+            traffic: TrafficConfig {
+                desired_speed_mean: 10.0,
+                desired_speed_std: 2.5,
+                desired_speed_range: [5.0, 15.0],
+                turn_weights: TurnWeights {
+                    straight: 0.75,
+                    left: 0.125,
+                    right: 0.125,
+                },
+                accel_noise_std: 0.05,
+                min_parked: 10,
+                max_parked: 40,
+                min_pedestrians: 5,
+                max_pedestrians: 25,
+                cyclists: [0, 3],
+                observation_noise_std: 0.0,
+                ..d.traffic
+            },
+            driver: DriverConfig {
+                max_accel: [0.8, 1.6],
+                ..d.driver
+            },
+            mining: MiningConfig {
+                interesting_bias: 0.0,
+                min_focal_travel: 5.0,
+                ..d.mining
+            },
+            ..d
+        }
+    }
+
+    /// This configuration with the fields of the JSON object `overrides` replaced (nested
+    /// objects merge field by field), e.g. a `--config` file over a preset. Unknown fields and
+    /// wrong types are errors naming the field, as when parsing a whole config.
+    pub fn with_overrides(&self, overrides: &serde_json::Value) -> SimResult<SimConfig> {
+        fn merge(base: &mut serde_json::Value, over: &serde_json::Value) {
+            match (base, over) {
+                (serde_json::Value::Object(b), serde_json::Value::Object(o)) => {
+                    for (k, v) in o {
+                        match b.get_mut(k) {
+                            Some(slot) => merge(slot, v),
+                            None => {
+                                b.insert(k.clone(), v.clone());
+                            }
+                        }
+                    }
+                }
+                (b, o) => *b = o.clone(),
+            }
+        }
+        let mut base =
+            serde_json::to_value(self).map_err(|e| SimError::config("config", e.to_string()))?;
+        merge(&mut base, overrides);
+        serde_json::from_value(base).map_err(|e| SimError::config("config", e.to_string()))
     }
 
     /// Total steps of a scenario window.
@@ -413,12 +533,48 @@ impl SimConfig {
             1e4,
         )?;
         check_value("traffic.accel_noise_std", t.accel_noise_std, 0.0, 1.0)?;
-        if t.max_parked > 100 || t.max_pedestrians > 100 {
+        if t.max_parked > 100 || t.max_pedestrians > 100 || t.cyclists[1] > 100 {
             return Err(SimError::config(
-                "traffic.max_parked/max_pedestrians",
+                "traffic.max_parked/max_pedestrians/cyclists",
                 "at most 100",
             ));
         }
+        if t.min_parked > t.max_parked {
+            return Err(SimError::config(
+                "traffic.min_parked",
+                "must not exceed max_parked",
+            ));
+        }
+        if t.min_pedestrians > t.max_pedestrians {
+            return Err(SimError::config(
+                "traffic.min_pedestrians",
+                "must not exceed max_pedestrians",
+            ));
+        }
+        for (f, [lo, hi]) in [
+            ("traffic.cyclists", t.cyclists),
+            ("traffic.static_objects", t.static_objects),
+        ] {
+            if lo > hi || hi > 200 {
+                return Err(SimError::config(
+                    f,
+                    format!("[{lo}, {hi}] must satisfy min <= max <= 200"),
+                ));
+            }
+        }
+        check_value("traffic.lateral_bias", t.lateral_bias, 0.0, 1.5)?;
+        if t.cyclists[0] > t.cyclists[1] {
+            return Err(SimError::config(
+                "traffic.cyclists",
+                "[min, max] must satisfy min <= max",
+            ));
+        }
+        check_value(
+            "traffic.observation_noise_std",
+            t.observation_noise_std,
+            0.0,
+            0.5,
+        )?;
         let d = &self.driver;
         check_range("driver.time_headway", d.time_headway, 0.3, 5.0)?;
         check_value("driver.min_gap", d.min_gap, 0.5, 10.0)?;
@@ -439,6 +595,8 @@ impl SimConfig {
         let g = &self.mining;
         check_value("mining.interesting_bias", g.interesting_bias, 0.0, 20.0)?;
         check_value("mining.scored_radius", g.scored_radius, 0.0, 1e4)?;
+        check_value("mining.min_focal_travel", g.min_focal_travel, 0.0, 1e4)?;
+        check_value("mining.visible_radius", g.visible_radius, 0.0, 1e5)?;
         if g.max_attempts == 0 {
             return Err(SimError::config(
                 "mining.max_attempts",
@@ -465,6 +623,35 @@ mod tests {
         let p: SimConfig = serde_json::from_str(r#"{"num_observed": 50}"#).unwrap();
         assert_eq!(p.num_observed, 50);
         assert_eq!(p.num_future, 30);
+    }
+
+    #[test]
+    fn presets_and_overrides() {
+        assert_eq!(SimConfig::preset("default").unwrap(), SimConfig::default());
+        let av2 = SimConfig::preset("av2").unwrap();
+        av2.validate().unwrap();
+        // The real sets' horizon: 20 observed + 30 future steps at 10 Hz.
+        assert_eq!((av2.num_observed, av2.num_future), (20, 30));
+        assert_ne!(av2, SimConfig::default());
+        let e = SimConfig::preset("av3").unwrap_err().to_string();
+        assert!(e.contains("av3") && e.contains("av2"), "{e}");
+        // A partial file over a preset keeps the preset's other fields.
+        let o: serde_json::Value =
+            serde_json::from_str(r#"{"num_future": 60, "traffic": {"max_parked": 7}}"#).unwrap();
+        let c = av2.with_overrides(&o).unwrap();
+        assert_eq!((c.num_future, c.traffic.max_parked), (60, 7));
+        assert_eq!(c.traffic.min_pedestrians, av2.traffic.min_pedestrians);
+        assert_eq!(c.mining, av2.mining);
+        let bad: serde_json::Value = serde_json::from_str(r#"{"traffic": {"nope": 1}}"#).unwrap();
+        assert!(
+            av2.with_overrides(&bad)
+                .unwrap_err()
+                .to_string()
+                .contains("nope")
+        );
+        let mut c = SimConfig::default();
+        c.traffic.min_parked = 5;
+        assert!(c.validate().unwrap_err().to_string().contains("min_parked"));
     }
 
     #[test]

@@ -190,6 +190,9 @@ pub fn simulate_on(
             layout: map.extras.layout,
             bias: cfg.mining.interesting_bias,
             scored_radius: cfg.mining.scored_radius,
+            min_travel: cfg.mining.min_focal_travel,
+            visible_radius: cfg.mining.visible_radius,
+            noise_std: cfg.traffic.observation_noise_std,
         };
         if let Some(out) = mining::mine(recs, args, &mut world.rng) {
             return Ok(out);

@@ -11,8 +11,8 @@ use rand::Rng;
 
 use crate::mapgen::Layout;
 use crate::network::Network;
-use crate::rng::weighted_index;
-use crate::traffic::{Cause, Pose, World};
+use crate::rng::{normal, weighted_index};
+use crate::traffic::{Cause, DT, Pose, World};
 
 /// Simulator-side truth about one track (same order as the scenario's tracks).
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -141,6 +141,60 @@ pub(crate) fn record(world: &mut World, len: usize, obs: usize) -> Vec<Rec> {
     recs
 }
 
+impl Rec {
+    /// Keeps the states where the agent is within `radius` of the focal's position at the
+    /// same step (`focal` holds one position per step of the window).
+    fn keep_visible(&mut self, focal: &[[f64; 2]], radius: f64) {
+        let keep: Vec<bool> = self
+            .states
+            .iter()
+            .map(|s| {
+                focal
+                    .get(s.timestep)
+                    .is_some_and(|f| (s.position[0] - f[0]).hypot(s.position[1] - f[1]) <= radius)
+            })
+            .collect();
+        retain_mask(&mut self.states, &keep);
+        retain_mask(&mut self.lanes, &keep);
+        retain_mask(&mut self.lc, &keep);
+        retain_mask(&mut self.causes, &keep);
+    }
+
+    /// Adds white noise of `std` metres to every position; velocities become backward finite
+    /// differences of the noisy positions (the first state keeps its speed's direction).
+    fn add_noise(&mut self, std: f64, rng: &mut impl Rng) {
+        for s in &mut self.states {
+            s.position[0] += std * normal(rng);
+            s.position[1] += std * normal(rng);
+        }
+        for k in 1..self.states.len() {
+            let (a, b) = (self.states[k - 1], self.states[k]);
+            let dt = (b.timestep - a.timestep) as f64 * DT;
+            self.states[k].velocity = Some([
+                (b.position[0] - a.position[0]) / dt,
+                (b.position[1] - a.position[1]) / dt,
+            ]);
+        }
+    }
+}
+
+/// Keeps the items of `v` whose `keep` entry is true (`v` and `keep` align).
+fn retain_mask<T>(v: &mut Vec<T>, keep: &[bool]) {
+    let mut k = keep.iter();
+    v.retain(|_| k.next().copied().unwrap_or(false));
+}
+
+/// Distance travelled over the recorded states, metres.
+fn travel(r: &Rec) -> f64 {
+    r.states
+        .windows(2)
+        .map(|w| {
+            let (a, b) = (w[0].position, w[1].position);
+            (b[0] - a[0]).hypot(b[1] - a[1])
+        })
+        .sum()
+}
+
 fn speed(s: &ObjectState) -> f64 {
     s.velocity.map_or(0.0, |v| v[0].hypot(v[1]))
 }
@@ -246,6 +300,9 @@ pub(crate) struct MineArgs<'a> {
     pub layout: Option<Layout>,
     pub bias: f64,
     pub scored_radius: f64,
+    pub min_travel: f64,
+    pub visible_radius: f64,
+    pub noise_std: f64,
 }
 
 /// Picks the focal agent and builds the scenario; `None` when no moving vehicle was observed
@@ -255,9 +312,19 @@ pub(crate) fn mine(
     a: MineArgs,
     rng: &mut impl Rng,
 ) -> Option<(Scenario, ScenarioTruth)> {
-    let full: Vec<usize> = (0..recs.len())
+    let mut full: Vec<usize> = (0..recs.len())
         .filter(|&i| recs[i].on_lanes && recs[i].states.len() == a.len)
         .collect();
+    if a.min_travel > 0.0 {
+        let moving: Vec<usize> = full
+            .iter()
+            .copied()
+            .filter(|&i| travel(&recs[i]) >= a.min_travel)
+            .collect();
+        if !moving.is_empty() {
+            full = moving;
+        }
+    }
     let weights: Vec<f64> = full
         .iter()
         .map(|&i| (a.bias * score(&recs[i], a.net)).exp())
@@ -265,10 +332,28 @@ pub(crate) fn mine(
     let focal = full[weighted_index(rng, &weights)?];
     let fpos = recs[focal].states[a.obs - 1].position;
     let (branch, turn, decel) = focal_truth(&recs[focal], a.net, a.obs);
+    let mut recs = recs;
+    if a.visible_radius > 0.0 {
+        let path: Vec<[f64; 2]> = recs[focal].states.iter().map(|s| s.position).collect();
+        for (i, r) in recs.iter_mut().enumerate() {
+            if i != focal {
+                r.keep_visible(&path, a.visible_radius);
+            }
+        }
+    }
+    if a.noise_std > 0.0 {
+        for r in &mut recs {
+            r.add_noise(a.noise_std, rng);
+        }
+    }
     let mut tracks = Vec::with_capacity(recs.len());
     let mut truths = Vec::with_capacity(recs.len());
     let mut focal_index = 0;
     for (i, r) in recs.into_iter().enumerate() {
+        if r.states.is_empty() {
+            // Never within the sensor's range: not in the scenario.
+            continue;
+        }
         let complete = r.states.len() == a.len;
         let category = if i == focal {
             focal_index = tracks.len();

@@ -58,6 +58,8 @@ pub(crate) struct Vehicle {
     odo: f64,
     lat_target: f64,
     lat: f64,
+    /// Constant offset from the lane centre, metres.
+    bias: f64,
     lc: Option<LaneChange>,
     pub alive: bool,
     pub cause: Cause,
@@ -225,6 +227,11 @@ impl<'a> World<'a> {
         self.next_id += 1;
         let v = v.unwrap_or(v0 * uniform(&mut self.rng, [0.7, 1.0]));
         let lat = self.cfg.traffic.lateral_noise_std * normal(&mut self.rng);
+        let bias = if t.lateral_bias > 0.0 {
+            uniform(&mut self.rng, [-t.lateral_bias, t.lateral_bias])
+        } else {
+            0.0
+        };
         let heading = self.map.net.lanes[lane].heading(s);
         Vehicle {
             id,
@@ -243,6 +250,7 @@ impl<'a> World<'a> {
             odo: 0.0,
             lat_target: lat,
             lat,
+            bias,
             lc: None,
             alive: true,
             cause: Cause::Free,
@@ -292,7 +300,7 @@ impl<'a> World<'a> {
         let t = &self.cfg.traffic;
         let ex = &self.map.extras;
         if !ex.parking.is_empty() && t.max_parked > 0 {
-            let k = self.rng.random_range(0..=t.max_parked);
+            let k = self.rng.random_range(t.min_parked..=t.max_parked);
             let mut used: Vec<usize> = Vec::new();
             for _ in 0..k {
                 let j = self.rng.random_range(0..ex.parking.len());
@@ -320,7 +328,7 @@ impl<'a> World<'a> {
             }
         }
         if !ex.sidewalks.is_empty() && t.max_pedestrians > 0 {
-            let k = self.rng.random_range(0..=t.max_pedestrians);
+            let k = self.rng.random_range(t.min_pedestrians..=t.max_pedestrians);
             for _ in 0..k {
                 let j = self.rng.random_range(0..ex.sidewalks.len());
                 let path = ex.sidewalks[j].clone();
@@ -343,6 +351,69 @@ impl<'a> World<'a> {
                     kind: ObjectType::Pedestrian,
                     length: 0.5,
                     width: 0.5,
+                    path,
+                    cum,
+                    s,
+                    speed,
+                    dir,
+                    parked: false,
+                });
+            }
+        }
+        let [o_lo, o_hi] = t.static_objects;
+        if !ex.sidewalks.is_empty() && o_hi > 0 {
+            let k = self.rng.random_range(o_lo..=o_hi);
+            for _ in 0..k {
+                let j = self.rng.random_range(0..ex.sidewalks.len());
+                let side = &ex.sidewalks[j];
+                if side.len() < 2 {
+                    continue;
+                }
+                let cum = cumulative_lengths(side);
+                let s = self.rng.random::<f64>() * cum.last().copied().unwrap_or(0.0);
+                // Between the sidewalk and the kerb.
+                let p = point_at(side, &cum, s);
+                let h = heading_at(side, &cum, s);
+                let off = uniform(&mut self.rng, [-1.2, 1.2]);
+                let p = [p[0] - off * h.sin(), p[1] + off * h.cos()];
+                let path = vec![p, [p[0] + h.cos(), p[1] + h.sin()]];
+                let id = self.next_id;
+                self.next_id += 1;
+                self.others.push(Other {
+                    id,
+                    kind: ObjectType::Static,
+                    length: 0.6,
+                    width: 0.6,
+                    cum: cumulative_lengths(&path),
+                    path,
+                    s: 0.0,
+                    speed: 0.0,
+                    dir: 1.0,
+                    parked: true,
+                });
+            }
+        }
+        let [c_lo, c_hi] = t.cyclists;
+        if !ex.sidewalks.is_empty() && c_hi > 0 {
+            let k = self.rng.random_range(c_lo..=c_hi);
+            for _ in 0..k {
+                let j = self.rng.random_range(0..ex.sidewalks.len());
+                let path = ex.sidewalks[j].clone();
+                if path.len() < 2 {
+                    continue;
+                }
+                let cum = cumulative_lengths(&path);
+                let len = cum.last().copied().unwrap_or(0.0);
+                let s = self.rng.random::<f64>() * len;
+                let speed = uniform(&mut self.rng, [3.0, 6.0]);
+                let dir = if self.rng.random::<bool>() { 1.0 } else { -1.0 };
+                let id = self.next_id;
+                self.next_id += 1;
+                self.others.push(Other {
+                    id,
+                    kind: ObjectType::Cyclist,
+                    length: 1.8,
+                    width: 0.7,
                     path,
                     cum,
                     s,
@@ -769,7 +840,7 @@ impl<'a> World<'a> {
         let (b, f) = (along(-1.5), along(1.5));
         let h = (f[1] - b[1]).atan2(f[0] - b[0]);
         let (lco, lcs) = veh.lc_offset();
-        let off = veh.lat + lco;
+        let off = veh.lat + veh.bias + lco;
         let pos = [c[0] - off * h.sin(), c[1] + off * h.cos()];
         // Heading follows the lateral drift (slope of the offset along the path).
         let slope = lcs + (veh.lat_target - veh.lat) * (1.0 / 8.0);

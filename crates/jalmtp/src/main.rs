@@ -43,6 +43,8 @@ enum Command {
     Proposals(cli::proposals::Args),
     /// Generate Argoverse 2 scenarios with the built-in traffic simulator.
     Simulate(cli::simulate::Args),
+    /// Compare datasets: motion, scene, noise and map statistics side by side.
+    Stats(cli::stats::Args),
     /// Score predictions against a dataset with the Argoverse metrics.
     Eval(cli::eval::Args),
     /// Predict trajectories with a baseline or a trained model.
@@ -70,6 +72,7 @@ fn main() -> anyhow::Result<()> {
         Command::Inspect(a) => cli::inspect::run(a),
         Command::Proposals(a) => cli::proposals::run(a),
         Command::Simulate(a) => cli::simulate::run(a),
+        Command::Stats(a) => cli::stats::run(a),
         Command::Eval(a) => cli::eval::run(a),
         Command::Predict(a) => cli::predict::run(a),
         Command::Train(a) => cli::train::run(a),

@@ -8,4 +8,5 @@ pub mod plot;
 pub mod predict;
 pub mod proposals;
 pub mod simulate;
+pub mod stats;
 pub mod train;

@@ -28,9 +28,13 @@ pub struct Args {
     /// Future steps (overrides the config file).
     #[arg(long)]
     pub fut: Option<usize>,
-    /// JSON file with any `SimConfig` fields (the rest keep their defaults).
+    /// JSON file with any `SimConfig` fields (the rest keep the preset's values).
     #[arg(long)]
     pub config: Option<PathBuf>,
+    /// Starting configuration: `default`, or `av2` (traffic fitted to the real Argoverse 2
+    /// logs; 20 observed + 30 future steps).
+    #[arg(long, default_value = "default", value_parser = clap::builder::PossibleValuesParser::new(SimConfig::PRESETS))]
+    pub preset: String,
     /// Hide the progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -38,14 +42,17 @@ pub struct Args {
 
 /// Runs `jalmtp simulate`.
 pub fn run(args: Args) -> anyhow::Result<()> {
+    let base = SimConfig::preset(&args.preset).context("--preset")?;
     let mut cfg = match &args.config {
         Some(p) => {
             let text = std::fs::read_to_string(p)
                 .with_context(|| format!("reading config {}", p.display()))?;
-            serde_json::from_str::<SimConfig>(&text)
+            let over: serde_json::Value = serde_json::from_str(&text)
+                .with_context(|| format!("parsing config {}", p.display()))?;
+            base.with_overrides(&over)
                 .with_context(|| format!("parsing config {}", p.display()))?
         }
-        None => SimConfig::default(),
+        None => base,
     };
     if let Some(o) = args.obs {
         cfg.num_observed = o;

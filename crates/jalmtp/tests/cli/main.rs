@@ -11,4 +11,5 @@ mod plot_scenes;
 mod predict;
 mod proposals;
 mod simulate;
+mod stats;
 mod train;
