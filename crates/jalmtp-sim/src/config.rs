@@ -187,6 +187,11 @@ pub struct TrafficConfig {
     /// `[-lateral_bias, lateral_bias]`, metres (drivers off-centre in wide urban lanes; on top
     /// of the correlated lateral noise).
     pub lateral_bias: f64,
+    /// Standard deviation of the wander of each driver's desired speed around its own value,
+    /// m/s (an Ornstein-Uhlenbeck process: speeding up and easing off on a free road); 0: none.
+    pub speed_wander_std: f64,
+    /// Correlation time of that wander, seconds.
+    pub speed_wander_time: f64,
     /// Standard deviation of white noise added to every recorded position, metres (labelling
     /// noise; velocities then become finite differences of the noisy positions, as in the
     /// real logs). 0: exact positions and velocities.
@@ -217,6 +222,8 @@ impl Default for TrafficConfig {
             cyclists: [0, 0],
             static_objects: [0, 0],
             lateral_bias: 0.0,
+            speed_wander_std: 0.0,
+            speed_wander_time: 5.0,
             observation_noise_std: 0.0,
         }
     }
@@ -562,7 +569,14 @@ impl SimConfig {
                 ));
             }
         }
-        check_value("traffic.lateral_bias", t.lateral_bias, 0.0, 1.5)?;
+        check_value("traffic.lateral_bias", t.lateral_bias, 0.0, 2.0)?;
+        check_value("traffic.speed_wander_std", t.speed_wander_std, 0.0, 10.0)?;
+        check_value(
+            "traffic.speed_wander_time",
+            t.speed_wander_time,
+            0.1,
+            1000.0,
+        )?;
         if t.cyclists[0] > t.cyclists[1] {
             return Err(SimError::config(
                 "traffic.cyclists",

@@ -52,6 +52,8 @@ pub(crate) struct Vehicle {
     pub v: f64,
     a: f64,
     v0: f64,
+    /// The driver's own desired speed; `v0` wanders around it (`speed_wander_std`).
+    v0_base: f64,
     headway: f64,
     a_max: f64,
     b_comf: f64,
@@ -244,6 +246,7 @@ impl<'a> World<'a> {
             v,
             a: 0.0,
             v0,
+            v0_base: v0,
             headway: uniform(&mut self.rng, d.time_headway),
             a_max: uniform(&mut self.rng, d.max_accel) * if bus { 0.7 } else { 1.0 },
             b_comf: uniform(&mut self.rng, d.comfortable_decel),
@@ -595,6 +598,16 @@ impl<'a> World<'a> {
             }
         }
         let noise = &self.cfg.traffic;
+        if noise.speed_wander_std > 0.0 {
+            // Ornstein-Uhlenbeck wander of the desired speed: drivers speed up and ease off.
+            let rho = (-DT / noise.speed_wander_time).exp();
+            let k = noise.speed_wander_std * (1.0 - rho * rho).sqrt();
+            let lo = noise.desired_speed_range[0] * 0.5;
+            for veh in self.vehicles.iter_mut().filter(|v| v.alive) {
+                let dev = (veh.v0 - veh.v0_base) * rho + k * normal(&mut self.rng);
+                veh.v0 = (veh.v0_base + dev).max(lo);
+            }
+        }
         for i in 0..n {
             if !self.vehicles[i].alive {
                 continue;
