@@ -386,31 +386,46 @@ impl SimConfig {
         SimConfig {
             num_observed: 20,
             num_future: 30,
+            map: MapConfig {
+                lanes_per_direction: [2, 3],
+                segment_length: [60.0, 110.0],
+                curved_arm_prob: 0.5,
+                max_arm_bend_deg: 40.0,
+                ..d.map
+            },
             traffic: TrafficConfig {
-                desired_speed_mean: 10.0,
-                desired_speed_std: 2.5,
-                desired_speed_range: [5.0, 15.0],
+                arrival_rate: [0.25, 0.8],
                 turn_weights: TurnWeights {
-                    straight: 0.75,
-                    left: 0.125,
-                    right: 0.125,
+                    straight: 0.65,
+                    left: 0.175,
+                    right: 0.175,
                 },
-                accel_noise_std: 0.05,
-                min_parked: 10,
-                max_parked: 40,
-                min_pedestrians: 5,
-                max_pedestrians: 25,
-                cyclists: [0, 3],
-                observation_noise_std: 0.0,
+                desired_speed_mean: 9.0,
+                desired_speed_range: [5.0, 14.0],
+                speed_wander_std: 3.5,
+                speed_wander_time: 4.0,
+                lane_change_rate: 0.4,
+                lateral_noise_std: 0.3,
+                lateral_bias: 1.65,
+                observation_noise_std: 0.0015,
+                min_parked: 40,
+                max_parked: 100,
+                min_pedestrians: 8,
+                max_pedestrians: 35,
+                // The real sets have no cyclists.
+                cyclists: [0, 0],
+                static_objects: [12, 40],
                 ..d.traffic
             },
-            driver: DriverConfig {
-                max_accel: [0.8, 1.6],
-                ..d.driver
+            signals: SignalConfig {
+                signalized_prob: 0.9,
+                green: [5.0, 12.0],
+                ..d.signals
             },
             mining: MiningConfig {
-                interesting_bias: 0.0,
+                interesting_bias: 0.85,
                 min_focal_travel: 5.0,
+                visible_radius: 120.0,
                 ..d.mining
             },
             ..d
