@@ -6,7 +6,8 @@
 //! - [`horizon::HorizonPlot`]: minADE / minFDE by prediction horizon, one line per model;
 //! - [`curves::CurvesPlot`]: training curves from a run's `metrics.csv`;
 //! - [`calibration::CalibrationPlot`]: reliability diagram of the top-1 probability, one line per
-//!   model, with the scenario count of each bin.
+//!   model, with the scenario count of each bin;
+//! - [`histogram::HistogramPlot`]: overlaid histograms of one statistic, one per dataset.
 //!
 //! Every figure implements [`Figure`]; [`save`] writes it, [`render_rgb`] and [`render_svg`]
 //! draw it in memory (tests inspect the pixels). Text uses DejaVu Sans, embedded in the binary,
@@ -18,6 +19,7 @@ mod clip;
 pub mod curves;
 pub mod error;
 mod font;
+pub mod histogram;
 pub mod horizon;
 mod lines;
 pub mod scene;
@@ -30,6 +32,7 @@ use plotters::prelude::*;
 pub use calibration::{CalibrationPlot, CalibrationSeries, ReliabilityBin};
 pub use curves::{CurvesPlot, TrainingLog};
 pub use error::{PlotError, Result};
+pub use histogram::{HistogramPlot, HistogramSeries};
 pub use horizon::{HorizonPlot, HorizonSeries};
 pub use scene::{PredictionSet, SceneConfig, ScenePlot};
 
