@@ -49,12 +49,12 @@ impl Default for Selection {
 }
 
 impl Selection {
-    /// The default rule with its default parameters.
+    /// The default rule: [`Selection::Nms`] at 2 m (the miss threshold). Measured against the
+    /// other rules on one trained model (BENCHMARKS.md, "selection"): the best minFDE6, MR6,
+    /// p-minFDE6 and brier-minFDE6 on real data, and on simulated data all but MR6 (where
+    /// lane-first + NMS is 0.007 lower).
     pub fn default_rule() -> Self {
-        Selection::LaneFirstNms {
-            min_lane_prob: 0.05,
-            radius: 2.0,
-        }
+        Selection::Nms { radius: 2.0 }
     }
 
     /// Parses `top-k`, `lane-first`, `nms[:RADIUS]` or `lane-first-nms[:MIN_LANE_PROB:RADIUS]`
@@ -74,7 +74,10 @@ impl Selection {
             ("nms", [r]) => Selection::Nms {
                 radius: num(r, "radius")?,
             },
-            ("lane-first-nms", []) => Selection::default_rule(),
+            ("lane-first-nms", []) => Selection::LaneFirstNms {
+                min_lane_prob: 0.05,
+                radius: 2.0,
+            },
             ("lane-first-nms", [p, r]) => Selection::LaneFirstNms {
                 min_lane_prob: num(p, "min_lane_prob")?,
                 radius: num(r, "radius")?,
