@@ -450,3 +450,54 @@ fn best_lane_decoding_matches_all_lanes() {
         assert!(errs.len() > 10, "parameters compared ({})", errs.len());
     }
 }
+
+/// The trajectory selector learns once the modes of a lane differ: on a fixed batch, with the
+/// mode embedding at every decoder step (the default), its loss falls well below ln K and its
+/// logits differ between the modes; with the embedding only in the initial state (MODEL.md's
+/// first version, `mode_input: false`) the modes stay alike and the loss stays near ln K.
+#[test]
+fn trajectory_selector_learns_when_modes_differ() {
+    let dev = Device::flex().autodiff();
+    let (fixture, b) = rla_s2l_fixture(&dev);
+    let ln_k = (fixture.config().modes as f32).ln();
+    let run = |mode_input: bool| {
+        let cfg = JalMtpConfig {
+            mode_input,
+            traj_selector_detach: true,
+            ..fixture.config().clone()
+        };
+        dev.seed(3);
+        let x = Inputs::from_batch(&b, &cfg, &dev).unwrap();
+        let mut tr = Trainer::new(JalMtp::new(&cfg, &dev).unwrap());
+        let mut last = tr.step(&x).unwrap();
+        for _ in 0..60 {
+            last = tr.step(&x).unwrap();
+        }
+        let out = tr.model.forward(&x);
+        let logits = out.traj_logits.into_data().try_to_vec::<f32>().unwrap();
+        let spread = logits
+            .chunks(cfg.modes)
+            .map(|m| {
+                m.iter().fold(f32::MIN, |a, &v| a.max(v))
+                    - m.iter().fold(f32::MAX, |a, &v| a.min(v))
+            })
+            .fold(0.0f32, f32::max);
+        (last.traj_cls, spread)
+    };
+    let (with, with_spread) = run(true);
+    let (without, without_spread) = run(false);
+    // Measured: 0.53 (spread 0.80) with, 0.69 = ln 2 (spread 0.09) without.
+    assert!(with < 0.85 * ln_k, "traj loss {with} vs ln K {ln_k}");
+    assert!(
+        with_spread > 0.4,
+        "logits differ between modes: spread {with_spread}"
+    );
+    assert!(
+        without > 0.95 * ln_k,
+        "legacy decoder: {without} vs ln K {ln_k}"
+    );
+    assert!(
+        without_spread < 0.5 * with_spread,
+        "{without_spread} vs {with_spread}"
+    );
+}
