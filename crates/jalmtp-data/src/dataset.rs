@@ -32,6 +32,15 @@ pub struct DatasetEntry {
     pub format: SourceFormat,
 }
 
+/// A member of a dataset folder that was not indexed, and why.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SkippedMember {
+    /// The file or folder.
+    pub path: PathBuf,
+    /// Why it holds no scenario (one line).
+    pub reason: String,
+}
+
 /// Reads an AV2 log-map file; replaceable with [`Dataset::with_map_reader`].
 pub type MapReader = fn(&Path) -> Result<VectorMap>;
 
@@ -40,6 +49,10 @@ pub type MapReader = fn(&Path) -> Result<VectorMap>;
 pub struct Dataset {
     /// Entries sorted by id.
     pub entries: Vec<DatasetEntry>,
+    /// Members of the dataset folder that hold no scenario (a folder without a scenario
+    /// parquet, a nested folder, a stray file), sorted by path. Commands warn with the count,
+    /// or refuse under `--strict`.
+    pub skipped: Vec<SkippedMember>,
     /// AV1 city map, read once by [`Dataset::open_av1`] and shared by every scenario.
     av1_map: Option<Arc<VectorMap>>,
     /// Reader for AV2 log maps.
@@ -50,6 +63,7 @@ impl fmt::Debug for Dataset {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.debug_struct("Dataset")
             .field("entries", &self.entries)
+            .field("skipped", &self.skipped)
             .field("av1_map", &self.av1_map.as_ref().map(|m| m.name.as_str()))
             .finish_non_exhaustive()
     }
@@ -58,7 +72,8 @@ impl fmt::Debug for Dataset {
 impl Dataset {
     /// Indexes an Argoverse 2 dataset at `path`, which is one of
     /// - a folder of scenario folders (the official layout, `<id>/scenario_<id>.parquet` with
-    ///   `<id>/log_map_archive_<id>.json`); sub-folders without a scenario parquet are skipped;
+    ///   `<id>/log_map_archive_<id>.json`); sub-folders without a scenario parquet and stray
+    ///   files are skipped and listed in [`Dataset::skipped`] (hidden names are ignored);
     /// - one scenario folder (every `scenario_*.parquet` in it, sharing its map);
     /// - one `*.parquet` file, its map in the same folder.
     ///
@@ -68,14 +83,40 @@ impl Dataset {
     pub fn open(path: &Path) -> Result<Dataset> {
         let meta = std::fs::metadata(path).map_err(|e| DataError::io(path, e))?;
         let mut entries = Vec::new();
+        let mut skipped = Vec::new();
         if meta.is_file() {
             entries.push(av2_entry(path)?);
         } else {
             let top = list_dir(path)?;
             let here: Vec<&PathBuf> = top.iter().filter(|p| is_scenario_parquet(p)).collect();
             if here.is_empty() {
-                for sub in top.iter().filter(|p| p.is_dir()) {
-                    for file in list_dir(sub)?.iter().filter(|p| is_scenario_parquet(p)) {
+                for member in top
+                    .iter()
+                    .filter(|p| !is_hidden(p) && !is_dataset_side_file(p))
+                {
+                    if !member.is_dir() {
+                        skipped.push(SkippedMember {
+                            path: member.clone(),
+                            reason: "not a scenario folder".into(),
+                        });
+                        continue;
+                    }
+                    let files = list_dir(member)?;
+                    let found: Vec<&PathBuf> =
+                        files.iter().filter(|p| is_scenario_parquet(p)).collect();
+                    if found.is_empty() {
+                        let nested = files.iter().any(|p| p.is_dir());
+                        skipped.push(SkippedMember {
+                            path: member.clone(),
+                            reason: if nested {
+                                "no scenario_*.parquet (only nested folders: one level too deep?)"
+                                    .into()
+                            } else {
+                                "no scenario_*.parquet".into()
+                            },
+                        });
+                    }
+                    for file in found {
                         entries.push(av2_entry(file)?);
                     }
                 }
@@ -85,7 +126,35 @@ impl Dataset {
                 }
             }
         }
-        Self::from_entries(path, entries, None)
+        let mut ds = Self::from_entries(path, entries, None)?;
+        ds.skipped = skipped;
+        Ok(ds)
+    }
+
+    /// One line for a command's summary: how many scenarios were indexed and how many members
+    /// were skipped (with the first few names), e.g. `5 scenarios, 1 skipped (x: no ...)`.
+    pub fn summary(&self) -> String {
+        let mut s = format!("{} scenarios", self.entries.len());
+        if !self.skipped.is_empty() {
+            let shown: Vec<String> = self
+                .skipped
+                .iter()
+                .take(3)
+                .map(|m| format!("{}: {}", m.path.display(), m.reason))
+                .collect();
+            let more = self.skipped.len().saturating_sub(shown.len());
+            s.push_str(&format!(
+                ", {} member(s) skipped ({}{})",
+                self.skipped.len(),
+                shown.join("; "),
+                if more > 0 {
+                    format!("; {more} more")
+                } else {
+                    String::new()
+                }
+            ));
+        }
+        s
     }
 
     /// Indexes an Argoverse 1 forecasting dataset: `dir_or_csv` is a folder of `*.csv` (not
@@ -150,6 +219,7 @@ impl Dataset {
         }
         Ok(Dataset {
             entries,
+            skipped: Vec::new(),
             av1_map,
             map_reader: av2_map::read_log_map,
         })
@@ -230,6 +300,24 @@ fn is_scenario_parquet(p: &Path) -> bool {
         && p.file_name()
             .and_then(|n| n.to_str())
             .is_some_and(|n| n.starts_with("scenario_"))
+}
+
+fn is_hidden(p: &Path) -> bool {
+    p.file_name()
+        .and_then(|n| n.to_str())
+        .is_some_and(|n| n.starts_with('.'))
+}
+
+/// Files the tools themselves put at a dataset's top level (the simulator's config, a README),
+/// which are not members.
+fn is_dataset_side_file(p: &Path) -> bool {
+    p.is_file()
+        && p.file_name().and_then(|n| n.to_str()).is_some_and(|n| {
+            matches!(
+                n,
+                "simulate_config.json" | "README.md" | "README" | "LICENSE"
+            )
+        })
 }
 
 fn stem(p: &Path) -> String {

@@ -6,11 +6,13 @@
 //! proposals into framework-free arrays for the model, the baselines and the simulator checks.
 #![warn(missing_docs)]
 
+pub mod atomic;
 pub mod dataset;
 pub mod error;
 pub mod features;
 pub mod formats;
 pub mod geometry;
+pub mod limits;
 pub mod map;
 pub mod scenario;
 

@@ -7,6 +7,7 @@
 use std::sync::Arc;
 
 use crate::error::{DataError, Result};
+use crate::limits;
 use crate::map::VectorMap;
 
 /// Kind of road user, with the spellings of the Argoverse 2 `object_type` column.
@@ -152,7 +153,8 @@ impl Track {
             .map(|i| &self.states[i])
     }
 
-    /// Checks ordering, uniqueness and finiteness; `context` names the file or scenario.
+    /// Checks ordering, uniqueness, finiteness and plausibility (every value within
+    /// [`crate::limits::MAX_COORD`]); `context` names the file or scenario.
     pub fn validate(&self, context: &str) -> Result<()> {
         for w in self.states.windows(2) {
             if w[1].timestep <= w[0].timestep {
@@ -175,6 +177,22 @@ impl Track {
                     format!(
                         "track {}: non-finite position, heading or velocity at timestep {}",
                         self.id, s.timestep
+                    ),
+                ));
+            }
+            let plausible = s.position.iter().all(|&v| limits::plausible_coord(v))
+                && s.heading.is_none_or(limits::plausible_coord)
+                && s.velocity
+                    .is_none_or(|v| v.iter().all(|&c| limits::plausible_coord(c)));
+            if !plausible {
+                return Err(DataError::invalid(
+                    context,
+                    format!(
+                        "track {}: position, heading or velocity at timestep {} is beyond the \
+                         plausible bound of {:e}",
+                        self.id,
+                        s.timestep,
+                        limits::MAX_COORD
                     ),
                 ));
             }
@@ -242,6 +260,16 @@ impl Scenario {
             return Err(DataError::invalid(
                 &self.id,
                 "focal track index out of range",
+            ));
+        }
+        if self.num_timesteps > limits::MAX_TIMESTEPS {
+            return Err(DataError::invalid(
+                &self.id,
+                format!(
+                    "num_timesteps = {} exceeds the limit of {}",
+                    self.num_timesteps,
+                    limits::MAX_TIMESTEPS
+                ),
             ));
         }
         if self.num_observed == 0 || self.num_observed > self.num_timesteps {

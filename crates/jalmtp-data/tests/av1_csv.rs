@@ -192,3 +192,27 @@ fn zero_observed_is_rejected() {
     let e = read_err(&format!("{HEADER}0,a,AGENT,1,0,MIA\n"), 0);
     assert!(e.to_string().contains("observed"), "{e}");
 }
+
+#[test]
+fn a_timestamp_far_off_is_an_error() {
+    let mut text = HEADER.to_string();
+    for (t, x) in [(0.0, 0.0), (0.1, 1.0), (30_000.2, 2.0)] {
+        text.push_str(&format!("{t},a,AGENT,{x},0,MIA\n"));
+    }
+    let e = read_err(&text, 1);
+    assert!(
+        matches!(&e, DataError::InvalidField { field, .. } if field == "TIMESTAMP"),
+        "{e}"
+    );
+    assert!(e.to_string().contains("apart"), "{e}");
+}
+
+#[test]
+fn implausible_x_is_an_error() {
+    let e = read_err(&format!("{HEADER}0,a,AGENT,1e300,0,MIA\n"), 1);
+    assert!(
+        matches!(&e, DataError::InvalidField { field, .. } if field == "X"),
+        "{e}"
+    );
+    assert!(e.to_string().contains("plausible"), "{e}");
+}

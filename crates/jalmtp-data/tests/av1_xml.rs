@@ -309,3 +309,37 @@ fn empty_map_round_trips() {
     write_vector_map_xml(&m, &p).unwrap();
     assert_eq!(read_vector_map_xml(&p).unwrap(), m);
 }
+
+#[test]
+fn an_nd_tag_turned_into_text_is_an_error() {
+    let text = r#"<?xml version="1.0"?>
+<ArgoverseVectorMap>
+  <node id="0" x="0.0" y="0.0" />
+  <node id="1" x="5.0" y="0.0" />
+  <node id="2" x="9.0" y="0.0" />
+  <way lane_id="7">
+    <nd ref="0" />
+    nd ref="1" />
+    <nd ref="2" />
+  </way>
+</ArgoverseVectorMap>
+"#;
+    let e = read_err(text).to_string();
+    assert!(e.contains("unexpected text") && e.contains("nd ref"), "{e}");
+}
+
+#[test]
+fn an_implausible_node_is_an_error() {
+    let text = r#"<?xml version="1.0"?>
+<ArgoverseVectorMap>
+  <node id="0" x="0.0" y="0.0" />
+  <node id="1" x="1e300" y="0.0" />
+  <way lane_id="7">
+    <nd ref="0" />
+    <nd ref="1" />
+  </way>
+</ArgoverseVectorMap>
+"#;
+    let e = read_err(text).to_string();
+    assert!(e.contains("lane 7") && e.contains("plausible"), "{e}");
+}

@@ -370,3 +370,45 @@ fn duplicate_lane_ids() {
     let e = read_err(&map_with_lanes(&[lane_json(4, LEFT, RIGHT, "[]"), l]));
     assert!(e.to_string().contains("differs from its key"), "{e}");
 }
+
+#[test]
+fn a_corrupted_neighbour_key_is_an_error_not_no_neighbour() {
+    let dir = tempfile::tempdir().unwrap();
+    let lane = lane_json(1, LEFT, RIGHT, "[]").replace("right_neighbor_id", "right_neighbor_ie");
+    let p = write_tmp(
+        dir.path(),
+        "log_map_archive_x.json",
+        &map_with_lanes(&[lane]),
+    );
+    let e = read_log_map(&p).unwrap_err().to_string();
+    assert!(e.contains("right_neighbor_id"), "{e}");
+}
+
+#[test]
+fn implausible_coordinates_are_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let far = r#"[{"x": 0.0, "y": 2.0, "z": 0.0}, {"x": 1e300, "y": 2.0, "z": 0.0}]"#;
+    let p = write_tmp(
+        dir.path(),
+        "log_map_archive_x.json",
+        &map_with_lanes(&[lane_json(1, far, RIGHT, "[]")]),
+    );
+    let e = read_log_map(&p).unwrap_err().to_string();
+    assert!(e.contains("lane 1") && e.contains("plausible"), "{e}");
+}
+
+#[test]
+fn dangling_references_are_counted() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = write_tmp(
+        dir.path(),
+        "log_map_archive_x.json",
+        &map_with_lanes(&[
+            lane_json(1, LEFT, RIGHT, "[2, 99]"),
+            lane_json(2, LEFT, RIGHT, "[]")
+                .replace(r#""left_neighbor_id": null"#, r#""left_neighbor_id": 77"#),
+        ]),
+    );
+    let m = read_log_map(&p).unwrap();
+    assert_eq!(m.dangling_references(), (1, 1));
+}

@@ -488,6 +488,27 @@ fn nan_position_is_an_error() {
 }
 
 #[test]
+fn huge_num_timestamps_is_refused_before_allocating() {
+    let mut r = Rows::new();
+    r.num_timestamps = vec![1_000_000_000_000; r.len()];
+    assert_field_error(
+        read_rows(&r),
+        "num_timestamps",
+        "exceeds the limit of 10000",
+    );
+}
+
+#[test]
+fn implausible_finite_coordinates_are_errors() {
+    let mut r = Rows::new();
+    r.position_x[2] = 1.7e308;
+    assert_field_error(read_rows(&r), "position_x", "plausible bound");
+    let mut r = Rows::new();
+    r.position_y[6] = 1e143;
+    assert_field_error(read_rows(&r), "position_y", "track F");
+}
+
+#[test]
 fn infinite_heading_is_an_error() {
     let mut r = Rows::new();
     r.heading[1] = f64::INFINITY;

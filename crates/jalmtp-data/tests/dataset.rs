@@ -128,10 +128,12 @@ fn any_log_map_archive_name_is_accepted() {
     copy_sample(dir.path(), "s1", "abc");
     let map = dir.path().join("s1/log_map_archive_some_log__Summer.json");
     std::fs::write(&map, "{}").unwrap();
-    // An unrelated subfolder without a scenario is skipped.
+    // An unrelated subfolder without a scenario is skipped, and listed.
     std::fs::create_dir_all(dir.path().join("notes")).unwrap();
     let ds = Dataset::open(dir.path()).unwrap();
     assert_eq!(ds.entries.len(), 1);
+    assert_eq!(ds.skipped.len(), 1);
+    assert_eq!(ds.skipped[0].path, dir.path().join("notes"));
     assert_eq!(ds.entries[0].id, "abc");
     assert_eq!(ds.entries[0].map_path, map);
 }
@@ -234,4 +236,35 @@ fn av1_folder_with_a_written_city_map_loads() {
     // The 7-line official sample has fewer than 20 timestamps: a clear error, not a panic.
     let err = ds.load(0).unwrap_err().to_string();
     assert!(err.contains("0.csv"), "{err}");
+}
+
+#[test]
+fn members_without_a_scenario_are_listed_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    copy_sample(dir.path(), "s1", "abc");
+    std::fs::write(dir.path().join("s1/log_map_archive_abc.json"), "{}").unwrap();
+    // One level too deep, a folder with no parquet, a stray file, a hidden file (ignored).
+    copy_sample(&dir.path().join("nested"), "inner", "def");
+    std::fs::create_dir_all(dir.path().join("no-parquet")).unwrap();
+    std::fs::write(dir.path().join("no-parquet/x.txt"), "x").unwrap();
+    std::fs::write(dir.path().join("stray.csv"), "a,b").unwrap();
+    std::fs::write(dir.path().join(".hidden"), "x").unwrap();
+    let ds = Dataset::open(dir.path()).unwrap();
+    assert_eq!(ds.entries.len(), 1);
+    let names: Vec<String> = ds
+        .skipped
+        .iter()
+        .map(|m| m.path.file_name().unwrap().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names, ["nested", "no-parquet", "stray.csv"]);
+    assert!(
+        ds.skipped[0].reason.contains("too deep"),
+        "{:?}",
+        ds.skipped[0]
+    );
+    let summary = ds.summary();
+    assert!(
+        summary.starts_with("1 scenarios, 3 member(s) skipped") && summary.contains("stray.csv"),
+        "{summary}"
+    );
 }

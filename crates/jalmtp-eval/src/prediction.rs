@@ -52,6 +52,17 @@ impl Prediction {
         self.trajectories.len()
     }
 
+    /// Whether every coordinate and probability is finite (what every writer requires).
+    pub fn is_finite(&self) -> bool {
+        self.probabilities.iter().all(|v| v.is_finite())
+            && self
+                .trajectories
+                .iter()
+                .flatten()
+                .flatten()
+                .all(|v| v.is_finite())
+    }
+
     /// Steps of the first trajectory (0 when there is none).
     pub fn horizon(&self) -> usize {
         self.trajectories.first().map_or(0, Vec::len)
@@ -111,6 +122,17 @@ impl Prediction {
             {
                 return err(format!(
                     "trajectory {i} has a non-finite coordinate at step {s}"
+                ));
+            }
+            // Finite but absurd (1e300) values overflow the squared distances of the metrics.
+            if let Some(s) = traj
+                .iter()
+                .position(|p| !p.iter().all(|&v| jalmtp_data::limits::plausible_coord(v)))
+            {
+                return err(format!(
+                    "trajectory {i} has a coordinate beyond the plausible bound of {:e} m at \
+                     step {s}",
+                    jalmtp_data::limits::MAX_COORD
                 ));
             }
         }
@@ -205,5 +227,16 @@ mod tests {
         let mut p = good();
         p.probabilities = vec![0.6 + 5e-6, 0.4];
         p.validate(&r).unwrap();
+    }
+
+    #[test]
+    fn implausible_finite_coordinates_are_invalid() {
+        let mut p = good();
+        p.trajectories[0][1] = [1.7e308, 0.0];
+        let e = p
+            .validate(&PredictionRules::default())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("plausible bound") && e.contains("step 1"), "{e}");
     }
 }

@@ -66,6 +66,26 @@ pub fn observed_history(scenario: &Scenario) -> Result<Vec<(usize, [f64; 2])>> {
     Ok(h)
 }
 
+/// [`observed_history`], requiring a state at the last observed step (`num_observed - 1`):
+/// the learned model refuses a scenario without it (its agent frame is anchored there), so the
+/// baselines do too instead of extrapolating from an older position.
+pub fn observed_history_to_last(scenario: &Scenario) -> Result<Vec<(usize, [f64; 2])>> {
+    let h = observed_history(scenario)?;
+    let last = scenario.num_observed.saturating_sub(1);
+    match h.last() {
+        Some(&(t, _)) if t == last => Ok(h),
+        Some(&(t, _)) => Err(EvalError::scenario(
+            &scenario.id,
+            format!(
+                "focal track {} is absent at the last observed timestep {last} (last seen at \
+                 {t})",
+                focal_track(scenario)?.id
+            ),
+        )),
+        None => Ok(h),
+    }
+}
+
 /// Mean velocity over the last `window` steps of `history` (`(timestep, position)`, oldest
 /// first), metres per step: `(p_last - p_first) / (t_last - t_first)` over the states with
 /// `t >= t_last - window`. Zero with a single state or `window = 0` (documented fallback: a

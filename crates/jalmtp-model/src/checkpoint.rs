@@ -50,6 +50,8 @@ pub fn load_weights(model: &mut JalMtp, weights: &Path) -> Result<()> {
     if !weights.is_file() {
         return Err(err(weights, "no such file"));
     }
+    let bytes = std::fs::read(weights).map_err(|e| err(weights, e))?;
+    crate::training::check_finite_weights(&bytes, weights).map_err(|e| err(weights, e))?;
     let mut store = SafetensorsStore::from_file(weights).validate(true);
     let res = model.load_from(&mut store).map_err(|e| err(weights, e))?;
     if !res.errors.is_empty() {

@@ -136,6 +136,25 @@ impl JalMtpConfig {
                 return Err(ModelError::Config(format!("{name} must be > 0")));
             }
         }
+        // Bounds before any tensor is allocated: a corrupt or mistyped config (hidden =
+        // 10^9) would otherwise abort on allocation instead of failing here.
+        let bounded = [
+            ("hidden", self.hidden, MAX_HIDDEN),
+            ("obs_len", self.obs_len, MAX_STEPS),
+            ("fut_len", self.fut_len, MAX_STEPS),
+            ("max_agents", self.max_agents, MAX_COUNT),
+            ("max_lanes", self.max_lanes, MAX_COUNT),
+            ("lane_nodes", self.lane_nodes, MAX_STEPS),
+            ("modes", self.modes, MAX_COUNT),
+            ("window_max", self.window_max, MAX_STEPS),
+        ];
+        for (name, v, max) in bounded {
+            if v > max {
+                return Err(ModelError::Config(format!(
+                    "{name} = {v} exceeds the limit of {max}"
+                )));
+            }
+        }
         if self.obs_len < 2 {
             return Err(ModelError::Config(format!(
                 "obs_len must be >= 2 (got {})",
@@ -165,6 +184,13 @@ impl JalMtpConfig {
         }
     }
 }
+
+/// Largest hidden size a config may ask for (MODEL.md uses 64; 1024 is ~10^8 weights).
+pub const MAX_HIDDEN: usize = 1024;
+/// Largest number of time steps or lane nodes.
+pub const MAX_STEPS: usize = 1000;
+/// Largest number of agents, lanes or modes.
+pub const MAX_COUNT: usize = 256;
 
 #[cfg(test)]
 mod tests {
@@ -223,6 +249,12 @@ mod tests {
             ..Default::default()
         };
         assert!(matches!(c.validate(), Err(ModelError::Config(_))));
+        let c = JalMtpConfig {
+            hidden: 1_000_000_000,
+            ..JalMtpConfig::default()
+        };
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains("hidden") && e.contains("1024"), "{e}");
         let c = JalMtpConfig {
             obs_len: 1,
             ..Default::default()

@@ -94,19 +94,29 @@ pub fn save(figure: &impl Figure, path: &Path, format: ImageFormat) -> Result<()
     }
     check_size(figure.size())?;
     font::ensure_registered()?;
-    match format {
-        ImageFormat::Png => {
-            let root = BitMapBackend::new(path, figure.size()).into_drawing_area();
-            draw_root(figure, &root)?;
-            root.present().map_err(|e| PlotError::write(path, e))?;
+    // Drawn to a temporary file beside `path` and renamed into place: a failed draw never
+    // leaves a truncated image where a good one (or an input) was.
+    let tmp = jalmtp_data::atomic::temp_path(path);
+    let drawn = (|| -> Result<()> {
+        match format {
+            ImageFormat::Png => {
+                let root = BitMapBackend::new(&tmp, figure.size()).into_drawing_area();
+                draw_root(figure, &root)?;
+                root.present().map_err(|e| PlotError::write(path, e))?;
+            }
+            ImageFormat::Svg => {
+                let root = SVGBackend::new(&tmp, figure.size()).into_drawing_area();
+                draw_root(figure, &root)?;
+                root.present().map_err(|e| PlotError::write(path, e))?;
+            }
         }
-        ImageFormat::Svg => {
-            let root = SVGBackend::new(path, figure.size()).into_drawing_area();
-            draw_root(figure, &root)?;
-            root.present().map_err(|e| PlotError::write(path, e))?;
-        }
+        Ok(())
+    })();
+    if let Err(e) = drawn {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(e);
     }
-    Ok(())
+    std::fs::rename(&tmp, path).map_err(|e| PlotError::write(path, e))
 }
 
 /// Draws `figure` into an RGB buffer (3 bytes per pixel, row-major, top row first) of

@@ -57,7 +57,23 @@ enum Command {
     Demo(cli::demo::Args),
 }
 
-fn main() -> anyhow::Result<()> {
+fn main() -> std::process::ExitCode {
+    match run() {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            // One line, outermost context first (`file: field: what`), so a log or a script
+            // sees the whole reason on the first line; `RUST_BACKTRACE=1` adds the chain
+            // and backtrace below it.
+            eprintln!("error: {e:#}");
+            if std::env::var_os("RUST_BACKTRACE").is_some_and(|v| v != "0") {
+                eprintln!("\n{e:?}");
+            }
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn run() -> anyhow::Result<()> {
     keep_freed_memory();
     tracing_subscriber::fmt()
         .with_env_filter(

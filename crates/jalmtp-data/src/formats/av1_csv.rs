@@ -25,6 +25,9 @@ use crate::error::{DataError, Result};
 use crate::map::VectorMap;
 use crate::scenario::{ObjectState, ObjectType, Scenario, SourceFormat, Track, TrackCategory};
 
+/// Largest gap between consecutive distinct timestamps, seconds (100 steps at 10 Hz).
+pub const MAX_TIMESTAMP_GAP_S: f64 = 10.0;
+
 /// The columns every AV1 CSV has, in the official order.
 pub const AV1_COLUMNS: [&str; 6] = [
     "TIMESTAMP",
@@ -137,7 +140,16 @@ pub fn read_av1_csv(path: &Path, num_observed: usize, map: Arc<VectorMap>) -> Re
         let row: Row = rec
             .deserialize(Some(&headers))
             .map_err(|e| csv_error(path, &headers, e, Some(line)))?;
-        for (name, v) in [("TIMESTAMP", row.timestamp), ("X", row.x), ("Y", row.y)] {
+        for (name, v) in [("X", row.x), ("Y", row.y)] {
+            if let Err(m) = crate::limits::check_coord(v) {
+                return Err(DataError::invalid_field(
+                    path,
+                    name,
+                    format!("line {line}: track {}: {m}", row.track_id),
+                ));
+            }
+        }
+        for (name, v) in [("TIMESTAMP", row.timestamp)] {
             if !v.is_finite() {
                 return Err(DataError::invalid_field(
                     path,
@@ -206,6 +218,31 @@ pub fn read_av1_csv(path: &Path, num_observed: usize, map: Arc<VectorMap>) -> Re
     stamps.sort_by(f64::total_cmp);
     stamps.dedup();
     let num_timesteps = stamps.len();
+    // Bounded before the per-timestep states are built.
+    crate::limits::check_size(
+        "TIMESTAMP (distinct values)",
+        num_timesteps,
+        crate::limits::MAX_TIMESTEPS,
+    )
+    .map_err(|m| DataError::invalid_field(path, "TIMESTAMP", m))?;
+    // AV1 samples at 10 Hz with the odd dropped frame (the sample has a 1 s gap); a timestamp
+    // far from its neighbours is corruption that would otherwise become its own step.
+    if let Some(w) = stamps
+        .windows(2)
+        .find(|w| w[1] - w[0] > MAX_TIMESTAMP_GAP_S)
+    {
+        return Err(DataError::invalid_field(
+            path,
+            "TIMESTAMP",
+            format!(
+                "timestamps {} and {} are {:.1} s apart (more than {MAX_TIMESTAMP_GAP_S} s \
+                 between consecutive steps)",
+                w[0],
+                w[1],
+                w[1] - w[0]
+            ),
+        ));
+    }
     if num_timesteps < num_observed {
         return Err(DataError::invalid(
             &ctx,

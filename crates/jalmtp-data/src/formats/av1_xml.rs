@@ -143,6 +143,30 @@ pub fn read_vector_map_xml(path: &Path) -> Result<VectorMap> {
                 }
                 continue;
             }
+            // The official files have no text content: text that is not whitespace is a tag
+            // whose `<` was lost (a `<nd ref=.../>` turned into text would silently drop a
+            // node of its lane).
+            Event::Text(t) => {
+                let raw = t.into_inner();
+                if raw.trim().is_empty() {
+                    continue;
+                }
+                let shown: String = raw.chars().take(40).collect();
+                return Err(malformed(
+                    path,
+                    format!(
+                        "unexpected text `{}` at byte {}",
+                        shown.trim(),
+                        reader.buffer_position()
+                    ),
+                ));
+            }
+            Event::CData(_) => {
+                return Err(malformed(
+                    path,
+                    format!("unexpected CDATA at byte {}", reader.buffer_position()),
+                ));
+            }
             // Declarations, comments, whitespace: nothing to read.
             _ => continue,
         };
@@ -378,7 +402,7 @@ pub fn write_vector_map_xml(map: &VectorMap, path: &Path) -> Result<()> {
         }
     }
     let io = |e: std::io::Error| DataError::io(path, e);
-    let file = std::fs::File::create(path).map_err(io)?;
+    let file = crate::atomic::AtomicFile::create(path).map_err(io)?;
     let mut w = Writer::new_with_indent(std::io::BufWriter::new(file), b' ', 2);
     w.write_event(Event::Decl(BytesDecl::new("1.0", Some("utf-8"), None)))
         .map_err(io)?;
@@ -444,5 +468,9 @@ pub fn write_vector_map_xml(map: &VectorMap, path: &Path) -> Result<()> {
         .map_err(io)?;
     let mut inner = w.into_inner();
     inner.write_all(b"\n").map_err(io)?;
-    inner.flush().map_err(io)
+    inner
+        .into_inner()
+        .map_err(|e| io(e.into_error()))?
+        .commit()
+        .map_err(io)
 }

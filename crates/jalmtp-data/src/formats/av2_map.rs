@@ -20,6 +20,8 @@
 //!   empty (the official API tolerates a missing crossing list).
 //! - A duplicate id (a repeated JSON key, or two records with the same `id`) is an error, and
 //!   so is a record whose `id` differs from its key.
+//! - `left_neighbor_id` and `right_neighbor_id` must be present (null for none): a missing
+//!   or misspelt key is an error, not "no neighbour".
 //! - Mark types must be one of the official `LaneMarkType` spellings; lane types one of the
 //!   three [`LaneType`]s.
 //! - Drivable areas and crossings are sorted by id, like lanes, so maps compare and write
@@ -27,7 +29,6 @@
 
 use std::collections::HashSet;
 use std::fmt;
-use std::io::Write;
 use std::marker::PhantomData;
 use std::path::Path;
 
@@ -110,7 +111,11 @@ struct RawLane {
     right_lane_mark_type: String,
     successors: Vec<u64>,
     predecessors: Vec<u64>,
+    // Required keys whose value may be null: serde would read a missing (or corrupted) key
+    // of an `Option` as "no neighbour" without a word.
+    #[serde(deserialize_with = "Option::deserialize")]
     left_neighbor_id: Option<u64>,
+    #[serde(deserialize_with = "Option::deserialize")]
     right_neighbor_id: Option<u64>,
 }
 
@@ -445,9 +450,12 @@ pub fn write_log_map(map: &VectorMap, path: &Path) -> Result<()> {
         lane_segments: ById(&lanes),
         pedestrian_crossings: ById(&crossings),
     };
-    let file = std::fs::File::create(path).map_err(|e| DataError::io(path, e))?;
+    let file = crate::atomic::AtomicFile::create(path).map_err(|e| DataError::io(path, e))?;
     let mut w = std::io::BufWriter::new(file);
     serde_json::to_writer(&mut w, &out)
         .map_err(|e| DataError::io(path, std::io::Error::other(e.to_string())))?;
-    w.flush().map_err(|e| DataError::io(path, e))
+    w.into_inner()
+        .map_err(|e| DataError::io(path, e.into_error()))?
+        .commit()
+        .map_err(|e| DataError::io(path, e))
 }

@@ -9,7 +9,6 @@
 //! a different kind (a string `position_x` is an error, not a parse).
 
 use std::collections::HashMap;
-use std::fs::File;
 use std::path::Path;
 use std::sync::Arc;
 
@@ -27,7 +26,9 @@ use parquet::arrow::arrow_writer::ArrowWriter;
 use parquet::basic::Compression;
 use parquet::file::properties::WriterProperties;
 
+use crate::atomic::AtomicFile;
 use crate::error::{DataError, Result};
+use crate::limits;
 use crate::map::VectorMap;
 use crate::scenario::{ObjectState, ObjectType, Scenario, SourceFormat, Track, TrackCategory};
 
@@ -171,6 +172,10 @@ struct Columns {
     slice_id: Option<StringArray>,
 }
 
+/// Most rows (track states) a scenario file may hold: [`limits::MAX_TRACKS`] tracks of the
+/// AV2 110 steps would be 11 M; real files have a few thousand.
+const MAX_ROWS: usize = 2_000_000;
+
 /// Column indices of the five per-row floats, in `Columns::floats` order.
 const FLOAT_COLS: [usize; 5] = [POSITION_X, POSITION_Y, HEADING, VELOCITY_X, VELOCITY_Y];
 
@@ -218,6 +223,10 @@ pub fn read_scenario(path: &Path, map: Arc<VectorMap>) -> Result<Scenario> {
         }
     }
     let total_rows = usize::try_from(builder.metadata().file_metadata().num_rows()).unwrap_or(0);
+    // A few kilobytes of run-length encoded pages can claim billions of rows: bound them
+    // before the decoder allocates.
+    limits::check_size("num_rows", total_rows, MAX_ROWS)
+        .map_err(|m| malformed(format!("file metadata: {m}")))?;
     let mask = ProjectionMask::roots(builder.parquet_schema(), present.iter().flatten().copied());
     let reader = builder
         .with_projection(mask)
@@ -378,14 +387,11 @@ impl ReadState {
                     )
                 })?;
             for (k, values) in floats.iter().enumerate() {
-                if !values[row].is_finite() {
+                if let Err(m) = limits::check_coord(values[row]) {
                     return Err(DataError::invalid_field(
                         path,
                         name(FLOAT_COLS[k]),
-                        format!(
-                            "track {track_id}: non-finite value {} at timestep {timestep}",
-                            values[row]
-                        ),
+                        format!("track {track_id}: {m} at timestep {timestep}"),
                     ));
                 }
             }
@@ -443,6 +449,13 @@ impl ReadState {
             )
         })?;
         let ti = self.tracks.len();
+        if ti >= limits::MAX_TRACKS {
+            return Err(DataError::invalid_field(
+                path,
+                name(TRACK_ID),
+                format!("more than {} tracks", limits::MAX_TRACKS),
+            ));
+        }
         self.tracks.push(Track {
             id: track_id.to_string(),
             object_type,
@@ -546,6 +559,9 @@ fn header_at(path: &Path, c: &Columns, row: usize) -> Result<Header> {
         .ok_or_else(|| {
             DataError::invalid_field(path, name(NUM_TIMESTAMPS), format!("{num} is not positive"))
         })?;
+    // Bounded before `seen` (one entry per timestep) is allocated.
+    limits::check_size(name(NUM_TIMESTAMPS), num_timestamps, limits::MAX_TIMESTEPS)
+        .map_err(|m| DataError::invalid_field(path, name(NUM_TIMESTAMPS), m))?;
     let start_timestamp = c.start_timestamp.value(row);
     let end_timestamp = c.end_timestamp.value(row);
     for (col, v) in [
@@ -676,7 +692,7 @@ pub fn official_schema() -> Schema {
 /// there) and on `observed` flags that disagree with `num_observed`.
 pub fn write_scenario(scenario: &Scenario, path: &Path) -> Result<()> {
     let batch = scenario_batch(scenario)?;
-    let file = File::create(path).map_err(|e| DataError::io(path, e))?;
+    let file = AtomicFile::create(path).map_err(|e| DataError::io(path, e))?;
     let props = WriterProperties::builder()
         .set_compression(Compression::SNAPPY)
         .build();
@@ -688,8 +704,11 @@ pub fn write_scenario(scenario: &Scenario, path: &Path) -> Result<()> {
     let mut writer =
         ArrowWriter::try_new(file, batch.schema(), Some(props)).map_err(parquet_err)?;
     writer.write(&batch).map_err(parquet_err)?;
-    writer.close().map_err(parquet_err)?;
-    Ok(())
+    writer
+        .into_inner()
+        .map_err(parquet_err)?
+        .commit()
+        .map_err(|e| DataError::io(path, e))
 }
 
 /// The rows of `scenario` as one record batch in [`official_schema`].

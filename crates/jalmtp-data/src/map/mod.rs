@@ -132,6 +132,16 @@ impl VectorMap {
         pedestrian_crossings: Vec<PedestrianCrossing>,
         context: &str,
     ) -> crate::Result<Self> {
+        if lanes.len() > crate::limits::MAX_LANES {
+            return Err(crate::DataError::invalid(
+                context,
+                format!(
+                    "{} lanes exceed the limit of {}",
+                    lanes.len(),
+                    crate::limits::MAX_LANES
+                ),
+            ));
+        }
         lanes.sort_by_key(|l| l.id);
         for w in lanes.windows(2) {
             if w[0].id == w[1].id {
@@ -163,6 +173,40 @@ impl VectorMap {
                     format!("lane {}: non-finite coordinate", l.id),
                 ));
             }
+            check_polyline(
+                context,
+                &format!("lane {}: left boundary", l.id),
+                &l.left_boundary,
+            )?;
+            check_polyline(
+                context,
+                &format!("lane {}: right boundary", l.id),
+                &l.right_boundary,
+            )?;
+            if let Some(p) = l
+                .centerline
+                .iter()
+                .find(|p| !p.iter().all(|&v| crate::limits::plausible_coord(v)))
+            {
+                return Err(crate::DataError::invalid(
+                    context,
+                    format!(
+                        "lane {}: centerline point ({:e}, {:e}) is beyond the plausible bound \
+                         of {:e} m",
+                        l.id,
+                        p[0],
+                        p[1],
+                        crate::limits::MAX_COORD
+                    ),
+                ));
+            }
+        }
+        for a in &drivable_areas {
+            check_polyline(context, &format!("drivable area {}", a.id), &a.boundary)?;
+        }
+        for c in &pedestrian_crossings {
+            check_polyline(context, &format!("pedestrian crossing {}", c.id), &c.edge1)?;
+            check_polyline(context, &format!("pedestrian crossing {}", c.id), &c.edge2)?;
         }
         Ok(VectorMap {
             name: name.into(),
@@ -180,8 +224,65 @@ impl VectorMap {
             .map(|i| &self.lanes[i])
     }
 
+    /// How many references name no lane of this map: (successors + predecessors,
+    /// left/right neighbours). Log maps are cut out of city maps, so real files have dangling
+    /// successors at the cut; a dangling neighbour is rarer and worth a look.
+    pub fn dangling_references(&self) -> (usize, usize) {
+        let missing = |id: &LaneId| self.lane(*id).is_none();
+        let links = self
+            .lanes
+            .iter()
+            .map(|l| {
+                l.successors.iter().filter(|id| missing(id)).count()
+                    + l.predecessors.iter().filter(|id| missing(id)).count()
+            })
+            .sum();
+        let neighbours = self
+            .lanes
+            .iter()
+            .map(|l| {
+                [l.left_neighbor, l.right_neighbor]
+                    .iter()
+                    .flatten()
+                    .filter(|id| missing(id))
+                    .count()
+            })
+            .sum();
+        (links, neighbours)
+    }
+
     /// Index into `lanes` of a lane id.
     pub fn lane_index(&self, id: LaneId) -> Option<usize> {
         self.lanes.binary_search_by_key(&id, |l| l.id).ok()
     }
+}
+
+/// Errors unless `points` has at most [`crate::limits::MAX_POINTS`] points, each finite and
+/// within [`crate::limits::MAX_COORD`]; `what` names the polyline in the message.
+fn check_polyline(context: &str, what: &str, points: &[Point3]) -> crate::Result<()> {
+    if points.len() > crate::limits::MAX_POINTS {
+        return Err(crate::DataError::invalid(
+            context,
+            format!(
+                "{what}: {} points exceed the limit of {}",
+                points.len(),
+                crate::limits::MAX_POINTS
+            ),
+        ));
+    }
+    let bad = |v: f64| !crate::limits::plausible_coord(v);
+    if let Some(p) = points.iter().find(|p| bad(p.x) || bad(p.y) || bad(p.z)) {
+        return Err(crate::DataError::invalid(
+            context,
+            format!(
+                "{what}: point ({:e}, {:e}, {:e}) is non-finite or beyond the plausible bound \
+                 of {:e} m",
+                p.x,
+                p.y,
+                p.z,
+                crate::limits::MAX_COORD
+            ),
+        ));
+    }
+    Ok(())
 }

@@ -5,7 +5,7 @@ use jalmtp_data::Scenario;
 use crate::error::Result;
 use crate::prediction::Prediction;
 use crate::predictor::{
-    Predictor, focal_track, observed_history, prediction_horizon, velocity_per_step,
+    Predictor, focal_track, observed_history_to_last, prediction_horizon, velocity_per_step,
 };
 
 /// Knobs of [`ConstantVelocity`].
@@ -59,7 +59,7 @@ impl Predictor for ConstantVelocity {
     }
 
     fn predict(&self, scenario: &Scenario) -> Result<Prediction> {
-        let history = observed_history(scenario)?;
+        let history = observed_history_to_last(scenario)?;
         let v = velocity_per_step(&history, self.config.window);
         let horizon = prediction_horizon(scenario, self.config.horizon);
         // observed_history is non-empty, so last() exists.
@@ -115,5 +115,23 @@ mod tests {
         let s = scenario_from_positions(&[[2.0, 3.0]], 20, 30);
         let p = ConstantVelocity::default().predict(&s).unwrap();
         assert!(p.trajectories[0].iter().all(|q| *q == [2.0, 3.0]));
+    }
+
+    #[test]
+    fn focal_absent_at_the_last_observed_step_is_refused() {
+        // States at 15..=18 of 20 observed: the learned model refuses such a scenario, and
+        // so do the baselines.
+        let mut s = scenario_from_positions(&[[0.0, 0.0]; 5], 20, 30);
+        s.tracks[0].states.pop();
+        let e = ConstantVelocity::default()
+            .predict(&s)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("absent at the last observed timestep 19"), "{e}");
+        let e = crate::baselines::LaneCv::default()
+            .predict(&s)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("absent at the last observed timestep 19"), "{e}");
     }
 }

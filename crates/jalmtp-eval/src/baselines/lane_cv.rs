@@ -10,7 +10,7 @@ use jalmtp_data::map::{LaneGraph, ProposalConfig, Proposals};
 use crate::error::{EvalError, Result};
 use crate::prediction::{Prediction, Trajectory};
 use crate::predictor::{
-    Predictor, focal_track, observed_history, prediction_horizon, velocity_per_step,
+    Predictor, focal_track, observed_history_to_last, prediction_horizon, velocity_per_step,
 };
 
 /// Knobs of [`LaneCv`].
@@ -205,7 +205,7 @@ impl Predictor for LaneCv {
     }
 
     fn predict(&self, scenario: &Scenario) -> Result<Prediction> {
-        let history = observed_history(scenario)?;
+        let history = observed_history_to_last(scenario)?;
         let horizon = prediction_horizon(scenario, self.config.horizon);
         let graph = LaneGraph::new(scenario.map.clone());
         let points: Vec<[f64; 2]> = history.iter().map(|h| h.1).collect();

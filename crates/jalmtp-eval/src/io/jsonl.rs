@@ -4,6 +4,8 @@ use std::fs::File;
 use std::io::{BufRead, BufReader, BufWriter, Write};
 use std::path::{Path, PathBuf};
 
+use jalmtp_data::atomic::AtomicFile;
+
 use crate::error::{EvalError, Result};
 use crate::prediction::Prediction;
 
@@ -11,13 +13,14 @@ use crate::prediction::Prediction;
 #[derive(Debug)]
 pub struct JsonlWriter {
     path: PathBuf,
-    out: BufWriter<File>,
+    out: BufWriter<AtomicFile>,
 }
 
 impl JsonlWriter {
-    /// Creates (truncates) `path`.
+    /// Starts writing `path`: the lines go to a temporary file in its folder, renamed over
+    /// `path` by [`JsonlWriter::finish`] (an existing `path` is untouched until then).
     pub fn create(path: &Path) -> Result<Self> {
-        let f = File::create(path).map_err(|e| EvalError::io(path, e))?;
+        let f = AtomicFile::create(path).map_err(|e| EvalError::io(path, e))?;
         Ok(JsonlWriter {
             path: path.to_path_buf(),
             out: BufWriter::new(f),
@@ -26,13 +29,7 @@ impl JsonlWriter {
 
     /// Appends one prediction. Non-finite numbers are refused: JSON cannot hold them.
     pub fn write(&mut self, p: &Prediction) -> Result<()> {
-        let finite = p.probabilities.iter().all(|v| v.is_finite())
-            && p.trajectories
-                .iter()
-                .flatten()
-                .flatten()
-                .all(|v| v.is_finite());
-        if !finite {
+        if !p.is_finite() {
             return Err(EvalError::invalid(
                 &p.scenario_id,
                 "non-finite number cannot be written to JSON",
@@ -45,9 +42,14 @@ impl JsonlWriter {
             .map_err(|e| EvalError::io(&self.path, e))
     }
 
-    /// Flushes the file.
-    pub fn finish(mut self) -> Result<()> {
-        self.out.flush().map_err(|e| EvalError::io(&self.path, e))
+    /// Flushes the file and renames it into place.
+    pub fn finish(self) -> Result<()> {
+        let path = self.path;
+        self.out
+            .into_inner()
+            .map_err(|e| EvalError::io(&path, e.into_error()))?
+            .commit()
+            .map_err(|e| EvalError::io(&path, e))
     }
 }
 

@@ -17,6 +17,9 @@ use arrow_schema::{DataType, Field, Schema};
 use parquet::arrow::ArrowWriter;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 
+use jalmtp_data::atomic::AtomicFile;
+use jalmtp_data::limits;
+
 use crate::error::{EvalError, Result};
 use crate::prediction::Prediction;
 
@@ -43,7 +46,7 @@ fn schema() -> Arc<Schema> {
 /// Writes a submission parquet, buffering rows into record batches.
 pub struct SubmissionWriter {
     path: PathBuf,
-    writer: ArrowWriter<File>,
+    writer: ArrowWriter<AtomicFile>,
     schema: Arc<Schema>,
     buffered: Vec<Prediction>,
 }
@@ -61,9 +64,10 @@ impl std::fmt::Debug for SubmissionWriter {
 const BATCH_PREDICTIONS: usize = 1024;
 
 impl SubmissionWriter {
-    /// Creates (truncates) `path`.
+    /// Starts writing `path`: rows go to a temporary file in its folder, renamed over `path`
+    /// by [`SubmissionWriter::finish`] (an existing `path` is untouched until then).
     pub fn create(path: &Path) -> Result<Self> {
-        let f = File::create(path).map_err(|e| EvalError::io(path, e))?;
+        let f = AtomicFile::create(path).map_err(|e| EvalError::io(path, e))?;
         let schema = schema();
         let writer = ArrowWriter::try_new(f, schema.clone(), None)
             .map_err(|e| EvalError::malformed(path, "parquet", e.to_string()))?;
@@ -81,6 +85,17 @@ impl SubmissionWriter {
             return Err(EvalError::invalid(
                 &p.scenario_id,
                 "trajectories and probabilities differ in number",
+            ));
+        }
+        // Parquet would store NaN without complaint; nobody can score it.
+        if !p.is_finite() {
+            return Err(EvalError::invalid(
+                &p.scenario_id,
+                format!(
+                    "track {}: non-finite coordinate or probability, not written to {}",
+                    p.track_id,
+                    self.path.display()
+                ),
             ));
         }
         self.buffered.push(p.clone());
@@ -131,9 +146,10 @@ impl SubmissionWriter {
     pub fn finish(mut self) -> Result<()> {
         self.flush_batch()?;
         self.writer
-            .close()
-            .map_err(|e| EvalError::malformed(&self.path, "parquet", e.to_string()))?;
-        Ok(())
+            .into_inner()
+            .map_err(|e| EvalError::malformed(&self.path, "parquet", e.to_string()))?
+            .commit()
+            .map_err(|e| EvalError::io(&self.path, e))
     }
 }
 
@@ -163,7 +179,14 @@ pub fn read_submission(path: &Path) -> Result<Vec<Prediction>> {
             if c.null_count() > 0 {
                 return Err(mal(format!("column `{name}` has null values")));
             }
-            arrow_cast::cast(c, to).map_err(|e| mal(format!("column `{name}`: {e}")))
+            // Not the default (safe) cast: that turns a probability "abc" into a null, which
+            // then reads as 0.
+            let options = arrow_cast::CastOptions {
+                safe: false,
+                ..Default::default()
+            };
+            arrow_cast::cast_with_options(c, to, &options)
+                .map_err(|e| mal(format!("column `{name}`: {e}")))
         };
         let list_t = DataType::List(Arc::new(Field::new("item", DataType::Float64, true)));
         let sid = col(SUBMISSION_COLUMNS[0], &DataType::Utf8)?;
@@ -190,6 +213,30 @@ pub fn read_submission(path: &Path) -> Result<Vec<Prediction>> {
             }
             if x.null_count() > 0 || y.null_count() > 0 {
                 return Err(mal(format!("row {}: null coordinate", row0 + r)));
+            }
+            if x.len() > limits::MAX_TIMESTEPS {
+                return Err(mal(format!(
+                    "row {}: predicted_trajectory_x has {} values, more than the limit of {}",
+                    row0 + r,
+                    x.len(),
+                    limits::MAX_TIMESTEPS
+                )));
+            }
+            for (column, values) in [
+                (SUBMISSION_COLUMNS[3], x.values()),
+                (SUBMISSION_COLUMNS[4], y.values()),
+            ] {
+                if let Some((s, v)) = values
+                    .iter()
+                    .enumerate()
+                    .find(|(_, v)| !limits::plausible_coord(**v))
+                {
+                    return Err(mal(format!(
+                        "column `{column}`: row {} step {s}: {}",
+                        row0 + r,
+                        limits::check_coord(*v).err().unwrap_or_default()
+                    )));
+                }
             }
             let traj: Vec<[f64; 2]> = x
                 .values()
@@ -242,6 +289,68 @@ mod tests {
         w.finish().unwrap();
         let back = read_submission(&path).unwrap();
         assert_eq!(back, ps);
+    }
+
+    #[test]
+    fn non_finite_predictions_are_not_written() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("sub.parquet");
+        std::fs::write(&path, b"previous").unwrap();
+        let mut w = SubmissionWriter::create(&path).unwrap();
+        let mut p = pred("a", 2, 3);
+        p.trajectories[1][2][0] = f64::NAN;
+        let e = w.write(&p).unwrap_err().to_string();
+        assert!(e.contains("non-finite"), "{e}");
+        drop(w);
+        // The writer never got to finish: the earlier file is untouched, no temp file left.
+        assert_eq!(std::fs::read(&path).unwrap(), b"previous");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+
+    #[test]
+    fn non_numeric_probability_and_implausible_coordinates_name_the_column() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("sub.parquet");
+        let list = |v: Vec<f64>| {
+            let mut b = ListBuilder::new(Float64Builder::new());
+            b.values().append_slice(&v);
+            b.append(true);
+            Arc::new(b.finish()) as ArrayRef
+        };
+        let write = |prob: ArrayRef, x: ArrayRef| {
+            let cols: Vec<ArrayRef> = vec![
+                Arc::new(arrow_array::StringArray::from(vec!["s"])),
+                Arc::new(arrow_array::StringArray::from(vec!["t"])),
+                prob,
+                x,
+                list(vec![0.0, 0.0]),
+            ];
+            let fields: Vec<Field> = SUBMISSION_COLUMNS
+                .iter()
+                .zip(&cols)
+                .map(|(n, c)| Field::new(*n, c.data_type().clone(), false))
+                .collect();
+            let batch = RecordBatch::try_new(Arc::new(Schema::new(fields)), cols).unwrap();
+            let mut w =
+                ArrowWriter::try_new(File::create(&path).unwrap(), batch.schema(), None).unwrap();
+            w.write(&batch).unwrap();
+            w.close().unwrap();
+        };
+        write(
+            Arc::new(arrow_array::StringArray::from(vec!["abc"])),
+            list(vec![0.0, 1.0]),
+        );
+        let e = read_submission(&path).unwrap_err().to_string();
+        assert!(e.contains("probability") && e.contains("abc"), "{e}");
+        write(
+            Arc::new(arrow_array::Float64Array::from(vec![1.0])),
+            list(vec![0.0, 1e300]),
+        );
+        let e = read_submission(&path).unwrap_err().to_string();
+        assert!(
+            e.contains("predicted_trajectory_x") && e.contains("plausible"),
+            "{e}"
+        );
     }
 
     #[test]

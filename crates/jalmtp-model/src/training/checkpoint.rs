@@ -30,6 +30,8 @@ pub const CHECKPOINT_OPTIMIZER: &str = "optimizer.bpk";
 pub const CHECKPOINT_STATE: &str = "state.json";
 /// Run config file name (in the run folder and in every checkpoint folder).
 pub const CHECKPOINT_CONFIG: &str = "config.json";
+/// Manifest file name: the SHA-256 of every other file of the checkpoint, written last.
+pub const CHECKPOINT_MANIFEST: &str = "manifest.json";
 
 /// Where training stands; saved as `state.json`.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -182,8 +184,14 @@ pub fn model_to_safetensors<M: Module>(model: &M) -> Result<Vec<u8>> {
 /// Loads safetensors weights from `path` into `model`, which must have been built from the
 /// config that produced them: a truncated or corrupt file, a missing or unexpected tensor and
 /// a shape mismatch are errors naming the tensors.
+///
+/// Before anything is loaded, the checkpoint's [`CHECKPOINT_MANIFEST`] (when there is one:
+/// checkpoints written before it existed have none) must match every file it lists, so a
+/// flipped byte or an edited `config.json` is refused; and every float weight must be finite.
 pub fn load_model_weights<M: Module>(mut model: M, path: &Path) -> Result<M> {
     let bytes = fs::read(path).map_err(|e| TrainError::io(path, e))?;
+    verify_manifest(path)?;
+    check_finite_weights(&bytes, path)?;
     let mut store = SafetensorsStore::from_bytes(Some(bytes))
         .validate(false)
         .allow_partial(true);
@@ -263,6 +271,18 @@ pub fn save_checkpoint<M: Module>(
         source,
     })?;
     write_atomic(&staging.join(CHECKPOINT_STATE), state_json.as_bytes())?;
+    let manifest = Manifest::of(&[
+        (CHECKPOINT_MODEL, &weights),
+        (CHECKPOINT_OPTIMIZER, &opt),
+        (CHECKPOINT_CONFIG, config_json.as_bytes()),
+        (CHECKPOINT_STATE, state_json.as_bytes()),
+    ]);
+    let manifest_json =
+        serde_json::to_string_pretty(&manifest).map_err(|source| TrainError::Json {
+            path: staging.join(CHECKPOINT_MANIFEST),
+            source,
+        })?;
+    write_atomic(&staging.join(CHECKPOINT_MANIFEST), manifest_json.as_bytes())?;
     // Swap: dir -> .dir.old, staging -> dir, drop old. A crash between the two renames leaves
     // .dir.old, which Checkpoint::resolve falls back to.
     if old.exists() {
@@ -277,6 +297,171 @@ pub fn save_checkpoint<M: Module>(
     }
     if old.exists() {
         fs::remove_dir_all(&old).map_err(|e| TrainError::io(&old, e))?;
+    }
+    Ok(())
+}
+
+/// The content hashes of a checkpoint's files (`manifest.json`).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Manifest {
+    /// Layout version of this file.
+    pub format_version: u32,
+    /// File name -> its SHA-256 (hex) and size.
+    pub files: std::collections::BTreeMap<String, FileHash>,
+}
+
+/// One file's entry in a [`Manifest`].
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FileHash {
+    /// SHA-256 of the content, lower-case hex.
+    pub sha256: String,
+    /// Size in bytes.
+    pub bytes: u64,
+}
+
+impl FileHash {
+    /// The hash entry of `bytes`.
+    pub fn of(bytes: &[u8]) -> Self {
+        let digest = super::sha256::sha256(bytes);
+        FileHash {
+            sha256: digest.iter().map(|b| format!("{b:02x}")).collect(),
+            bytes: bytes.len() as u64,
+        }
+    }
+}
+
+impl Manifest {
+    /// Current layout version.
+    pub const FORMAT_VERSION: u32 = 1;
+
+    /// The manifest of `(file name, content)` pairs.
+    pub fn of(files: &[(&str, &[u8])]) -> Self {
+        Manifest {
+            format_version: Self::FORMAT_VERSION,
+            files: files
+                .iter()
+                .map(|(n, b)| ((*n).to_string(), FileHash::of(b)))
+                .collect(),
+        }
+    }
+}
+
+/// Checks the files beside `weights` against the folder's [`CHECKPOINT_MANIFEST`], if there is
+/// one: a listed file that is missing or whose SHA-256 differs is an error naming it.
+pub fn verify_manifest(weights: &Path) -> Result<()> {
+    let dir = match weights.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let path = dir.join(CHECKPOINT_MANIFEST);
+    let text = match fs::read_to_string(&path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(e) => return Err(TrainError::io(&path, e)),
+    };
+    let manifest: Manifest = serde_json::from_str(&text).map_err(|source| TrainError::Json {
+        path: path.clone(),
+        source,
+    })?;
+    if manifest.format_version != Manifest::FORMAT_VERSION {
+        return Err(TrainError::checkpoint(
+            &path,
+            format!(
+                "format_version {} is not supported (expected {})",
+                manifest.format_version,
+                Manifest::FORMAT_VERSION
+            ),
+        ));
+    }
+    let weights_name = weights
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    if !manifest.files.contains_key(&weights_name) {
+        return Err(TrainError::checkpoint(
+            &path,
+            format!("does not list the weights file {weights_name}"),
+        ));
+    }
+    for (name, want) in &manifest.files {
+        let file = dir.join(name);
+        let bytes = fs::read(&file).map_err(|e| TrainError::io(&file, e))?;
+        let got = FileHash::of(&bytes);
+        if got != *want {
+            return Err(TrainError::checkpoint(
+                &file,
+                format!(
+                    "content differs from {CHECKPOINT_MANIFEST} (sha256 {} of {} bytes, expected \
+                     {} of {} bytes): truncated or corrupt, or changed after the checkpoint \
+                     was written",
+                    got.sha256, got.bytes, want.sha256, want.bytes
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Errors unless every floating-point tensor of the safetensors `bytes` is finite, naming the
+/// first tensor with a NaN or an infinity (NaN weights give NaN or silently wrong forecasts).
+/// A file that does not parse is left to the loader, whose error says so.
+pub fn check_finite_weights(bytes: &[u8], path: &Path) -> Result<()> {
+    let Some(len) = bytes.get(..8).and_then(|b| <[u8; 8]>::try_from(b).ok()) else {
+        return Ok(());
+    };
+    let Some(header_end) = usize::try_from(u64::from_le_bytes(len))
+        .ok()
+        .and_then(|n| n.checked_add(8))
+        .filter(|&e| e <= bytes.len())
+    else {
+        return Ok(());
+    };
+    let Ok(header) = serde_json::from_slice::<serde_json::Value>(&bytes[8..header_end]) else {
+        return Ok(());
+    };
+    let Some(tensors) = header.as_object() else {
+        return Ok(());
+    };
+    let data = &bytes[header_end..];
+    for (name, t) in tensors {
+        let (Some(dtype), Some([Some(a), Some(b)])) = (
+            t.get("dtype").and_then(|d| d.as_str()),
+            t.get("data_offsets")
+                .and_then(|o| o.as_array())
+                .map(|o| [o.first(), o.get(1)].map(|v| v.and_then(|v| v.as_u64()))),
+        ) else {
+            continue;
+        };
+        let (Ok(a), Ok(b)) = (usize::try_from(a), usize::try_from(b)) else {
+            continue;
+        };
+        let Some(raw) = data.get(a..b) else {
+            continue;
+        };
+        let bad = match dtype {
+            "F32" => raw
+                .chunks_exact(4)
+                .position(|c| !f32::from_le_bytes([c[0], c[1], c[2], c[3]]).is_finite()),
+            "F64" => raw.chunks_exact(8).position(|c| {
+                !f64::from_le_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]).is_finite()
+            }),
+            // Exponent bits all ones: infinity or NaN.
+            "F16" => raw
+                .chunks_exact(2)
+                .position(|c| u16::from_le_bytes([c[0], c[1]]) & 0x7c00 == 0x7c00),
+            "BF16" => raw
+                .chunks_exact(2)
+                .position(|c| u16::from_le_bytes([c[0], c[1]]) & 0x7f80 == 0x7f80),
+            _ => None,
+        };
+        if let Some(i) = bad {
+            return Err(TrainError::checkpoint(
+                path,
+                format!("tensor {name}: non-finite weight at element {i}"),
+            ));
+        }
     }
     Ok(())
 }
@@ -410,6 +595,60 @@ mod tests {
         fs::write(c.state_path(), b"{\"epoch\": 1").unwrap();
         let e = load_checkpoint_state(&c).unwrap_err().to_string();
         assert!(e.contains("state.json") && e.contains("JSON"), "{e}");
+    }
+
+    #[test]
+    fn manifest_refuses_a_flipped_byte_and_an_edited_config() {
+        let _rng = crate::rng_lock();
+        let device = Device::flex();
+        let dir = tempfile::tempdir().unwrap();
+        let ck = dir.path().join("last");
+        let model = two(&device, 2);
+        let optim = AdamConfig::new().init();
+        save_checkpoint(&ck, &model, &optim, &TrainState::new(0), "{\"a\": 1}").unwrap();
+        let c = Checkpoint::new(&ck);
+        assert!(ck.join(CHECKPOINT_MANIFEST).is_file());
+        load_model_weights(two(&device, 2), &c.model_path()).unwrap();
+        // One flipped byte in the last weight.
+        let mut bytes = fs::read(c.model_path()).unwrap();
+        let n = bytes.len();
+        bytes[n - 1] ^= 0x01;
+        fs::write(c.model_path(), &bytes).unwrap();
+        let e = load_model_weights(two(&device, 2), &c.model_path())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("model.safetensors") && e.contains(CHECKPOINT_MANIFEST),
+            "{e}"
+        );
+        bytes[n - 1] ^= 0x01;
+        fs::write(c.model_path(), &bytes).unwrap();
+        fs::write(c.config_path(), "{\"a\": 2}").unwrap();
+        let e = load_model_weights(two(&device, 2), &c.model_path())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("config.json") && e.contains("changed"), "{e}");
+    }
+
+    #[test]
+    fn non_finite_weights_are_refused() {
+        let _rng = crate::rng_lock();
+        let device = Device::flex();
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join(CHECKPOINT_MODEL);
+        let mut bytes = model_to_safetensors(&two(&device, 2)).unwrap();
+        check_finite_weights(&bytes, &p).unwrap();
+        // The first value of the data section (whatever tensor it belongs to) becomes NaN.
+        let header = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
+        bytes[8 + header..12 + header].copy_from_slice(&f32::NAN.to_le_bytes());
+        fs::write(&p, &bytes).unwrap();
+        let e = load_model_weights(two(&device, 2), &p)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("non-finite weight") && e.contains("tensor"),
+            "{e}"
+        );
     }
 
     #[test]

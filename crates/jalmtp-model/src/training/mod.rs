@@ -13,6 +13,7 @@ mod loader;
 mod metrics;
 mod run;
 mod schedule;
+mod sha256;
 mod trainer;
 mod val;
 
@@ -22,9 +23,10 @@ mod tests;
 mod tests_jalmtp;
 
 pub use checkpoint::{
-    CHECKPOINT_CONFIG, CHECKPOINT_MODEL, CHECKPOINT_OPTIMIZER, CHECKPOINT_STATE, Checkpoint,
-    TrainState, load_checkpoint_state, load_model_weights, model_to_safetensors, save_checkpoint,
-    stable_param_ids, write_atomic,
+    CHECKPOINT_CONFIG, CHECKPOINT_MANIFEST, CHECKPOINT_MODEL, CHECKPOINT_OPTIMIZER,
+    CHECKPOINT_STATE, Checkpoint, FileHash, Manifest, TrainState, check_finite_weights,
+    load_checkpoint_state, load_model_weights, model_to_safetensors, save_checkpoint,
+    stable_param_ids, verify_manifest, write_atomic,
 };
 pub use clip::clip_global_norm;
 pub use config::{RunConfig, TrainConfig};

@@ -71,6 +71,7 @@ fn run_preprocess(a: PreprocessArgs) -> anyhow::Result<()> {
     let cfg = FeatureConfig::default();
     let ds = Dataset::open(&a.data)
         .with_context(|| format!("{}: cannot open dataset", a.data.display()))?;
+    let ds = super::safety::check_members(ds, &a.data, false)?;
     if ds.is_empty() {
         bail!("{}: no scenarios", a.data.display());
     }

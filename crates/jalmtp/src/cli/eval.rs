@@ -34,6 +34,9 @@ pub struct Args {
     /// Print JSON instead of a table.
     #[arg(long)]
     pub json: bool,
+    /// Refuse a dataset with a member that holds no scenario (default: warn and skip it).
+    #[arg(long)]
+    pub strict: bool,
 }
 
 /// Formats a report as an aligned text table.
@@ -76,8 +79,9 @@ pub fn format_table(r: &MetricsReport) -> String {
 
 /// Reads the focal tracks' futures of every scenario under `data`, in parallel, with a
 /// progress bar; errors name the scenario file.
-pub fn load_ground_truth(data: &Path) -> anyhow::Result<Vec<GroundTruth>> {
+pub fn load_ground_truth(data: &Path, strict: bool) -> anyhow::Result<Vec<GroundTruth>> {
     let ds = Dataset::open(data).with_context(|| format!("{}", data.display()))?;
+    let ds = super::safety::check_members(ds, data, strict)?;
     if ds.is_empty() {
         bail!("{}: no scenario found", data.display());
     }
@@ -106,7 +110,21 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if args.k == 0 {
         bail!("--k must be at least 1");
     }
-    let gts = load_ground_truth(&args.data)?;
+    if !(args.miss_threshold.is_finite() && args.miss_threshold > 0.0) {
+        bail!(
+            "--miss-threshold {}: must be a positive number of metres",
+            args.miss_threshold
+        );
+    }
+    if let Some(h) = args.horizon
+        && (h == 0 || h > jalmtp_data::limits::MAX_TIMESTEPS)
+    {
+        bail!(
+            "--horizon {h}: must be within 1..={}",
+            jalmtp_data::limits::MAX_TIMESTEPS
+        );
+    }
+    let gts = load_ground_truth(&args.data, args.strict)?;
     let mut ks = vec![1, args.k];
     ks.dedup();
     let cfg = EvalConfig {

@@ -20,6 +20,9 @@ pub struct Args {
     /// Argoverse 1 city vector map (XML) for AV1 CSV input.
     #[arg(long)]
     pub av1_map: Option<PathBuf>,
+    /// Refuse a dataset with a member that holds no scenario (default: warn and skip it).
+    #[arg(long)]
+    pub strict: bool,
 }
 
 /// Runs `jalmtp inspect`.
@@ -47,6 +50,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             Dataset::open(path).with_context(|| format!("{}: cannot open", path.display()))?
         }
     };
+    let ds = super::safety::check_members(ds, path, args.strict)?;
     let load = |i: usize| {
         ds.load(i).with_context(|| {
             format!(
@@ -122,7 +126,13 @@ pub fn summary(sc: &Scenario, cfg: &FeatureConfig) -> String {
         sc.focal().id,
         sc.focal().object_type.as_av2_str()
     );
-    let _ = writeln!(out, "lanes      {}", sc.map.lanes.len());
+    let (links, neighbours) = sc.map.dangling_references();
+    let _ = writeln!(
+        out,
+        "lanes      {} ({links} successor/predecessor and {neighbours} neighbour references \
+         to lanes outside the map)",
+        sc.map.lanes.len()
+    );
     let graph = LaneGraph::new(Arc::clone(&sc.map));
     match propose_for_focal(sc, &graph, cfg) {
         Ok(p) => {

@@ -7,5 +7,6 @@ pub mod inspect;
 pub mod plot;
 pub mod predict;
 pub mod proposals;
+pub mod safety;
 pub mod simulate;
 pub mod train;

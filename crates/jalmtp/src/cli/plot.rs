@@ -114,7 +114,7 @@ fn run_horizon(args: &Args) -> anyhow::Result<()> {
             bail!("{}: prediction file not found", f.display());
         }
     }
-    let gts = crate::cli::eval::load_ground_truth(data)?;
+    let gts = crate::cli::eval::load_ground_truth(data, false)?;
     let cfg = EvalConfig {
         ks: vec![args.k],
         max_k: args.k,
@@ -273,6 +273,7 @@ fn run_scenes(args: &Args) -> anyhow::Result<()> {
     };
     let dataset =
         Dataset::open(data).with_context(|| format!("opening dataset {}", data.display()))?;
+    let dataset = crate::cli::safety::check_members(dataset, data, false)?;
     if dataset.is_empty() {
         bail!("dataset {} has no scenarios", data.display());
     }

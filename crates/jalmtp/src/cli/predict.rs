@@ -6,12 +6,15 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use jalmtp_data::Dataset;
+use jalmtp_data::limits;
 use jalmtp_eval::Predictor;
 use jalmtp_eval::baselines::{
     ConstantVelocity, CvConfig, LaneCv, LaneCvConfig, NearestNeighbor, NnConfig, NnIndex,
 };
 use jalmtp_eval::io::PredictionWriter;
 use rayon::prelude::*;
+
+use super::safety;
 
 /// Arguments of `jalmtp predict`.
 #[derive(Debug, clap::Args)]
@@ -39,6 +42,9 @@ pub struct Args {
     /// Steps to forecast (default: the scenario's future length, else 30 for AV1 / 60 for AV2).
     #[arg(long)]
     pub horizon: Option<usize>,
+    /// Refuse a dataset with a member that holds no scenario (default: warn and skip it).
+    #[arg(long)]
+    pub strict: bool,
 }
 
 /// Options a predictor may need besides its name.
@@ -54,11 +60,28 @@ pub struct PredictorOptions {
     pub nn_exclude_same_track: bool,
 }
 
+/// Most trajectories per scenario a predictor may be asked for.
+const MAX_K: usize = 1000;
+
 /// Builds the predictor named by `spec`. Adding a learned model is one match arm: its crate
 /// provides a loader returning `Box<dyn Predictor>` for a run dir / checkpoint path.
 pub fn load_predictor(spec: &str, opts: &PredictorOptions) -> anyhow::Result<Box<dyn Predictor>> {
     if opts.k == 0 {
         bail!("--k must be at least 1");
+    }
+    if let Some(h) = opts.horizon {
+        if h == 0 {
+            bail!("--horizon must be at least 1 step");
+        }
+        if h > limits::MAX_TIMESTEPS {
+            bail!(
+                "--horizon {h} exceeds the limit of {} steps",
+                limits::MAX_TIMESTEPS
+            );
+        }
+    }
+    if opts.k > MAX_K {
+        bail!("--k {} exceeds the limit of {MAX_K}", opts.k);
     }
     Ok(match spec {
         "cv" => Box::new(ConstantVelocity {
@@ -123,6 +146,7 @@ fn progress(len: usize, what: &str) -> ProgressBar {
 /// Indexes the training set for the nearest-neighbour baseline (in parallel).
 fn build_nn_index(train: &Path, cfg: &NnConfig) -> anyhow::Result<NnIndex> {
     let ds = Dataset::open(train).with_context(|| format!("{}: training set", train.display()))?;
+    let ds = safety::check_members(ds, train, false)?;
     let pb = progress(ds.len(), "indexing training set");
     let scenarios: Vec<_> = (0..ds.len())
         .into_par_iter()
@@ -168,11 +192,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         horizon: args.horizon,
         nn_exclude_same_track: args.nn_exclude_same_track,
     };
-    let predictor = load_predictor(&args.model, &opts)?;
     let ds = Dataset::open(&args.data).with_context(|| format!("{}", args.data.display()))?;
+    let ds = safety::check_members(ds, &args.data, args.strict)?;
     if ds.is_empty() {
         bail!("{}: no scenario found", args.data.display());
     }
+    // Before anything is created: the writer's rename would replace the input.
+    safety::refuse_dataset_file_as_output(&args.out, "--out", &ds)?;
+    if let Some(train) = &args.train
+        && let Ok(train_ds) = Dataset::open(train)
+    {
+        safety::refuse_dataset_file_as_output(&args.out, "--out", &train_ds)?;
+    }
+    safety::refuse_input_as_output(&args.out, "--out", [Path::new(&args.model)])?;
+    let predictor = load_predictor(&args.model, &opts)?;
     let mut writer = PredictionWriter::create(&args.out)
         .with_context(|| format!("{}: creating the prediction file", args.out.display()))?;
     let pb = progress(ds.len(), "predicting");
@@ -202,6 +235,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     pb.finish_and_clear();
     tracing::info!(
         scenarios = ds.len(),
+        skipped = ds.skipped.len(),
         model = predictor.name(),
         "predictions written to {}",
         args.out.display()

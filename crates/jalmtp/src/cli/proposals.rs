@@ -4,8 +4,9 @@ use std::io::Write;
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use anyhow::Context;
+use anyhow::{Context, bail};
 use jalmtp_data::Dataset;
+use jalmtp_data::atomic::AtomicFile;
 use jalmtp_data::features::{FeatureConfig, propose_for_focal};
 use jalmtp_data::map::LaneGraph;
 use rayon::prelude::*;
@@ -22,7 +23,13 @@ pub struct Args {
     /// At most this many proposals per scenario.
     #[arg(long, default_value_t = 6)]
     pub max_proposals: usize,
+    /// Refuse a dataset with a member that holds no scenario (default: warn and skip it).
+    #[arg(long)]
+    pub strict: bool,
 }
+
+/// Most proposals per scenario a run may ask for.
+const MAX_PROPOSALS: usize = 1000;
 
 /// One output line.
 #[derive(Debug, serde::Serialize)]
@@ -40,15 +47,32 @@ const CHUNK: usize = 64;
 
 /// Runs `jalmtp proposals`.
 pub fn run(args: Args) -> anyhow::Result<()> {
+    if args.max_proposals == 0 || args.max_proposals > MAX_PROPOSALS {
+        bail!(
+            "--max-proposals {}: must be within 1..={MAX_PROPOSALS}",
+            args.max_proposals
+        );
+    }
     let mut cfg = FeatureConfig::default();
-    cfg.proposals.max_proposals = args.max_proposals.max(1);
+    cfg.proposals.max_proposals = args.max_proposals;
     let ds = Dataset::open(&args.data)
         .with_context(|| format!("{}: cannot open dataset", args.data.display()))?;
-    let mut sink: Box<dyn Write> = match &args.out {
-        Some(p) => Box::new(std::io::BufWriter::new(
-            std::fs::File::create(p).with_context(|| format!("{}: cannot create", p.display()))?,
+    let ds = super::safety::check_members(ds, &args.data, args.strict)?;
+    if let Some(p) = &args.out {
+        super::safety::refuse_dataset_file_as_output(p, "--out", &ds)?;
+    }
+    // A file output goes to a temporary file renamed into place at the end, so a failure
+    // halfway leaves any earlier file as it was.
+    let mut file = match &args.out {
+        Some(p) => Some(std::io::BufWriter::new(
+            AtomicFile::create(p).with_context(|| format!("{}: cannot create", p.display()))?,
         )),
-        None => Box::new(std::io::BufWriter::new(std::io::stdout().lock())),
+        None => None,
+    };
+    let mut stdout = std::io::BufWriter::new(std::io::stdout().lock());
+    let sink: &mut dyn Write = match &mut file {
+        Some(f) => f,
+        None => &mut stdout,
     };
     let bar = if args.out.is_some() {
         indicatif::ProgressBar::new(ds.len() as u64)
@@ -82,6 +106,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         bar.inc(chunk.len() as u64);
     }
     sink.flush().context("cannot write output")?;
+    if let (Some(f), Some(p)) = (file, &args.out) {
+        f.into_inner()
+            .map_err(|e| e.into_error())
+            .and_then(AtomicFile::commit)
+            .with_context(|| format!("{}: cannot write output", p.display()))?;
+    }
     bar.finish_and_clear();
+    tracing::info!(
+        scenarios = ds.len(),
+        skipped = ds.skipped.len(),
+        "proposals written"
+    );
     Ok(())
 }

@@ -34,10 +34,18 @@ pub struct Args {
     /// Hide the progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Write into `--out` even if it is a folder that already holds files.
+    #[arg(long)]
+    pub force: bool,
 }
+
+/// Most lanes of a `--map` (AV2 log maps have a few hundred).
+const MAX_MAP_LANES: usize = 5_000;
 
 /// Runs `jalmtp simulate`.
 pub fn run(args: Args) -> anyhow::Result<()> {
+    super::safety::check_scenario_count(args.scenarios)?;
+    super::safety::refuse_non_empty_dir(&args.out, "--out", args.force)?;
     let mut cfg = match &args.config {
         Some(p) => {
             let text = std::fs::read_to_string(p)
@@ -59,6 +67,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Some(p) => {
             let map = jalmtp_data::formats::av2_map::read_log_map(p)
                 .with_context(|| format!("reading map {}", p.display()))?;
+            // Conflict zones are found pairwise: a city-sized map would run for minutes.
+            if map.lanes.len() > MAX_MAP_LANES {
+                anyhow::bail!(
+                    "--map {}: {} lanes exceed the simulator's limit of {MAX_MAP_LANES} (use a \
+                     log map, not a city map)",
+                    p.display(),
+                    map.lanes.len()
+                );
+            }
             let sm = SimMap::from_vector_map(&cfg, Arc::new(map))
                 .with_context(|| format!("preparing map {}", p.display()))?;
             Some((sm, p.display().to_string()))

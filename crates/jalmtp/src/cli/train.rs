@@ -51,6 +51,9 @@ pub struct Args {
     /// Worker threads for data loading and the network (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Refuse a dataset with a member that holds no scenario (default: warn and skip it).
+    #[arg(long)]
+    pub strict: bool,
 }
 
 fn read_config(path: &Path) -> anyhow::Result<JalMtpRunConfig> {
@@ -105,15 +108,51 @@ fn effective_config(args: &Args) -> anyhow::Result<JalMtpRunConfig> {
     if let Some(s) = args.seed {
         cfg.training.seed = s;
     }
-    cfg.validate().context("invalid run config")?;
+    let source = if args.resume {
+        run.config_path().display().to_string()
+    } else {
+        match &args.config {
+            Some(p) => p.display().to_string(),
+            None => "the default config".into(),
+        }
+    };
+    cfg.validate()
+        .with_context(|| format!("invalid run config ({source} with the command's flags)"))?;
     Ok(cfg)
 }
 
-fn open_dataset(path: &Path, what: &str) -> anyhow::Result<Dataset> {
+/// Errors unless the first scenario of `ds` has the observed and future steps the config
+/// needs: features of a shorter scenario fail, and a run whose every batch fails would
+/// report a NaN loss instead of the reason.
+fn check_fits(ds: &Dataset, what: &str, cfg: &JalMtpRunConfig) -> anyhow::Result<()> {
+    let path = &ds.entries[0].scenario_path;
+    let s = ds
+        .load(0)
+        .with_context(|| format!("--{what} {}", path.display()))?;
+    let (obs, fut) = (cfg.model.obs_len, cfg.model.fut_len);
+    if s.num_observed < obs {
+        bail!(
+            "--{what} {}: {} observed steps, but the run config's model.obs_len is {obs}",
+            path.display(),
+            s.num_observed
+        );
+    }
+    if s.num_future() < fut {
+        bail!(
+            "--{what} {}: {} future steps, but the run config's model.fut_len is {fut}",
+            path.display(),
+            s.num_future()
+        );
+    }
+    Ok(())
+}
+
+fn open_dataset(path: &Path, what: &str, strict: bool) -> anyhow::Result<Dataset> {
     if !path.exists() {
         bail!("--{what} {}: no such file or folder", path.display());
     }
     let ds = Dataset::open(path).with_context(|| format!("--{what} {}", path.display()))?;
+    let ds = super::safety::check_members(ds, path, strict)?;
     if ds.is_empty() {
         bail!("--{what} {}: no scenario found", path.display());
     }
@@ -199,8 +238,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .context("--threads: setting up the thread pool")?;
     }
     let cfg = effective_config(&args)?;
-    let train_ds = open_dataset(&args.data, "data")?;
-    let val_ds = open_dataset(&args.val, "val")?;
+    let train_ds = open_dataset(&args.data, "data", args.strict)?;
+    let val_ds = open_dataset(&args.val, "val", args.strict)?;
+    check_fits(&train_ds, "data", &cfg)?;
+    check_fits(&val_ds, "val", &cfg)?;
     let t = &cfg.training;
     let train = BatchLoader::new(
         ScenarioFeatureSource::new(train_ds, cfg.features.clone()),

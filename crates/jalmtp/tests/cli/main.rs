@@ -5,6 +5,8 @@ mod common;
 
 mod demo;
 mod eval;
+mod fuzz;
+mod harden;
 mod inspect;
 mod plot;
 mod plot_scenes;
