@@ -289,7 +289,8 @@ fn set_f64(row: usize, v: f64) -> impl Fn(&ArrayRef) -> ArrayRef {
             .as_primitive::<arrow_array::types::Float64Type>()
             .values()
             .to_vec();
-        vals[row.min(vals.len() - 1)] = v;
+        let i = row.min(vals.len() - 1);
+        vals[i] = v;
         Arc::new(Float64Array::from(vals)) as ArrayRef
     }
 }
@@ -424,7 +425,7 @@ fn run_lib(
 ) {
     let start = Instant::now();
     let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
-    let outcome = match r {
+    let outcome = match &r {
         _ if start.elapsed() > HANG => Outcome::Hang,
         Err(_) => Outcome::Crash,
         Ok(Ok(())) if must_fail => Outcome::SilentSuccess,
@@ -506,12 +507,28 @@ fn base() -> Base {
     };
     let scenario = find("scenario_");
     let map = find("log_map_archive_");
-    // AV1: the sample CSV and an XML written from an AV2 log map.
-    let av1_csv = root.join("av1.csv");
-    fs::copy(shared_data().join("av1-sample/0.csv"), &av1_csv).unwrap();
+    // AV1: a 50-step sequence (the sample CSV has 2 steps, too few for the 20 observed
+    // ones) on an XML written from the AV2 log map, the agent driving along its first lane.
     let av1_xml = root.join("map.xml");
     let vm = jalmtp_data::formats::av2_map::read_log_map(&map).unwrap();
     jalmtp_data::formats::av1_xml::write_vector_map_xml(&vm, &av1_xml).unwrap();
+    let origin = vm.lanes[0].centerline[0];
+    let mut csv = String::from("TIMESTAMP,TRACK_ID,OBJECT_TYPE,X,Y,CITY_NAME\n");
+    for t in 0..50 {
+        let ts = 315_969_629.0 + 0.1 * f64::from(t);
+        for (id, role, dy) in [("a", "AGENT", 0.0), ("b", "OTHERS", 3.5), ("c", "AV", -3.5)] {
+            csv.push_str(&format!(
+                "{ts:.2},{id},{role},{:.3},{:.3},PIT\n",
+                origin[0] + 0.8 * f64::from(t),
+                origin[1] + dy
+            ));
+        }
+    }
+    let av1_csv = root.join("av1.csv");
+    fs::write(&av1_csv, csv).unwrap();
+    // The base inputs are good: every must-fail case then fails for its own defect.
+    ok(&jalmtp(&["inspect", s(&av1_csv), "--av1-map", s(&av1_xml)]));
+    ok(&jalmtp(&["inspect", s(&data)]));
     let submission = root.join("sub.parquet");
     let jsonl = root.join("pred.jsonl");
     for out in [&submission, &jsonl] {

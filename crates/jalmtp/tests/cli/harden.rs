@@ -101,13 +101,14 @@ fn errors_are_one_line_naming_the_file_and_field() {
     let out = tempfile::tempdir().unwrap();
     let p = out.path().join("p.jsonl");
     fs::write(&p, "{\"scenario_id\": 3}\n").unwrap();
-    let e = err(&jalmtp(&[
-        "eval",
-        "--data",
-        s(data.path()),
-        "--predictions",
-        s(&p),
-    ]));
+    // Without RUST_BACKTRACE (which adds the chain and backtrace below the line).
+    let o = bin()
+        .args(["eval", "--data", s(data.path()), "--predictions", s(&p)])
+        .env("RUST_LOG", "warn")
+        .env_remove("RUST_BACKTRACE")
+        .output()
+        .unwrap();
+    let e = err(&o);
     let lines: Vec<&str> = e.lines().filter(|l| !l.trim().is_empty()).collect();
     assert_eq!(lines.len(), 1, "{e}");
     assert!(
