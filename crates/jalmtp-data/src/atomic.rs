@@ -86,6 +86,34 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
     f.commit()
 }
 
+/// Runs a third-party decoder on `path`, turning a panic inside it (corrupt input reaching an
+/// unchecked path of the library) into [`crate::DataError::Malformed`] with the panic's message.
+pub fn catch_decoder_panic<T>(
+    path: &Path,
+    format: &'static str,
+    f: impl FnOnce() -> crate::Result<T>,
+) -> crate::Result<T> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)).unwrap_or_else(|payload| {
+        Err(crate::DataError::Malformed {
+            path: path.to_path_buf(),
+            format,
+            message: format!(
+                "the decoder failed on corrupt data: {}",
+                panic_text(&*payload)
+            ),
+        })
+    })
+}
+
+/// The message of a panic payload (`panic!` with a literal or a formatted string).
+pub fn panic_text(payload: &(dyn std::any::Any + Send)) -> String {
+    payload
+        .downcast_ref::<&str>()
+        .map(|s| (*s).to_string())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "unknown panic".into())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -58,7 +58,26 @@ enum Command {
 }
 
 fn main() -> std::process::ExitCode {
-    match run() {
+    // Panics the readers catch (a third-party decoder on corrupt data) become errors naming
+    // the file; the default hook would print a "panicked at" line before that error. Printed
+    // with RUST_BACKTRACE; an uncaught panic is reported below as an internal error.
+    let default_hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        if std::env::var_os("RUST_BACKTRACE").is_some_and(|v| v != "0") {
+            default_hook(info);
+        }
+    }));
+    let result = match std::panic::catch_unwind(run) {
+        Ok(r) => r,
+        Err(payload) => {
+            eprintln!(
+                "error: internal error (a bug, please report it): {}",
+                jalmtp_data::atomic::panic_text(&*payload)
+            );
+            return std::process::ExitCode::from(101);
+        }
+    };
+    match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             // One line, outermost context first (`file: field: what`), so a log or a script

@@ -186,6 +186,12 @@ const FLOAT_COLS: [usize; 5] = [POSITION_X, POSITION_Y, HEADING, VELOCITY_X, VEL
 /// form a prefix and agree across rows). Tracks keep the order of their first row; states are
 /// sorted by timestep. Every inconsistency is an error naming the file and the column.
 pub fn read_scenario(path: &Path, map: Arc<VectorMap>) -> Result<Scenario> {
+    // The parquet decoder can panic on corrupt pages (seen in the fuzz campaign: a shift
+    // overflow in its bit unpacking); a corrupt file is an error like any other.
+    crate::atomic::catch_decoder_panic(path, "parquet", || read_scenario_inner(path, map))
+}
+
+fn read_scenario_inner(path: &Path, map: Arc<VectorMap>) -> Result<Scenario> {
     let malformed = |message: String| DataError::Malformed {
         path: path.to_path_buf(),
         format: "parquet",

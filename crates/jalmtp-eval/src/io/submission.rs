@@ -158,6 +158,21 @@ impl SubmissionWriter {
 /// order within a group. String columns may be `string` or `large_string`, numbers any type
 /// that casts to `double`, lists `list` or `large_list`. Null cells are errors.
 pub fn read_submission(path: &Path) -> Result<Vec<Prediction>> {
+    // The parquet decoder can panic on corrupt pages; that is a malformed file like any other.
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| read_submission_inner(path)))
+        .unwrap_or_else(|payload| {
+            Err(EvalError::malformed(
+                path,
+                "parquet",
+                format!(
+                    "the decoder failed on corrupt data: {}",
+                    jalmtp_data::atomic::panic_text(&*payload)
+                ),
+            ))
+        })
+}
+
+fn read_submission_inner(path: &Path) -> Result<Vec<Prediction>> {
     let mal = |m: String| EvalError::malformed(path, "parquet", m);
     let f = File::open(path).map_err(|e| EvalError::io(path, e))?;
     let reader = ParquetRecordBatchReaderBuilder::try_new(f)
