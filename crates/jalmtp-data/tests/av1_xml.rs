@@ -335,6 +335,11 @@ fn an_implausible_node_is_an_error() {
   <node id="0" x="0.0" y="0.0" />
   <node id="1" x="1e300" y="0.0" />
   <way lane_id="7">
+    <tag k="has_traffic_control" v="False" />
+    <tag k="turn_direction" v="NONE" />
+    <tag k="is_intersection" v="False" />
+    <tag k="l_neighbor_id" v="None" />
+    <tag k="r_neighbor_id" v="None" />
     <nd ref="0" />
     <nd ref="1" />
   </way>
