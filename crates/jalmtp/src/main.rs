@@ -59,7 +59,42 @@ enum Command {
     Demo(cli::demo::Args),
 }
 
-fn main() -> anyhow::Result<()> {
+fn main() -> std::process::ExitCode {
+    // Panics the readers catch (a third-party decoder on corrupt data) become errors naming
+    // the file; the default hook would print a "panicked at" line before that error. Printed
+    // with RUST_BACKTRACE; an uncaught panic is reported below as an internal error.
+    let default_hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        if std::env::var_os("RUST_BACKTRACE").is_some_and(|v| v != "0") {
+            default_hook(info);
+        }
+    }));
+    let result = match std::panic::catch_unwind(run) {
+        Ok(r) => r,
+        Err(payload) => {
+            eprintln!(
+                "error: internal error (a bug, please report it): {}",
+                jalmtp_data::atomic::panic_text(&*payload)
+            );
+            return std::process::ExitCode::from(101);
+        }
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            // One line, outermost context first (`file: field: what`), so a log or a script
+            // sees the whole reason on the first line; `RUST_BACKTRACE=1` adds the chain
+            // and backtrace below it.
+            eprintln!("error: {e:#}");
+            if std::env::var_os("RUST_BACKTRACE").is_some_and(|v| v != "0") {
+                eprintln!("\n{e:?}");
+            }
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn run() -> anyhow::Result<()> {
     keep_freed_memory();
     tracing_subscriber::fmt()
         .with_env_filter(

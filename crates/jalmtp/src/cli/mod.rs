@@ -7,6 +7,7 @@ pub mod inspect;
 pub mod plot;
 pub mod predict;
 pub mod proposals;
+pub mod safety;
 pub mod simulate;
 pub mod stats;
 pub mod train;

@@ -131,7 +131,7 @@ fn score_files(
             bail!("{}: prediction file not found", f.display());
         }
     }
-    let gts = crate::cli::eval::load_ground_truth(data)?;
+    let gts = crate::cli::eval::load_ground_truth(data, false)?;
     let cfg = EvalConfig {
         ks: vec![args.k],
         max_k: args.k,
@@ -341,6 +341,7 @@ fn run_scenes(args: &Args) -> anyhow::Result<()> {
     };
     let dataset =
         Dataset::open(data).with_context(|| format!("opening dataset {}", data.display()))?;
+    let dataset = crate::cli::safety::check_members(dataset, data, false)?;
     if dataset.is_empty() {
         bail!("dataset {} has no scenarios", data.display());
     }
