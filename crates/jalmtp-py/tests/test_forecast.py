@@ -1,0 +1,60 @@
+"""Round trip: scenario -> features -> forecast -> evaluate, with a tiny trained model."""
+
+import json
+
+import numpy as np
+import pytest
+
+import jalmtp
+from conftest import run
+
+
+def test_round_trip_scenario_features_forecast_evaluate(tmp_path, tiny_run, small_dev, jalmtp_bin):
+    fc = jalmtp.Forecaster.load(tiny_run)
+    assert (fc.max_k, fc.horizon) == (4, 30)
+    ds = jalmtp.Dataset(small_dev)
+    # The model's own inputs, from its feature config.
+    feats = jalmtp.features(ds, config=fc.feature_config)
+    assert feats["agents"].shape == (8, 4, 20, 2) and feats["lanes"].shape == (8, 2, 20, 2)
+
+    preds = fc.predict(ds, k=4)
+    assert preds["trajectories"].shape == (8, 4, 30, 2)
+    assert preds["scenario_ids"] == ds.ids
+    assert preds["track_ids"] == [s.focal_id for s in ds]
+    assert np.allclose(preds["probabilities"].sum(axis=1), 1.0, atol=1e-12)
+    assert (np.diff(preds["probabilities"], axis=1) <= 0).all()
+    # Map frame: the first step is near the focal's last observed position.
+    last = np.array([s.positions[s.focal_index, s.num_observed - 1] for s in ds])
+    assert (np.linalg.norm(preds["trajectories"][:, 0, 0] - last, axis=1) < 50).all()
+
+    # The same forecasts as `jalmtp predict` with the same run.
+    cli_path = tmp_path / "cli.jsonl"
+    run([jalmtp_bin, "predict", "--model", tiny_run, "--data", small_dev, "--out", cli_path])
+    cli = [json.loads(line) for line in cli_path.read_text().splitlines() if line]
+    cli = {c["scenario_id"]: c for c in cli}
+    for i, sid in enumerate(preds["scenario_ids"]):
+        assert np.allclose(cli[sid]["trajectories"], preds["trajectories"][i], atol=1e-4)
+        assert np.allclose(cli[sid]["probabilities"], preds["probabilities"][i], atol=1e-6)
+
+    # evaluate() of the dict equals `jalmtp eval` of the CLI's file up to float noise.
+    report = jalmtp.evaluate(ds, preds)
+    cli_report = json.loads(
+        run([jalmtp_bin, "eval", "--data", small_dev, "--predictions", cli_path, "--json"])
+    )
+    assert report["num_scenarios"] == 8
+    for a, b in zip(report["rows"], cli_report["rows"]):
+        assert (a["k"], a["horizon_steps"]) == (b["k"], b["horizon_steps"])
+        assert a["min_fde"] == pytest.approx(b["min_fde"], abs=1e-4)
+
+    # k < max_k keeps the most probable, renormalised; single scenarios work too.
+    one = fc.predict(ds[2], k=1)
+    assert one["trajectories"].shape == (1, 1, 30, 2)
+    assert one["probabilities"][0, 0] == pytest.approx(1.0)
+    assert np.allclose(one["trajectories"][0, 0], preds["trajectories"][2, 0])
+    with pytest.raises(jalmtp.JalmtpError, match=r"within 1..=4"):
+        fc.predict(ds, k=5)
+
+
+def test_loading_a_missing_model_is_a_clear_error(tmp_path):
+    with pytest.raises(jalmtp.JalmtpError, match="not found"):
+        jalmtp.Forecaster.load(tmp_path / "nothing-here")
