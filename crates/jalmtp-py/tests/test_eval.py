@@ -63,7 +63,7 @@ def test_metrics_equal_jalmtp_eval(tmp_path, dev, jalmtp_bin):
     m32 = jalmtp.metrics(
         preds["trajectories"].astype(np.float32), preds["probabilities"], gt.astype(np.float32)
     )
-    assert m32["rows"][0]["min_fde"] == pytest.approx(cli["rows"][0]["min_fde"], rel=1e-5)
+    assert m32["rows"][0]["minFDE"] == pytest.approx(cli["rows"][0]["minFDE"], rel=1e-5)
     # Other knobs follow `jalmtp eval`'s flags.
     cli = json.loads(
         run(

@@ -44,7 +44,7 @@ def test_round_trip_scenario_features_forecast_evaluate(tmp_path, tiny_run, smal
     assert report["num_scenarios"] == 8
     for a, b in zip(report["rows"], cli_report["rows"]):
         assert (a["k"], a["horizon_steps"]) == (b["k"], b["horizon_steps"])
-        assert a["min_fde"] == pytest.approx(b["min_fde"], abs=1e-4)
+        assert a["minFDE"] == pytest.approx(b["minFDE"], abs=1e-4)
 
     # k < max_k keeps the most probable, renormalised; single scenarios work too.
     one = fc.predict(ds[2], k=1)

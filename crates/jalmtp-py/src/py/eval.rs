@@ -76,8 +76,8 @@ pub(crate) fn predictions_from_dict(d: &Bound<'_, PyAny>) -> PyResult<Vec<Predic
 /// every this many steps (0: none).
 ///
 /// Returns ``{"num_scenarios": int, "rows": [{"k", "horizon_steps", "horizon_s",
-/// "miss_threshold", "count", "min_ade", "min_fde", "mr", "p_min_ade", "p_min_fde", "p_mr",
-/// "brier_min_ade", "brier_min_fde"}, ...]}``. Unknown, duplicated or missing scenarios and
+/// "miss_threshold", "count", "minADE", "minFDE", "MR", "p-minADE", "p-minFDE", "p-MR",
+/// "brier-minADE", "brier-minFDE"}, ...]}`` (metres; MR a fraction). Unknown, duplicated or missing scenarios and
 /// invalid predictions raise :class:`JalmtpError`.
 #[pyfunction]
 #[pyo3(signature = (data, predictions, k = 6, miss_threshold = 2.0, horizon = None, horizon_step = 10))]

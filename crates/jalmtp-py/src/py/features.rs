@@ -41,7 +41,7 @@ pub(crate) fn items(
     if let Ok(ds) = data.extract::<PyRef<'_, PyDataset>>() {
         return from_dataset(&ds, indices);
     }
-    let pick = |all: Vec<Arc<Scenario>>| -> PyResult<Items> {
+    let pick = |all: Vec<Arc<Scenario>>, indices: Option<Vec<isize>>| -> PyResult<Items> {
         match indices {
             None => Ok(Items::Scenarios(all)),
             Some(v) => {
@@ -63,7 +63,7 @@ pub(crate) fn items(
         }
     };
     if let Ok(s) = data.extract::<PyRef<'_, PyScenario>>() {
-        return pick(vec![Arc::clone(&s.inner)]);
+        return pick(vec![Arc::clone(&s.inner)], indices);
     }
     if let Ok(path) = data.extract::<PathBuf>() {
         let ds = py
@@ -72,7 +72,7 @@ pub(crate) fn items(
         return from_dataset(&ds, indices);
     }
     if let Ok(list) = data.extract::<Vec<PyRef<'_, PyScenario>>>() {
-        return pick(list.iter().map(|s| Arc::clone(&s.inner)).collect());
+        return pick(list.iter().map(|s| Arc::clone(&s.inner)).collect(), indices);
     }
     Err(pyo3::exceptions::PyTypeError::new_err(format!(
         "expected a Dataset, a path, a Scenario or a list of Scenarios, got {}",

@@ -29,8 +29,8 @@ fn predictions_dict<'py>(
     t: usize,
 ) -> PyResult<Bound<'py, PyDict>> {
     let n = preds.len();
-    let mut tr = Vec::with_capacity(n * k * t * 2);
-    let mut pr = Vec::with_capacity(n * k);
+    let mut tr: Vec<f64> = Vec::with_capacity(n * k * t * 2);
+    let mut pr: Vec<f64> = Vec::with_capacity(n * k);
     let mut ids = Vec::with_capacity(n);
     let mut tracks = Vec::with_capacity(n);
     for p in preds {
