@@ -35,8 +35,9 @@ def test_features_equal_the_rust_loaders_bit_for_bit(tmp_path, dev, dump_feature
     b = len(dev)
     m = 4 if config else 16
     n = 2 if config else 6
+    h = jalmtp.default_feature_config()["proposals"]["nodes"]
     assert got["history"].shape == (b, 20, 2) and got["history"].dtype == np.float32
-    assert got["relation_offset"].shape == (b, n, 20, m, 2)
+    assert got["relation_offset"].shape == (b, n, h, m, 2)
     assert got["lanes_virtual"].shape == (b,) and got["lanes_virtual"].dtype == np.bool_
 
 
@@ -88,7 +89,8 @@ def test_proposals_are_the_features_lanes(dev):
     n = len(p["nodes"])
     assert 1 <= n <= 6 and f["lanes_mask"][0, :n].all() and not f["lanes_mask"][0, n:].any()
     assert p["virtual"] == bool(f["lanes_virtual"][0])
-    assert p["nodes"][0].shape == (20, 2) and len(p["scores"]) == n == len(p["lane_ids"])
+    h = jalmtp.default_feature_config()["proposals"]["nodes"]
+    assert p["nodes"][0].shape == (h, 2) and len(p["scores"]) == n == len(p["lane_ids"])
     c, si = np.cos(f["heading"][0]), np.sin(f["heading"][0])
     local = (p["nodes"][0] - f["origin"][0]) @ np.array([[c, -si], [si, c]])
     assert np.allclose(local, f["lanes"][0, 0], atol=1e-3)
@@ -126,7 +128,17 @@ class _FakeTorch(types.ModuleType):
             pass
 
         self.utils = types.SimpleNamespace(data=types.SimpleNamespace(Dataset=Dataset))
-        self.from_numpy = lambda a: ("tensor", a)
+        self.from_numpy = _Tensor
+
+
+class _Tensor:
+    """A stand-in tensor: indexing gives a tensor of the indexed array."""
+
+    def __init__(self, a):
+        self.array = a
+
+    def __getitem__(self, j):
+        return _Tensor(self.array[j])
 
 
 def test_torch_wrapper_is_lazy_and_splits_the_batch(monkeypatch, dev):
@@ -140,10 +152,10 @@ def test_torch_wrapper_is_lazy_and_splits_the_batch(monkeypatch, dev):
     items = ds.__getitems__([3, 7])
     full = jalmtp.features(dev, indices=[3, 7], config={"max_agents": 4})
     assert [i["scenario_id"] for i in items] == full["scenario_ids"]
-    kind, agents = items[1]["agents"]
-    assert kind == "tensor" and agents.shape == (4, 20, 2)
-    assert agents.tobytes() == full["agents"][1].tobytes()
-    assert ds[3]["lanes"][1].tobytes() == full["lanes"][0].tobytes()
+    agents = items[1]["agents"]
+    assert isinstance(agents, _Tensor) and agents.array.shape == (4, 20, 2)
+    assert agents.array.tobytes() == full["agents"][1].tobytes()
+    assert ds[3]["lanes"].array.tobytes() == full["lanes"][0].tobytes()
 
 
 def test_help_explains_shapes_and_units():

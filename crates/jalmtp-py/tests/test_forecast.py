@@ -16,6 +16,7 @@ def test_round_trip_scenario_features_forecast_evaluate(tmp_path, tiny_run, smal
     # The model's own inputs, from its feature config.
     feats = jalmtp.features(ds, config=fc.feature_config)
     assert feats["agents"].shape == (8, 4, 20, 2) and feats["lanes"].shape == (8, 2, 20, 2)
+    assert fc.feature_config["max_agents"] == 4 and "model" in fc.config
 
     preds = fc.predict(ds, k=4)
     assert preds["trajectories"].shape == (8, 4, 30, 2)
@@ -29,7 +30,8 @@ def test_round_trip_scenario_features_forecast_evaluate(tmp_path, tiny_run, smal
 
     # The same forecasts as `jalmtp predict` with the same run.
     cli_path = tmp_path / "cli.jsonl"
-    run([jalmtp_bin, "predict", "--model", tiny_run, "--data", small_dev, "--out", cli_path])
+    run([jalmtp_bin, "predict", "--model", tiny_run, "--data", small_dev, "--out", cli_path,
+         "--k", "4"])
     cli = [json.loads(line) for line in cli_path.read_text().splitlines() if line]
     cli = {c["scenario_id"]: c for c in cli}
     for i, sid in enumerate(preds["scenario_ids"]):
@@ -46,13 +48,16 @@ def test_round_trip_scenario_features_forecast_evaluate(tmp_path, tiny_run, smal
         assert (a["k"], a["horizon_steps"]) == (b["k"], b["horizon_steps"])
         assert a["minFDE"] == pytest.approx(b["minFDE"], abs=1e-4)
 
-    # k < max_k keeps the most probable, renormalised; single scenarios work too.
+    # Another k, as `jalmtp predict --k`; single scenarios work too.
     one = fc.predict(ds[2], k=1)
     assert one["trajectories"].shape == (1, 1, 30, 2)
     assert one["probabilities"][0, 0] == pytest.approx(1.0)
-    assert np.allclose(one["trajectories"][0, 0], preds["trajectories"][2, 0])
-    with pytest.raises(jalmtp.JalmtpError, match=r"within 1..=4"):
+    with pytest.raises(jalmtp.JalmtpError, match=r"1..=4"):
         fc.predict(ds, k=5)
+    nms = jalmtp.Forecaster.load(tiny_run, selection="nms:1.5", temperature=2.0)
+    assert nms.predict(ds, k=4)["trajectories"].shape == (8, 4, 30, 2)
+    with pytest.raises(jalmtp.JalmtpError, match="selection"):
+        jalmtp.Forecaster.load(tiny_run, selection="best-guess")
 
 
 def test_loading_a_missing_model_is_a_clear_error(tmp_path):

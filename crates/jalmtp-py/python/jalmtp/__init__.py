@@ -9,7 +9,7 @@ which names the file, scenario or field at fault.
 >>> ds = jalmtp.Dataset("data/av2-real-dev")
 >>> batch = jalmtp.features(ds, indices=range(32))
 >>> batch["lanes"].shape            # [B, N, H, 2], float32, agent frame
-(32, 6, 20, 2)
+(32, 6, 50, 2)
 
 For PyTorch, :class:`jalmtp.torch.FeatureDataset` wraps :func:`features` as a
 ``torch.utils.data.Dataset`` (torch is imported only when it is used).

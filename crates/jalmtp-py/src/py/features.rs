@@ -144,7 +144,7 @@ fn batch_dict<'py>(
 /// ``indices``: which items (all when None); ``config``: a dict (or JSON string) of
 /// ``FeatureConfig`` fields replacing the defaults (``obs_len`` T_p = 20, ``fut_len``
 /// T_f = 30, ``max_agents`` M = 16, ``proposals.max_proposals`` N = 6, ``proposals.nodes``
-/// H = 20, ...). With ``skip_errors``, scenarios whose features fail are left out and listed
+/// H = 50, ...). With ``skip_errors``, scenarios whose features fail are left out and listed
 /// in ``skipped`` as ``(position, message)``; without, the first failure raises
 /// :class:`JalmtpError`.
 ///

@@ -49,35 +49,44 @@ fn predictions_dict<'py>(
     Ok(d)
 }
 
-/// The `k` most probable of `p`'s modes (the model returns them most probable first),
-/// renormalised to sum to 1.
-fn keep_top(mut p: Prediction, k: usize) -> Prediction {
-    p.trajectories.truncate(k);
-    p.probabilities.truncate(k);
-    let sum: f64 = p.probabilities.iter().sum();
-    if sum > 0.0 {
-        p.probabilities.iter_mut().for_each(|q| *q /= sum);
-    }
-    p
-}
-
 #[pymethods]
 impl PyForecaster {
     /// Loads a training run folder (its ``best/`` checkpoint, else ``last/``), a checkpoint
-    /// folder, or a ``.safetensors`` file with its ``config.json`` beside it.
+    /// folder, or a ``.safetensors`` file with its ``config.json`` beside it, as
+    /// ``jalmtp predict --model`` does. ``selection`` (``top-k``, ``lane-first``,
+    /// ``nms[:RADIUS]``, ``lane-first-nms[:MIN_LANE_PROB:RADIUS]``) and ``temperature``
+    /// replace the checkpoint's rule for choosing the final forecasts and its score
+    /// temperature, like ``--selection`` and ``--temperature``.
     #[staticmethod]
-    fn load(py: Python<'_>, path: PathBuf) -> PyResult<Self> {
+    #[pyo3(signature = (path, selection = None, temperature = None))]
+    fn load(
+        py: Python<'_>,
+        path: PathBuf,
+        selection: Option<String>,
+        temperature: Option<f32>,
+    ) -> PyResult<Self> {
         let inner = py
-            .detach(move || ModelPredictor::load(&path))
-            .map_err(|e| to_py(e.into()))?;
+            .detach(move || -> Result<ModelPredictor, Error> {
+                let mut m = ModelPredictor::load(&path)?;
+                if let Some(text) = &selection {
+                    let rule = jalmtp_model::selection::Selection::parse(text)
+                        .map_err(|e| Error::Invalid(format!("selection: {e}")))?;
+                    m = m.with_selection(rule)?;
+                }
+                if let Some(t) = temperature {
+                    m = m.with_temperature(t)?;
+                }
+                Ok(m)
+            })
+            .map_err(to_py)?;
         Ok(PyForecaster { inner })
     }
 
-    /// The most modes a forecast can hold (``min(6, lanes x modes)`` of the model).
+    /// The most forecasts a scenario can get: the model's lanes x modes (N x K candidates).
     #[getter]
     fn max_k(&self) -> usize {
         let m = &self.inner.config().model;
-        6.min(m.max_lanes * m.modes)
+        m.max_lanes * m.modes
     }
 
     /// Predicted steps T.
@@ -103,8 +112,9 @@ impl PyForecaster {
     /// ``k`` modes turned back into the map frame (``ModelPredictor``, as ``jalmtp predict``).
     ///
     /// ``data``: a :class:`Scenario`, a list of them, a :class:`Dataset` or a dataset path;
-    /// ``indices``: which items (all when None); ``k``: modes kept, at most :attr:`max_k`
-    /// (fewer keeps the most probable, renormalised).
+    /// ``indices``: which items (all when None); ``k``: forecasts kept per scenario, at most
+    /// :attr:`max_k`, chosen by the model's selection rule (``ModelPredictor::with_k``, as
+    /// ``jalmtp predict --k``).
     ///
     /// Returns a dict: ``trajectories`` float64 ``[N, k, T, 2]`` (map frame, metres),
     /// ``probabilities`` float64 ``[N, k]`` (rows sum to 1, most probable first),
@@ -119,19 +129,26 @@ impl PyForecaster {
         indices: Option<Vec<isize>>,
         k: usize,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let max_k = self.max_k();
-        if k == 0 || k > max_k {
-            return Err(to_py(Error::Invalid(format!(
-                "k = {k} must be within 1..={max_k} (this model's modes)"
-            ))));
-        }
         let items = items(py, data, indices)?;
         let preds = py
             .detach(|| -> Result<Vec<Prediction>, Error> {
+                // Another k: the same network and config (burn shares the weights' storage).
+                let other;
+                let predictor = if k == self.inner.k() {
+                    &self.inner
+                } else {
+                    other = ModelPredictor::from_parts(
+                        self.inner.model().clone(),
+                        self.inner.config().clone(),
+                        self.inner.weights().to_path_buf(),
+                    )
+                    .with_k(k)?;
+                    &other
+                };
                 let mut out = Vec::new();
                 let mut run = |scenarios: &[jalmtp_data::Scenario]| -> Result<(), Error> {
-                    for p in self.inner.predict_many(scenarios) {
-                        out.push(keep_top(p?, k));
+                    for p in predictor.predict_many(scenarios) {
+                        out.push(p?);
                     }
                     Ok(())
                 };
