@@ -151,6 +151,17 @@ pub fn featurize_scenarios(
         .collect()
 }
 
+/// A request's features as one batch, with what the batch does not hold.
+#[derive(Debug)]
+pub struct Stacked {
+    /// The stacked features of the items that succeeded, in request order.
+    pub batch: FeatureBatch,
+    /// Per batch row: whether its only lane proposal is virtual.
+    pub lanes_virtual: Vec<bool>,
+    /// Items left out: (position in the request, message).
+    pub skipped: Vec<(usize, String)>,
+}
+
 /// Features of a request stacked into one batch ([`features::stack`], as the loader's
 /// collation does). With `skip_errors`, failed items are left out and returned with their
 /// position and message; without, the first failure is the error.
@@ -158,7 +169,7 @@ pub fn stack_features(
     items: Vec<std::result::Result<ScenarioFeatures, String>>,
     cfg: &FeatureConfig,
     skip_errors: bool,
-) -> Result<(FeatureBatch, Vec<bool>, Vec<(usize, String)>)> {
+) -> Result<Stacked> {
     let mut ok = Vec::with_capacity(items.len());
     let mut skipped = Vec::new();
     for (index, r) in items.into_iter().enumerate() {
@@ -170,7 +181,11 @@ pub fn stack_features(
     }
     let lanes_virtual = ok.iter().map(|f| f.lanes_virtual).collect();
     let batch = features::stack(&ok, cfg)?;
-    Ok((batch, lanes_virtual, skipped))
+    Ok(Stacked {
+        batch,
+        lanes_virtual,
+        skipped,
+    })
 }
 
 /// Focal futures of every scenario of `ds`, read in parallel, as `jalmtp eval` reads them;
@@ -336,8 +351,8 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert_eq!(e, "item 0: scenario a: broken");
-        let (b, virt, skipped) = stack_features(items(), &cfg, true).unwrap();
-        assert_eq!((b.batch_size, virt.len()), (0, 0));
-        assert_eq!(skipped, vec![(0, "scenario a: broken".to_string())]);
+        let s = stack_features(items(), &cfg, true).unwrap();
+        assert_eq!((s.batch.batch_size, s.lanes_virtual.len()), (0, 0));
+        assert_eq!(s.skipped, vec![(0, "scenario a: broken".to_string())]);
     }
 }

@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use jalmtp_data::features::{FeatureBatch, FeatureConfig, ScenarioFeatures, propose_for_focal};
+use jalmtp_data::features::{FeatureConfig, ScenarioFeatures, propose_for_focal};
 use jalmtp_data::map::LaneGraph;
 use jalmtp_data::{Dataset, Scenario};
 use pyo3::prelude::*;
@@ -95,15 +95,18 @@ pub(crate) fn featurize(
     })
 }
 
-/// A [`FeatureBatch`] as the dict `features` returns; the arrays take over the batch's
+/// A stacked `FeatureBatch` as the dict `features` returns; the arrays take over the batch's
 /// buffers (no copy).
 fn batch_dict<'py>(
     py: Python<'py>,
-    b: FeatureBatch,
-    lanes_virtual: Vec<bool>,
-    skipped: Vec<(usize, String)>,
+    s: core::Stacked,
     cfg: &FeatureConfig,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let core::Stacked {
+        batch: b,
+        lanes_virtual,
+        skipped,
+    } = s;
     let (n, tp, tf, m) = (b.batch_size, cfg.obs_len, cfg.fut_len, cfg.max_agents);
     let (l, h) = (cfg.proposals.max_proposals, cfg.proposals.nodes);
     let d = PyDict::new(py);
@@ -172,10 +175,10 @@ fn features<'py>(
     let cfg = core::feature_config(config_json(config)?.as_deref()).map_err(to_py)?;
     let items = items(py, data, indices)?;
     let feats = featurize(py, items, &cfg);
-    let (batch, lanes_virtual, skipped) = py
+    let s = py
         .detach(|| core::stack_features(feats, &cfg, skip_errors))
         .map_err(to_py)?;
-    batch_dict(py, batch, lanes_virtual, skipped, &cfg)
+    batch_dict(py, s, &cfg)
 }
 
 /// The focal agent's lane proposals, exactly as :func:`features` computes them (same window,
