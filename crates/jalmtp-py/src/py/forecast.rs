@@ -1,0 +1,192 @@
+//! `Forecaster`: a trained JAL-MTP (`ModelPredictor`) forecasting scenarios from Python.
+
+use std::path::PathBuf;
+
+use jalmtp_eval::Prediction;
+use jalmtp_model::training::ModelPredictor;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+
+use super::data::reshape;
+use super::features::{Items, items};
+use super::{to_py, to_python};
+use crate::core::Error;
+
+/// A trained JAL-MTP model. Build it with :meth:`Forecaster.load`.
+#[pyclass(name = "Forecaster", module = "jalmtp", frozen)]
+pub struct PyForecaster {
+    inner: ModelPredictor,
+}
+
+/// Scenarios loaded and forecast per chunk, so a large dataset is never in memory at once.
+const CHUNK: usize = 256;
+
+/// Predictions of `k` modes as the dict `predict` returns.
+fn predictions_dict<'py>(
+    py: Python<'py>,
+    preds: Vec<Prediction>,
+    k: usize,
+    t: usize,
+) -> PyResult<Bound<'py, PyDict>> {
+    let n = preds.len();
+    let mut tr: Vec<f64> = Vec::with_capacity(n * k * t * 2);
+    let mut pr: Vec<f64> = Vec::with_capacity(n * k);
+    let mut ids = Vec::with_capacity(n);
+    let mut tracks = Vec::with_capacity(n);
+    for p in preds {
+        for traj in &p.trajectories {
+            tr.extend(traj.iter().flatten());
+        }
+        pr.extend(&p.probabilities);
+        ids.push(p.scenario_id);
+        tracks.push(p.track_id);
+    }
+    let d = PyDict::new(py);
+    d.set_item("trajectories", reshape(py, tr, &[n, k, t, 2])?)?;
+    d.set_item("probabilities", reshape(py, pr, &[n, k])?)?;
+    d.set_item("scenario_ids", PyList::new(py, ids)?)?;
+    d.set_item("track_ids", PyList::new(py, tracks)?)?;
+    Ok(d)
+}
+
+#[pymethods]
+impl PyForecaster {
+    /// Loads a training run folder (its ``best/`` checkpoint, else ``last/``), a checkpoint
+    /// folder, or a ``.safetensors`` file with its ``config.json`` beside it, as
+    /// ``jalmtp predict --model`` does. ``selection`` (``top-k``, ``lane-first``,
+    /// ``nms[:RADIUS]``, ``lane-first-nms[:MIN_LANE_PROB:RADIUS]``) and ``temperature``
+    /// replace the checkpoint's rule for choosing the final forecasts and its score
+    /// temperature, like ``--selection`` and ``--temperature``.
+    #[staticmethod]
+    #[pyo3(signature = (path, selection = None, temperature = None))]
+    fn load(
+        py: Python<'_>,
+        path: PathBuf,
+        selection: Option<String>,
+        temperature: Option<f32>,
+    ) -> PyResult<Self> {
+        let inner = py
+            .detach(move || -> Result<ModelPredictor, Error> {
+                let mut m = ModelPredictor::load(&path)?;
+                if let Some(text) = &selection {
+                    let rule = jalmtp_model::selection::Selection::parse(text)
+                        .map_err(|e| Error::Invalid(format!("selection: {e}")))?;
+                    m = m.with_selection(rule)?;
+                }
+                if let Some(t) = temperature {
+                    m = m.with_temperature(t)?;
+                }
+                Ok(m)
+            })
+            .map_err(to_py)?;
+        Ok(PyForecaster { inner })
+    }
+
+    /// The most forecasts a scenario can get: the model's lanes x modes (N x K candidates).
+    #[getter]
+    fn max_k(&self) -> usize {
+        let m = &self.inner.config().model;
+        m.max_lanes * m.modes
+    }
+
+    /// Predicted steps T.
+    #[getter]
+    fn horizon(&self) -> usize {
+        self.inner.config().model.fut_len
+    }
+
+    /// The feature config the model was trained with, as a dict: pass it as
+    /// ``jalmtp.features(..., config=forecaster.feature_config)`` to get its inputs.
+    #[getter]
+    fn feature_config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_python(py, &self.inner.config().features)
+    }
+
+    /// The whole run config (model, features, training), as a dict.
+    #[getter]
+    fn config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_python(py, self.inner.config())
+    }
+
+    /// Forecasts the focal agent of each scenario: features, batched forward passes, the top
+    /// ``k`` modes turned back into the map frame (``ModelPredictor``, as ``jalmtp predict``).
+    ///
+    /// ``data``: a :class:`Scenario`, a list of them, a :class:`Dataset` or a dataset path;
+    /// ``indices``: which items (all when None); ``k``: forecasts kept per scenario, at most
+    /// :attr:`max_k`, chosen by the model's selection rule (``ModelPredictor::with_k``, as
+    /// ``jalmtp predict --k``).
+    ///
+    /// Returns a dict: ``trajectories`` float64 ``[N, k, T, 2]`` (map frame, metres),
+    /// ``probabilities`` float64 ``[N, k]`` (rows sum to 1, most probable first),
+    /// ``scenario_ids`` and ``track_ids`` (lists of N strings). It is what
+    /// :func:`evaluate` and :func:`plot_scene` take as predictions. A scenario whose features
+    /// fail raises :class:`JalmtpError` naming it.
+    #[pyo3(signature = (data, indices = None, k = 6))]
+    fn predict<'py>(
+        &self,
+        py: Python<'py>,
+        data: &Bound<'py, PyAny>,
+        indices: Option<Vec<isize>>,
+        k: usize,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let items = items(py, data, indices)?;
+        let preds = py
+            .detach(|| -> Result<Vec<Prediction>, Error> {
+                // Another k: the same network and config (burn shares the weights' storage).
+                let other;
+                let predictor = if k == self.inner.k() {
+                    &self.inner
+                } else {
+                    other = ModelPredictor::from_parts(
+                        self.inner.model().clone(),
+                        self.inner.config().clone(),
+                        self.inner.weights().to_path_buf(),
+                    )
+                    .with_k(k)?;
+                    &other
+                };
+                let mut out = Vec::new();
+                let mut run = |scenarios: &[jalmtp_data::Scenario]| -> Result<(), Error> {
+                    for p in predictor.predict_many(scenarios) {
+                        out.push(p?);
+                    }
+                    Ok(())
+                };
+                match &items {
+                    Items::Dataset(ds, idx) => {
+                        for chunk in idx.chunks(CHUNK) {
+                            let loaded = ds
+                                .load_many(chunk)
+                                .into_iter()
+                                .collect::<Result<Vec<_>, _>>()?;
+                            run(&loaded)?;
+                        }
+                    }
+                    Items::Scenarios(all) => {
+                        for chunk in all.chunks(CHUNK) {
+                            let owned: Vec<jalmtp_data::Scenario> =
+                                chunk.iter().map(|s| s.as_ref().clone()).collect();
+                            run(&owned)?;
+                        }
+                    }
+                }
+                Ok(out)
+            })
+            .map_err(to_py)?;
+        predictions_dict(py, preds, k, self.horizon())
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Forecaster({:?}, max_k={}, horizon={})",
+            self.inner.weights().display().to_string(),
+            self.max_k(),
+            self.horizon()
+        )
+    }
+}
+
+pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyForecaster>()?;
+    Ok(())
+}
