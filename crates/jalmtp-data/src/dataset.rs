@@ -261,6 +261,7 @@ impl Dataset {
                 }
                 first.entries.push(e);
             }
+            first.skipped.extend(d.skipped);
         }
         Ok(first)
     }
@@ -432,6 +433,7 @@ mod tests {
     fn memory_set(ids: &[&str]) -> Dataset {
         Dataset {
             entries: ids.iter().map(|id| memory_entry(id)).collect(),
+            skipped: Vec::new(),
             av1_map: None,
             map_reader: av2_map::read_log_map,
         }

@@ -152,6 +152,9 @@ impl Tally {
 // ---------------------------------------------------------------------------------------------
 // Mutations.
 
+/// A named edit of a record batch (one mutation of a parquet input).
+type BatchEdit = Box<dyn Fn(&RecordBatch) -> RecordBatch>;
+
 /// A seeded byte-level mutation of `bytes`: flips, truncation, insertion, zeroing or
 /// duplication of a range. Never returns the input unchanged.
 fn mutate_bytes(rng: &mut Rng, bytes: &[u8]) -> (String, Vec<u8>) {
@@ -609,7 +612,7 @@ fn known_cases(b: &Base, t: &mut Tally) {
     let scen_name = file_name(&b.scenario);
     let map_name = file_name(&b.map);
     // Scenario parquet: sizes and values.
-    let parquet_edits: Vec<(&str, Box<dyn Fn(&RecordBatch) -> RecordBatch>)> = vec![
+    let parquet_edits: Vec<(&str, BatchEdit)> = vec![
         (
             "num_timestamps = 10^12",
             Box::new(|bt| with_column(bt, "num_timestamps", &all_i64(1_000_000_000_000))),
@@ -828,7 +831,7 @@ fn known_cases(b: &Base, t: &mut Tally) {
         );
     }
     // Submission parquet: a non-numeric probability, implausible and NaN coordinates.
-    let sub_edits: Vec<(&str, Box<dyn Fn(&RecordBatch) -> RecordBatch>)> = vec![
+    let sub_edits: Vec<(&str, BatchEdit)> = vec![
         (
             "probability \"abc\"",
             Box::new(|bt| {

@@ -295,7 +295,7 @@ fn init_from_a_run_and_train_on_several_folders() {
     );
     assert!(o.status.success(), "{}", stderr(&o));
     let m: serde_json::Value = serde_json::from_str(
-        &fs::read_to_string(first.join("metrics.jsonl"))
+        fs::read_to_string(first.join("metrics.jsonl"))
             .unwrap()
             .lines()
             .last()
