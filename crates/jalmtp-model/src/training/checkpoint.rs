@@ -348,6 +348,45 @@ impl Manifest {
     }
 }
 
+/// Rewrites the file `name` of the checkpoint folder `dir` with `bytes` (atomically) and, when
+/// the folder has a [`CHECKPOINT_MANIFEST`], its entry there: for a deliberate edit of a
+/// checkpoint (the fitted score temperature in `config.json`). The file's current content must
+/// still match the manifest, so that a corrupt file is never blessed.
+pub fn rewrite_checkpoint_file(dir: &Path, name: &str, bytes: &[u8]) -> Result<()> {
+    let path = dir.join(CHECKPOINT_MANIFEST);
+    let manifest =
+        match fs::read_to_string(&path) {
+            Ok(text) => Some(serde_json::from_str::<Manifest>(&text).map_err(|source| {
+                TrainError::Json {
+                    path: path.clone(),
+                    source,
+                }
+            })?),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
+            Err(e) => return Err(TrainError::io(&path, e)),
+        };
+    let file = dir.join(name);
+    match manifest {
+        None => write_atomic(&file, bytes),
+        Some(mut m) => {
+            let old = fs::read(&file).map_err(|e| TrainError::io(&file, e))?;
+            if m.files.get(name) != Some(&FileHash::of(&old)) {
+                return Err(TrainError::checkpoint(
+                    &file,
+                    format!("content differs from {CHECKPOINT_MANIFEST}: not rewriting it"),
+                ));
+            }
+            m.files.insert(name.to_string(), FileHash::of(bytes));
+            let json = serde_json::to_string_pretty(&m).map_err(|source| TrainError::Json {
+                path: path.clone(),
+                source,
+            })?;
+            write_atomic(&file, bytes)?;
+            write_atomic(&path, json.as_bytes())
+        }
+    }
+}
+
 /// Checks the files beside `weights` against the folder's [`CHECKPOINT_MANIFEST`], if there is
 /// one: a listed file that is missing or whose SHA-256 differs is an error naming it.
 pub fn verify_manifest(weights: &Path) -> Result<()> {

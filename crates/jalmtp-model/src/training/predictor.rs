@@ -364,7 +364,7 @@ pub fn store_temperature(checkpoint: &Path, temperature: f32) -> Result<()> {
         path: path.clone(),
         source,
     })?;
-    super::checkpoint::write_atomic(&path, json.as_bytes())
+    super::checkpoint::rewrite_checkpoint_file(checkpoint, CHECKPOINT_CONFIG, json.as_bytes())
 }
 
 impl Predictor for ModelPredictor {
