@@ -356,8 +356,12 @@ mod tests {
         );
         assert_eq!(
             Selection::parse("lane-first-nms"),
-            Ok(Selection::default_rule())
+            Ok(Selection::LaneFirstNms {
+                min_lane_prob: 0.05,
+                radius: 2.0
+            })
         );
+        assert_eq!(Selection::default(), Selection::Nms { radius: 2.0 });
         for bad in [
             "",
             "topk",
