@@ -77,10 +77,13 @@ struct Plan {
 /// default demo stays under ~15 minutes on 2 cores.
 const DEFAULT_MINUTES: f64 = 12.0;
 
-/// Training throughput of the demo preset on 2 cores, scenarios/s, validation included (the
-/// demo measured 62-67 with the batch split across the two cores; 28-33 before), used to
-/// stretch the cosine schedule over the epochs the time budget will hold.
-const DEMO_SCENARIOS_PER_S: f64 = 62.0;
+/// Training throughput of the demo preset on 2 cores, scenarios/s, validation included, used to
+/// stretch the cosine schedule over the epochs the time budget will hold. The demo measured
+/// 62-67 when `bench model --hidden 32` gave ~64; with only the best lane decoded in training
+/// the bench gives ~128 (BENCHMARKS.md, issue 10). 100 allows for loading and validation
+/// until a demo run measures it: an underestimate only leaves the last epochs at the floor
+/// rate, an overestimate would stop before the decay ends.
+const DEMO_SCENARIOS_PER_S: f64 = 100.0;
 
 fn plan(args: &Args) -> anyhow::Result<Plan> {
     let (train_n, val_n, scenes) = if args.quick {
@@ -609,10 +612,10 @@ mod tests {
         let p = plan(&args(false)).unwrap();
         assert_eq!((p.train_scenarios, p.val_scenarios), (2000, 300));
         assert_eq!(p.run.training.minutes, Some(DEFAULT_MINUTES));
-        // 12 min x 60 s x 62 scenarios/s over 2000 scenarios: the cosine spans 22.32 epochs.
+        // 12 min x 60 s x 100 scenarios/s over 2000 scenarios: the cosine spans 36 epochs.
         match p.run.training.schedule {
             LrSchedule::Cosine { epochs, min_factor } => {
-                assert!((epochs.unwrap() - 22.32).abs() < 1e-9, "{epochs:?}");
+                assert!((epochs.unwrap() - 36.0).abs() < 1e-9, "{epochs:?}");
                 assert_eq!(min_factor, 0.1);
             }
             other => panic!("expected a cosine schedule, got {other:?}"),
