@@ -199,36 +199,42 @@ impl ModelPredictor {
         &self.weights
     }
 
-    /// Forecasts for already extracted features, one forward pass per [`PREDICT_BATCH`]
-    /// scenarios; trajectories in the map frame.
-    pub fn predict_features(&self, feats: &[ScenarioFeatures]) -> Result<Vec<Prediction>> {
-        let mut out = Vec::with_capacity(feats.len());
-        let device = self
-            .model
+    /// One forward pass of `model` on `chunk` and its top `k`: the stacked batch, the
+    /// trajectories `[B, k, T_f, 2]` (agent frame) and the probabilities `[B, k]`.
+    fn forward_top_k(
+        model: &JalMtp,
+        config: &JalMtpRunConfig,
+        k: usize,
+        chunk: &[ScenarioFeatures],
+    ) -> Result<(features::FeatureBatch, Vec<f32>, Vec<f32>)> {
+        let device = model
             .devices()
             .into_iter()
             .next()
             .unwrap_or_else(Device::flex);
+        let batch = features::stack(chunk, &config.features)
+            .map_err(|e| TrainError::Data(e.to_string()))?;
+        let x = Inputs::from_batch(&batch, &config.model, &device)
+            .map_err(|e| TrainError::Data(e.to_string()))?;
+        let o = model.forward(&x);
+        let top = model
+            .top_k(&o, k)
+            .map_err(|e| TrainError::Config(e.to_string()))?;
+        let read = |d: burn::tensor::TensorData, what: &str| {
+            d.try_to_vec::<f32>()
+                .map_err(|e| TrainError::Data(format!("reading {what}: {e:?}")))
+        };
+        let tr = read(top.trajectories.into_data(), "trajectories")?;
+        let pr = read(top.probabilities.into_data(), "probabilities")?;
+        Ok((batch, tr, pr))
+    }
+
+    /// Forecasts for already extracted features, one forward pass per [`PREDICT_BATCH`]
+    /// scenarios; trajectories in the map frame.
+    pub fn predict_features(&self, feats: &[ScenarioFeatures]) -> Result<Vec<Prediction>> {
+        let mut out = Vec::with_capacity(feats.len());
         for chunk in feats.chunks(PREDICT_BATCH) {
-            let batch = features::stack(chunk, &self.config.features)
-                .map_err(|e| TrainError::Data(e.to_string()))?;
-            let x = Inputs::from_batch(&batch, &self.config.model, &device)
-                .map_err(|e| TrainError::Data(e.to_string()))?;
-            let o = self.model.forward(&x);
-            let top = self
-                .model
-                .top_k(&o, self.k)
-                .map_err(|e| TrainError::Config(e.to_string()))?;
-            let tr = top
-                .trajectories
-                .into_data()
-                .try_to_vec::<f32>()
-                .map_err(|e| TrainError::Data(format!("reading trajectories: {e:?}")))?;
-            let pr = top
-                .probabilities
-                .into_data()
-                .try_to_vec::<f32>()
-                .map_err(|e| TrainError::Data(format!("reading probabilities: {e:?}")))?;
+            let (_, tr, pr) = Self::forward_top_k(&self.model, &self.config, self.k, chunk)?;
             let (k, t) = (self.k, self.config.model.fut_len);
             for (b, f) in chunk.iter().enumerate() {
                 let trajectories = (0..k)
@@ -265,12 +271,6 @@ impl ModelPredictor {
     /// closest to the ground truth at the last step ([`crate::selection::fit_temperature`]),
     /// with the model's selection rule. 1 when no scenario has ground truth.
     pub fn fit_temperature(&self, feats: &[ScenarioFeatures]) -> Result<f32> {
-        let device = self
-            .model
-            .devices()
-            .into_iter()
-            .next()
-            .unwrap_or_else(Device::flex);
         let (k, t) = (self.k, self.config.model.fut_len);
         let model = self
             .model
@@ -278,20 +278,7 @@ impl ModelPredictor {
             .with_selection(self.config.model.selection, 1.0);
         let mut samples = Vec::new();
         for chunk in feats.chunks(PREDICT_BATCH) {
-            let batch = features::stack(chunk, &self.config.features)
-                .map_err(|e| TrainError::Data(e.to_string()))?;
-            let x = Inputs::from_batch(&batch, &self.config.model, &device)
-                .map_err(|e| TrainError::Data(e.to_string()))?;
-            let o = model.forward(&x);
-            let top = model
-                .top_k(&o, k)
-                .map_err(|e| TrainError::Config(e.to_string()))?;
-            let read = |d: burn::tensor::TensorData, what: &str| {
-                d.try_to_vec::<f32>()
-                    .map_err(|e| TrainError::Data(format!("reading {what}: {e:?}")))
-            };
-            let tr = read(top.trajectories.into_data(), "trajectories")?;
-            let pr = read(top.probabilities.into_data(), "probabilities")?;
+            let (batch, tr, pr) = Self::forward_top_k(&model, &self.config, k, chunk)?;
             for b in 0..batch.batch_size {
                 if batch.future_mask[b * t + t - 1] <= 0.0 {
                     continue;
