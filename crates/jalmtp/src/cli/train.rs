@@ -102,7 +102,7 @@ fn effective_config(args: &Args) -> anyhow::Result<JalMtpRunConfig> {
         }
         saved
     } else if let Some(init) = &args.init {
-        let from = init_config(init)?;
+        let (from, _) = load_init(init)?;
         match &args.config {
             Some(p) => {
                 let given = read_config(p)?;
@@ -151,9 +151,9 @@ fn effective_config(args: &Args) -> anyhow::Result<JalMtpRunConfig> {
     Ok(cfg)
 }
 
-/// The run config of the checkpoint `--init` names, with the score temperature back at 1
-/// (a new run fits its own).
-fn init_config(init: &Path) -> anyhow::Result<JalMtpRunConfig> {
+/// The run config and the weights file of the checkpoint `--init` names, the score
+/// temperature back at 1 (a new run fits its own).
+fn load_init(init: &Path) -> anyhow::Result<(JalMtpRunConfig, PathBuf)> {
     let p = jalmtp_model::training::ModelPredictor::load(init).with_context(|| {
         format!(
             "--init {}: loading the weights to start from",
@@ -162,18 +162,7 @@ fn init_config(init: &Path) -> anyhow::Result<JalMtpRunConfig> {
     })?;
     let mut cfg = p.config().clone();
     cfg.model.score_temperature = 1.0;
-    Ok(cfg)
-}
-
-/// The weights file `--init` names.
-fn init_weights(init: &Path) -> anyhow::Result<PathBuf> {
-    let p = jalmtp_model::training::ModelPredictor::load(init).with_context(|| {
-        format!(
-            "--init {}: loading the weights to start from",
-            init.display()
-        )
-    })?;
-    Ok(p.weights().to_path_buf())
+    Ok((cfg, p.weights().to_path_buf()))
 }
 
 /// The training set: one folder, or the union of several (ids must not repeat).
@@ -375,7 +364,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Device::flex(),
     );
     if let Some(init) = &args.init {
-        trainer = trainer.with_init(init_weights(init)?);
+        trainer = trainer.with_init(load_init(init)?.1);
     }
     let mut progress = Progress {
         bar: None,
