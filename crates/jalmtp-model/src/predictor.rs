@@ -307,10 +307,7 @@ impl JalMtp {
         let h_enc = state.h[top].clone().reshape([b, n, d]);
         let encoder_waypoints = state.waypoints.clone();
         let (tables, state) = match &lane {
-            Some(l) => {
-                let state = self.rla.select_state(&tables, state, l.clone());
-                (self.rla.select_lane(&tables, l.clone()), state)
-            }
+            Some(l) => self.rla.select_lane(&tables, state, l.clone()),
             None => (tables, state),
         };
         let n_dec = if lane.is_some() { 1 } else { n };

@@ -377,10 +377,16 @@ impl RlaDecoder {
         }
     }
 
-    /// The tables of one lane per scenario, `lane [B]` (indices into `0..N`): the tables of a
-    /// pass that decodes only that lane (training: the lane closest to the ground truth, the
-    /// only one the loss reads). Selecting rows is exact: every row reads only its own lane.
-    pub fn select_lane(&self, t: &LaneTables, lane: Tensor<1, Int>) -> LaneTables {
+    /// The tables and the encoder state of one lane per scenario, `lane [B]` (indices into
+    /// `0..N`): what a pass that decodes only that lane needs (training: the lane closest to
+    /// the ground truth, the only one the loss reads). Selecting rows is exact: every row reads
+    /// only its own lane. The encoder waypoints keep every lane.
+    pub fn select_lane(
+        &self,
+        t: &LaneTables,
+        state: EncoderState,
+        lane: Tensor<1, Int>,
+    ) -> (LaneTables, EncoderState) {
         let (b, n, h) = (t.b, t.n, t.h);
         let dev = t.pos.device();
         let rows = Tensor::<1, Int>::arange(0..b as i64, &dev).mul_scalar(n as i64) + lane;
@@ -394,7 +400,7 @@ impl RlaDecoder {
         let geo = per_lane(&t.geo);
         let e_lane = t.e_lane.as_ref().map(per_lane);
         let raw = self.raw_tables(&geo, e_lane.as_ref(), &t.folded);
-        LaneTables {
+        let tables = LaneTables {
             pos: t.pos.clone().select(0, rows.clone()),
             geo,
             e_lane,
@@ -404,25 +410,14 @@ impl RlaDecoder {
             b,
             n: 1,
             h,
-        }
-    }
-
-    /// The encoder state of the rows of one lane per scenario, `lane [B]` (see
-    /// [`Self::select_lane`]); the encoder waypoints keep every lane.
-    pub fn select_state(
-        &self,
-        t: &LaneTables,
-        state: EncoderState,
-        lane: Tensor<1, Int>,
-    ) -> EncoderState {
-        let dev = lane.device();
-        let rows = Tensor::<1, Int>::arange(0..t.b as i64, &dev).mul_scalar(t.n as i64) + lane;
+        };
         let pick = |v: Vec<Tensor<2>>| v.into_iter().map(|x| x.select(0, rows.clone())).collect();
-        EncoderState {
+        let state = EncoderState {
             h: pick(state.h),
             wp: pick(state.wp),
             waypoints: state.waypoints,
-        }
+        };
+        (tables, state)
     }
 
     fn rows(&self, t: &LaneTables, reps: usize) -> Rows {

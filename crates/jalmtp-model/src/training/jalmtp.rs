@@ -87,16 +87,18 @@ impl JalMtpRunConfig {
     /// model keys it lacks predate them and take the values of the network it describes
     /// ([`crate::config::fill_saved_defaults`]).
     pub fn read_saved(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|e| TrainError::io(path, e))?;
-        let json = |source| TrainError::Json {
-            path: path.to_path_buf(),
-            source,
-        };
-        let mut value: serde_json::Value = serde_json::from_str(&text).map_err(json)?;
+        Self::from_saved_json(read_json(path)?, path)
+    }
+
+    /// [`Self::read_saved`] of JSON already parsed from `path` (named in errors).
+    pub(crate) fn from_saved_json(mut value: serde_json::Value, path: &Path) -> Result<Self> {
         if let Some(m) = value.get_mut("model") {
             crate::config::fill_saved_defaults(m);
         }
-        serde_json::from_value(value).map_err(json)
+        serde_json::from_value(value).map_err(|source| TrainError::Json {
+            path: path.to_path_buf(),
+            source,
+        })
     }
 
     /// Reads a run config JSON file (a hand-written `--config`: what it leaves out takes
@@ -108,6 +110,15 @@ impl JalMtpRunConfig {
             source,
         })
     }
+}
+
+/// The JSON in the file at `path`.
+pub(crate) fn read_json(path: &Path) -> Result<serde_json::Value> {
+    let text = std::fs::read_to_string(path).map_err(|e| TrainError::io(path, e))?;
+    serde_json::from_str(&text).map_err(|source| TrainError::Json {
+        path: path.to_path_buf(),
+        source,
+    })
 }
 
 /// Features of `scenario`'s focal agent (lane graph built on its map).

@@ -86,26 +86,18 @@ fn resolve(path: &Path) -> Result<(PathBuf, PathBuf)> {
 }
 
 fn read_config(path: &Path) -> Result<JalMtpRunConfig> {
-    let text = std::fs::read_to_string(path).map_err(|e| TrainError::io(path, e))?;
-    let mut value: serde_json::Value =
-        serde_json::from_str(&text).map_err(|source| TrainError::Json {
-            path: path.to_path_buf(),
-            source,
-        })?;
     // A checkpoint's config is written by jalmtp: keys it lacks predate them.
-    match value.get_mut("model") {
-        Some(m) => crate::config::fill_saved_defaults(m),
-        None => crate::config::fill_saved_defaults(&mut value),
-    }
-    let json = |source| TrainError::Json {
-        path: path.to_path_buf(),
-        source,
-    };
+    let mut value = super::jalmtp::read_json(path)?;
     let cfg = if value.get("model").is_some() {
-        serde_json::from_value::<JalMtpRunConfig>(value).map_err(json)?
+        JalMtpRunConfig::from_saved_json(value, path)?
     } else {
         // A bare model config: features follow the model's sizes.
-        let model: JalMtpConfig = serde_json::from_value(value).map_err(json)?;
+        crate::config::fill_saved_defaults(&mut value);
+        let model: JalMtpConfig =
+            serde_json::from_value(value).map_err(|source| TrainError::Json {
+                path: path.to_path_buf(),
+                source,
+            })?;
         JalMtpRunConfig::for_model(model, TrainConfig::default())
     };
     cfg.validate()
