@@ -401,11 +401,19 @@ impl JalMtp {
                 scores: &scores_v[i * n * m..(i + 1) * n * m],
                 endpoints: &ends_v[i * n * m * 2..(i + 1) * n * m * 2],
             };
-            let mut kept = c.select(rule, k);
-            kept.sort_by(|&x, &y| c.scores[y].total_cmp(&c.scores[x]).then(x.cmp(&y)));
-            let s: Vec<f32> = kept.iter().map(|&j| c.scores[j]).collect();
+            let kept = c.select(rule, k);
+            let own: Vec<f32> = kept.iter().map(|&j| c.scores[j]).collect();
+            let score = if rule.scores_clusters() {
+                c.cluster_masses(&kept)
+            } else {
+                own
+            };
+            // Most probable first; ties in candidate order.
+            let mut order: Vec<usize> = (0..kept.len()).collect();
+            order.sort_by(|&x, &y| score[y].total_cmp(&score[x]).then(kept[x].cmp(&kept[y])));
+            let s: Vec<f32> = order.iter().map(|&o| score[o]).collect();
             probs.extend(selection::probabilities(&s, temperature));
-            idx.extend(kept.iter().map(|&j| j as i64));
+            idx.extend(order.iter().map(|&o| kept[o] as i64));
         }
         let idx = Tensor::<2, Int>::from_data(TensorData::new(idx, [b, k]), &dev);
         let probabilities = Tensor::<2>::from_data(TensorData::new(probs, [b, k]), &dev);

@@ -31,6 +31,14 @@ pub enum Selection {
         /// Suppression radius, metres.
         radius: f32,
     },
+    /// [`Selection::Nms`], then each kept forecast scored by the mass of its cluster (the
+    /// scores of every candidate whose endpoint is nearer to it than to any other kept one,
+    /// [`Candidates::cluster_masses`]) instead of its own score: the most probable forecast is
+    /// then the one standing for the most probability, which is what minFDE1 rewards.
+    NmsClusters {
+        /// Suppression radius, metres.
+        radius: f32,
+    },
     /// [`Selection::LaneFirst`] among lanes with `P(lane) >= min_lane_prob`, then
     /// [`Selection::Nms`] with `radius` over every candidate left.
     LaneFirstNms {
@@ -74,6 +82,10 @@ impl Selection {
             ("nms", [r]) => Selection::Nms {
                 radius: num(r, "radius")?,
             },
+            ("nms-clusters", []) => Selection::NmsClusters { radius: 2.0 },
+            ("nms-clusters", [r]) => Selection::NmsClusters {
+                radius: num(r, "radius")?,
+            },
             ("lane-first-nms", []) => Selection::LaneFirstNms {
                 min_lane_prob: 0.05,
                 radius: 2.0,
@@ -84,8 +96,8 @@ impl Selection {
             },
             _ => {
                 return Err(format!(
-                    "selection {text:?}: expected top-k, lane-first, nms[:RADIUS] or \
-                     lane-first-nms[:MIN_LANE_PROB:RADIUS]"
+                    "selection {text:?}: expected top-k, lane-first, nms[:RADIUS], \
+                     nms-clusters[:RADIUS] or lane-first-nms[:MIN_LANE_PROB:RADIUS]"
                 ));
             }
         };
@@ -93,12 +105,20 @@ impl Selection {
         Ok(rule)
     }
 
+    /// Whether the kept forecasts are scored by their clusters' mass
+    /// ([`Selection::NmsClusters`]) rather than by their own scores.
+    pub fn scores_clusters(&self) -> bool {
+        matches!(self, Selection::NmsClusters { .. })
+    }
+
     /// Checks the parameters (finite, radius >= 0, probability in [0, 1]).
     pub fn validate(&self) -> Result<(), String> {
         let radius_ok = |r: f32| r.is_finite() && r >= 0.0;
         match *self {
             Selection::TopK | Selection::LaneFirst => Ok(()),
-            Selection::Nms { radius } if radius_ok(radius) => Ok(()),
+            Selection::Nms { radius } | Selection::NmsClusters { radius } if radius_ok(radius) => {
+                Ok(())
+            }
             Selection::LaneFirstNms {
                 min_lane_prob,
                 radius,
@@ -181,6 +201,30 @@ impl Candidates<'_> {
         }
     }
 
+    /// The kept candidates' scores as cluster masses: every candidate's score goes to the kept
+    /// forecast whose endpoint is nearest to its own (ties to the one kept first), so a forecast
+    /// that stands for many similar candidates outranks a lone one with a higher own score.
+    /// The masses sum to the candidates' total score.
+    pub fn cluster_masses(&self, kept: &[usize]) -> Vec<f32> {
+        let mut mass = vec![0.0f32; kept.len()];
+        if kept.is_empty() {
+            return mass;
+        }
+        for c in 0..self.lanes * self.modes {
+            let (x, y) = (self.endpoints[2 * c], self.endpoints[2 * c + 1]);
+            let mut best = (f32::INFINITY, 0usize);
+            for (slot, &o) in kept.iter().enumerate() {
+                let (dx, dy) = (self.endpoints[2 * o] - x, self.endpoints[2 * o + 1] - y);
+                let d2 = dx * dx + dy * dy;
+                if d2 < best.0 {
+                    best = (d2, slot);
+                }
+            }
+            mass[best.1] += self.scores[c];
+        }
+        mass
+    }
+
     /// The `k` candidates `rule` keeps, in the order kept (not yet sorted by probability).
     pub fn select(&self, rule: Selection, k: usize) -> Vec<usize> {
         let k = k.min(self.lanes * self.modes);
@@ -191,7 +235,9 @@ impl Candidates<'_> {
                 self.lanes_first(0.0, &mut kept, k);
                 self.fill(&mut kept, k, None);
             }
-            Selection::Nms { radius } => self.fill(&mut kept, k, Some(radius)),
+            Selection::Nms { radius } | Selection::NmsClusters { radius } => {
+                self.fill(&mut kept, k, Some(radius))
+            }
             Selection::LaneFirstNms {
                 min_lane_prob,
                 radius,
@@ -304,6 +350,23 @@ mod tests {
     }
 
     #[test]
+    fn cluster_masses_collect_the_nearest_candidates() {
+        let (l, s, e) = scene();
+        let c = cands(&l, &s, &e);
+        // Kept: mode 0 (0, 0) and lane 1's mode 3 (0, 10). Modes 1, 2 go to mode 0; 4 and 5
+        // (0.5 m and 5 m from mode 3) to mode 3.
+        let m = c.cluster_masses(&[3, 0]);
+        assert!((m[0] - (0.1 + 0.06 + 0.04)).abs() < 1e-6, "{m:?}");
+        assert!((m[1] - (0.4 + 0.25 + 0.15)).abs() < 1e-6, "{m:?}");
+        // Kept (0, 0) and (1, 0): (2, 0) and (5, 10) are nearer (1, 0); (0, 10), (0, 10.5)
+        // nearer (0, 0).
+        let m = c.cluster_masses(&[0, 1]);
+        assert!((m[0] - (0.4 + 0.1 + 0.06)).abs() < 1e-6, "{m:?}");
+        assert!((m[1] - (0.25 + 0.15 + 0.04)).abs() < 1e-6, "{m:?}");
+        assert!(c.cluster_masses(&[]).is_empty());
+    }
+
+    #[test]
     fn padded_lanes_get_no_slot() {
         let l = vec![1.0, 0.0];
         let s = vec![0.5, 0.3, 0.2, 0.0, 0.0, 0.0];
@@ -362,6 +425,11 @@ mod tests {
             })
         );
         assert_eq!(Selection::default(), Selection::Nms { radius: 2.0 });
+        assert_eq!(
+            Selection::parse("nms-clusters:3"),
+            Ok(Selection::NmsClusters { radius: 3.0 })
+        );
+        assert!(Selection::parse("nms-clusters").is_ok_and(|s| s.scores_clusters()));
         for bad in [
             "",
             "topk",

@@ -451,6 +451,58 @@ fn best_lane_decoding_matches_all_lanes() {
     }
 }
 
+/// The fused training ops (GRU update, window attention; `layers::fused_train`) give the loss
+/// and every gradient of burn's own ops, in every lane-attention and social variant.
+#[test]
+fn fused_training_ops_match_burn_ops() {
+    use jalmtp_model::layers::fused_train;
+    let dev = Device::flex().autodiff();
+    let (_, b) = rla_s2l_fixture(&dev);
+    let base = rla_s2l_fixture(&dev).0.config().clone();
+    let variants = [
+        (LaneAttention::Rla, Social::S2l),
+        (LaneAttention::Overall, Social::Gat),
+        (LaneAttention::WindowNoR, Social::None),
+        (LaneAttention::Pooled, Social::S2l),
+        (LaneAttention::None, Social::None),
+    ];
+    for (att, social) in variants {
+        let cfg = JalMtpConfig {
+            lane_attention: att,
+            social,
+            ..base.clone()
+        };
+        let model = JalMtp::new(&cfg, &dev).unwrap();
+        let x = Inputs::from_batch(&b, &cfg, &dev).unwrap();
+        let before = fused_train::calls_on_this_thread();
+        let fused = loss(&model.forward_train(&x), &x, &cfg).unwrap();
+        let calls = fused_train::calls_on_this_thread() - before;
+        let reference = fused_train::with_burn_ops(|| {
+            let l = loss(&model.forward_train(&x), &x, &cfg).unwrap();
+            let g = burn::optim::GradientsParams::from_grads(l.total.backward(), &model);
+            (l.total.into_scalar::<f32>(), g)
+        });
+        assert_eq!(
+            fused_train::calls_on_this_thread() - before,
+            calls,
+            "{att:?}: the reference pass ran burn's ops only"
+        );
+        // Every GRU step is fused; the window variants also fuse their attention.
+        assert!(calls > 10, "{att:?}/{social:?}: {calls} fused ops ran");
+        let (a, b_) = (fused.total.clone().into_scalar::<f32>(), reference.0);
+        assert!(
+            (a - b_).abs() <= 1e-5 * (1.0 + a.abs()),
+            "{att:?}/{social:?}: loss {a} vs {b_}"
+        );
+        let g = burn::optim::GradientsParams::from_grads(fused.total.backward(), &model);
+        let errs = grad_errors(&model, &g, &reference.1, 1e-4);
+        for (name, err) in &errs {
+            assert!(*err <= 1.0, "{att:?}/{social:?}: {name} err/tol {err}");
+        }
+        assert!(errs.len() > 10, "parameters compared ({})", errs.len());
+    }
+}
+
 /// The trajectory selector learns once the modes of a lane differ: on a fixed batch, with the
 /// mode embedding at every decoder step (the default), its loss falls well below ln K and its
 /// logits differ between the modes; with the embedding only in the initial state (MODEL.md's

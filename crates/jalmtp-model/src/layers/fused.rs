@@ -166,6 +166,8 @@ macro_rules! wide_fn {
     };
 }
 
+pub(crate) use wide_fn;
+
 /// Lanes of the partial sums in [`dot`]: a float sum is only vectorised when written as
 /// independent lanes (the compiler may not reorder it).
 const LANES: usize = 16;

@@ -53,11 +53,17 @@ impl GruCell {
     pub fn forward_gates(&self, gi: Tensor<2>, h: Tensor<2>) -> Tensor<2> {
         let d = self.d_hidden();
         let gh = self.hidden.forward(h.clone());
-        // Inference: one fused pass. Tracked (training): burn's ops, whose backward it needs.
+        // Inference: one fused pass.
         let (gi, gh, h) = match super::fused::gru_update(gi, gh, h) {
             Ok(out) => return out,
             Err(back) => back,
         };
+        // Training on the CPU: one op with a hand-written backward (`fused_train`).
+        let [rows, _] = h.dims();
+        let fits = gi.dims() == [rows, 3 * d] && gh.dims() == [rows, 3 * d];
+        if fits && super::fused_train::flex_autodiff(&h) {
+            return super::fused_train::gru_update(gi, gh, h);
+        }
         // r and z in one sigmoid over the first 2d columns.
         let rz = sigmoid(gi.clone().narrow(1, 0, 2 * d) + gh.clone().narrow(1, 0, 2 * d));
         let r = rz.clone().narrow(1, 0, d);

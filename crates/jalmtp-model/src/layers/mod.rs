@@ -3,6 +3,7 @@
 pub mod attention;
 pub mod conv;
 pub mod fused;
+pub mod fused_train;
 pub mod gru;
 pub mod mlp;
 

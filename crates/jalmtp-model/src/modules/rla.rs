@@ -29,7 +29,7 @@ use burn::tensor::activation::{relu, softmax};
 
 use crate::config::{JalMtpConfig, LaneAttention};
 use crate::layers::attention::MASKED_LOGIT;
-use crate::layers::{GruCell, Mlp, StackedGru, fused};
+use crate::layers::{GruCell, Mlp, StackedGru, fused, fused_train};
 use crate::parallel;
 
 /// Attention over a window of lane nodes with the relation features `R`.
@@ -660,15 +660,27 @@ impl RlaDecoder {
             }
             pre = pre + relu(g).matmul(w2.clone()).reshape([r, w, d]);
         }
-        let p_feat = relu(pre);
-        let q = h_top.matmul(f.q.clone()).reshape([r, 1, d]);
-        let scores = q.matmul(p_feat.clone().swap_dims(1, 2)).reshape([r, w]);
-        let scores = match valid {
-            Some(m) => scores.mask_fill(m.bool_not(), MASKED_LOGIT),
-            None => scores,
+        let q = h_top.matmul(f.q.clone());
+        let ctx = if fused_train::flex_autodiff(&pre) {
+            // Training on the CPU: relu, scores, masked softmax and the weighted sum as one op
+            // with a hand-written backward.
+            let valid = match valid {
+                Some(m) => m.float(),
+                None => Tensor::ones([r, w], &pre.device()),
+            };
+            fused_train::window_attention(q, pre, valid)
+        } else {
+            let p_feat = relu(pre);
+            let q = q.reshape([r, 1, d]);
+            let scores = q.matmul(p_feat.clone().swap_dims(1, 2)).reshape([r, w]);
+            let scores = match valid {
+                Some(m) => scores.mask_fill(m.bool_not(), MASKED_LOGIT),
+                None => scores,
+            };
+            let p = softmax(scores, 1).reshape([r, 1, w]);
+            p.matmul(p_feat).reshape([r, d])
         };
-        let p = softmax(scores, 1).reshape([r, 1, w]);
-        let ctx = p.matmul(p_feat).reshape([r, d]).matmul(f.v.clone());
+        let ctx = ctx.matmul(f.v.clone());
         match &f.v_bias {
             Some(b) => ctx + b.clone(),
             None => ctx,
