@@ -15,6 +15,7 @@ pub mod geometry;
 pub mod limits;
 pub mod map;
 pub mod scenario;
+pub mod time;
 
 pub use dataset::Dataset;
 pub use error::{DataError, Result};

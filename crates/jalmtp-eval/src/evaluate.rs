@@ -33,7 +33,7 @@ impl Default for EvalConfig {
             max_k: 6,
             exact_k: None,
             horizon: None,
-            horizon_step: 10,
+            horizon_step: jalmtp_data::time::STEPS_PER_SECOND,
             miss_threshold: DEFAULT_MISS_THRESHOLD,
         }
     }

@@ -4,6 +4,7 @@
 use jalmtp_data::Scenario;
 use jalmtp_data::geometry::dist;
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
 use crate::clip::{Rect, clip_polyline};
@@ -312,6 +313,39 @@ impl Figure for ScenePlot<'_> {
             .draw()
             .map_err(PlotError::draw)?;
 
+        self.draw_map(&mut chart, &view)?;
+
+        self.draw_agents(&mut chart, &view)?;
+
+        let start = history.last().copied();
+        self.draw_future(&mut chart, &view, start, &future)?;
+
+        draw_target(&mut chart, &view, &history)?;
+
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .background_style(WHITE.mix(0.85))
+            .border_style(RGBColor(160, 160, 160))
+            .label_font((FONT, 14))
+            .draw()
+            .map_err(PlotError::draw)?;
+        Ok(())
+    }
+}
+
+/// The chart every layer of a scene draws on (metres on both axes).
+type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+impl ScenePlot<'_> {
+    /// Lane boundaries and centerlines, then the target's lane proposals.
+    fn draw_map<'a, DB: DrawingBackend + 'a>(
+        &self,
+        chart: &mut Chart<'a, DB>,
+        view: &Rect,
+    ) -> Result<()> {
+        let s = self.scenario;
+        let view = *view;
         // Lanes: boundaries first (lighter), centerlines over them.
         let mut labelled = false;
         for lane in &s.map.lanes {
@@ -361,7 +395,17 @@ impl Figure for ScenePlot<'_> {
                 }
             }
         }
+        Ok(())
+    }
 
+    /// Other agents' histories with a dot at t = 0 (the last observed step).
+    fn draw_agents<'a, DB: DrawingBackend + 'a>(
+        &self,
+        chart: &mut Chart<'a, DB>,
+        view: &Rect,
+    ) -> Result<()> {
+        let s = self.scenario;
+        let view = *view;
         // Social agents: thin dark history, a dot at t = 0 (the last observed step).
         let t0 = s.num_observed.saturating_sub(1);
         let mut labelled = false;
@@ -399,9 +443,20 @@ impl Figure for ScenePlot<'_> {
                 }
             }
         }
+        Ok(())
+    }
 
+    /// The ground-truth future and the predictions, each joined to the target's current
+    /// position `start`.
+    fn draw_future<'a, DB: DrawingBackend + 'a>(
+        &self,
+        chart: &mut Chart<'a, DB>,
+        view: &Rect,
+        start: Option<[f64; 2]>,
+        future: &[[f64; 2]],
+    ) -> Result<()> {
+        let view = *view;
         // Future lines start at the target's current position so they join its history.
-        let start = history.last().copied();
         let joined = |poly: &[[f64; 2]]| -> Vec<[f64; 2]> {
             start.into_iter().chain(poly.iter().copied()).collect()
         };
@@ -409,7 +464,7 @@ impl Figure for ScenePlot<'_> {
         // Ground-truth future: solid green with a marker each second (10 steps).
         if !future.is_empty() {
             let mut labelled = false;
-            for piece in clip_polyline(&joined(&future), &view) {
+            for piece in clip_polyline(&joined(future), &view) {
                 let series = chart
                     .draw_series(LineSeries::new(pts(&piece), TRUTH.stroke_width(3)))
                     .map_err(PlotError::draw)?;
@@ -488,38 +543,38 @@ impl Figure for ScenePlot<'_> {
                 }
             }
         }
-
-        // Target history on top of everything, with its t = 0 dot.
-        let mut labelled = false;
-        for piece in clip_polyline(&history, &view) {
-            let series = chart
-                .draw_series(LineSeries::new(pts(&piece), TARGET.stroke_width(3)))
-                .map_err(PlotError::draw)?;
-            if !labelled {
-                labelled = true;
-                series.label("target history").legend(|(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], TARGET.stroke_width(3))
-                });
-            }
-        }
-        if let Some(&p) = history.last()
-            && view.contains(p)
-        {
-            chart
-                .draw_series([Circle::new((p[0], p[1]), 5, TARGET.filled())])
-                .map_err(PlotError::draw)?;
-        }
-
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.85))
-            .border_style(RGBColor(160, 160, 160))
-            .label_font((FONT, 14))
-            .draw()
-            .map_err(PlotError::draw)?;
         Ok(())
     }
+}
+
+/// The target's history on top of everything, with its t = 0 dot.
+fn draw_target<'a, DB: DrawingBackend + 'a>(
+    chart: &mut Chart<'a, DB>,
+    view: &Rect,
+    history: &[[f64; 2]],
+) -> Result<()> {
+    let view = *view;
+    // Target history on top of everything, with its t = 0 dot.
+    let mut labelled = false;
+    for piece in clip_polyline(history, &view) {
+        let series = chart
+            .draw_series(LineSeries::new(pts(&piece), TARGET.stroke_width(3)))
+            .map_err(PlotError::draw)?;
+        if !labelled {
+            labelled = true;
+            series.label("target history").legend(|(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], TARGET.stroke_width(3))
+            });
+        }
+    }
+    if let Some(&p) = history.last()
+        && view.contains(p)
+    {
+        chart
+            .draw_series([Circle::new((p[0], p[1]), 5, TARGET.filled())])
+            .map_err(PlotError::draw)?;
+    }
+    Ok(())
 }
 
 #[cfg(test)]

@@ -397,259 +397,267 @@ fn lanes_count(rng: &mut impl Rng, cfg: &MapConfig) -> usize {
     rng.random_range(lo..=hi)
 }
 
-/// Generates a procedural map. `name` becomes the map's name.
+/// Arms, lane-level moves (in arm, in lane, out arm, out lane) and each arm's signal phase of
+/// one layout.
+struct LayoutPlan {
+    arms: Vec<Arm>,
+    moves: Vec<(usize, usize, usize, usize)>,
+    phases_of_arm: Vec<usize>,
+}
+
+/// A uniform angle jitter in `[-jitter, jitter]`.
+fn jitter(rng: &mut dyn rand::RngCore, cfg: &MapConfig) -> f64 {
+    (rng.random::<f64>() * 2.0 - 1.0) * cfg.angle_jitter_deg.to_radians()
+}
+
+/// A four-way or T junction: arm angles around `theta0`, then the arms, then the moves.
+fn junction_layout(cfg: &MapConfig, rng: &mut impl Rng, layout: Layout, theta0: f64) -> LayoutPlan {
+    let jit = |rng: &mut dyn rand::RngCore| jitter(rng, cfg);
+    let angles: Vec<f64> = if layout == Layout::FourWay {
+        (0..4)
+            .map(|i| theta0 + i as f64 * PI / 2.0 + jit(rng))
+            .collect()
+    } else {
+        // Through road (arms 0 and 1) and the stem (arm 2).
+        vec![
+            theta0 + jit(rng),
+            theta0 + PI + jit(rng),
+            theta0 + PI / 2.0 + jit(rng),
+        ]
+    };
+    let phases_of_arm = if layout == Layout::FourWay {
+        vec![0, 1, 0, 1]
+    } else {
+        vec![0, 0, 1]
+    };
+    let arms = junction_arms(cfg, rng, &angles);
+    let moves = junction_moves(&arms);
+    LayoutPlan {
+        arms,
+        moves,
+        phases_of_arm,
+    }
+}
+
+/// The arms of a junction at `angles`: lane counts, a common start radius that keeps the
+/// widest arms apart, lengths and bends.
+fn junction_arms(cfg: &MapConfig, rng: &mut impl Rng, angles: &[f64]) -> Vec<Arm> {
+    let w = cfg.lane_width;
+    let arm_len = |rng: &mut dyn rand::RngCore| uniform(rng, cfg.arm_length);
+    let mut arms = Vec::with_capacity(angles.len());
+    let counts: Vec<(usize, usize)> = angles
+        .iter()
+        .map(|_| {
+            let n = lanes_count(rng, cfg);
+            // Mostly symmetric roads; sometimes one more lane towards the junction.
+            let m = if n < 3 && rng.random::<f64>() < 0.25 {
+                n + 1
+            } else {
+                n
+            };
+            (m, n)
+        })
+        .collect();
+    let wmax = counts
+        .iter()
+        .map(|(a, b)| (*a.max(b)) as f64 * w)
+        .fold(0.0, f64::max)
+        + 1.0;
+    // Smallest gap between angularly adjacent arms.
+    let mut sorted: Vec<f64> = angles.iter().map(|a| a.rem_euclid(2.0 * PI)).collect();
+    sorted.sort_by(f64::total_cmp);
+    let gaps: Vec<f64> = (0..sorted.len())
+        .map(|i| (sorted[(i + 1) % sorted.len()] - sorted[i]).rem_euclid(2.0 * PI))
+        .collect();
+    let min_gap = gaps.iter().copied().fold(PI, f64::min);
+    let r = (wmax + 2.5) / (min_gap / 2.0).tan();
+    for (i, &a) in angles.iter().enumerate() {
+        // Bend limited so neighbours keep >= 40 degrees apart even if both bend
+        // towards each other.
+        let side_gap = angles
+            .iter()
+            .enumerate()
+            .filter(|(j, _)| *j != i)
+            .map(|(_, b)| {
+                let d = (b - a).rem_euclid(2.0 * PI);
+                d.min(2.0 * PI - d)
+            })
+            .fold(PI, f64::min);
+        let max_bend = cfg
+            .max_arm_bend_deg
+            .to_radians()
+            .min(((side_gap - 40f64.to_radians()) / 2.0).max(0.0));
+        let length = arm_len(rng);
+        let bend = if rng.random::<f64>() < cfg.curved_arm_prob {
+            (rng.random::<f64>() * 2.0 - 1.0) * max_bend
+        } else {
+            0.0
+        };
+        arms.push(Arm {
+            angle: a,
+            start_r: r,
+            length,
+            kappa: bend / length,
+            n_in: counts[i].0,
+            n_out: counts[i].1,
+            shift: 0.0,
+        });
+    }
+    arms
+}
+
+/// Which in-lane of each arm continues into which out-lane: straight on lane by lane, left
+/// turns from the leftmost lane, right turns from the rightmost, a T stem's middle lanes
+/// towards the nearer side.
 #[allow(clippy::needless_range_loop)]
-pub(crate) fn generate(
+fn junction_moves(arms: &[Arm]) -> Vec<(usize, usize, usize, usize)> {
+    let mut moves = Vec::new();
+    for a in 0..arms.len() {
+        let travel = arms[a].angle + PI;
+        let mut straight = None;
+        let mut lefts = Vec::new();
+        let mut rights = Vec::new();
+        for bi in 0..arms.len() {
+            if bi == a {
+                continue;
+            }
+            let d = (arms[bi].angle - travel + PI).rem_euclid(2.0 * PI) - PI;
+            if d.abs() < PI / 4.0 {
+                straight = Some(bi);
+            } else if d > 0.0 {
+                lefts.push(bi);
+            } else {
+                rights.push(bi);
+            }
+        }
+        let n_in = arms[a].n_in;
+        for k in 0..n_in {
+            let mut any = false;
+            if let Some(s) = straight
+                && (k < arms[s].n_out || (k + 1 == n_in && rights.is_empty()))
+            {
+                moves.push((a, k, s, k.min(arms[s].n_out - 1)));
+                any = true;
+            }
+            if k == 0 {
+                for &bi in &lefts {
+                    moves.push((a, k, bi, 0));
+                    any = true;
+                }
+            }
+            if k + 1 == n_in {
+                for &bi in &rights {
+                    moves.push((a, k, bi, arms[bi].n_out - 1));
+                    any = true;
+                }
+            }
+            if !any {
+                // Middle lane of a T stem: turn towards the nearer side.
+                if 2 * k < n_in
+                    && let Some(&bi) = lefts.first()
+                {
+                    moves.push((a, k, bi, k.min(arms[bi].n_out - 1)));
+                } else if let Some(&bi) = rights.first() {
+                    let off = n_in - 1 - k;
+                    moves.push((a, k, bi, arms[bi].n_out - 1 - off.min(arms[bi].n_out - 1)));
+                } else if let Some(&bi) = lefts.first() {
+                    moves.push((a, k, bi, k.min(arms[bi].n_out - 1)));
+                }
+            }
+        }
+    }
+    moves
+}
+
+/// A fork (one road splits in two) or a merge (two roads join), the side road on a random side.
+fn fork_merge_layout(
     cfg: &MapConfig,
     rng: &mut impl Rng,
-    name: &str,
-) -> (VectorMap, Extras, SignalSeed) {
-    let l = &cfg.layouts;
-    let layout = match weighted_index(rng, &[l.four_way, l.t_junction, l.fork, l.merge]) {
-        Some(0) | None => Layout::FourWay,
-        Some(1) => Layout::TJunction,
-        Some(2) => Layout::Fork,
-        _ => Layout::Merge,
-    };
+    layout: Layout,
+    theta0: f64,
+) -> LayoutPlan {
     let w = cfg.lane_width;
-    let theta0 = rng.random::<f64>() * 2.0 * PI;
-    let jitter = cfg.angle_jitter_deg.to_radians();
-    let jit = |rng: &mut dyn rand::RngCore| (rng.random::<f64>() * 2.0 - 1.0) * jitter;
-    let mut arms: Vec<Arm> = Vec::new();
-    // (in arm, in lane, out arm, out lane)
-    let mut moves: Vec<(usize, usize, usize, usize)> = Vec::new();
     let arm_len = |rng: &mut dyn rand::RngCore| uniform(rng, cfg.arm_length);
-    let mut phases_of_arm: Vec<usize> = Vec::new();
-    match layout {
-        Layout::FourWay | Layout::TJunction => {
-            let angles: Vec<f64> = if layout == Layout::FourWay {
-                (0..4)
-                    .map(|i| theta0 + i as f64 * PI / 2.0 + jit(rng))
-                    .collect()
-            } else {
-                // Through road (arms 0 and 1) and the stem (arm 2).
-                vec![
-                    theta0 + jit(rng),
-                    theta0 + PI + jit(rng),
-                    theta0 + PI / 2.0 + jit(rng),
-                ]
-            };
-            phases_of_arm = if layout == Layout::FourWay {
-                vec![0, 1, 0, 1]
-            } else {
-                vec![0, 0, 1]
-            };
-            let counts: Vec<(usize, usize)> = angles
-                .iter()
-                .map(|_| {
-                    let n = lanes_count(rng, cfg);
-                    // Mostly symmetric roads; sometimes one more lane towards the junction.
-                    let m = if n < 3 && rng.random::<f64>() < 0.25 {
-                        n + 1
-                    } else {
-                        n
-                    };
-                    (m, n)
-                })
-                .collect();
-            let wmax = counts
-                .iter()
-                .map(|(a, b)| (*a.max(b)) as f64 * w)
-                .fold(0.0, f64::max)
-                + 1.0;
-            // Smallest gap between angularly adjacent arms.
-            let mut sorted: Vec<f64> = angles.iter().map(|a| a.rem_euclid(2.0 * PI)).collect();
-            sorted.sort_by(f64::total_cmp);
-            let gaps: Vec<f64> = (0..sorted.len())
-                .map(|i| (sorted[(i + 1) % sorted.len()] - sorted[i]).rem_euclid(2.0 * PI))
-                .collect();
-            let min_gap = gaps.iter().copied().fold(PI, f64::min);
-            let r = (wmax + 2.5) / (min_gap / 2.0).tan();
-            for (i, &a) in angles.iter().enumerate() {
-                // Bend limited so neighbours keep >= 40 degrees apart even if both bend
-                // towards each other.
-                let side_gap = angles
-                    .iter()
-                    .enumerate()
-                    .filter(|(j, _)| *j != i)
-                    .map(|(_, b)| {
-                        let d = (b - a).rem_euclid(2.0 * PI);
-                        d.min(2.0 * PI - d)
-                    })
-                    .fold(PI, f64::min);
-                let max_bend = cfg
-                    .max_arm_bend_deg
-                    .to_radians()
-                    .min(((side_gap - 40f64.to_radians()) / 2.0).max(0.0));
-                let length = arm_len(rng);
-                let bend = if rng.random::<f64>() < cfg.curved_arm_prob {
-                    (rng.random::<f64>() * 2.0 - 1.0) * max_bend
-                } else {
-                    0.0
-                };
-                arms.push(Arm {
-                    angle: a,
-                    start_r: r,
-                    length,
-                    kappa: bend / length,
-                    n_in: counts[i].0,
-                    n_out: counts[i].1,
-                    shift: 0.0,
-                });
-            }
-            for a in 0..arms.len() {
-                let travel = arms[a].angle + PI;
-                let mut straight = None;
-                let mut lefts = Vec::new();
-                let mut rights = Vec::new();
-                for bi in 0..arms.len() {
-                    if bi == a {
-                        continue;
-                    }
-                    let d = (arms[bi].angle - travel + PI).rem_euclid(2.0 * PI) - PI;
-                    if d.abs() < PI / 4.0 {
-                        straight = Some(bi);
-                    } else if d > 0.0 {
-                        lefts.push(bi);
-                    } else {
-                        rights.push(bi);
-                    }
-                }
-                let n_in = arms[a].n_in;
-                for k in 0..n_in {
-                    let mut any = false;
-                    if let Some(s) = straight
-                        && (k < arms[s].n_out || (k + 1 == n_in && rights.is_empty()))
-                    {
-                        moves.push((a, k, s, k.min(arms[s].n_out - 1)));
-                        any = true;
-                    }
-                    if k == 0 {
-                        for &bi in &lefts {
-                            moves.push((a, k, bi, 0));
-                            any = true;
-                        }
-                    }
-                    if k + 1 == n_in {
-                        for &bi in &rights {
-                            moves.push((a, k, bi, arms[bi].n_out - 1));
-                            any = true;
-                        }
-                    }
-                    if !any {
-                        // Middle lane of a T stem: turn towards the nearer side.
-                        if 2 * k < n_in
-                            && let Some(&bi) = lefts.first()
-                        {
-                            moves.push((a, k, bi, k.min(arms[bi].n_out - 1)));
-                        } else if let Some(&bi) = rights.first() {
-                            let off = n_in - 1 - k;
-                            moves.push((
-                                a,
-                                k,
-                                bi,
-                                arms[bi].n_out - 1 - off.min(arms[bi].n_out - 1),
-                            ));
-                        } else if let Some(&bi) = lefts.first() {
-                            moves.push((a, k, bi, k.min(arms[bi].n_out - 1)));
-                        }
-                    }
-                }
-            }
+    let mut moves = Vec::new();
+    let n = lanes_count(rng, cfg);
+    let side_left = rng.random::<bool>();
+    let ds =
+        uniform(rng, [22f64.to_radians(), 35f64.to_radians()]) * if side_left { 1.0 } else { -1.0 };
+    let dt = (rng.random::<f64>() * 2.0 - 1.0) * 5f64.to_radians();
+    let sep = ((n as f64 + 1.0) * w / 2.0 + 2.5) / (ds - dt).abs().sin();
+    let trunk_len = arm_len(rng);
+    let bend = |rng: &mut dyn rand::RngCore, away: f64| {
+        if rng.random::<f64>() < cfg.curved_arm_prob {
+            away * rng.random::<f64>() * cfg.max_arm_bend_deg.to_radians() * 0.5
+        } else {
+            0.0
         }
-        Layout::Fork | Layout::Merge => {
-            let n = lanes_count(rng, cfg);
-            let side_left = rng.random::<bool>();
-            let ds = uniform(rng, [22f64.to_radians(), 35f64.to_radians()])
-                * if side_left { 1.0 } else { -1.0 };
-            let dt = (rng.random::<f64>() * 2.0 - 1.0) * 5f64.to_radians();
-            let sep = ((n as f64 + 1.0) * w / 2.0 + 2.5) / (ds - dt).abs().sin();
-            let trunk_len = arm_len(rng);
-            let bend = |rng: &mut dyn rand::RngCore, away: f64| {
-                if rng.random::<f64>() < cfg.curved_arm_prob {
-                    away * rng.random::<f64>() * cfg.max_arm_bend_deg.to_radians() * 0.5
-                } else {
-                    0.0
-                }
-            };
-            let fork = layout == Layout::Fork;
-            // Trunk: the shared one-way road. Branches leave opposite to it.
-            let trunk = Arm {
-                angle: theta0,
-                start_r: 2.0,
-                length: trunk_len,
-                kappa: 0.0,
-                n_in: if fork { n } else { 0 },
-                n_out: if fork { 0 } else { n },
-                shift: 0.0,
-            };
-            let through_len = arm_len(rng);
-            let side_len = arm_len(rng);
-            let sgn = if side_left { 1.0 } else { -1.0 };
-            // For a fork, branches run away from the trunk; "away from the sibling" is the
-            // side's own direction. For a merge the arms point backwards, mirrored.
-            let dir = if fork { 1.0 } else { -1.0 };
-            let through = Arm {
-                angle: theta0 + PI + dir * dt,
-                start_r: sep,
-                length: through_len,
-                kappa: bend(rng, -sgn * dir) / through_len,
-                n_in: if fork { 0 } else { n },
-                n_out: if fork { n } else { 0 },
-                shift: 0.0,
-            };
-            let side = Arm {
-                angle: theta0 + PI + dir * ds,
-                start_r: sep,
-                length: side_len,
-                kappa: bend(rng, sgn * dir) / side_len,
-                n_in: if fork { 0 } else { 1 },
-                n_out: if fork { 1 } else { 0 },
-                shift: 0.0,
-            };
-            arms = vec![trunk, through, side];
-            // The lane next to the side road is the choice (fork) or merge (merge) lane.
-            let edge_lane = if side_left { 0 } else { n - 1 };
-            for k in 0..n {
-                if fork {
-                    moves.push((0, k, 1, k));
-                } else {
-                    moves.push((1, k, 0, k));
-                }
-            }
-            if fork {
-                moves.push((0, edge_lane, 2, 0));
-            } else {
-                moves.push((2, 0, 0, edge_lane));
-            }
-        }
-    }
-    let mut b = Builder {
-        lanes: Vec::new(),
-        next_id: rng.random_range(1_000u64..9_000) * 10_000,
-        w,
     };
-    let built: Vec<ArmLanes> = arms
-        .iter()
-        .map(|a| build_arm(&mut b, rng, a, cfg.segment_length))
-        .collect();
-    let junction = matches!(layout, Layout::FourWay | Layout::TJunction);
-    let mut connectors: Vec<(LaneId, usize)> = Vec::new();
-    for &(a, k, bi, m) in &moves {
-        let from = built[a].inn[0][k];
-        let to = built[bi].out[0][m];
-        let (p0, h0) = {
-            let o = arms[a].in_offsets(w)[k];
-            let (p, h) = arms[a].point(0.0, o);
-            (p, h + PI)
-        };
-        let (p3, h3) = arms[bi].point(0.0, arms[bi].out_offsets(w)[m]);
-        let id = b.connector(p0, h0, p3, h3, junction);
-        b.link(from, id);
-        b.link(id, to);
-        connectors.push((id, a));
+    let fork = layout == Layout::Fork;
+    // Trunk: the shared one-way road. Branches leave opposite to it.
+    let trunk = Arm {
+        angle: theta0,
+        start_r: 2.0,
+        length: trunk_len,
+        kappa: 0.0,
+        n_in: if fork { n } else { 0 },
+        n_out: if fork { 0 } else { n },
+        shift: 0.0,
+    };
+    let through_len = arm_len(rng);
+    let side_len = arm_len(rng);
+    let sgn = if side_left { 1.0 } else { -1.0 };
+    // For a fork, branches run away from the trunk; "away from the sibling" is the
+    // side's own direction. For a merge the arms point backwards, mirrored.
+    let dir = if fork { 1.0 } else { -1.0 };
+    let through = Arm {
+        angle: theta0 + PI + dir * dt,
+        start_r: sep,
+        length: through_len,
+        kappa: bend(rng, -sgn * dir) / through_len,
+        n_in: if fork { 0 } else { n },
+        n_out: if fork { n } else { 0 },
+        shift: 0.0,
+    };
+    let side = Arm {
+        angle: theta0 + PI + dir * ds,
+        start_r: sep,
+        length: side_len,
+        kappa: bend(rng, sgn * dir) / side_len,
+        n_in: if fork { 0 } else { 1 },
+        n_out: if fork { 1 } else { 0 },
+        shift: 0.0,
+    };
+    let arms = vec![trunk, through, side];
+    // The lane next to the side road is the choice (fork) or merge (merge) lane.
+    let edge_lane = if side_left { 0 } else { n - 1 };
+    for k in 0..n {
+        if fork {
+            moves.push((0, k, 1, k));
+        } else {
+            moves.push((1, k, 0, k));
+        }
     }
-    // Parking spots on the right of two-way arms, sidewalks along both edges.
+    if fork {
+        moves.push((0, edge_lane, 2, 0));
+    } else {
+        moves.push((2, 0, 0, edge_lane));
+    }
+    LayoutPlan {
+        arms,
+        moves,
+        phases_of_arm: Vec::new(),
+    }
+}
+
+/// Parking spots on the right of two-way arms, sidewalks along both edges (junctions only) and
+/// each arm's drivable area.
+fn roadside(
+    arms: &[Arm],
+    w: f64,
+    junction: bool,
+    rng: &mut impl Rng,
+) -> (Vec<ParkSpot>, Vec<Vec<[f64; 2]>>, Vec<DrivableArea>) {
     let mut parking = Vec::new();
     let mut sidewalks = Vec::new();
     let mut areas = Vec::new();
@@ -693,6 +701,58 @@ pub(crate) fn generate(
             }
         }
     }
+    (parking, sidewalks, areas)
+}
+
+/// Generates a procedural map. `name` becomes the map's name.
+pub(crate) fn generate(
+    cfg: &MapConfig,
+    rng: &mut impl Rng,
+    name: &str,
+) -> (VectorMap, Extras, SignalSeed) {
+    let l = &cfg.layouts;
+    let layout = match weighted_index(rng, &[l.four_way, l.t_junction, l.fork, l.merge]) {
+        Some(0) | None => Layout::FourWay,
+        Some(1) => Layout::TJunction,
+        Some(2) => Layout::Fork,
+        _ => Layout::Merge,
+    };
+    let w = cfg.lane_width;
+    let theta0 = rng.random::<f64>() * 2.0 * PI;
+    let LayoutPlan {
+        arms,
+        moves,
+        phases_of_arm,
+    } = match layout {
+        Layout::FourWay | Layout::TJunction => junction_layout(cfg, rng, layout, theta0),
+        Layout::Fork | Layout::Merge => fork_merge_layout(cfg, rng, layout, theta0),
+    };
+    let mut b = Builder {
+        lanes: Vec::new(),
+        next_id: rng.random_range(1_000u64..9_000) * 10_000,
+        w,
+    };
+    let built: Vec<ArmLanes> = arms
+        .iter()
+        .map(|a| build_arm(&mut b, rng, a, cfg.segment_length))
+        .collect();
+    let junction = matches!(layout, Layout::FourWay | Layout::TJunction);
+    let mut connectors: Vec<(LaneId, usize)> = Vec::new();
+    for &(a, k, bi, m) in &moves {
+        let from = built[a].inn[0][k];
+        let to = built[bi].out[0][m];
+        let (p0, h0) = {
+            let o = arms[a].in_offsets(w)[k];
+            let (p, h) = arms[a].point(0.0, o);
+            (p, h + PI)
+        };
+        let (p3, h3) = arms[bi].point(0.0, arms[bi].out_offsets(w)[m]);
+        let id = b.connector(p0, h0, p3, h3, junction);
+        b.link(from, id);
+        b.link(id, to);
+        connectors.push((id, a));
+    }
+    let (mut parking, mut sidewalks, mut areas) = roadside(&arms, w, junction, rng);
     // Rotate nothing (theta0 already rotates); shift the whole map away from the origin.
     let shift = [
         uniform(rng, [-3000.0, 3000.0]),

@@ -15,7 +15,7 @@ use crate::network::{CURVE_STEP, Turn};
 use crate::rng::{normal, uniform, weighted_index};
 
 /// Simulation time step, seconds (10 Hz).
-pub const DT: f64 = 0.1;
+pub const DT: f64 = jalmtp_data::time::STEP_S;
 
 /// What limited a vehicle's acceleration at a step.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]

@@ -51,8 +51,8 @@
 use crate::geometry::{self, dist};
 use crate::map::{LaneGraph, LaneId};
 
-/// Time between two observed positions, seconds (both Argoverse datasets are 10 Hz).
-pub const STEP_S: f64 = 0.1;
+/// Seconds per step (10 Hz), from [`crate::time`].
+pub use crate::time::STEP_S;
 /// Assumed half width of a lane, metres (the official API's 3.8 m lane).
 pub const LANE_HALF_WIDTH: f64 = 1.9;
 /// First seed search radius, metres (the official `manhattan_threshold`).
@@ -72,8 +72,8 @@ pub const MAX_BRANCHES_PER_SEED: usize = 32;
 /// is on now, and survives the path-length filter even when its history came from elsewhere
 /// (it just turned in or changed lanes), metres.
 pub const OCCUPIED_DISTANCE: f64 = 1.0;
-/// Observed displacements used for the heading and the recent speed.
-pub const HEADING_STEPS: usize = 5;
+/// Observed steps of the heading estimate without a hint, from [`crate::time`].
+pub use crate::time::HEADING_STEPS;
 
 /// Knobs of the proposal search.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]

@@ -131,7 +131,8 @@ pub fn lane_cv_trajectories(
     };
     let v = velocity_per_step(history, cfg.window);
     let speed = v[0].hypot(v[1]);
-    let heading = (speed * 10.0 >= cfg.min_speed_for_heading).then(|| v[1].atan2(v[0]));
+    let heading = (jalmtp_data::time::per_second(speed) >= cfg.min_speed_for_heading)
+        .then(|| v[1].atan2(v[0]));
     let ahead = num_observed.saturating_sub(t_last);
     let ahead = ahead.max(1);
     // (trajectory, weight, lane polyline) per usable lane, best first.
@@ -210,7 +211,7 @@ impl Predictor for LaneCv {
         let graph = LaneGraph::new(scenario.map.clone());
         let points: Vec<[f64; 2]> = history.iter().map(|h| h.1).collect();
         let mut pcfg = self.config.proposals.clone();
-        pcfg.horizon_s = horizon as f64 / 10.0;
+        pcfg.horizon_s = jalmtp_data::time::seconds(horizon);
         let proposals = propose(&graph, &points, &pcfg);
         let (trajectories, probabilities) = lane_cv_trajectories(
             &history,

@@ -248,7 +248,7 @@ impl MetricsAccumulator {
             .map(|(s, m)| MetricsRow {
                 k: s.k,
                 horizon_steps: s.horizon,
-                horizon_s: s.horizon as f64 / 10.0,
+                horizon_s: jalmtp_data::time::seconds(s.horizon),
                 miss_threshold: s.miss_threshold,
                 count: m.n,
                 min_ade: m.min_ade / d,

@@ -145,6 +145,20 @@ pub fn top_k(probabilities: &[f64], k: usize) -> Result<(Vec<usize>, Vec<f64>)> 
     Ok((idx, probs))
 }
 
+/// ADE over the steps where `valid` is true (all steps when `None`): the mean displacement of
+/// the observed ground truth, for training data whose future has gaps (0 when none is valid).
+pub fn ade_where(pred: &[[f64; 2]], gt: &[[f64; 2]], valid: Option<&[bool]>) -> f64 {
+    let Some(valid) = valid else {
+        return ade(pred, gt);
+    };
+    let (mut sum, mut n) = (0.0, 0usize);
+    for ((p, g), _) in pred.iter().zip(gt).zip(valid).filter(|(_, v)| **v) {
+        sum += (p[0] - g[0]).hypot(p[1] - g[1]);
+        n += 1;
+    }
+    if n == 0 { 0.0 } else { sum / n as f64 }
+}
+
 /// Scores one scenario: `trajectories` is `[K, T, 2]`, `probabilities` `[K]`, `gt` `[T_gt, 2]`.
 /// Every trajectory and the ground truth must have at least `spec.horizon` steps (error
 /// otherwise: a short prediction is never silently scored on fewer steps).
@@ -154,6 +168,27 @@ pub fn scenario_metrics(
     gt: &[[f64; 2]],
     spec: &MetricSpec,
 ) -> Result<ScenarioMetrics> {
+    scenario_metrics_where(trajectories, probabilities, gt, None, spec)
+}
+
+/// [`scenario_metrics`] with a ground truth observed only where `valid` is true (`[T_gt]`):
+/// the ADEs average the valid steps, the final step must be valid (training validation, whose
+/// futures have gaps). `None` is [`scenario_metrics`].
+pub fn scenario_metrics_where(
+    trajectories: &[Vec<[f64; 2]>],
+    probabilities: &[f64],
+    gt: &[[f64; 2]],
+    valid: Option<&[bool]>,
+    spec: &MetricSpec,
+) -> Result<ScenarioMetrics> {
+    if let Some(v) = valid
+        && spec.horizon > 0
+        && (v.len() < spec.horizon || !v[spec.horizon - 1])
+    {
+        return Err(EvalError::Config(
+            "the ground truth's final step is not valid".into(),
+        ));
+    }
     if spec.horizon == 0 {
         return Err(EvalError::Config("horizon must be at least 1 step".into()));
     }
@@ -192,7 +227,7 @@ pub fn scenario_metrics(
     }
     // All FDEs NaN cannot happen on validated input; keep the first so nothing panics.
     let best_index = kept[best];
-    let min_ade = ade(&trajectories[best_index][..h], gt);
+    let min_ade = ade_where(&trajectories[best_index][..h], gt, valid.map(|v| &v[..h]));
     let p = probs[best];
     let missed = min_fde > spec.miss_threshold;
     Ok(ScenarioMetrics {
