@@ -245,6 +245,66 @@ pub fn load_checkpoint_state(ckpt: &Checkpoint) -> Result<TrainState> {
     Ok(state)
 }
 
+/// Environment variable of the crash tests: milliseconds to sleep after each file and each
+/// rename of a checkpoint write, so a test's `kill -9` can land inside one reliably. Unset
+/// (the normal case) it costs one environment lookup per checkpoint.
+pub const CHECKPOINT_PAUSE_ENV: &str = "JALMTP_TEST_CHECKPOINT_PAUSE_MS";
+
+/// Sleeps for [`CHECKPOINT_PAUSE_ENV`] milliseconds when it is set to a number.
+fn crash_test_pause() {
+    if let Some(ms) = std::env::var(CHECKPOINT_PAUSE_ENV)
+        .ok()
+        .and_then(|v| v.parse::<u64>().ok())
+    {
+        std::thread::sleep(std::time::Duration::from_millis(ms.min(10_000)));
+    }
+}
+
+/// Writes `files` (name, content) and their [`Manifest`] into a fresh staging folder beside
+/// `dir` and swaps it in, so `dir` holds either its previous content or all of `files`.
+fn write_checkpoint_files(dir: &Path, files: &[(&str, &[u8])]) -> Result<()> {
+    let staging = sibling(dir, "tmp");
+    let old = sibling(dir, "old");
+    // A crash between the two renames of an earlier swap left only `.dir.old`: put it back
+    // first, so that at every instant below one complete checkpoint is where resolve looks.
+    if old.exists() && !dir.exists() {
+        fs::rename(&old, dir).map_err(|e| TrainError::io(&old, e))?;
+    }
+    if staging.exists() {
+        fs::remove_dir_all(&staging).map_err(|e| TrainError::io(&staging, e))?;
+    }
+    fs::create_dir_all(&staging).map_err(|e| TrainError::io(&staging, e))?;
+    for (name, bytes) in files {
+        write_atomic(&staging.join(name), bytes)?;
+        crash_test_pause();
+    }
+    let manifest_json =
+        serde_json::to_string_pretty(&Manifest::of(files)).map_err(|source| TrainError::Json {
+            path: staging.join(CHECKPOINT_MANIFEST),
+            source,
+        })?;
+    write_atomic(&staging.join(CHECKPOINT_MANIFEST), manifest_json.as_bytes())?;
+    crash_test_pause();
+    // Swap: dir -> .dir.old, staging -> dir, drop old. A crash between the two renames leaves
+    // .dir.old, which Checkpoint::resolve falls back to.
+    if old.exists() {
+        fs::remove_dir_all(&old).map_err(|e| TrainError::io(&old, e))?;
+    }
+    if dir.exists() {
+        fs::rename(dir, &old).map_err(|e| TrainError::io(dir, e))?;
+        crash_test_pause();
+    }
+    fs::rename(&staging, dir).map_err(|e| TrainError::io(dir, e))?;
+    if let Some(parent) = dir.parent().filter(|p| !p.as_os_str().is_empty()) {
+        fsync_dir(parent)?;
+    }
+    crash_test_pause();
+    if old.exists() {
+        fs::remove_dir_all(&old).map_err(|e| TrainError::io(&old, e))?;
+    }
+    Ok(())
+}
+
 /// Writes a complete checkpoint folder at `dir` atomically (see the module docs).
 pub fn save_checkpoint<M: Module>(
     dir: &Path,
@@ -253,52 +313,23 @@ pub fn save_checkpoint<M: Module>(
     state: &TrainState,
     config_json: &str,
 ) -> Result<()> {
-    let staging = sibling(dir, "tmp");
-    let old = sibling(dir, "old");
-    if staging.exists() {
-        fs::remove_dir_all(&staging).map_err(|e| TrainError::io(&staging, e))?;
-    }
-    fs::create_dir_all(&staging).map_err(|e| TrainError::io(&staging, e))?;
     let weights = model_to_safetensors(model)?;
-    write_atomic(&staging.join(CHECKPOINT_MODEL), &weights)?;
     let opt = optim.into_bytes().map_err(|e| {
         TrainError::checkpoint(dir, format!("cannot serialise optimizer state: {e}"))
     })?;
-    write_atomic(&staging.join(CHECKPOINT_OPTIMIZER), &opt)?;
-    write_atomic(&staging.join(CHECKPOINT_CONFIG), config_json.as_bytes())?;
     let state_json = serde_json::to_string_pretty(state).map_err(|source| TrainError::Json {
-        path: staging.join(CHECKPOINT_STATE),
+        path: dir.join(CHECKPOINT_STATE),
         source,
     })?;
-    write_atomic(&staging.join(CHECKPOINT_STATE), state_json.as_bytes())?;
-    let manifest = Manifest::of(&[
-        (CHECKPOINT_MODEL, &weights),
-        (CHECKPOINT_OPTIMIZER, &opt),
-        (CHECKPOINT_CONFIG, config_json.as_bytes()),
-        (CHECKPOINT_STATE, state_json.as_bytes()),
-    ]);
-    let manifest_json =
-        serde_json::to_string_pretty(&manifest).map_err(|source| TrainError::Json {
-            path: staging.join(CHECKPOINT_MANIFEST),
-            source,
-        })?;
-    write_atomic(&staging.join(CHECKPOINT_MANIFEST), manifest_json.as_bytes())?;
-    // Swap: dir -> .dir.old, staging -> dir, drop old. A crash between the two renames leaves
-    // .dir.old, which Checkpoint::resolve falls back to.
-    if old.exists() {
-        fs::remove_dir_all(&old).map_err(|e| TrainError::io(&old, e))?;
-    }
-    if dir.exists() {
-        fs::rename(dir, &old).map_err(|e| TrainError::io(dir, e))?;
-    }
-    fs::rename(&staging, dir).map_err(|e| TrainError::io(dir, e))?;
-    if let Some(parent) = dir.parent().filter(|p| !p.as_os_str().is_empty()) {
-        fsync_dir(parent)?;
-    }
-    if old.exists() {
-        fs::remove_dir_all(&old).map_err(|e| TrainError::io(&old, e))?;
-    }
-    Ok(())
+    write_checkpoint_files(
+        dir,
+        &[
+            (CHECKPOINT_MODEL, &weights),
+            (CHECKPOINT_OPTIMIZER, &opt),
+            (CHECKPOINT_CONFIG, config_json.as_bytes()),
+            (CHECKPOINT_STATE, state_json.as_bytes()),
+        ],
+    )
 }
 
 /// The content hashes of a checkpoint's files (`manifest.json`).
@@ -348,43 +379,45 @@ impl Manifest {
     }
 }
 
-/// Rewrites the file `name` of the checkpoint folder `dir` with `bytes` (atomically) and, when
-/// the folder has a [`CHECKPOINT_MANIFEST`], its entry there: for a deliberate edit of a
-/// checkpoint (the fitted score temperature in `config.json`). The file's current content must
-/// still match the manifest, so that a corrupt file is never blessed.
+/// Rewrites the file `name` of the checkpoint folder `dir` with `bytes` and its entry in the
+/// folder's [`CHECKPOINT_MANIFEST`]: for a deliberate edit of a checkpoint (the fitted score
+/// temperature in `config.json`). The folder is staged and swapped in as a whole, so a crash
+/// never leaves a file and the manifest disagreeing. The manifest's files must still match it,
+/// so that a corrupt file is never blessed. A folder without a manifest (written before
+/// manifests existed) gets its file rewritten on its own.
 pub fn rewrite_checkpoint_file(dir: &Path, name: &str, bytes: &[u8]) -> Result<()> {
     let path = dir.join(CHECKPOINT_MANIFEST);
-    let manifest =
-        match fs::read_to_string(&path) {
-            Ok(text) => Some(serde_json::from_str::<Manifest>(&text).map_err(|source| {
-                TrainError::Json {
-                    path: path.clone(),
-                    source,
-                }
-            })?),
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
-            Err(e) => return Err(TrainError::io(&path, e)),
-        };
-    let file = dir.join(name);
-    match manifest {
-        None => write_atomic(&file, bytes),
-        Some(mut m) => {
-            let old = fs::read(&file).map_err(|e| TrainError::io(&file, e))?;
-            if m.files.get(name) != Some(&FileHash::of(&old)) {
-                return Err(TrainError::checkpoint(
-                    &file,
-                    format!("content differs from {CHECKPOINT_MANIFEST}: not rewriting it"),
-                ));
-            }
-            m.files.insert(name.to_string(), FileHash::of(bytes));
-            let json = serde_json::to_string_pretty(&m).map_err(|source| TrainError::Json {
-                path: path.clone(),
-                source,
-            })?;
-            write_atomic(&file, bytes)?;
-            write_atomic(&path, json.as_bytes())
+    let manifest = match fs::read_to_string(&path) {
+        Ok(text) => serde_json::from_str::<Manifest>(&text).map_err(|source| TrainError::Json {
+            path: path.clone(),
+            source,
+        })?,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            return write_atomic(&dir.join(name), bytes);
         }
+        Err(e) => return Err(TrainError::io(&path, e)),
+    };
+    let mut contents: Vec<(String, Vec<u8>)> = Vec::with_capacity(manifest.files.len() + 1);
+    for (listed, want) in &manifest.files {
+        let file = dir.join(listed);
+        let old = fs::read(&file).map_err(|e| TrainError::io(&file, e))?;
+        if FileHash::of(&old) != *want {
+            return Err(TrainError::checkpoint(
+                &file,
+                format!("content differs from {CHECKPOINT_MANIFEST}: not rewriting the checkpoint"),
+            ));
+        }
+        let new = if listed == name { bytes.to_vec() } else { old };
+        contents.push((listed.clone(), new));
     }
+    if !manifest.files.contains_key(name) {
+        contents.push((name.to_string(), bytes.to_vec()));
+    }
+    let files: Vec<(&str, &[u8])> = contents
+        .iter()
+        .map(|(n, b)| (n.as_str(), b.as_slice()))
+        .collect();
+    write_checkpoint_files(dir, &files)
 }
 
 /// Checks the files beside `weights` against the folder's [`CHECKPOINT_MANIFEST`], if there is

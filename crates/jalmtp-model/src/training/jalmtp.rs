@@ -11,9 +11,9 @@ use jalmtp_data::{Dataset, Scenario};
 
 use super::config::RunConfig;
 use super::error::{Result, TrainError};
-use super::loader::ItemSource;
+use super::loader::{ItemError, ItemSource};
 use super::trainer::{LossParts, StepGrads, Task};
-use super::val::TopK;
+use super::val::ValPredictions;
 use crate::config::JalMtpConfig;
 use crate::predictor::{Inputs, JalMtp};
 
@@ -24,9 +24,7 @@ impl JalMtpRunConfig {
     /// Checks each part and that the model's sizes match the features it will be fed
     /// (`T_p`, `T_f`, `M`, `N`, `H`, relation radius), naming the fields that disagree.
     pub fn validate(&self) -> Result<()> {
-        self.model
-            .validate()
-            .map_err(|e| TrainError::Config(e.to_string()))?;
+        self.model.validate()?;
         self.training.validate().map_err(TrainError::Config)?;
         let f = &self.features;
         let m = &self.model;
@@ -148,17 +146,24 @@ impl ItemSource for ScenarioFeatureSource {
     fn len(&self) -> usize {
         self.dataset.len()
     }
-    fn get(&self, index: usize) -> std::result::Result<ScenarioFeatures, String> {
+    fn get(&self, index: usize) -> std::result::Result<ScenarioFeatures, ItemError> {
         let id = self
             .dataset
             .entries
             .get(index)
             .map_or("?", |e| e.id.as_str());
-        let scenario = self
-            .dataset
-            .load(index)
-            .map_err(|e| format!("scenario {id}: {e}"))?;
-        featurize(&scenario, &self.features).map_err(|e| format!("scenario {id}: {e}"))
+        let scenario_error = |source| ItemError::Scenario {
+            id: id.to_string(),
+            source,
+        };
+        let scenario = self.dataset.load(index).map_err(scenario_error)?;
+        featurize(&scenario, &self.features).map_err(scenario_error)
+    }
+    fn id(&self, index: usize) -> String {
+        self.dataset
+            .entries
+            .get(index)
+            .map_or_else(|| format!("#{index}"), |e| e.id.clone())
     }
 }
 
@@ -183,12 +188,20 @@ impl ItemSource for InMemorySource {
     fn len(&self) -> usize {
         self.scenarios.len()
     }
-    fn get(&self, index: usize) -> std::result::Result<ScenarioFeatures, String> {
-        let s = self
-            .scenarios
+    fn get(&self, index: usize) -> std::result::Result<ScenarioFeatures, ItemError> {
+        let s = self.scenarios.get(index).ok_or(ItemError::OutOfRange {
+            index,
+            len: self.scenarios.len(),
+        })?;
+        featurize(s, &self.features).map_err(|source| ItemError::Scenario {
+            id: s.id.clone(),
+            source,
+        })
+    }
+    fn id(&self, index: usize) -> String {
+        self.scenarios
             .get(index)
-            .ok_or_else(|| format!("index {index} out of range"))?;
-        featurize(s, &self.features).map_err(|e| format!("scenario {}: {e}", s.id))
+            .map_or_else(|| format!("#{index}"), |s| s.id.clone())
     }
 }
 
@@ -233,16 +246,14 @@ impl Task for JalMtpTask {
     type Batch = FeatureBatch;
 
     fn init_model(&self, device: &Device) -> Result<JalMtp> {
-        JalMtp::new(&self.config, device).map_err(|e| TrainError::Config(e.to_string()))
+        Ok(JalMtp::new(&self.config, device)?)
     }
 
     fn loss(&self, model: &JalMtp, batch: &FeatureBatch) -> Result<LossParts> {
         let device = model_device(model)?;
-        let x = Inputs::from_batch(batch, &self.config, &device)
-            .map_err(|e| TrainError::Data(e.to_string()))?;
+        let x = Inputs::from_batch(batch, &self.config, &device)?;
         let out = model.forward_train(&x);
-        let l = crate::loss::loss(&out, &x, &self.config)
-            .map_err(|e| TrainError::Data(e.to_string()))?;
+        let l = crate::loss::loss(&out, &x, &self.config)?;
         Ok(LossParts {
             total: l.total,
             reg: values(l.reg),
@@ -254,10 +265,8 @@ impl Task for JalMtpTask {
 
     fn gradients(&self, model: &JalMtp, batch: &FeatureBatch, parts: usize) -> Result<StepGrads> {
         let device = model_device(model)?;
-        let x = Inputs::from_batch(batch, &self.config, &device)
-            .map_err(|e| TrainError::Data(e.to_string()))?;
-        let (l, grads) = crate::train::gradients_in_parts(model, &x, parts)
-            .map_err(|e| TrainError::Data(e.to_string()))?;
+        let x = Inputs::from_batch(batch, &self.config, &device)?;
+        let (l, grads) = crate::train::gradients_in_parts(model, &x, parts)?;
         Ok(StepGrads {
             grads,
             loss: l.total as f64,
@@ -268,19 +277,16 @@ impl Task for JalMtpTask {
         })
     }
 
-    fn predict(&self, model: &JalMtp, batch: &FeatureBatch) -> Result<TopK> {
+    fn predict(&self, model: &JalMtp, batch: &FeatureBatch) -> Result<ValPredictions> {
         let device = model_device(model)?;
-        let x = Inputs::from_batch(batch, &self.config, &device)
-            .map_err(|e| TrainError::Data(e.to_string()))?;
+        let x = Inputs::from_batch(batch, &self.config, &device)?;
         let out = model.forward(&x);
-        let top = model
-            .top_k(&out, self.k)
-            .map_err(|e| TrainError::Config(e.to_string()))?;
+        let top = model.top_k(&out, self.k)?;
         let read = |t: burn::tensor::TensorData, what: &str| {
             t.try_to_vec::<f32>()
                 .map_err(|e| TrainError::Data(format!("reading {what}: {e:?}")))
         };
-        Ok(TopK {
+        Ok(ValPredictions {
             batch_size: batch.batch_size,
             k: self.k,
             horizon: self.config.fut_len,

@@ -11,6 +11,43 @@ use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
+/// Why an item could not be loaded; the loader skips it and reports the whole chain.
+#[derive(Debug, thiserror::Error)]
+pub enum ItemError {
+    /// A scenario could not be read or featurised.
+    #[error("scenario {id}")]
+    Scenario {
+        /// The scenario id.
+        id: String,
+        /// The reader's or the features' error (names the file and the field).
+        #[source]
+        source: jalmtp_data::DataError,
+    },
+    /// The index is past the end of the source.
+    #[error("index {index} out of range ({len} items)")]
+    OutOfRange {
+        /// The index asked for.
+        index: usize,
+        /// Items in the source.
+        len: usize,
+    },
+    /// Any other reason (sources outside jalmtp's datasets).
+    #[error("{0}")]
+    Other(String),
+}
+
+/// `err` and its causes on one line, `a: b: c`, for the skip reasons the loader reports.
+pub(crate) fn error_chain(err: &dyn std::error::Error) -> String {
+    let mut out = err.to_string();
+    let mut cause = err.source();
+    while let Some(c) = cause {
+        out.push_str(": ");
+        out.push_str(&c.to_string());
+        cause = c.source();
+    }
+    out
+}
+
 /// Random access to training items (scenarios, feature records, ...).
 pub trait ItemSource: Send + Sync + 'static {
     /// One loaded item.
@@ -21,8 +58,12 @@ pub trait ItemSource: Send + Sync + 'static {
     fn is_empty(&self) -> bool {
         self.len() == 0
     }
-    /// Loads item `index` (`index < len()`); an error message names the item and the cause.
-    fn get(&self, index: usize) -> Result<Self::Item, String>;
+    /// Loads item `index` (`index < len()`); the error names the item and keeps the cause.
+    fn get(&self, index: usize) -> Result<Self::Item, ItemError>;
+    /// A name for item `index` in messages (a scenario id); the index by default.
+    fn id(&self, index: usize) -> String {
+        format!("#{index}")
+    }
 }
 
 /// The permutation of `0..n` used in epoch `epoch` (0-based): a pure function of
@@ -45,6 +86,9 @@ pub struct LoadedBatch<B> {
     pub batch: Option<B>,
     /// Number of items in `batch`.
     pub size: usize,
+    /// The ids ([`ItemSource::id`]) of the items in `batch`, in batch order, so an error
+    /// about the batch (a non-finite loss) can name them.
+    pub ids: Vec<String>,
     /// Items skipped: (index, reason).
     pub skipped: Vec<(usize, String)>,
     /// Set when loading the batch panicked (a bug in a reader or the features, not bad
@@ -158,6 +202,7 @@ impl<S: ItemSource, B: Send + 'static> BatchLoader<S, B> {
                     position,
                     batch: None,
                     size: 0,
+                    ids: Vec::new(),
                     skipped: Vec::new(),
                     failure: Some(format!("loading batch {position} panicked: {msg}")),
                 }
@@ -213,14 +258,18 @@ fn load_batch<S: ItemSource, B>(
     position: usize,
     idx: &[usize],
 ) -> LoadedBatch<B> {
-    let loaded: Vec<(usize, Result<S::Item, String>)> =
+    let loaded: Vec<(usize, Result<S::Item, ItemError>)> =
         idx.par_iter().map(|&i| (i, source.get(i))).collect();
     let mut items = Vec::with_capacity(idx.len());
+    let mut ids = Vec::with_capacity(idx.len());
     let mut skipped = Vec::new();
     for (i, r) in loaded {
         match r {
-            Ok(item) => items.push(item),
-            Err(e) => skipped.push((i, e)),
+            Ok(item) => {
+                items.push(item);
+                ids.push(source.id(i));
+            }
+            Err(e) => skipped.push((i, error_chain(&e))),
         }
     }
     let size = items.len();
@@ -229,6 +278,7 @@ fn load_batch<S: ItemSource, B>(
             position,
             batch: None,
             size: 0,
+            ids,
             skipped,
             failure: None,
         };
@@ -238,6 +288,7 @@ fn load_batch<S: ItemSource, B>(
             position,
             batch: Some(b),
             size,
+            ids,
             skipped,
             failure: None,
         },
@@ -251,6 +302,7 @@ fn load_batch<S: ItemSource, B>(
                 position,
                 batch: None,
                 size: 0,
+                ids: Vec::new(),
                 skipped,
                 failure: None,
             }
@@ -268,9 +320,9 @@ mod tests {
         fn len(&self) -> usize {
             self.0
         }
-        fn get(&self, i: usize) -> Result<usize, String> {
+        fn get(&self, i: usize) -> Result<usize, ItemError> {
             if i == 3 {
-                Err("item 3 is bad".into())
+                Err(ItemError::Other("item 3 is bad".into()))
             } else {
                 Ok(i)
             }
@@ -333,7 +385,7 @@ mod tests {
         fn len(&self) -> usize {
             8
         }
-        fn get(&self, i: usize) -> Result<usize, String> {
+        fn get(&self, i: usize) -> Result<usize, ItemError> {
             if i >= 4 {
                 panic!("reader bug")
             }

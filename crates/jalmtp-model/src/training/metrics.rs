@@ -112,7 +112,15 @@ impl MetricsLog {
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
             Err(e) => return Err(TrainError::io(&self.jsonl, e)),
         };
-        text.lines()
+        // A process killed inside `append` can leave a last line without its newline: that
+        // record was never complete (its checkpoint was not written either), so it is dropped.
+        let complete = match text.rfind('\n') {
+            Some(end) if !text.ends_with('\n') => &text[..=end],
+            Some(_) => &text[..],
+            None => "",
+        };
+        complete
+            .lines()
             .enumerate()
             .filter(|(_, l)| !l.trim().is_empty())
             .map(|(i, l)| {

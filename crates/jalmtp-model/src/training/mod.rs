@@ -8,6 +8,7 @@
 mod checkpoint;
 mod clip;
 mod config;
+mod entry;
 mod error;
 mod loader;
 mod metrics;
@@ -24,19 +25,20 @@ mod tests_jalmtp;
 
 pub use checkpoint::{
     CHECKPOINT_CONFIG, CHECKPOINT_MANIFEST, CHECKPOINT_MODEL, CHECKPOINT_OPTIMIZER,
-    CHECKPOINT_STATE, Checkpoint, FileHash, Manifest, TrainState, check_finite_weights,
-    load_checkpoint_state, load_model_weights, model_to_safetensors, save_checkpoint,
-    stable_param_ids, verify_manifest, write_atomic,
+    CHECKPOINT_PAUSE_ENV, CHECKPOINT_STATE, Checkpoint, FileHash, Manifest, TrainState,
+    check_finite_weights, load_checkpoint_state, load_model_weights, model_to_safetensors,
+    save_checkpoint, stable_param_ids, verify_manifest, write_atomic,
 };
 pub use clip::clip_global_norm;
 pub use config::{RunConfig, TrainConfig};
+pub use entry::{FittedTemperature, TrainOptions, TrainReport, init_from, train_jalmtp};
 pub use error::{Result, TrainError};
-pub use loader::{BatchLoader, ItemSource, LoadedBatch, epoch_permutation};
+pub use loader::{BatchLoader, ItemError, ItemSource, LoadedBatch, epoch_permutation};
 pub use metrics::{EpochRecord, METRICS_CSV_HEADER, MetricsLog};
 pub use run::RunDir;
 pub use schedule::LrSchedule;
-pub use trainer::{LossParts, StepGrads, StepInfo, Task, TrainObserver, TrainOutcome, Trainer};
-pub use val::{TopK, ValAccumulator, ValMetrics};
+pub use trainer::{LossParts, StepGrads, StepInfo, Task, TrainLoop, TrainObserver, TrainOutcome};
+pub use val::{ValAccumulator, ValMetrics, ValPredictions};
 
 mod jalmtp;
 mod predictor;

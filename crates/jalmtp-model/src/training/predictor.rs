@@ -204,14 +204,10 @@ impl ModelPredictor {
             .into_iter()
             .next()
             .unwrap_or_else(Device::flex);
-        let batch = features::stack(chunk, &config.features)
-            .map_err(|e| TrainError::Data(e.to_string()))?;
-        let x = Inputs::from_batch(&batch, &config.model, &device)
-            .map_err(|e| TrainError::Data(e.to_string()))?;
+        let batch = features::stack(chunk, &config.features)?;
+        let x = Inputs::from_batch(&batch, &config.model, &device)?;
         let o = model.forward(&x);
-        let top = model
-            .top_k(&o, k)
-            .map_err(|e| TrainError::Config(e.to_string()))?;
+        let top = model.top_k(&o, k)?;
         let read = |d: burn::tensor::TensorData, what: &str| {
             d.try_to_vec::<f32>()
                 .map_err(|e| TrainError::Data(format!("reading {what}: {e:?}")))

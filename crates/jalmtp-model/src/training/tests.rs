@@ -34,7 +34,7 @@ impl ItemSource for ToySource {
     fn len(&self) -> usize {
         self.0
     }
-    fn get(&self, i: usize) -> std::result::Result<Item, String> {
+    fn get(&self, i: usize) -> std::result::Result<Item, ItemError> {
         // Velocity from the index, deterministic.
         let vx = 0.5 + (i % 7) as f32 * 0.3;
         let vy = ((i % 5) as f32 - 2.0) * 0.2;
@@ -88,10 +88,10 @@ impl Task for Toy {
             wp: None,
         })
     }
-    fn predict(&self, m: &Mlp, b: &Batch) -> Result<TopK> {
+    fn predict(&self, m: &Mlp, b: &Batch) -> Result<ValPredictions> {
         let device = m.a.weight.val().device();
         let (p, _) = self.forward(m, b, &device);
-        Ok(TopK {
+        Ok(ValPredictions {
             batch_size: b.0,
             k: 1,
             horizon: TF,
@@ -117,8 +117,8 @@ fn cfg(epochs: usize) -> TrainConfig {
     }
 }
 
-fn trainer(cfg: TrainConfig, dir: &Path) -> Trainer<Toy> {
-    Trainer::new(
+fn trainer(cfg: TrainConfig, dir: &Path) -> TrainLoop<Toy> {
+    TrainLoop::new(
         Toy,
         cfg,
         RunDir::new(dir),
@@ -352,7 +352,7 @@ impl ItemSource for PanickingSource {
     fn len(&self) -> usize {
         16
     }
-    fn get(&self, i: usize) -> std::result::Result<Item, String> {
+    fn get(&self, i: usize) -> std::result::Result<Item, ItemError> {
         if i == 9 {
             panic!("not yet implemented: features")
         }
@@ -371,4 +371,74 @@ fn a_panicking_loader_is_an_error_not_a_short_epoch() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("panicked") && e.contains("features"), "{e}");
+}
+
+/// The toy items with a NaN in the history of item `bad`: a feature gone wrong.
+struct NanSource {
+    len: usize,
+    bad: usize,
+}
+
+impl ItemSource for NanSource {
+    type Item = Item;
+    fn len(&self) -> usize {
+        self.len
+    }
+    fn get(&self, i: usize) -> std::result::Result<Item, ItemError> {
+        let (mut h, f) = ToySource(self.len).get(i)?;
+        if i == self.bad {
+            h[0] = f32::NAN;
+        }
+        Ok((h, f))
+    }
+    fn id(&self, i: usize) -> String {
+        format!("toy-{i}")
+    }
+}
+
+/// A NaN loss stops the run with the step, the epoch and the batch's item ids, before any
+/// optimizer step or checkpoint: the last checkpoint is the one of the last good epoch.
+#[test]
+fn a_non_finite_loss_names_the_step_and_the_batch_and_keeps_the_checkpoint() {
+    let _rng = crate::rng_lock();
+    let dir = tempfile::tempdir().unwrap();
+    let va = BatchLoader::new(ToySource(4), 8, collate);
+    let clean = BatchLoader::new(ToySource(16), 8, collate);
+    trainer(cfg(1), dir.path())
+        .fit(&clean, &va, false, &mut ())
+        .unwrap();
+    let good = final_weights(dir.path());
+    let state_path = RunDir::new(dir.path()).last().state_path();
+    let good_state = fs::read(&state_path).unwrap();
+
+    let bad = BatchLoader::new(NanSource { len: 16, bad: 11 }, 8, collate);
+    let e = trainer(cfg(2), dir.path())
+        .fit(&bad, &va, true, &mut ())
+        .unwrap_err();
+    let TrainError::NonFiniteLoss {
+        step,
+        epoch,
+        value,
+        scenarios,
+    } = &e
+    else {
+        panic!("expected NonFiniteLoss, got {e}");
+    };
+    // Epoch 2's order is a seeded shuffle: the NaN item lands in its first or second batch.
+    assert!(*step == 2 || *step == 3, "{e}");
+    assert_eq!(*epoch, 2);
+    assert!(value.is_nan());
+    assert_eq!(scenarios.len(), 8);
+    assert!(scenarios.iter().any(|s| s == "toy-11"), "{e}");
+    let msg = e.to_string();
+    assert!(
+        msg.contains("toy-11") && msg.contains(&format!("step {step}")),
+        "{msg}"
+    );
+    assert_eq!(
+        final_weights(dir.path()),
+        good,
+        "the last good weights are kept"
+    );
+    assert_eq!(fs::read(&state_path).unwrap(), good_state);
 }

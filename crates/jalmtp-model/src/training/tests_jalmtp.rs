@@ -85,7 +85,7 @@ impl ItemSource for Synthetic {
     fn len(&self) -> usize {
         self.0
     }
-    fn get(&self, i: usize) -> std::result::Result<ScenarioFeatures, String> {
+    fn get(&self, i: usize) -> std::result::Result<ScenarioFeatures, ItemError> {
         Ok(item(i, &self.1))
     }
 }
@@ -126,7 +126,7 @@ fn train(dir: &Path, epochs: usize, resume: bool) -> TrainOutcome {
     let cfg = run_cfg(epochs);
     cfg.validate().unwrap();
     let json = serde_json::to_string_pretty(&cfg).unwrap();
-    let t = Trainer::new(
+    let t = TrainLoop::new(
         JalMtpTask::new(cfg.model.clone()),
         cfg.training.clone(),
         RunDir::new(dir),

@@ -17,7 +17,7 @@ use super::error::{Result, TrainError};
 use super::loader::{BatchLoader, ItemSource};
 use super::metrics::EpochRecord;
 use super::run::RunDir;
-use super::val::TopK;
+use super::val::ValPredictions;
 use super::val::{ValAccumulator, ValMetrics};
 
 /// The loss of one batch: the total to minimise and its parts for the log (eqs. 9-12 + L_wp
@@ -47,7 +47,7 @@ pub trait Task: Send + Sync + 'static {
     /// Loss of `model` on `batch` (forward on the autodiff device).
     fn loss(&self, model: &Self::Model, batch: &Self::Batch) -> Result<LossParts>;
     /// Top-K predictions with ground truth for validation (`model` is in inference mode).
-    fn predict(&self, model: &Self::Model, batch: &Self::Batch) -> Result<TopK>;
+    fn predict(&self, model: &Self::Model, batch: &Self::Batch) -> Result<ValPredictions>;
     /// Loss values and gradients of one step, the batch split into `parts` parts
     /// ([`TrainConfig::parts`]; a task may ignore it). The default is [`Task::loss`] and one
     /// backward pass; JAL-MTP runs the parts on threads (`train::gradients_in_parts`). When the
@@ -139,7 +139,7 @@ pub struct TrainOutcome {
 }
 
 /// Trains a [`Task`] into a [`RunDir`].
-pub struct Trainer<T: Task> {
+pub struct TrainLoop<T: Task> {
     task: Arc<T>,
     cfg: TrainConfig,
     run: RunDir,
@@ -148,7 +148,7 @@ pub struct Trainer<T: Task> {
     init: Option<std::path::PathBuf>,
 }
 
-impl<T: Task> Trainer<T> {
+impl<T: Task> TrainLoop<T> {
     /// A trainer writing to `run`; `config_json` is the run config saved as `config.json`
     /// (in the run folder and every checkpoint). `device` is the plain device (the loop adds
     /// autodiff).
@@ -159,7 +159,7 @@ impl<T: Task> Trainer<T> {
         config_json: String,
         device: Device,
     ) -> Self {
-        Trainer {
+        TrainLoop {
             task: Arc::new(task),
             cfg,
             run,
@@ -222,6 +222,76 @@ impl<T: Task> Trainer<T> {
         Ok(acc.finish())
     }
 
+    /// The model, optimizer and state to start from: the run's last checkpoint on `resume`
+    /// (the seed's initialisation when it was stopped before its first one), else a fresh
+    /// model (or the `with_init` weights) in a folder that holds no run yet.
+    fn start(&self, resume: bool) -> Result<(T::Model, ModuleOptimizer, TrainState)> {
+        let mut model = self.fresh_model()?;
+        let mut optim = self.optimizer();
+        let mut state = TrainState::new(self.cfg.seed);
+        if resume {
+            match self.run.last().resolve() {
+                Some(ck) => {
+                    state = load_checkpoint_state(&ck)?;
+                    model = load_model_weights(model, &ck.model_path())?;
+                    optim = ck.load_optimizer(optim)?;
+                    self.run.metrics().truncate_after(state.step)?;
+                }
+                // The run was stopped (killed) before its first checkpoint: its config is
+                // there, so resuming starts it again from the seed, as it began.
+                None if self.run.config_path().is_file() => {
+                    tracing::warn!(
+                        run = %self.run.root.display(),
+                        "no checkpoint yet: the run starts again from step 0"
+                    );
+                    self.run.metrics().truncate_after(0)?;
+                }
+                None => {
+                    return Err(TrainError::Missing {
+                        path: self.run.last().dir,
+                        hint: "nothing to resume: train without --resume first".into(),
+                    });
+                }
+            }
+        } else if RunDir::is_run(&self.run.root) {
+            return Err(TrainError::Config(format!(
+                "{} already holds a training run: pass --resume to continue it, or choose another --out",
+                self.run.root.display()
+            )));
+        } else if let Some(init) = &self.init {
+            model = load_model_weights(model, init)?;
+        }
+        Ok((model, optim, state))
+    }
+
+    /// One optimizer step on `batch` at learning rate `lr`: the loss values and the gradient
+    /// norm before clipping. A non-finite loss stops before the step (`ids` name the batch).
+    fn step(
+        &self,
+        model: T::Model,
+        optim: &mut ModuleOptimizer,
+        batch: &T::Batch,
+        lr: f64,
+        at: (u64, usize, &[String]),
+    ) -> Result<(T::Model, StepGrads, f64)> {
+        let mut parts = self.task.gradients(&model, batch, self.cfg.parts)?;
+        let (step, epoch, ids) = at;
+        if !parts.loss.is_finite() {
+            return Err(TrainError::NonFiniteLoss {
+                step,
+                epoch,
+                value: parts.loss,
+                scenarios: ids.to_vec(),
+            });
+        }
+        let mut grads = std::mem::replace(&mut parts.grads, GradientsParams::new());
+        let grad_norm = match self.cfg.grad_clip_norm {
+            Some(c) => clip_global_norm(&model, &mut grads, c),
+            None => f64::NAN,
+        };
+        Ok((optim.step(lr, model, grads), parts, grad_norm))
+    }
+
     /// Trains from scratch (`resume = false`; the run folder must not hold a run yet) or
     /// continues the run in the folder exactly where its `last/` checkpoint stopped
     /// (`resume = true`): same data order, optimizer moments, LR schedule and step counter.
@@ -242,30 +312,7 @@ impl<T: Task> Trainer<T> {
             )));
         }
         std::fs::create_dir_all(&self.run.root).map_err(|e| TrainError::io(&self.run.root, e))?;
-        let mut model = self.fresh_model()?;
-        let mut optim = self.optimizer();
-        let mut state = TrainState::new(self.cfg.seed);
-        if resume {
-            let ck = self
-                .run
-                .last()
-                .resolve()
-                .ok_or_else(|| TrainError::Missing {
-                    path: self.run.last().dir,
-                    hint: "nothing to resume: train without --resume first".into(),
-                })?;
-            state = load_checkpoint_state(&ck)?;
-            model = load_model_weights(model, &ck.model_path())?;
-            optim = ck.load_optimizer(optim)?;
-            self.run.metrics().truncate_after(state.step)?;
-        } else if RunDir::is_run(&self.run.root) {
-            return Err(TrainError::Config(format!(
-                "{} already holds a training run: pass --resume to continue it, or choose another --out",
-                self.run.root.display()
-            )));
-        } else if let Some(init) = &self.init {
-            model = load_model_weights(model, init)?;
-        }
+        let (mut model, mut optim, mut state) = self.start(resume)?;
         super::checkpoint::write_atomic(&self.run.config_path(), self.config_json.as_bytes())?;
 
         let bpe = train.batches_per_epoch();
@@ -287,10 +334,7 @@ impl<T: Task> Trainer<T> {
             }
             let epoch = state.epoch; // 0-based epoch in progress
             let epoch_start = Instant::now();
-            let mut sums = [0.0f64; 5];
-            let mut counts = [0usize; 5];
-            let mut scenarios = 0usize;
-            let mut skipped = 0usize;
+            let mut tally = EpochTally::default();
             for lb in train.epoch(
                 state.shuffle_seed,
                 epoch,
@@ -304,7 +348,7 @@ impl<T: Task> Trainer<T> {
                 if let Some(f) = lb.failure {
                     return Err(TrainError::Data(format!("training data: {f}")));
                 }
-                skipped += lb.skipped.len();
+                tally.skipped += lb.skipped.len();
                 for (idx, why) in &lb.skipped {
                     tracing::warn!(index = idx, reason = %why, "training item skipped");
                 }
@@ -314,41 +358,21 @@ impl<T: Task> Trainer<T> {
                         state.step as f64 / bpe as f64,
                         self.cfg.epochs,
                     );
-                    let parts = self.task.gradients(&model, &batch, self.cfg.parts)?;
-                    let loss = parts.loss;
-                    if !loss.is_finite() {
-                        return Err(TrainError::NonFiniteLoss {
-                            step: state.step,
-                            epoch: epoch + 1,
-                            value: loss,
-                        });
-                    }
-                    let mut grads = parts.grads;
-                    let grad_norm = match self.cfg.grad_clip_norm {
-                        Some(c) => clip_global_norm(&model, &mut grads, c),
-                        None => f64::NAN,
-                    };
-                    model = optim.step(lr, model, grads);
+                    let at = (state.step, epoch + 1, lb.ids.as_slice());
+                    let (next, parts, grad_norm) = self.step(model, &mut optim, &batch, lr, at)?;
+                    model = next;
                     state.step += 1;
-                    scenarios += lb.size;
-                    for (i, v) in [Some(loss), parts.reg, parts.lane, parts.traj, parts.wp]
-                        .into_iter()
-                        .enumerate()
-                    {
-                        if let Some(v) = v {
-                            sums[i] += v;
-                            counts[i] += 1;
-                        }
-                    }
+                    tally.scenarios += lb.size;
+                    tally.add(&parts);
                     observer.on_step(&StepInfo {
                         epoch: epoch + 1,
                         batch: lb.position + 1,
                         batches_per_epoch: bpe,
                         step: state.step,
-                        loss,
+                        loss: parts.loss,
                         lr,
                         grad_norm,
-                        scenarios_per_s: scenarios as f64
+                        scenarios_per_s: tally.scenarios as f64
                             / epoch_start.elapsed().as_secs_f64().max(1e-9),
                     });
                 }
@@ -362,7 +386,7 @@ impl<T: Task> Trainer<T> {
                     state.batch_in_epoch
                 )));
             }
-            if counts[0] == 0 && stopped_by_time {
+            if tally.counts[0] == 0 && stopped_by_time {
                 // The budget ran out before this epoch's first step: nothing new to log or save.
                 break;
             }
@@ -380,50 +404,8 @@ impl<T: Task> Trainer<T> {
                     None
                 };
             state.seconds = seconds_before + session.elapsed().as_secs_f64();
-            let mean = |i: usize| (counts[i] > 0).then(|| sums[i] / counts[i] as f64);
-            let rec = EpochRecord {
-                epoch: epoch + 1,
-                step: state.step,
-                train_loss: mean(0).unwrap_or(f64::NAN),
-                train_loss_reg: mean(1),
-                train_loss_lane: mean(2),
-                train_loss_traj: mean(3),
-                train_loss_wp: mean(4),
-                lr,
-                val_min_ade1: val_metrics.map(|m| m.min_ade1),
-                val_min_fde1: val_metrics.map(|m| m.min_fde1),
-                val_min_ade6: val_metrics.map(|m| m.min_ade6),
-                val_min_fde6: val_metrics.map(|m| m.min_fde6),
-                val_mr6: val_metrics.map(|m| m.mr6),
-                val_brier_min_fde6: val_metrics.map(|m| m.brier_min_fde6),
-                seconds: state.seconds,
-                scenarios_per_s: Some(scenarios as f64 / epoch_secs.max(1e-9)),
-                skipped,
-                partial,
-            };
-            // Log first, then checkpoint: a crash in between is repaired on resume, which
-            // drops log rows newer than the checkpoint.
-            self.run.metrics().append(&rec)?;
-            if let Some(m) = val_metrics
-                && state.best_val_min_fde6.is_none_or(|b| m.min_fde6 < b)
-            {
-                state.best_val_min_fde6 = Some(m.min_fde6);
-                state.best_epoch = Some(epoch + 1);
-                save_checkpoint(
-                    &self.run.best().dir,
-                    &model,
-                    &optim,
-                    &state,
-                    &self.config_json,
-                )?;
-            }
-            save_checkpoint(
-                &self.run.last().dir,
-                &model,
-                &optim,
-                &state,
-                &self.config_json,
-            )?;
+            let rec = tally.record(epoch + 1, &state, lr, val_metrics, epoch_secs, partial);
+            self.save(&model, &optim, &mut state, &rec, val_metrics)?;
             observer.on_epoch(&rec);
             records.push(rec);
             if stopped_by_time {
@@ -435,5 +417,85 @@ impl<T: Task> Trainer<T> {
             records,
             stopped_by_time,
         })
+    }
+
+    /// Logs `rec`, then writes the best checkpoint (when `val` improved on it) and the last.
+    /// Log first, then checkpoint: a crash in between is repaired on resume, which drops log
+    /// rows newer than the checkpoint.
+    fn save(
+        &self,
+        model: &T::Model,
+        optim: &ModuleOptimizer,
+        state: &mut TrainState,
+        rec: &EpochRecord,
+        val: Option<ValMetrics>,
+    ) -> Result<()> {
+        self.run.metrics().append(rec)?;
+        if let Some(m) = val
+            && state.best_val_min_fde6.is_none_or(|b| m.min_fde6 < b)
+        {
+            state.best_val_min_fde6 = Some(m.min_fde6);
+            state.best_epoch = Some(rec.epoch);
+            save_checkpoint(&self.run.best().dir, model, optim, state, &self.config_json)?;
+        }
+        save_checkpoint(&self.run.last().dir, model, optim, state, &self.config_json)
+    }
+}
+
+/// Sums of one epoch's loss values (total, reg, lane, traj, wp) for its log record.
+#[derive(Default)]
+struct EpochTally {
+    sums: [f64; 5],
+    counts: [usize; 5],
+    scenarios: usize,
+    skipped: usize,
+}
+
+impl EpochTally {
+    fn add(&mut self, p: &StepGrads) {
+        for (i, v) in [Some(p.loss), p.reg, p.lane, p.traj, p.wp]
+            .into_iter()
+            .enumerate()
+        {
+            if let Some(v) = v {
+                self.sums[i] += v;
+                self.counts[i] += 1;
+            }
+        }
+    }
+
+    fn mean(&self, i: usize) -> Option<f64> {
+        (self.counts[i] > 0).then(|| self.sums[i] / self.counts[i] as f64)
+    }
+
+    fn record(
+        &self,
+        epoch: usize,
+        state: &TrainState,
+        lr: f64,
+        val: Option<ValMetrics>,
+        epoch_secs: f64,
+        partial: bool,
+    ) -> EpochRecord {
+        EpochRecord {
+            epoch,
+            step: state.step,
+            train_loss: self.mean(0).unwrap_or(f64::NAN),
+            train_loss_reg: self.mean(1),
+            train_loss_lane: self.mean(2),
+            train_loss_traj: self.mean(3),
+            train_loss_wp: self.mean(4),
+            lr,
+            val_min_ade1: val.map(|m| m.min_ade1),
+            val_min_fde1: val.map(|m| m.min_fde1),
+            val_min_ade6: val.map(|m| m.min_ade6),
+            val_min_fde6: val.map(|m| m.min_fde6),
+            val_mr6: val.map(|m| m.mr6),
+            val_brier_min_fde6: val.map(|m| m.brier_min_fde6),
+            seconds: state.seconds,
+            scenarios_per_s: Some(self.scenarios as f64 / epoch_secs.max(1e-9)),
+            skipped: self.skipped,
+            partial,
+        }
     }
 }

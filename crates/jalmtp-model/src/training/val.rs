@@ -1,6 +1,7 @@
 //! Validation metrics during training, computed on top-K predictions in the agent frame
 //! (distances are invariant under the rigid map <-> agent transform, so they equal the
-//! map-frame metrics). Definitions follow argoverse-api `eval_forecasting.py`:
+//! map-frame metrics) by `jalmtp_eval::metrics`, so training and `jalmtp eval` share one
+//! definition (argoverse-api `eval_forecasting.py`):
 //!
 //! - minFDE_K: the smallest endpoint error over the first K modes (modes sorted by probability);
 //!   minADE_K: the average displacement of THAT mode (not the smallest ADE);
@@ -11,9 +12,12 @@
 //! Scenarios whose ground truth is not valid at the last step are not scored (counted in
 //! `unscored`).
 
-/// Top-K predictions of a batch with their ground truth, agent frame.
+use jalmtp_eval::metrics::{DEFAULT_MISS_THRESHOLD, MetricSpec, scenario_metrics_where};
+
+/// Top-K predictions of a batch with their ground truth, agent frame: what a training task
+/// hands the validation (the network's own top K, as tensors, is `predictor::TopK`).
 #[derive(Debug, Clone, PartialEq)]
-pub struct TopK {
+pub struct ValPredictions {
     /// Scenarios `B`.
     pub batch_size: usize,
     /// Modes `K`.
@@ -64,61 +68,60 @@ impl ValAccumulator {
     /// An empty accumulator with the Argoverse miss threshold of 2.0 m.
     pub fn new() -> Self {
         ValAccumulator {
-            miss_threshold: 2.0,
+            miss_threshold: DEFAULT_MISS_THRESHOLD,
             ..Default::default()
         }
     }
 
-    /// Adds the scenarios of one batch.
-    pub fn update(&mut self, p: &TopK) {
+    /// Adds the scenarios of one batch, scored by `jalmtp_eval::metrics` (the evaluator's
+    /// definitions) at K = 1 and K = 6 over the whole horizon.
+    pub fn update(&mut self, p: &ValPredictions) {
         let (k, t) = (p.k, p.horizon);
+        let xy = |v: &[f32]| -> Vec<[f64; 2]> {
+            v.chunks_exact(2)
+                .map(|c| [f64::from(c[0]), f64::from(c[1])])
+                .collect()
+        };
         for b in 0..p.batch_size {
-            let mask = &p.future_mask[b * t..(b + 1) * t];
-            if t == 0 || mask[t - 1] <= 0.0 {
+            let valid: Vec<bool> = p.future_mask[b * t..(b + 1) * t]
+                .iter()
+                .map(|m| *m > 0.0)
+                .collect();
+            if t == 0 || !valid[t - 1] {
                 self.unscored += 1;
                 continue;
             }
-            let gt = &p.future[b * t * 2..(b + 1) * t * 2];
-            let probs = &p.probabilities[b * k..(b + 1) * k];
-            // Modes sorted by probability, descending (stable for ties).
-            let mut order: Vec<usize> = (0..k).collect();
-            order.sort_by(|&i, &j| probs[j].total_cmp(&probs[i]));
-            let errs = |m: usize| -> (f64, f64) {
-                let tr = &p.trajectories[(b * k + m) * t * 2..(b * k + m + 1) * t * 2];
-                let (mut sum, mut n) = (0.0, 0usize);
-                for s in 0..t {
-                    if mask[s] > 0.0 {
-                        let dx = f64::from(tr[2 * s] - gt[2 * s]);
-                        let dy = f64::from(tr[2 * s + 1] - gt[2 * s + 1]);
-                        sum += dx.hypot(dy);
-                        n += 1;
-                    }
-                }
-                let dx = f64::from(tr[2 * (t - 1)] - gt[2 * (t - 1)]);
-                let dy = f64::from(tr[2 * (t - 1) + 1] - gt[2 * (t - 1) + 1]);
-                (sum / n as f64, dx.hypot(dy))
+            let gt = xy(&p.future[b * t * 2..(b + 1) * t * 2]);
+            let trajectories: Vec<Vec<[f64; 2]>> = (0..k)
+                .map(|m| xy(&p.trajectories[(b * k + m) * t * 2..(b * k + m + 1) * t * 2]))
+                .collect();
+            let probs: Vec<f64> = p.probabilities[b * k..(b + 1) * k]
+                .iter()
+                .map(|&x| f64::from(x))
+                .collect();
+            let score = |kk: usize| {
+                let spec = MetricSpec {
+                    k: kk,
+                    horizon: t,
+                    miss_threshold: self.miss_threshold,
+                };
+                scenario_metrics_where(&trajectories, &probs, &gt, Some(&valid), &spec)
             };
-            let (ade1, fde1) = errs(order[0]);
-            let top6 = &order[..k.min(6)];
-            let norm: f64 = top6.iter().map(|&m| f64::from(probs[m])).sum();
-            let mut best = (f64::INFINITY, f64::INFINITY, 0.0);
-            for &m in top6 {
-                let (ade, fde) = errs(m);
-                if fde < best.1 {
-                    let p = if norm > 0.0 {
-                        f64::from(probs[m]) / norm
-                    } else {
-                        0.0
-                    };
-                    best = (ade, fde, p);
+            let (one, six) = match (score(1), score(6)) {
+                (Ok(one), Ok(six)) => (one, six),
+                (Err(e), _) | (_, Err(e)) => {
+                    // Probabilities that do not renormalise (all 0 or NaN): not scorable.
+                    tracing::warn!(error = %e, "validation scenario not scored");
+                    self.unscored += 1;
+                    continue;
                 }
-            }
-            self.sums[0] += ade1;
-            self.sums[1] += fde1;
-            self.sums[2] += best.0;
-            self.sums[3] += best.1;
-            self.sums[4] += f64::from(u8::from(best.1 > self.miss_threshold));
-            self.sums[5] += best.1 + (1.0 - best.2).powi(2);
+            };
+            self.sums[0] += one.min_ade;
+            self.sums[1] += one.min_fde;
+            self.sums[2] += six.min_ade;
+            self.sums[3] += six.min_fde;
+            self.sums[4] += six.miss;
+            self.sums[5] += six.brier_min_fde;
             self.scored += 1;
         }
     }
@@ -150,7 +153,7 @@ mod tests {
     /// mode 0 (p 0.7): (1,1),(2,1): ADE 1, FDE 1. mode 1 (p 0.3): (1,0),(2,3): ADE 1.5, FDE 3.
     #[test]
     fn hand_computed_case() {
-        let p = TopK {
+        let p = ValPredictions {
             batch_size: 1,
             k: 2,
             horizon: 2,
@@ -182,7 +185,7 @@ mod tests {
 
     #[test]
     fn invalid_final_step_is_unscored() {
-        let p = TopK {
+        let p = ValPredictions {
             batch_size: 1,
             k: 1,
             horizon: 2,

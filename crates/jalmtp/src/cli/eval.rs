@@ -32,7 +32,7 @@ pub struct Args {
     #[arg(long)]
     pub horizon: Option<usize>,
     /// Per-horizon rows every this many steps (10 = every second; 0: none).
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = jalmtp_data::time::STEPS_PER_SECOND)]
     pub horizon_step: usize,
     /// Print JSON instead of a table.
     #[arg(long)]

@@ -15,7 +15,8 @@ use std::sync::Arc;
 
 use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
-use jalmtp_data::map::{LaneGraph, ProposalConfig, proposals::propose};
+use jalmtp_data::features::{FeatureConfig, propose_for_focal};
+use jalmtp_data::map::LaneGraph;
 use jalmtp_data::{Dataset, Scenario};
 use jalmtp_eval::io::read_predictions as read_prediction_file;
 use jalmtp_eval::{CalibrationReport, EvalConfig, MetricsReport, evaluate};
@@ -416,7 +417,7 @@ fn run_scenes(args: &Args) -> anyhow::Result<()> {
         let proposals = if args.no_proposals {
             Vec::new()
         } else {
-            target_proposals(&scenario)
+            target_proposals(&scenario, &FeatureConfig::default())
         };
         let mut plot = ScenePlot::new(&scenario)
             .config(config.clone())
@@ -439,24 +440,22 @@ fn run_scenes(args: &Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The target's lane proposals (resampled nodes), as the model sees them.
-pub(crate) fn target_proposals(scenario: &Scenario) -> Vec<Vec<[f64; 2]>> {
-    let history: Vec<[f64; 2]> = scenario
-        .focal()
-        .states
-        .iter()
-        .filter(|s| s.timestep < scenario.num_observed)
-        .map(|s| s.position)
-        .collect();
-    if history.is_empty() {
-        return Vec::new();
-    }
+/// The target's lane proposals (resampled nodes, map frame) exactly as the model computes
+/// them with `features` (`features::propose_for_focal`: same history window and heading); none
+/// when the scenario cannot be featurised (e.g. the focal agent unseen at the last observed
+/// step), as the model would refuse it too.
+pub(crate) fn target_proposals(
+    scenario: &Scenario,
+    features: &FeatureConfig,
+) -> Vec<Vec<[f64; 2]>> {
     let graph = LaneGraph::new(Arc::clone(&scenario.map));
-    propose(&graph, &history, &ProposalConfig::default())
-        .lanes
-        .into_iter()
-        .map(|l| l.nodes)
-        .collect()
+    match propose_for_focal(scenario, &graph, features) {
+        Ok(p) => p.lanes.into_iter().map(|l| l.nodes).collect(),
+        Err(e) => {
+            tracing::warn!(scenario = %scenario.id, error = %e, "no lane proposals to draw");
+            Vec::new()
+        }
+    }
 }
 
 #[cfg(test)]

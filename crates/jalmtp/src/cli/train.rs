@@ -7,10 +7,9 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use jalmtp_data::Dataset;
-use jalmtp_model::burn::tensor::Device;
 use jalmtp_model::training::{
-    BatchLoader, EpochRecord, JalMtpRunConfig, JalMtpTask, RunDir, ScenarioFeatureSource, StepInfo,
-    TrainObserver, Trainer, collate_features,
+    EpochRecord, JalMtpRunConfig, RunDir, StepInfo, TrainObserver, TrainOptions, init_from,
+    train_jalmtp,
 };
 
 /// Arguments of `jalmtp train`.
@@ -151,18 +150,14 @@ fn effective_config(args: &Args) -> anyhow::Result<JalMtpRunConfig> {
     Ok(cfg)
 }
 
-/// The run config and the weights file of the checkpoint `--init` names, the score
-/// temperature back at 1 (a new run fits its own).
+/// The run config and the weights file of the checkpoint `--init` names.
 fn load_init(init: &Path) -> anyhow::Result<(JalMtpRunConfig, PathBuf)> {
-    let p = jalmtp_model::training::ModelPredictor::load(init).with_context(|| {
+    init_from(init).with_context(|| {
         format!(
             "--init {}: loading the weights to start from",
             init.display()
         )
-    })?;
-    let mut cfg = p.config().clone();
-    cfg.model.score_temperature = 1.0;
-    Ok((cfg, p.weights().to_path_buf()))
+    })
 }
 
 /// The training set: one folder, or the union of several (ids must not repeat).
@@ -172,32 +167,6 @@ fn open_training_data(paths: &[PathBuf], strict: bool) -> anyhow::Result<Dataset
         sets.push(open_dataset(p, "data", strict)?);
     }
     Dataset::concat(sets).context("--data: combining the training folders")
-}
-
-/// Errors unless the first scenario of `ds` has the observed and future steps the config
-/// needs: features of a shorter scenario fail, and a run whose every batch fails would
-/// report a NaN loss instead of the reason.
-fn check_fits(ds: &Dataset, what: &str, cfg: &JalMtpRunConfig) -> anyhow::Result<()> {
-    let path = &ds.entries[0].scenario_path;
-    let s = ds
-        .load(0)
-        .with_context(|| format!("--{what} {}", path.display()))?;
-    let (obs, fut) = (cfg.model.obs_len, cfg.model.fut_len);
-    if s.num_observed < obs {
-        bail!(
-            "--{what} {}: {} observed steps, but the run config's model.obs_len is {obs}",
-            path.display(),
-            s.num_observed
-        );
-    }
-    if s.num_future() < fut {
-        bail!(
-            "--{what} {}: {} future steps, but the run config's model.fut_len is {fut}",
-            path.display(),
-            s.num_future()
-        );
-    }
-    Ok(())
 }
 
 fn open_dataset(path: &Path, what: &str, strict: bool) -> anyhow::Result<Dataset> {
@@ -279,45 +248,6 @@ impl TrainObserver for Progress {
     }
 }
 
-/// Fits the score temperature of the run's best checkpoint on the validation set and stores it
-/// in that checkpoint's config (`best/config.json`), printing the fitted value.
-fn calibrate_best(run: &Path, val: &Path, cfg: &JalMtpRunConfig) -> anyhow::Result<()> {
-    use jalmtp_model::training::{ModelPredictor, featurize, store_temperature};
-    use rayon::prelude::*;
-    let Some(best) = RunDir::new(run).best().resolve() else {
-        return Ok(());
-    };
-    if !cfg.model.selectors {
-        return Ok(());
-    }
-    let ds = open_dataset(val, "val", false)?;
-    let n = cfg
-        .training
-        .max_val_scenarios
-        .unwrap_or(ds.len())
-        .min(ds.len());
-    let feats: Vec<_> = (0..n)
-        .into_par_iter()
-        .filter_map(|i| {
-            let s = ds.load(i).ok()?;
-            featurize(&s, &cfg.features).ok()
-        })
-        .collect();
-    let predictor = ModelPredictor::load(&best.dir)
-        .with_context(|| format!("{}: loading the best checkpoint", best.dir.display()))?;
-    let t = predictor
-        .fit_temperature(&feats)
-        .with_context(|| format!("{}: fitting the score temperature", val.display()))?;
-    store_temperature(&best.dir, t)
-        .with_context(|| format!("{}: storing the score temperature", best.dir.display()))?;
-    eprintln!(
-        "score temperature {t:.3} fitted on {} validation scenarios, stored in {}",
-        feats.len(),
-        best.dir.join("config.json").display()
-    );
-    Ok(())
-}
-
 /// Runs `jalmtp train`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(t) = args.threads {
@@ -332,48 +262,26 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let cfg = effective_config(&args)?;
     let train_ds = open_training_data(&args.data, args.strict)?;
     let val_ds = open_dataset(&args.val, "val", args.strict)?;
-    check_fits(&train_ds, "data", &cfg)?;
-    check_fits(&val_ds, "val", &cfg)?;
-    let t = &cfg.training;
-    let train = BatchLoader::new(
-        ScenarioFeatureSource::new(train_ds, cfg.features.clone()),
-        t.batch_size,
-        collate_features(cfg.features.clone()),
-    )
-    .drop_last(t.drop_last)
-    .limit(t.max_train_scenarios);
-    let val = BatchLoader::new(
-        ScenarioFeatureSource::new(val_ds, cfg.features.clone()),
-        t.batch_size,
-        collate_features(cfg.features.clone()),
-    )
-    .limit(t.max_val_scenarios);
-    tracing::info!(
-        train = train.len(),
-        val = val.len(),
-        batches_per_epoch = train.batches_per_epoch(),
-        out = %args.out.display(),
-        "training JAL-MTP"
-    );
-    let json = serde_json::to_string_pretty(&cfg).context("serialising the run config")?;
-    let mut trainer = Trainer::new(
-        JalMtpTask::new(cfg.model.clone()),
-        cfg.training.clone(),
-        RunDir::new(&args.out),
-        json,
-        Device::flex(),
-    );
-    if let Some(init) = &args.init {
-        trainer = trainer.with_init(load_init(init)?.1);
-    }
-    let mut progress = Progress {
-        bar: None,
-        epoch: 0,
+    let options = TrainOptions {
+        resume: args.resume,
+        init_weights: match &args.init {
+            Some(init) => Some(load_init(init)?.1),
+            None => None,
+        },
+        fit_temperature: true,
     };
-    let out = trainer
-        .fit(&train, &val, args.resume, &mut progress)
+    let mut progress = Progress::default();
+    let report = train_jalmtp(&cfg, train_ds, val_ds, &args.out, &options, &mut progress)
         .with_context(|| format!("training into {}", args.out.display()))?;
-    calibrate_best(&args.out, &args.val, &cfg)?;
+    if let Some(t) = &report.temperature {
+        eprintln!(
+            "score temperature {:.3} fitted on {} validation scenarios, stored in {}",
+            t.value,
+            t.scenarios,
+            t.config_path.display()
+        );
+    }
+    let out = &report.outcome;
     let s = &out.state;
     eprintln!(
         "{} after epoch {} (step {}, {:.0} s); best val minFDE6 {} at epoch {}; run in {}",

@@ -3,6 +3,7 @@
 
 mod common;
 
+mod crash;
 mod demo;
 mod eval;
 mod fuzz;

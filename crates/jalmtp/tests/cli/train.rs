@@ -15,7 +15,7 @@ const TINY: &str = r#"{
   "training": {"batch_size": 4, "seed": 5, "prefetch": true}
 }"#;
 
-fn tiny_config(dir: &Path) -> PathBuf {
+pub(crate) fn tiny_config(dir: &Path) -> PathBuf {
     // The proposal config's other fields keep their defaults (written out by serde).
     let mut prop = serde_json::to_value(jalmtp_data::map::ProposalConfig::default()).unwrap();
     prop["max_proposals"] = 2.into();
@@ -26,40 +26,33 @@ fn tiny_config(dir: &Path) -> PathBuf {
     path
 }
 
+/// `jalmtp train --data DATA --val DATA --out RUN` plus `extra` flags; the failure's stderr.
+fn train_fails(data: &Path, run: &Path, extra: &[&str]) -> String {
+    let mut a = vec![
+        "train",
+        "--data",
+        s(data),
+        "--val",
+        s(data),
+        "--out",
+        s(run),
+    ];
+    a.extend_from_slice(extra);
+    err(&jalmtp(&a))
+}
+
 #[test]
 fn resume_without_a_run_is_a_clear_error() {
     let d = tempfile::tempdir().unwrap();
-    let o = jalmtp(&[
-        "train",
-        "--data",
-        s(d.path()),
-        "--val",
-        s(d.path()),
-        "--out",
-        s(&d.path().join("run")),
-        "--resume",
-    ]);
-    assert!(!o.status.success());
-    assert!(stderr(&o).contains("nothing to resume"), "{}", stderr(&o));
+    let e = train_fails(d.path(), &d.path().join("run"), &["--resume"]);
+    assert!(e.contains("nothing to resume"), "{e}");
 }
 
 #[test]
 fn missing_data_folder_is_named() {
     let d = tempfile::tempdir().unwrap();
     let missing = d.path().join("no-such-data");
-    let o = jalmtp(&[
-        "train",
-        "--data",
-        s(&missing),
-        "--val",
-        s(&missing),
-        "--out",
-        s(&d.path().join("run")),
-        "--epochs",
-        "1",
-    ]);
-    assert!(!o.status.success());
-    let e = stderr(&o);
+    let e = train_fails(&missing, &d.path().join("run"), &["--epochs", "1"]);
     assert!(e.contains("--data") && e.contains("no-such-data"), "{e}");
 }
 
@@ -67,55 +60,19 @@ fn missing_data_folder_is_named() {
 fn malformed_and_inconsistent_configs_are_named() {
     let d = tempfile::tempdir().unwrap();
     let bad = d.path().join("bad.json");
-    fs::write(&bad, "{\"training\": {\"batch_size\": }").unwrap();
     let run = d.path().join("run");
-    let o = jalmtp(&[
-        "train",
-        "--data",
-        s(d.path()),
-        "--val",
-        s(d.path()),
-        "--out",
-        s(&run),
-        "--config",
-        s(&bad),
-    ]);
-    assert!(!o.status.success());
-    assert!(stderr(&o).contains("bad.json"), "{}", stderr(&o));
-
-    fs::write(&bad, r#"{"model": {"obs_len": 10}}"#).unwrap();
-    let o = jalmtp(&[
-        "train",
-        "--data",
-        s(d.path()),
-        "--val",
-        s(d.path()),
-        "--out",
-        s(&run),
-        "--config",
-        s(&bad),
-    ]);
-    assert!(!o.status.success());
-    assert!(
-        stderr(&o).contains("obs_len: model 10 vs features 20"),
-        "{}",
-        stderr(&o)
-    );
-
-    fs::write(&bad, r#"{"training": {"batch_sise": 3}}"#).unwrap();
-    let o = jalmtp(&[
-        "train",
-        "--data",
-        s(d.path()),
-        "--val",
-        s(d.path()),
-        "--out",
-        s(&run),
-        "--config",
-        s(&bad),
-    ]);
-    assert!(!o.status.success());
-    assert!(stderr(&o).contains("batch_sise"), "{}", stderr(&o));
+    for (text, want) in [
+        ("{\"training\": {\"batch_size\": }", "bad.json"),
+        (
+            r#"{"model": {"obs_len": 10}}"#,
+            "obs_len: model 10 vs features 20",
+        ),
+        (r#"{"training": {"batch_sise": 3}}"#, "batch_sise"),
+    ] {
+        fs::write(&bad, text).unwrap();
+        let e = train_fails(d.path(), &run, &["--config", s(&bad)]);
+        assert!(e.contains(want), "{text}: {e}");
+    }
 }
 
 /// Simulates a small dataset, trains 2 steps, resumes to 4, and checks the run folder.
@@ -124,64 +81,23 @@ fn malformed_and_inconsistent_configs_are_named() {
 fn trains_on_simulated_data_and_resumes() {
     let d = tempfile::tempdir().unwrap();
     let data = d.path().join("sim");
-    let o = jalmtp(&[
-        "simulate",
-        "--out",
-        s(&data),
-        "--scenarios",
-        "8",
-        "--seed",
-        "1",
-    ]);
-    assert!(o.status.success(), "simulate failed: {}", stderr(&o));
+    simulate(&data, "8", "1");
     let cfg = tiny_config(d.path());
     let run = d.path().join("run");
-    let args = |steps: &str, resume: bool| {
-        let mut a = vec![
-            "train",
-            "--data",
-            s(&data),
-            "--val",
-            s(&data),
-            "--out",
-            s(&run),
-            "--config",
-            s(&cfg),
-            "--epochs",
-            "1",
-            "--max-steps",
-            steps,
-            "--threads",
-            "2",
-        ];
+    let steps = |n: &'static str, resume: bool| {
+        let mut a = vec!["--epochs", "1", "--max-steps", n, "--threads", "2"];
         if resume {
             a.push("--resume");
         }
-        a.into_iter().map(String::from).collect::<Vec<_>>()
+        train(&[&data], &run, &cfg, &a)
     };
-    let o = Command::new(env!("CARGO_BIN_EXE_jalmtp"))
-        .args(args("1", false))
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", stderr(&o));
-    let state: serde_json::Value =
-        serde_json::from_str(&fs::read_to_string(run.join("last/state.json")).unwrap()).unwrap();
-    assert_eq!(state["step"], 1);
+    let step_in_state = || last_state(&run)["step"].clone();
+    ok(&steps("1", false));
+    assert_eq!(step_in_state(), 1);
     // Starting again into the same folder without --resume is refused.
-    let o = Command::new(env!("CARGO_BIN_EXE_jalmtp"))
-        .args(args("1", false))
-        .output()
-        .unwrap();
-    assert!(!o.status.success());
-    assert!(stderr(&o).contains("--resume"), "{}", stderr(&o));
-    let o = Command::new(env!("CARGO_BIN_EXE_jalmtp"))
-        .args(args("2", true))
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", stderr(&o));
-    let state: serde_json::Value =
-        serde_json::from_str(&fs::read_to_string(run.join("last/state.json")).unwrap()).unwrap();
-    assert_eq!(state["step"], 2);
+    assert!(err(&steps("1", false)).contains("--resume"));
+    ok(&steps("2", true));
+    assert_eq!(step_in_state(), 2);
     let csv = fs::read_to_string(run.join("metrics.csv")).unwrap();
     assert!(csv.starts_with("epoch,step,train_loss,train_loss_reg,train_loss_lane,train_loss_traj,train_loss_wp,lr,val_min_ade1,val_min_fde1,val_min_ade6,val_min_fde6,val_mr6,val_brier_min_fde6,seconds\n"));
     assert_eq!(csv.lines().count(), 3);
@@ -190,7 +106,12 @@ fn trains_on_simulated_data_and_resumes() {
     assert!(run.join("metrics.jsonl").is_file());
 }
 
-fn simulate(out: &Path, n: &str, seed: &str) {
+/// The run's `last/state.json`.
+pub(crate) fn last_state(run: &Path) -> serde_json::Value {
+    serde_json::from_str(&fs::read_to_string(run.join("last/state.json")).unwrap()).unwrap()
+}
+
+pub(crate) fn simulate(out: &Path, n: &str, seed: &str) {
     let o = jalmtp(&[
         "simulate",
         "--out",
@@ -204,7 +125,12 @@ fn simulate(out: &Path, n: &str, seed: &str) {
 }
 
 /// `jalmtp train` with the tiny config on `data` into `run`, plus `extra` flags.
-fn train(data: &[&Path], run: &Path, cfg: &Path, extra: &[&str]) -> std::process::Output {
+pub(crate) fn train(
+    data: &[&Path],
+    run: &Path,
+    cfg: &Path,
+    extra: &[&str],
+) -> std::process::Output {
     let mut a: Vec<String> = vec!["train".into()];
     for d in data {
         a.push("--data".into());

@@ -7,30 +7,18 @@
 //! before a new one, any other non-empty folder is refused so nothing of the user's is
 //! deleted.
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
-use jalmtp_data::{Dataset, Scenario};
-use jalmtp_eval::io::{PredictionWriter, read_predictions};
-use jalmtp_eval::{EvalConfig, GroundTruth, MetricsReport, Prediction, evaluate, ground_truth};
+use jalmtp_data::Dataset;
+use jalmtp_eval::{GroundTruth, ground_truth};
 use jalmtp_model::JalMtpConfig;
-use jalmtp_model::burn::tensor::Device;
-use jalmtp_model::training::{
-    BatchLoader, JalMtpRunConfig, JalMtpTask, LrSchedule, ModelPredictor, RunDir,
-    ScenarioFeatureSource, TrainConfig, Trainer, collate_features,
-};
-use jalmtp_plot::{
-    CalibrationPlot, CalibrationSeries, CurvesPlot, HorizonPlot, HorizonSeries, ImageFormat,
-    PredictionSet, SceneConfig, ScenePlot, TrainingLog, save,
-};
-use jalmtp_sim::{SimConfig, write_dataset};
-use rayon::prelude::*;
+use jalmtp_model::training::{JalMtpRunConfig, LrSchedule, TrainConfig};
 
-use super::plot::{calibration_series, horizon_series};
-use super::predict::{PredictorOptions, load_predictor};
+mod report;
+mod stages;
 
 /// Arguments of `jalmtp demo`.
 #[derive(Debug, clap::Args)]
@@ -207,7 +195,7 @@ fn stage(n: usize, what: &str) -> Instant {
     Instant::now()
 }
 
-fn bar(len: u64, what: &str) -> ProgressBar {
+pub(super) fn bar(len: u64, what: &str) -> ProgressBar {
     let pb = ProgressBar::new(len);
     if let Ok(style) = ProgressStyle::with_template("{msg} {bar:40} {pos}/{len} [{elapsed}<{eta}]")
     {
@@ -217,73 +205,25 @@ fn bar(len: u64, what: &str) -> ProgressBar {
     pb
 }
 
-/// Loads every scenario of `ds` in parallel (the validation set is small; it is reused by
-/// every predictor, the evaluation and the plots).
-fn load_all(ds: &Dataset, what: &str) -> anyhow::Result<Vec<Scenario>> {
-    let pb = bar(ds.len() as u64, what);
-    let out = (0..ds.len())
-        .into_par_iter()
-        .map(|i| {
-            let s = ds
-                .load(i)
-                .with_context(|| format!("{}", ds.entries[i].scenario_path.display()));
-            pb.inc(1);
-            s
-        })
-        .collect::<anyhow::Result<Vec<_>>>();
-    pb.finish_and_clear();
-    out
+/// The folders of a demo under its `--out`.
+pub(super) struct Dirs {
+    train: PathBuf,
+    val: PathBuf,
+    pred: PathBuf,
+    run: PathBuf,
+    plot: PathBuf,
 }
 
-fn write_predictions(path: &Path, preds: &[Prediction]) -> anyhow::Result<()> {
-    let mut w = PredictionWriter::create(path).with_context(|| format!("{}", path.display()))?;
-    for p in preds {
-        w.write(p)
-            .with_context(|| format!("{}: writing {}", path.display(), p.scenario_id))?;
+impl Dirs {
+    fn new(out: &Path) -> Self {
+        Dirs {
+            train: out.join("data/train"),
+            val: out.join("data/val"),
+            pred: out.join("predictions"),
+            run: out.join("run"),
+            plot: out.join("plots"),
+        }
     }
-    w.finish()
-        .with_context(|| format!("{}: finishing", path.display()))
-}
-
-/// One model's scores, in the order of the table.
-#[derive(Debug, Clone, serde::Serialize)]
-struct ModelResult {
-    name: String,
-    predictions: PathBuf,
-    report: MetricsReport,
-}
-
-/// Markdown table of the full-horizon K = 1 and K = 6 rows, one row per model, then the top-1
-/// calibration at K = 6 (ECE, Brier of "the top-ranked is the best") and the share of
-/// scenarios whose six endpoints lie within 5 m of each other.
-fn results_table(results: &[ModelResult], horizon: usize) -> String {
-    let mut s = String::from(
-        "| model | minADE1 | minFDE1 | MR1 | minADE6 | minFDE6 | MR6 | p-minFDE6 | brier-minFDE6 \
-         | top-1 ECE | top-1 Brier | collapsed |\n\
-         |---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
-    );
-    for r in results {
-        let one = r.report.row(1, horizon);
-        let six = r.report.row(6, horizon);
-        let cal = r.report.calibration.as_ref();
-        let f = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.3}"));
-        s.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
-            r.name,
-            f(one.map(|r| r.min_ade)),
-            f(one.map(|r| r.min_fde)),
-            f(one.map(|r| r.mr)),
-            f(six.map(|r| r.min_ade)),
-            f(six.map(|r| r.min_fde)),
-            f(six.map(|r| r.mr)),
-            f(six.map(|r| r.p_min_fde)),
-            f(six.map(|r| r.brier_min_fde)),
-            f(cal.map(|c| c.ece)),
-            f(cal.map(|c| c.top1_brier)),
-            f(cal.map(|c| c.collapse_share)),
-        ));
-    }
-    s
 }
 
 /// Runs `jalmtp demo`.
@@ -295,299 +235,47 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let marker = out.join(MARKER);
     std::fs::write(&marker, serde_json::to_string_pretty(&plan)?)
         .with_context(|| format!("writing {}", marker.display()))?;
-    let train_dir = out.join("data/train");
-    let val_dir = out.join("data/val");
-    let pred_dir = out.join("predictions");
-    let run_dir = out.join("run");
-    let plot_dir = out.join("plots");
+    let dirs = Dirs::new(&out);
     let mut timings: Vec<(&str, f64)> = Vec::new();
 
-    // 1. Simulate.
     let t = stage(1, "simulating the training and validation sets");
-    let sim = SimConfig::default();
-    let model_cfg = &plan.run.model;
-    if sim.num_observed != model_cfg.obs_len || sim.num_future != model_cfg.fut_len {
-        // Invariant of the defaults (20 + 30 steps, AV1 style), checked rather than assumed.
-        bail!(
-            "simulator window {}+{} differs from the network's {}+{}",
-            sim.num_observed,
-            sim.num_future,
-            model_cfg.obs_len,
-            model_cfg.fut_len
-        );
-    }
-    for (dir, seed, n, what) in [
-        (&train_dir, plan.train_seed, plan.train_scenarios, "train"),
-        (&val_dir, plan.val_seed, plan.val_scenarios, "val"),
-    ] {
-        let pb = bar(n, &format!("simulating {what}"));
-        let summary = write_dataset(&sim, dir, seed, n, None, &|| pb.inc(1))
-            .with_context(|| format!("simulating into {}", dir.display()))?;
-        pb.finish_and_clear();
-        eprintln!(
-            "{what}: {} scenarios (seed {seed}) in {}, {:.0}% of focal agents leave on a branch",
-            summary.scenarios,
-            dir.display(),
-            100.0 * summary.focal_branch as f64 / summary.scenarios.max(1) as f64
-        );
-    }
+    let sim = stages::simulate_sets(&plan, &dirs)?;
     timings.push(("simulate", t.elapsed().as_secs_f64()));
-
-    let val_ds = Dataset::open(&val_dir).with_context(|| format!("{}", val_dir.display()))?;
-    let val = load_all(&val_ds, "loading validation set")?;
+    let val_ds = Dataset::open(&dirs.val).with_context(|| format!("{}", dirs.val.display()))?;
+    let val = stages::load_all(&val_ds, "loading validation set")?;
     let gts: Vec<GroundTruth> = val
         .iter()
         .map(|s| ground_truth(s).with_context(|| format!("scenario {}: ground truth", s.id)))
         .collect::<anyhow::Result<_>>()?;
 
-    // 2. Baselines.
     let t = stage(2, "baselines on the validation set (cv, lane-cv, nn)");
-    std::fs::create_dir_all(&pred_dir)
-        .with_context(|| format!("creating {}", pred_dir.display()))?;
-    let opts = PredictorOptions {
-        train: Some(train_dir.clone()),
-        k: 6,
-        horizon: None,
-        // Train and val are separate simulations: a shared track id is a coincidence.
-        nn_exclude_same_track: false,
-        ..PredictorOptions::default()
-    };
-    let mut models: Vec<(String, PathBuf)> = Vec::new();
-    for name in ["cv", "lane-cv", "nn"] {
-        let predictor = load_predictor(name, &opts)?;
-        let pb = bar(val.len() as u64, &format!("predicting {name}"));
-        let preds = val
-            .par_iter()
-            .map(|s| {
-                let p = predictor
-                    .predict(s)
-                    .with_context(|| format!("scenario {}: predicting with {name}", s.id));
-                pb.inc(1);
-                p
-            })
-            .collect::<anyhow::Result<Vec<_>>>()?;
-        pb.finish_and_clear();
-        let path = pred_dir.join(format!("{name}.jsonl"));
-        write_predictions(&path, &preds)?;
-        models.push((name.to_string(), path));
-    }
+    let mut models = stages::run_baselines(&dirs, &val)?;
     timings.push(("baselines", t.elapsed().as_secs_f64()));
 
-    // 3. Train.
-    let t = stage(
-        3,
-        &format!(
-            "training JAL-MTP ({}, hidden {})",
-            match (plan.run.training.minutes, plan.run.training.max_steps) {
-                (_, Some(s)) => format!("{s} steps"),
-                (Some(m), None) => format!("{m} min"),
-                (None, None) => "epochs".to_string(),
-            },
-            model_cfg.hidden
-        ),
-    );
-    let train_ds = Dataset::open(&train_dir).with_context(|| format!("{}", train_dir.display()))?;
-    let tc = &plan.run.training;
-    let feats = plan.run.features.clone();
-    let train_loader = BatchLoader::new(
-        ScenarioFeatureSource::new(train_ds, feats.clone()),
-        tc.batch_size,
-        collate_features(feats.clone()),
-    )
-    .drop_last(tc.drop_last)
-    .limit(tc.max_train_scenarios);
-    let val_loader = BatchLoader::new(
-        ScenarioFeatureSource::new(val_ds, feats.clone()),
-        tc.batch_size,
-        collate_features(feats),
-    )
-    .limit(tc.max_val_scenarios);
-    let json = serde_json::to_string_pretty(&plan.run).context("serialising the run config")?;
-    let trainer = Trainer::new(
-        JalMtpTask::new(model_cfg.clone()),
-        tc.clone(),
-        RunDir::new(&run_dir),
-        json,
-        Device::flex(),
-    );
-    let mut progress = super::train::Progress::default();
-    let outcome = trainer
-        .fit(&train_loader, &val_loader, false, &mut progress)
-        .with_context(|| format!("training into {}", run_dir.display()))?;
-    eprintln!(
-        "trained {} steps ({} epochs, {:.0} s); best val minFDE6 {}",
-        outcome.state.step,
-        outcome.state.epoch,
-        outcome.state.seconds,
-        outcome
-            .state
-            .best_val_min_fde6
-            .map_or("-".into(), |v| format!("{v:.3}"))
-    );
+    let t = stage(3, &stages::training_title(&plan));
+    let outcome = stages::train_model(&plan, &dirs, val_ds)?;
     timings.push(("train", t.elapsed().as_secs_f64()));
 
-    // 4. Predict with the trained model (its best checkpoint, else the last).
     let t = stage(4, "predicting the validation set with JAL-MTP");
-    let model = ModelPredictor::load(&run_dir)
-        .with_context(|| format!("loading the trained model from {}", run_dir.display()))?;
-    let pb = bar(val.len() as u64, "predicting jalmtp");
-    let mut preds = Vec::with_capacity(val.len());
-    for chunk in val.chunks(64) {
-        for (p, s) in model.predict_many(chunk).into_iter().zip(chunk) {
-            preds.push(p.with_context(|| format!("scenario {}: predicting with JAL-MTP", s.id))?);
-        }
-        pb.inc(chunk.len() as u64);
-    }
-    pb.finish_and_clear();
-    let jal_path = pred_dir.join("jalmtp.jsonl");
-    write_predictions(&jal_path, &preds)?;
-    models.push(("jalmtp".to_string(), jal_path.clone()));
+    let (preds, jal_path) = stages::predict_jalmtp(&dirs, &val)?;
+    models.push(("jalmtp".to_string(), jal_path));
     timings.push(("predict", t.elapsed().as_secs_f64()));
 
-    // 5. Evaluate.
     let t = stage(5, "evaluating (K = 1 and 6)");
-    let cfg = EvalConfig::default();
-    let horizon = sim.num_future;
-    let mut results = Vec::new();
-    for (name, path) in &models {
-        let p = read_predictions(path).with_context(|| format!("{}", path.display()))?;
-        let report = evaluate(gts.iter().cloned(), p, &cfg, path)
-            .with_context(|| format!("{}: evaluating", path.display()))?;
-        results.push(ModelResult {
-            name: name.clone(),
-            predictions: path.clone(),
-            report,
-        });
-    }
-    let table = results_table(&results, horizon);
-    println!(
-        "\n{} validation scenarios, horizon {:.1} s, miss threshold {} m:\n\n{table}",
-        val.len(),
-        horizon as f64 / 10.0,
-        cfg.miss_threshold
-    );
-    let md_path = out.join("results.md");
-    let md = format!(
-        "# jalmtp demo results\n\n{} training / {} validation scenarios (simulated, seeds {} / {}), \
-         JAL-MTP trained {} steps ({:.0} s).\n\n{table}",
-        plan.train_scenarios,
-        plan.val_scenarios,
-        plan.train_seed,
-        plan.val_seed,
-        outcome.state.step,
-        outcome.state.seconds
-    );
-    std::fs::write(&md_path, md).with_context(|| format!("writing {}", md_path.display()))?;
-    let json_path = out.join("results.json");
-    let by_model: BTreeMap<&str, &ModelResult> =
-        results.iter().map(|r| (r.name.as_str(), r)).collect();
-    let json = serde_json::json!({
-        "plan": &plan,
-        "train_steps": outcome.state.step,
-        "train_seconds": outcome.state.seconds,
-        "models": by_model,
-    });
-    std::fs::write(&json_path, serde_json::to_string_pretty(&json)?)
-        .with_context(|| format!("writing {}", json_path.display()))?;
+    let results = report::evaluate_models(&models, &gts, sim.num_future, val.len())?;
+    let written = report::write_results(&plan, &out, &outcome, &results, sim.num_future)?;
     timings.push(("evaluate", t.elapsed().as_secs_f64()));
 
-    // 6. Plots.
     let t = stage(6, "plotting");
-    std::fs::create_dir_all(&plot_dir)
-        .with_context(|| format!("creating {}", plot_dir.display()))?;
-    let mut plots = Vec::new();
-    let scene_cfg = SceneConfig {
-        width: 800,
-        height: 800,
-        ..SceneConfig::default()
-    };
-    let n_scenes = plan.scenes.min(val.len());
-    let pb = bar(n_scenes as u64, "scene plots");
-    let scene_files = val
-        .par_iter()
-        .zip(&preds)
-        .take(n_scenes)
-        .map(|(s, p)| -> anyhow::Result<PathBuf> {
-            let set = PredictionSet {
-                trajectories: p.trajectories.clone(),
-                probabilities: p.probabilities.clone(),
-            };
-            let plot = ScenePlot::new(s)
-                .config(scene_cfg.clone())
-                .proposals(super::plot::target_proposals(s))
-                .predictions(&set)
-                .with_context(|| format!("scenario {}: predictions to plot", s.id))?;
-            let file = plot_dir.join(format!("scene_{}.png", s.id));
-            save(&plot, &file, ImageFormat::Png)
-                .with_context(|| format!("plotting scenario {}", s.id))?;
-            pb.inc(1);
-            Ok(file)
-        })
-        .collect::<anyhow::Result<Vec<_>>>()?;
-    pb.finish_and_clear();
-    plots.extend(scene_files);
-    let metrics_csv = run_dir.join("metrics.csv");
-    match TrainingLog::read(&metrics_csv) {
-        Ok(log) => {
-            let file = plot_dir.join("curves.png");
-            save(
-                &CurvesPlot::new(&log, "jalmtp demo training"),
-                &file,
-                ImageFormat::Png,
-            )
-            .with_context(|| format!("plotting {}", metrics_csv.display()))?;
-            plots.push(file);
-        }
-        // A run stopped before its first logged record has no curve to draw: say so.
-        Err(e) => eprintln!("no training curves: {e}"),
-    }
-    let series: Vec<HorizonSeries> = results
-        .iter()
-        .map(|r| horizon_series(r.name.clone(), &r.report, 6))
-        .collect();
-    let file = plot_dir.join("horizon.png");
-    save(
-        &HorizonPlot::new(&series).context("metric-by-horizon chart")?,
-        &file,
-        ImageFormat::Png,
-    )
-    .context("plotting the metric-by-horizon chart")?;
-    plots.push(file);
-    let series: Vec<CalibrationSeries> = results
-        .iter()
-        .filter_map(|r| {
-            let c = r.report.calibration.as_ref()?;
-            Some(calibration_series(r.name.clone(), c))
-        })
-        .collect();
-    let file = plot_dir.join("calibration.png");
-    save(
-        &CalibrationPlot::new(&series).context("reliability diagram")?,
-        &file,
-        ImageFormat::Png,
-    )
-    .context("plotting the reliability diagram")?;
-    plots.push(file);
+    let plots = report::draw_plots(&plan, &dirs, &val, &preds, &results)?;
     timings.push(("plots", t.elapsed().as_secs_f64()));
 
-    // 7. Summary.
     stage(7, "summary");
     println!("demo finished in {:.0} s", total.elapsed().as_secs_f64());
     for (what, secs) in &timings {
         println!("  {what:<10} {secs:>7.1} s");
     }
-    println!("files:");
-    println!("  training set     {}", train_dir.display());
-    println!("  validation set   {}", val_dir.display());
-    for r in &results {
-        println!("  {:<16} {}", r.name, r.predictions.display());
-    }
-    println!("  training run     {}", run_dir.display());
-    println!("  results          {}", md_path.display());
-    println!("                   {}", json_path.display());
-    for p in &plots {
-        println!("  plot             {}", p.display());
-    }
+    report::print_files(&dirs, &results, &written, &plots);
     Ok(())
 }
 

@@ -1,0 +1,193 @@
+//! The one way to train JAL-MTP on datasets: what `jalmtp train`, `jalmtp demo` and the
+//! experiment commands call, so loaders, trainer and temperature fit are wired in one place.
+
+use std::path::{Path, PathBuf};
+
+use burn::tensor::Device;
+use jalmtp_data::Dataset;
+use rayon::prelude::*;
+
+use super::error::{Result, TrainError};
+use super::jalmtp::{JalMtpRunConfig, JalMtpTask, ScenarioFeatureSource, featurize};
+use super::loader::BatchLoader;
+use super::predictor::{ModelPredictor, store_temperature};
+use super::run::RunDir;
+use super::trainer::{TrainLoop, TrainObserver, TrainOutcome};
+
+/// How a run starts and ends besides its config (all off by default: a fresh run).
+#[derive(Debug, Clone, Default)]
+pub struct TrainOptions {
+    /// Continue the run in the output folder exactly where its last checkpoint stopped.
+    pub resume: bool,
+    /// Start from these weights (a `model.safetensors` of the same network, see
+    /// [`init_from`]) instead of the seed's initialisation; ignored with `resume`.
+    pub init_weights: Option<PathBuf>,
+    /// At the end, fit the score temperature of the best checkpoint on the validation set
+    /// into `best/config.json` (what `jalmtp train` does).
+    pub fit_temperature: bool,
+}
+
+/// A score temperature fitted at the end of a run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FittedTemperature {
+    /// The temperature stored.
+    pub value: f32,
+    /// Validation scenarios it was fitted on.
+    pub scenarios: usize,
+    /// The `config.json` it was stored in.
+    pub config_path: PathBuf,
+}
+
+/// What [`train_jalmtp`] did.
+#[derive(Debug, Clone)]
+pub struct TrainReport {
+    /// The loop's outcome (final state, records of this session, whether the budget ended it).
+    pub outcome: TrainOutcome,
+    /// The fitted temperature, when asked for and the model has selectors to calibrate.
+    pub temperature: Option<FittedTemperature>,
+}
+
+/// Trains JAL-MTP with `config` on `train`, validating on `val` each epoch, into the run
+/// folder `out` (`config.json`, `metrics.csv`/`.jsonl`, `best/`, `last/`).
+///
+/// The config is validated and both datasets' first scenario must have the observed and
+/// future steps it needs before step 0 (a run whose every batch fails would otherwise report
+/// a NaN loss instead of the reason). `observer` receives progress (`&mut ()` for none).
+pub fn train_jalmtp(
+    config: &JalMtpRunConfig,
+    train: Dataset,
+    val: Dataset,
+    out: &Path,
+    options: &TrainOptions,
+    observer: &mut dyn TrainObserver,
+) -> Result<TrainReport> {
+    config.validate()?;
+    check_fits(&train, "training", config)?;
+    check_fits(&val, "validation", config)?;
+    let t = &config.training;
+    let feats = &config.features;
+    let collate = super::jalmtp::collate_features;
+    let train_loader = BatchLoader::new(
+        ScenarioFeatureSource::new(train, feats.clone()),
+        t.batch_size,
+        collate(feats.clone()),
+    )
+    .drop_last(t.drop_last)
+    .limit(t.max_train_scenarios);
+    let val_loader = BatchLoader::new(
+        ScenarioFeatureSource::new(val.clone(), feats.clone()),
+        t.batch_size,
+        collate(feats.clone()),
+    )
+    .limit(t.max_val_scenarios);
+    tracing::info!(
+        train = train_loader.len(),
+        val = val_loader.len(),
+        batches_per_epoch = train_loader.batches_per_epoch(),
+        out = %out.display(),
+        "training JAL-MTP"
+    );
+    let json = serde_json::to_string_pretty(config).map_err(|source| TrainError::Json {
+        path: RunDir::new(out).config_path(),
+        source,
+    })?;
+    let mut trainer = TrainLoop::new(
+        JalMtpTask::new(config.model.clone()),
+        t.clone(),
+        RunDir::new(out),
+        json,
+        Device::flex(),
+    );
+    if let Some(w) = &options.init_weights {
+        trainer = trainer.with_init(w.clone());
+    }
+    let outcome = trainer.fit(&train_loader, &val_loader, options.resume, observer)?;
+    let temperature = if options.fit_temperature {
+        fit_best_temperature(out, &val, config)?
+    } else {
+        None
+    };
+    Ok(TrainReport {
+        outcome,
+        temperature,
+    })
+}
+
+/// The run config and weights file of the run folder or checkpoint `path`, to start a new
+/// run from ([`TrainOptions::init_weights`]); the score temperature is reset to 1, as a new
+/// run fits its own.
+pub fn init_from(path: &Path) -> Result<(JalMtpRunConfig, PathBuf)> {
+    let p = ModelPredictor::load(path)?;
+    let mut cfg = p.config().clone();
+    cfg.model.score_temperature = 1.0;
+    Ok((cfg, p.weights().to_path_buf()))
+}
+
+/// Errors unless the first scenario of `ds` has the observed and future steps `cfg` needs.
+fn check_fits(ds: &Dataset, role: &'static str, cfg: &JalMtpRunConfig) -> Result<()> {
+    let Some(entry) = ds.entries.first() else {
+        return Err(TrainError::EmptyDataset { role });
+    };
+    let path = entry.scenario_path.clone();
+    let s = ds.load(0).map_err(|source| TrainError::Scenario {
+        path: path.clone(),
+        source,
+    })?;
+    let checks = [
+        (
+            "observed",
+            "model.obs_len",
+            s.num_observed,
+            cfg.model.obs_len,
+        ),
+        ("future", "model.fut_len", s.num_future(), cfg.model.fut_len),
+    ];
+    for (what, field, have, need) in checks {
+        if have < need {
+            return Err(TrainError::DataTooShort {
+                path,
+                what,
+                field,
+                have,
+                need,
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Fits the score temperature of the run's best checkpoint on `val` and stores it in that
+/// checkpoint's config; `None` when there is no best checkpoint or no selector to calibrate.
+fn fit_best_temperature(
+    run: &Path,
+    val: &Dataset,
+    cfg: &JalMtpRunConfig,
+) -> Result<Option<FittedTemperature>> {
+    let Some(best) = RunDir::new(run).best().resolve() else {
+        return Ok(None);
+    };
+    if !cfg.model.selectors {
+        return Ok(None);
+    }
+    let n = cfg
+        .training
+        .max_val_scenarios
+        .unwrap_or(val.len())
+        .min(val.len());
+    // A scenario that cannot be read or featurised is skipped here as the loader skips it.
+    let feats: Vec<_> = (0..n)
+        .into_par_iter()
+        .filter_map(|i| {
+            let s = val.load(i).ok()?;
+            featurize(&s, &cfg.features).ok()
+        })
+        .collect();
+    let predictor = ModelPredictor::load(&best.dir)?;
+    let value = predictor.fit_temperature(&feats)?;
+    store_temperature(&best.dir, value)?;
+    Ok(Some(FittedTemperature {
+        value,
+        scenarios: feats.len(),
+        config_path: best.config_path(),
+    }))
+}

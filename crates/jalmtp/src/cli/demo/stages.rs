@@ -1,0 +1,179 @@
+//! The demo's stages that make data and models: simulate, baselines, train, predict.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, bail};
+use jalmtp_data::{Dataset, Scenario};
+use jalmtp_eval::Prediction;
+use jalmtp_eval::io::PredictionWriter;
+use jalmtp_model::training::{ModelPredictor, TrainOptions, TrainOutcome, train_jalmtp};
+use jalmtp_sim::{SimConfig, write_dataset};
+use rayon::prelude::*;
+
+use super::{Dirs, Plan, bar};
+use crate::cli::predict::{PredictorOptions, load_predictor};
+
+/// Loads every scenario of `ds` in parallel (the validation set is small; it is reused by
+/// every predictor, the evaluation and the plots).
+pub(super) fn load_all(ds: &Dataset, what: &str) -> anyhow::Result<Vec<Scenario>> {
+    let pb = bar(ds.len() as u64, what);
+    let out = (0..ds.len())
+        .into_par_iter()
+        .map(|i| {
+            let s = ds
+                .load(i)
+                .with_context(|| format!("{}", ds.entries[i].scenario_path.display()));
+            pb.inc(1);
+            s
+        })
+        .collect::<anyhow::Result<Vec<_>>>();
+    pb.finish_and_clear();
+    out
+}
+
+fn write_predictions(path: &Path, preds: &[Prediction]) -> anyhow::Result<()> {
+    let mut w = PredictionWriter::create(path).with_context(|| format!("{}", path.display()))?;
+    for p in preds {
+        w.write(p)
+            .with_context(|| format!("{}: writing {}", path.display(), p.scenario_id))?;
+    }
+    w.finish()
+        .with_context(|| format!("{}: finishing", path.display()))
+}
+
+/// Stage 1: simulates the training set (seed S) and the validation set (seed S + 1, other maps);
+/// returns the simulator config used.
+pub(super) fn simulate_sets(plan: &Plan, dirs: &Dirs) -> anyhow::Result<SimConfig> {
+    let sim = SimConfig::default();
+    let model_cfg = &plan.run.model;
+    if sim.num_observed != model_cfg.obs_len || sim.num_future != model_cfg.fut_len {
+        // Invariant of the defaults (20 + 30 steps, AV1 style), checked rather than assumed.
+        bail!(
+            "simulator window {}+{} differs from the network's {}+{}",
+            sim.num_observed,
+            sim.num_future,
+            model_cfg.obs_len,
+            model_cfg.fut_len
+        );
+    }
+    for (dir, seed, n, what) in [
+        (&dirs.train, plan.train_seed, plan.train_scenarios, "train"),
+        (&dirs.val, plan.val_seed, plan.val_scenarios, "val"),
+    ] {
+        let pb = bar(n, &format!("simulating {what}"));
+        let summary = write_dataset(&sim, dir, seed, n, None, &|| pb.inc(1))
+            .with_context(|| format!("simulating into {}", dir.display()))?;
+        pb.finish_and_clear();
+        eprintln!(
+            "{what}: {} scenarios (seed {seed}) in {}, {:.0}% of focal agents leave on a branch",
+            summary.scenarios,
+            dir.display(),
+            100.0 * summary.focal_branch as f64 / summary.scenarios.max(1) as f64
+        );
+    }
+    Ok(sim)
+}
+
+/// Stage 2: the baselines (cv, lane-cv, nn on the training set) on `val`: (name, predictions file).
+pub(super) fn run_baselines(
+    dirs: &Dirs,
+    val: &[Scenario],
+) -> anyhow::Result<Vec<(String, PathBuf)>> {
+    std::fs::create_dir_all(&dirs.pred)
+        .with_context(|| format!("creating {}", dirs.pred.display()))?;
+    let opts = PredictorOptions {
+        train: Some(dirs.train.clone()),
+        k: 6,
+        horizon: None,
+        // Train and val are separate simulations: a shared track id is a coincidence.
+        nn_exclude_same_track: false,
+        ..PredictorOptions::default()
+    };
+    let mut models: Vec<(String, PathBuf)> = Vec::new();
+    for name in ["cv", "lane-cv", "nn"] {
+        let predictor = load_predictor(name, &opts)?;
+        let pb = bar(val.len() as u64, &format!("predicting {name}"));
+        let preds = val
+            .par_iter()
+            .map(|s| {
+                let p = predictor
+                    .predict(s)
+                    .with_context(|| format!("scenario {}: predicting with {name}", s.id));
+                pb.inc(1);
+                p
+            })
+            .collect::<anyhow::Result<Vec<_>>>()?;
+        pb.finish_and_clear();
+        let path = dirs.pred.join(format!("{name}.jsonl"));
+        write_predictions(&path, &preds)?;
+        models.push((name.to_string(), path));
+    }
+    Ok(models)
+}
+
+/// The header of the training stage: its budget and the network's width.
+pub(super) fn training_title(plan: &Plan) -> String {
+    format!(
+        "training JAL-MTP ({}, hidden {})",
+        match (plan.run.training.minutes, plan.run.training.max_steps) {
+            (_, Some(s)) => format!("{s} steps"),
+            (Some(m), None) => format!("{m} min"),
+            (None, None) => "epochs".to_string(),
+        },
+        plan.run.model.hidden
+    )
+}
+
+/// Stage 3: trains JAL-MTP through the library's training entry, as `jalmtp train` does.
+pub(super) fn train_model(
+    plan: &Plan,
+    dirs: &Dirs,
+    val_ds: Dataset,
+) -> anyhow::Result<TrainOutcome> {
+    let train_ds =
+        Dataset::open(&dirs.train).with_context(|| format!("{}", dirs.train.display()))?;
+    let mut progress = crate::cli::train::Progress::default();
+    let outcome = train_jalmtp(
+        &plan.run,
+        train_ds,
+        val_ds,
+        &dirs.run,
+        &TrainOptions::default(),
+        &mut progress,
+    )
+    .with_context(|| format!("training into {}", dirs.run.display()))?
+    .outcome;
+    eprintln!(
+        "trained {} steps ({} epochs, {:.0} s); best val minFDE6 {}",
+        outcome.state.step,
+        outcome.state.epoch,
+        outcome.state.seconds,
+        outcome
+            .state
+            .best_val_min_fde6
+            .map_or("-".into(), |v| format!("{v:.3}"))
+    );
+    Ok(outcome)
+}
+
+/// Stage 4: predicts `val` with the trained model (its best checkpoint, else the last); the
+/// predictions and the file they were written to.
+pub(super) fn predict_jalmtp(
+    dirs: &Dirs,
+    val: &[Scenario],
+) -> anyhow::Result<(Vec<Prediction>, PathBuf)> {
+    let model = ModelPredictor::load(&dirs.run)
+        .with_context(|| format!("loading the trained model from {}", dirs.run.display()))?;
+    let pb = bar(val.len() as u64, "predicting jalmtp");
+    let mut preds = Vec::with_capacity(val.len());
+    for chunk in val.chunks(64) {
+        for (p, s) in model.predict_many(chunk).into_iter().zip(chunk) {
+            preds.push(p.with_context(|| format!("scenario {}: predicting with JAL-MTP", s.id))?);
+        }
+        pb.inc(chunk.len() as u64);
+    }
+    pb.finish_and_clear();
+    let path = dirs.pred.join("jalmtp.jsonl");
+    write_predictions(&path, &preds)?;
+    Ok((preds, path))
+}
