@@ -9,6 +9,7 @@ mod eval;
 mod fuzz;
 mod harden;
 mod inspect;
+mod library;
 mod plot;
 mod plot_scenes;
 mod predict;

@@ -1,0 +1,356 @@
+//! [`Forecaster`]: the one way to forecast from Rust. A trained run folder or a baseline in,
+//! scenarios in, [`Forecast`]s (map frame) out; no trait to import, no features to build.
+
+use std::path::{Path, PathBuf};
+
+use jalmtp_data::{DataError, Dataset, Scenario};
+use jalmtp_eval::baselines::{ConstantVelocity, LaneCv, NearestNeighbor, NnConfig, NnIndex};
+use jalmtp_eval::{EvalError, Prediction, Predictor};
+use jalmtp_model::training::{ModelPredictor, TrainError, featurize};
+use rayon::prelude::*;
+
+/// Errors of [`Forecaster`]; each names what it is about and keeps its cause as `source`.
+#[derive(Debug, thiserror::Error)]
+pub enum ForecastError {
+    /// The run folder, checkpoint or weights file could not be loaded.
+    #[error("{path}: loading the model")]
+    Load {
+        /// What was given to [`Forecaster::load`].
+        path: PathBuf,
+        /// Why (missing file, manifest mismatch, weights that do not fit the config, ...).
+        #[source]
+        source: TrainError,
+    },
+    /// An option is out of range (`k`, threads).
+    #[error("{0}")]
+    Option(String),
+    /// A setting the learned model refuses (`k` beyond its N x K candidates, ...).
+    #[error("{setting}: refused by the model")]
+    Setting {
+        /// The setting (`k`).
+        setting: &'static str,
+        /// Why.
+        #[source]
+        source: TrainError,
+    },
+    /// The thread pool of [`Forecaster::with_threads`] could not be built.
+    #[error("building the forecaster's thread pool")]
+    Threads(#[source] rayon::ThreadPoolBuildError),
+    /// The model could not forecast a batch (features that do not stack, a forward error).
+    #[error("forecasting with {model}")]
+    Model {
+        /// The model's name (its weights path).
+        model: String,
+        /// The cause.
+        #[source]
+        source: TrainError,
+    },
+    /// A scenario's features could not be built (no focal track at the last observed step,
+    /// too few steps, ...).
+    #[error("scenario {scenario}: building the model's input")]
+    Features {
+        /// The scenario id.
+        scenario: String,
+        /// The cause.
+        #[source]
+        source: DataError,
+    },
+    /// A baseline could not forecast a scenario.
+    #[error("scenario {scenario}: forecasting with {model}")]
+    Baseline {
+        /// The scenario id.
+        scenario: String,
+        /// The baseline (`cv`, `lane-cv`, `nn`).
+        model: String,
+        /// The cause.
+        #[source]
+        source: EvalError,
+    },
+    /// A training scenario of the nearest-neighbour baseline could not be read or indexed.
+    #[error("nearest-neighbour training set")]
+    Index(#[source] EvalError),
+    /// A training scenario of the nearest-neighbour baseline could not be read.
+    #[error("nearest-neighbour training scenario {path}")]
+    IndexRead {
+        /// The scenario file.
+        path: PathBuf,
+        /// The cause.
+        #[source]
+        source: DataError,
+    },
+}
+
+/// Result alias of this module.
+pub type Result<T, E = ForecastError> = std::result::Result<T, E>;
+
+/// One scenario's forecast for its focal agent.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Forecast {
+    /// The scenario id.
+    pub scenario_id: String,
+    /// The focal track id.
+    pub track_id: String,
+    /// `[K, T, 2]`: K trajectories of T future steps (10 Hz after the last observed one), map
+    /// frame, metres, most probable first for the learned model.
+    pub trajectories: Vec<Vec<[f64; 2]>>,
+    /// `[K]` probabilities summing to 1.
+    pub probabilities: Vec<f64>,
+    /// The lane proposals the model was given (`[N][H]` points, map frame); empty for the
+    /// baselines.
+    pub proposals: Vec<Vec<[f64; 2]>>,
+}
+
+impl Forecast {
+    fn from_prediction(p: Prediction, proposals: Vec<Vec<[f64; 2]>>) -> Self {
+        Forecast {
+            scenario_id: p.scenario_id,
+            track_id: p.track_id,
+            trajectories: p.trajectories,
+            probabilities: p.probabilities,
+            proposals,
+        }
+    }
+
+    /// The same forecast as jalmtp-eval's [`Prediction`] (what the writers and metrics take).
+    pub fn to_prediction(&self) -> Prediction {
+        Prediction {
+            scenario_id: self.scenario_id.clone(),
+            track_id: self.track_id.clone(),
+            trajectories: self.trajectories.clone(),
+            probabilities: self.probabilities.clone(),
+        }
+    }
+}
+
+/// What does the forecasting.
+enum Engine {
+    /// A trained JAL-MTP.
+    Model(Box<ModelPredictor>),
+    /// Constant velocity (K = 1).
+    Cv(ConstantVelocity),
+    /// Lane-following constant velocity.
+    LaneCv(LaneCv),
+    /// Nearest neighbour on a training set.
+    Nn(Box<NearestNeighbor>),
+}
+
+/// Forecasts the focal agent of scenarios with a trained JAL-MTP or a baseline.
+///
+/// ```no_run
+/// let forecaster = jalmtp::Forecaster::load("demo-out/run")?.with_k(3)?;
+/// let ds = jalmtp::data::Dataset::open(std::path::Path::new("../shared/data/av2-real-dev"))?;
+/// let forecast = forecaster.predict(&ds.load(0)?)?;
+/// assert!(forecast.trajectories.len() <= 3);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+pub struct Forecaster {
+    engine: Engine,
+    pool: Option<rayon::ThreadPool>,
+}
+
+/// Most forecasts per scenario a baseline may be asked for.
+const MAX_BASELINE_K: usize = 1000;
+
+impl Forecaster {
+    /// Loads a trained JAL-MTP: a run folder of `jalmtp train` (its best checkpoint, else the
+    /// last), a checkpoint folder, or a `model.safetensors` with the `config.json` beside it.
+    /// K is the checkpoint's (6, or N x K when the network has fewer candidates).
+    pub fn load(path: impl AsRef<Path>) -> Result<Self> {
+        let path = path.as_ref();
+        let model = ModelPredictor::load(path).map_err(|source| ForecastError::Load {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Ok(Self::new(Engine::Model(Box::new(model))))
+    }
+
+    /// The constant-velocity baseline (one trajectory, the scenario's future length).
+    pub fn constant_velocity() -> Self {
+        Self::new(Engine::Cv(ConstantVelocity::default()))
+    }
+
+    /// The lane-following constant-velocity baseline (K = 6 by default).
+    pub fn lane_cv() -> Self {
+        Self::new(Engine::LaneCv(LaneCv::default()))
+    }
+
+    /// The nearest-neighbour baseline over every scenario of `train` (K = 6 by default);
+    /// scenarios too short to index are skipped, an unreadable one is an error.
+    pub fn nearest_neighbor(train: &Dataset) -> Result<Self> {
+        let cfg = NnConfig::default();
+        let scenarios: Vec<Scenario> = (0..train.len())
+            .into_par_iter()
+            .map(|i| {
+                train.load(i).map_err(|source| ForecastError::IndexRead {
+                    path: train.entries[i].scenario_path.clone(),
+                    source,
+                })
+            })
+            .collect::<Result<_>>()?;
+        let mut index = NnIndex::new(cfg.obs_steps);
+        for s in &scenarios {
+            index.add(s, &cfg).map_err(ForecastError::Index)?;
+        }
+        let nn = NearestNeighbor::new(index, cfg).map_err(ForecastError::Index)?;
+        Ok(Self::new(Engine::Nn(Box::new(nn))))
+    }
+
+    fn new(engine: Engine) -> Self {
+        Forecaster { engine, pool: None }
+    }
+
+    /// Keeps `k` forecasts per scenario. The learned model takes `1..=N x K` (its lane x mode
+    /// candidates), lane-cv and nn `1..=1000`; constant velocity has only `k = 1`.
+    pub fn with_k(mut self, k: usize) -> Result<Self> {
+        if k == 0 {
+            return Err(ForecastError::Option("k must be at least 1".into()));
+        }
+        let baseline_k = |k: usize| {
+            if k > MAX_BASELINE_K {
+                Err(ForecastError::Option(format!(
+                    "k = {k} exceeds the limit of {MAX_BASELINE_K}"
+                )))
+            } else {
+                Ok(k)
+            }
+        };
+        self.engine = match self.engine {
+            Engine::Model(m) => {
+                Engine::Model(Box::new(m.with_k(k).map_err(|source| {
+                    ForecastError::Option(format!("k = {k}: {source}"))
+                })?))
+            }
+            Engine::Cv(c) if k == 1 => Engine::Cv(c),
+            Engine::Cv(_) => {
+                return Err(ForecastError::Option(format!(
+                    "constant velocity forecasts one trajectory, not k = {k}"
+                )));
+            }
+            Engine::LaneCv(mut l) => {
+                l.config.k = baseline_k(k)?;
+                Engine::LaneCv(l)
+            }
+            Engine::Nn(mut n) => {
+                n.config.k = baseline_k(k)?;
+                Engine::Nn(n)
+            }
+        };
+        Ok(self)
+    }
+
+    /// Runs [`Forecaster::predict_batch`] on a pool of `threads` threads of its own instead of
+    /// rayon's global pool (all cores). The learned model's results do not depend on it.
+    pub fn with_threads(mut self, threads: usize) -> Result<Self> {
+        if threads == 0 {
+            return Err(ForecastError::Option("threads must be at least 1".into()));
+        }
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map_err(ForecastError::Threads)?;
+        self.pool = Some(pool);
+        Ok(self)
+    }
+
+    /// Forecasts kept per scenario.
+    pub fn k(&self) -> usize {
+        match &self.engine {
+            Engine::Model(m) => m.k(),
+            Engine::Cv(_) => 1,
+            Engine::LaneCv(l) => l.config.k,
+            Engine::Nn(n) => n.config.k,
+        }
+    }
+
+    /// A short name: the weights path of a learned model, else `cv`, `lane-cv`, `nn`.
+    pub fn name(&self) -> &str {
+        self.predictor().name()
+    }
+
+    /// The learned model, when this is one (its config, selection, temperature fit).
+    pub fn model(&self) -> Option<&ModelPredictor> {
+        match &self.engine {
+            Engine::Model(m) => Some(m.as_ref()),
+            _ => None,
+        }
+    }
+
+    /// The engine as jalmtp-eval's [`Predictor`] (what `jalmtp predict` and the evaluator
+    /// drive).
+    pub fn predictor(&self) -> &dyn Predictor {
+        match &self.engine {
+            Engine::Model(m) => m.as_ref(),
+            Engine::Cv(c) => c,
+            Engine::LaneCv(l) => l,
+            Engine::Nn(n) => n.as_ref(),
+        }
+    }
+
+    /// Forecasts the focal agent of `scenario`.
+    pub fn predict(&self, scenario: &Scenario) -> Result<Forecast> {
+        let mut out = self.predict_batch(std::slice::from_ref(scenario))?;
+        out.pop().ok_or_else(|| {
+            ForecastError::Option(format!("scenario {}: no forecast came back", scenario.id))
+        })
+    }
+
+    /// Forecasts every scenario, in order: features in parallel and batched forward passes for
+    /// the learned model, one scenario per task for the baselines. The first scenario that
+    /// fails is the error.
+    pub fn predict_batch(&self, scenarios: &[Scenario]) -> Result<Vec<Forecast>> {
+        match &self.pool {
+            Some(pool) => pool.install(|| self.predict_all(scenarios)),
+            None => self.predict_all(scenarios),
+        }
+    }
+
+    fn predict_all(&self, scenarios: &[Scenario]) -> Result<Vec<Forecast>> {
+        let Engine::Model(model) = &self.engine else {
+            let p = self.predictor();
+            return scenarios
+                .par_iter()
+                .map(|s| {
+                    p.predict(s)
+                        .map(|p| Forecast::from_prediction(p, Vec::new()))
+                        .map_err(|source| ForecastError::Baseline {
+                            scenario: s.id.clone(),
+                            model: p.name().to_string(),
+                            source,
+                        })
+                })
+                .collect();
+        };
+        let cfg = &model.config().features;
+        let feats = scenarios
+            .par_iter()
+            .map(|s| {
+                featurize(s, cfg).map_err(|source| ForecastError::Features {
+                    scenario: s.id.clone(),
+                    source,
+                })
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let preds = model
+            .predict_features(&feats)
+            .map_err(|source| ForecastError::Model {
+                model: model.weights().display().to_string(),
+                source,
+            })?;
+        let nodes = cfg.proposals.nodes;
+        Ok(preds
+            .into_iter()
+            .zip(&feats)
+            .map(|(p, f)| {
+                let proposals = f
+                    .lanes_mask
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, m)| **m > 0.0)
+                    .filter_map(|(n, _)| f.lanes.get(n * nodes * 2..(n + 1) * nodes * 2))
+                    .map(|lane| f.frame.trajectory_to_global(lane))
+                    .collect();
+                Forecast::from_prediction(p, proposals)
+            })
+            .collect())
+    }
+}
