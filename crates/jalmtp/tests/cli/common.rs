@@ -85,3 +85,19 @@ pub fn small_dataset(n: usize) -> tempfile::TempDir {
     }
     tmp
 }
+
+/// `jalmtp predict --model MODEL --data DATA --out DIR/MODEL.jsonl`, asserted to succeed;
+/// the predictions file.
+pub fn predict_into(model: &str, data: &Path, dir: &Path) -> PathBuf {
+    let f = dir.join(format!("{model}.jsonl"));
+    ok(&jalmtp(&[
+        "predict",
+        "--model",
+        model,
+        "--data",
+        s(data),
+        "--out",
+        s(&f),
+    ]));
+    f
+}

@@ -168,16 +168,7 @@ fn calibration_fields_of_cv_and_lane_cv() {
     let out = tempfile::tempdir().unwrap();
     let mut reports = Vec::new();
     for model in ["cv", "lane-cv"] {
-        let f = out.path().join(format!("{model}.jsonl"));
-        ok(&jalmtp(&[
-            "predict",
-            "--model",
-            model,
-            "--data",
-            s(data.path()),
-            "--out",
-            s(&f),
-        ]));
+        let f = predict_into(model, data.path(), out.path());
         let json = ok(&eval(data.path(), &f, &["--json"]));
         let v: serde_json::Value = serde_json::from_str(&json).unwrap();
         let c = &v["calibration"];

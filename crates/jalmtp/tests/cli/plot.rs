@@ -102,20 +102,10 @@ fn nothing_to_plot_and_bad_horizon_input() {
 fn horizon_chart_of_two_prediction_files() {
     let data = small_dataset(3);
     let dir = tempfile::tempdir().unwrap();
-    let mut files = Vec::new();
-    for model in ["cv", "lane-cv"] {
-        let f = dir.path().join(format!("{model}.jsonl"));
-        ok(&jalmtp(&[
-            "predict",
-            "--model",
-            model,
-            "--data",
-            s(data.path()),
-            "--out",
-            s(&f),
-        ]));
-        files.push(f);
-    }
+    let files: Vec<_> = ["cv", "lane-cv"]
+        .iter()
+        .map(|m| predict_into(m, data.path(), dir.path()))
+        .collect();
     let out = dir.path().join("plots");
     let stdout = ok(&jalmtp(&[
         "plot",
@@ -149,20 +139,10 @@ fn horizon_chart_of_two_prediction_files() {
 fn reliability_diagram_of_two_prediction_files() {
     let data = small_dataset(3);
     let dir = tempfile::tempdir().unwrap();
-    let mut files = Vec::new();
-    for model in ["cv", "lane-cv"] {
-        let f = dir.path().join(format!("{model}.jsonl"));
-        ok(&jalmtp(&[
-            "predict",
-            "--model",
-            model,
-            "--data",
-            s(data.path()),
-            "--out",
-            s(&f),
-        ]));
-        files.push(f);
-    }
+    let files: Vec<_> = ["cv", "lane-cv"]
+        .iter()
+        .map(|m| predict_into(m, data.path(), dir.path()))
+        .collect();
     let out = dir.path().join("plots");
     let stdout = ok(&jalmtp(&[
         "plot",

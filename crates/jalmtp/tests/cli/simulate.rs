@@ -48,25 +48,22 @@ fn simulate_writes_av2_layout() {
 fn simulate_rejects_bad_config() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = dir.path().join("c.json");
-    std::fs::write(&cfg, r#"{"map": {"lanes_per_direction": [1, 9]}}"#).unwrap();
-    let out = bin()
-        .args(["simulate", "--out"])
-        .arg(dir.path().join("o"))
-        .arg("--config")
-        .arg(&cfg)
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("lanes_per_direction"), "{err}");
-    std::fs::write(&cfg, "{not json").unwrap();
-    let out = bin()
-        .args(["simulate", "--out"])
-        .arg(dir.path().join("o"))
-        .arg("--config")
-        .arg(&cfg)
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("c.json"));
+    let out = dir.path().join("o");
+    for (text, want) in [
+        (
+            r#"{"map": {"lanes_per_direction": [1, 9]}}"#,
+            "lanes_per_direction",
+        ),
+        ("{not json", "c.json"),
+    ] {
+        std::fs::write(&cfg, text).unwrap();
+        let e = err(&jalmtp(&[
+            "simulate",
+            "--out",
+            s(&out),
+            "--config",
+            s(&cfg),
+        ]));
+        assert!(e.contains(want), "{text}: {e}");
+    }
 }
