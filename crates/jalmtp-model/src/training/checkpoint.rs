@@ -118,6 +118,25 @@ impl Checkpoint {
         old.is_dir().then(|| Checkpoint::new(old))
     }
 
+    /// Repairs what a crash inside a checkpoint write left beside `dir`: a previous copy
+    /// whose swap stopped between its two renames is put back as `dir`; a leftover previous
+    /// copy (the swap was done) and a staging folder (never swapped in) are removed.
+    pub fn recover(&self) -> Result<()> {
+        let old = sibling(&self.dir, "old");
+        if old.is_dir() {
+            if self.dir.is_dir() {
+                fs::remove_dir_all(&old).map_err(|e| TrainError::io(&old, e))?;
+            } else {
+                fs::rename(&old, &self.dir).map_err(|e| TrainError::io(&old, e))?;
+            }
+        }
+        let staging = sibling(&self.dir, "tmp");
+        if staging.exists() {
+            fs::remove_dir_all(&staging).map_err(|e| TrainError::io(&staging, e))?;
+        }
+        Ok(())
+    }
+
     /// Reads the optimizer state into `optim` (built from the same config).
     pub fn load_optimizer(&self, optim: ModuleOptimizer) -> Result<ModuleOptimizer> {
         let path = self.optimizer_path();

@@ -230,6 +230,8 @@ impl<T: Task> TrainLoop<T> {
         let mut optim = self.optimizer();
         let mut state = TrainState::new(self.cfg.seed);
         if resume {
+            self.run.last().recover()?;
+            self.run.best().recover()?;
             match self.run.last().resolve() {
                 Some(ck) => {
                     state = load_checkpoint_state(&ck)?;
