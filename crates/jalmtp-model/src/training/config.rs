@@ -72,44 +72,69 @@ impl Default for TrainConfig {
     }
 }
 
+/// A training config value out of range; `field` is the `training` key to fix.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("invalid training config: {message}")]
+pub struct TrainConfigError {
+    /// The offending field (`batch_size`, `lr`, ...).
+    pub field: &'static str,
+    /// What is wrong, naming the field and the value.
+    pub message: String,
+}
+
 impl TrainConfig {
     /// Checks the values, naming the offending field.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), TrainConfigError> {
+        let bad = |field, message| Err(TrainConfigError { field, message });
         if self.epochs.is_none() && self.minutes.is_none() {
-            return Err("set epochs or minutes (a run needs a budget)".into());
+            return bad(
+                "epochs",
+                "set epochs or minutes (a run needs a budget)".into(),
+            );
         }
         if self.epochs == Some(0) {
-            return Err("epochs must be >= 1".into());
+            return bad("epochs", "epochs must be >= 1".into());
         }
         if let Some(m) = self.minutes
             && !(m.is_finite() && m > 0.0)
         {
-            return Err(format!("minutes must be > 0, got {m}"));
+            return bad("minutes", format!("minutes must be > 0, got {m}"));
         }
         if self.batch_size == 0 {
-            return Err("batch_size must be >= 1".into());
+            return bad("batch_size", "batch_size must be >= 1".into());
         }
         if !(self.lr.is_finite() && self.lr > 0.0) {
-            return Err(format!("lr must be > 0, got {}", self.lr));
+            return bad("lr", format!("lr must be > 0, got {}", self.lr));
         }
         if !(0.0..1.0).contains(&self.beta1) || !(0.0..1.0).contains(&self.beta2) {
-            return Err("beta1 and beta2 must be in [0, 1)".into());
+            return bad("beta1", "beta1 and beta2 must be in [0, 1)".into());
         }
         if !(self.epsilon.is_finite() && self.epsilon > 0.0) {
-            return Err(format!("epsilon must be > 0, got {}", self.epsilon));
+            return bad(
+                "epsilon",
+                format!("epsilon must be > 0, got {}", self.epsilon),
+            );
         }
         if let Some(c) = self.grad_clip_norm
             && !(c.is_finite() && c > 0.0)
         {
-            return Err(format!("grad_clip_norm must be > 0, got {c}"));
+            return bad(
+                "grad_clip_norm",
+                format!("grad_clip_norm must be > 0, got {c}"),
+            );
         }
         if self.parts == 0 {
-            return Err("parts must be >= 1".into());
+            return bad("parts", "parts must be >= 1".into());
         }
         if self.val_every_epochs == 0 {
-            return Err("val_every_epochs must be >= 1".into());
+            return bad("val_every_epochs", "val_every_epochs must be >= 1".into());
         }
-        self.schedule.validate(self.epochs)
+        self.schedule
+            .validate(self.epochs)
+            .map_err(|message| TrainConfigError {
+                field: "schedule",
+                message,
+            })
     }
 }
 
@@ -151,15 +176,15 @@ mod tests {
             batch_size: 0,
             ..TrainConfig::default()
         };
-        assert!(c.validate().unwrap_err().contains("batch_size"));
+        assert_eq!(c.validate().unwrap_err().field, "batch_size");
         c.batch_size = 4;
         c.epochs = None;
-        assert!(c.validate().unwrap_err().contains("budget"));
+        assert!(c.validate().unwrap_err().to_string().contains("budget"));
         c.minutes = Some(-1.0);
-        assert!(c.validate().unwrap_err().contains("minutes"));
+        assert_eq!(c.validate().unwrap_err().field, "minutes");
         c.minutes = Some(1.0);
         c.lr = f64::NAN;
-        assert!(c.validate().unwrap_err().contains("lr"));
+        assert_eq!(c.validate().unwrap_err().field, "lr");
     }
 
     #[test]

@@ -43,6 +43,9 @@ pub enum TrainError {
     /// Features could not be built or stacked into a batch.
     #[error(transparent)]
     Features(#[from] jalmtp_data::DataError),
+    /// A training config value is out of range (the error names the field).
+    #[error(transparent)]
+    TrainConfig(#[from] super::config::TrainConfigError),
     /// The training configuration is inconsistent.
     #[error("invalid training config: {0}")]
     Config(String),

@@ -25,7 +25,7 @@ impl JalMtpRunConfig {
     /// (`T_p`, `T_f`, `M`, `N`, `H`, relation radius), naming the fields that disagree.
     pub fn validate(&self) -> Result<()> {
         self.model.validate()?;
-        self.training.validate().map_err(TrainError::Config)?;
+        self.training.validate()?;
         let f = &self.features;
         let m = &self.model;
         let pairs = [

@@ -30,7 +30,7 @@ pub use checkpoint::{
     save_checkpoint, stable_param_ids, verify_manifest, write_atomic,
 };
 pub use clip::clip_global_norm;
-pub use config::{RunConfig, TrainConfig};
+pub use config::{RunConfig, TrainConfig, TrainConfigError};
 pub use entry::{FittedTemperature, TrainOptions, TrainReport, init_from, train_jalmtp};
 pub use error::{Result, TrainError};
 pub use loader::{BatchLoader, ItemError, ItemSource, LoadedBatch, epoch_permutation};

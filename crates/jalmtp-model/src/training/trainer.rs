@@ -304,7 +304,7 @@ impl<T: Task> TrainLoop<T> {
         resume: bool,
         observer: &mut dyn TrainObserver,
     ) -> Result<TrainOutcome> {
-        self.cfg.validate().map_err(TrainError::Config)?;
+        self.cfg.validate()?;
         if train.batches_per_epoch() == 0 {
             return Err(TrainError::Data(format!(
                 "the training set yields no batch ({} scenarios, batch size {}, drop_last {})",
