@@ -215,11 +215,12 @@ impl Forecaster {
             }
         };
         self.engine = match self.engine {
-            Engine::Model(m) => {
-                Engine::Model(Box::new(m.with_k(k).map_err(|source| {
-                    ForecastError::Option(format!("k = {k}: {source}"))
-                })?))
-            }
+            Engine::Model(m) => Engine::Model(Box::new(m.with_k(k).map_err(|source| {
+                ForecastError::Setting {
+                    setting: "k",
+                    source,
+                }
+            })?)),
             Engine::Cv(c) if k == 1 => Engine::Cv(c),
             Engine::Cv(_) => {
                 return Err(ForecastError::Option(format!(
