@@ -118,6 +118,9 @@ fn killed_training_resumes_to_the_weights_of_an_uninterrupted_run() {
         kills += 1;
         in_checkpoint += usize::from(during);
     }
+    eprintln!(
+        "{kills} kills, {in_checkpoint} inside a checkpoint write, finished early: {finished}"
+    );
     let args = [&flags[..], &["--resume", "--threads", "1"]].concat();
     let o = train(&[&data], &run, &cfg, &args);
     assert!(o.status.success(), "after {kills} kills: {}", stderr(&o));
