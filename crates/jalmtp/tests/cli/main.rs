@@ -3,11 +3,13 @@
 
 mod common;
 
+mod crash;
 mod demo;
 mod eval;
 mod fuzz;
 mod harden;
 mod inspect;
+mod library;
 mod plot;
 mod plot_scenes;
 mod predict;
