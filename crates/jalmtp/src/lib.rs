@@ -21,7 +21,8 @@
 //! The workspace's crates are re-exported so users depend on one name: [`data`] (formats,
 //! scenario model, lane graph, proposals, features), [`sim`] (the traffic simulator),
 //! [`eval`] (metrics, prediction files, baselines), [`model`] (the network and its training)
-//! and [`plot`] (scene, horizon and training-curve figures).
+//! and [`plot`] (scene, horizon and training-curve figures). [`experiment`] runs the paper's
+//! Tables I-III end to end (`jalmtp experiment paper`).
 #![warn(missing_docs)]
 
 mod forecast;
@@ -32,6 +33,8 @@ pub use jalmtp_eval as eval;
 pub use jalmtp_model as model;
 pub use jalmtp_plot as plot;
 pub use jalmtp_sim as sim;
+
+pub mod experiment;
 
 /// The README's Rust examples, compiled and run by `cargo test --doc`.
 #[cfg(doctest)]

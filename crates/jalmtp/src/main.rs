@@ -57,6 +57,8 @@ enum Command {
     Bench(cli::bench::Args),
     /// Simulate, train, evaluate and plot in one go (the README's main command).
     Demo(cli::demo::Args),
+    /// Run the paper's experiments (Tables I-III) and check its claims.
+    Experiment(cli::experiment::Args),
 }
 
 fn main() -> std::process::ExitCode {
@@ -114,6 +116,7 @@ fn run() -> anyhow::Result<()> {
         Command::Plot(a) => cli::plot::run(a),
         Command::Bench(a) => cli::bench::run(a),
         Command::Demo(a) => cli::demo::run(a),
+        Command::Experiment(a) => cli::experiment::run(a),
     }
 }
 

@@ -6,6 +6,7 @@ mod common;
 mod crash;
 mod demo;
 mod eval;
+mod experiment;
 mod fuzz;
 mod harden;
 mod inspect;
