@@ -75,8 +75,15 @@ pub(crate) fn command_line(plan: &Plan, out: &Path) -> String {
     c
 }
 
+/// The paper's number as it prints it: two decimals, three where it gives three (MR 0.233).
 fn paper_cell(v: Option<f64>) -> String {
-    v.map_or("–".to_string(), |x| format!("{x}"))
+    v.map_or("–".to_string(), |x| {
+        if ((x * 100.0).round() - x * 100.0).abs() > 1e-9 {
+            format!("{x:.3}")
+        } else {
+            format!("{x:.2}")
+        }
+    })
 }
 
 fn table_md(table: Table, agg: &Aggregates, base: &[(String, MetricsReport)], h: usize) -> String {
@@ -518,6 +525,8 @@ mod tests {
         let md = table_md(Table::One, &agg, &[("cv".into(), report(5.0))], 30);
         let gru = md.lines().find(|l| l.starts_with("| GRU ED")).unwrap();
         assert!(gru.contains("2.000 ± 0.000 (1.71)"), "{gru}");
+        assert_eq!(paper_cell(Some(3.0)), "3.00");
+        assert_eq!(paper_cell(Some(0.233)), "0.233");
         let tpcn = md.lines().find(|l| l.starts_with("| TPCN")).unwrap();
         assert!(tpcn.contains("not implemented (2.95)"), "{tpcn}");
         let mtpla = md.lines().find(|l| l.starts_with("| MTPLA")).unwrap();

@@ -75,7 +75,7 @@ fn quick_paper_experiment_writes_tables_claims_and_resumes() {
         .find(|l| l.starts_with("| none (GRU ED)"))
         .unwrap();
     assert_eq!(gru.matches(" ± ").count(), 5, "{gru}");
-    assert!(gru.contains("(1.71)") && gru.contains("(2.4)"), "{gru}");
+    assert!(gru.contains("(1.71)") && gru.contains("(2.40)"), "{gru}");
     assert!(md.lines().any(|l| l.starts_with("| LA-WIMP (WIMP-style")));
     assert!(md.contains("| TPCN (not implemented here) | not implemented (2.95)"));
     assert!(
