@@ -57,12 +57,14 @@ impl Default for Selection {
 }
 
 impl Selection {
-    /// The default rule: [`Selection::Nms`] at 2 m (the miss threshold). Measured against the
-    /// other rules on one trained model (BENCHMARKS.md, "selection"): the best minFDE6, MR6,
-    /// p-minFDE6 and brier-minFDE6 on real data, and on simulated data all but MR6 (where
-    /// lane-first + NMS is 0.007 lower).
+    /// The default rule: [`Selection::NmsClusters`] at 2 m (the miss threshold). NMS was
+    /// measured against the other rules on one trained model (BENCHMARKS.md, "selection"): the
+    /// best minFDE6, MR6, p-minFDE6 and brier-minFDE6 on real data, and on simulated data all
+    /// but MR6 (where lane-first + NMS is 0.007 lower). Scoring NMS's forecasts by their
+    /// clusters' mass keeps the same six (same minFDE6 and MR6) and lowers minFDE1 by about
+    /// 0.5 m on simulated and on real data (BENCHMARKS.md, "cluster scores").
     pub fn default_rule() -> Self {
-        Selection::Nms { radius: 2.0 }
+        Selection::NmsClusters { radius: 2.0 }
     }
 
     /// Parses `top-k`, `lane-first`, `nms[:RADIUS]` or `lane-first-nms[:MIN_LANE_PROB:RADIUS]`
@@ -424,7 +426,7 @@ mod tests {
                 radius: 2.0
             })
         );
-        assert_eq!(Selection::default(), Selection::Nms { radius: 2.0 });
+        assert_eq!(Selection::default(), Selection::NmsClusters { radius: 2.0 });
         assert_eq!(
             Selection::parse("nms-clusters:3"),
             Ok(Selection::NmsClusters { radius: 3.0 })
