@@ -10,7 +10,9 @@
 //!   second mode of any lane, then the rest by score;
 //! - [`Selection::Nms`]: by score, skipping a candidate whose endpoint lies within `radius`
 //!   metres of a kept one's (non-maximum suppression on endpoints, as MTR and DenseTNT do),
-//!   then the skipped ones by score if fewer than `k` passed.
+//!   then the skipped ones by score if fewer than `k` passed;
+//! - [`Selection::NmsClusters`] (the default): NMS's forecasts, each scored by the mass of its
+//!   cluster ([`Candidates::cluster_masses`]) instead of its own score.
 //!
 //! Probabilities are the kept scores raised to `1 / temperature` and renormalised over the `k`
 //! kept (temperature 1: the scores as they are; fitted on validation data, see
