@@ -8,6 +8,7 @@ use std::time::Instant;
 
 use jalmtp_model::burn::prelude::*;
 use jalmtp_model::burn::tensor::Distribution;
+use jalmtp_model::training::TrainConfig;
 use jalmtp_model::{Inputs, JalMtp, JalMtpConfig, Trainer};
 
 /// The allocator of the `jalmtp` binary, so that these timings are the ones users get.
@@ -78,7 +79,7 @@ fn time<F: FnMut()>(label: &str, reps: usize, mut f: F) -> f64 {
 
 fn train(label: &str, cfg: &JalMtpConfig, dev: &Device) {
     let ad = dev.clone().autodiff();
-    let mut tr = Trainer::new(JalMtp::new(cfg, &ad).unwrap());
+    let mut tr = Trainer::new(JalMtp::new(cfg, &ad).unwrap(), &TrainConfig::default());
     let x = inputs(cfg, 32, &ad);
     let ms = time(&format!("train step B=32 ({label})"), 3, || {
         tr.step(&x).unwrap();
@@ -109,7 +110,7 @@ fn main() {
     // `bench train`: only training steps at the default size, many of them (for a profiler).
     if std::env::args().nth(1).as_deref() == Some("train") {
         let ad = dev.clone().autodiff();
-        let mut tr = Trainer::new(JalMtp::new(&cfg, &ad).unwrap());
+        let mut tr = Trainer::new(JalMtp::new(&cfg, &ad).unwrap(), &TrainConfig::default());
         let x = inputs(&cfg, 32, &ad);
         let steps = std::env::args()
             .nth(2)

@@ -12,6 +12,7 @@ use crate::config::JalMtpConfig;
 use crate::error::Result;
 use crate::predictor::{Inputs, JalMtp};
 use crate::train::Trainer;
+use crate::training::TrainConfig;
 
 /// Synthetic inputs of `cfg`'s shapes for `b` scenarios on `dev` (random parts drawn from the
 /// device's generator: seed it for repeatable numbers).
@@ -112,7 +113,7 @@ pub fn measure(
     let forward_b1_ms = forward(1, reps_forward)?;
     let forward_b32_ms = forward(batch, (reps_forward / 3).max(3))?;
     let ad = dev.clone().autodiff();
-    let mut tr = Trainer::new(JalMtp::new(cfg, &ad)?);
+    let mut tr = Trainer::new(JalMtp::new(cfg, &ad)?, &TrainConfig::default());
     let x = synthetic_inputs(cfg, batch, &ad);
     let train_step_b32_ms = median_ms(reps_train, || tr.step(&x).map(|_| ()))?;
     Ok(ModelTimings {

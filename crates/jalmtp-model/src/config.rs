@@ -76,10 +76,6 @@ pub struct JalMtpConfig {
     pub lambda_traj: f32,
     /// Loss weight of the waypoint L1 loss.
     pub lambda_wp: f32,
-    /// Adam learning rate.
-    pub learning_rate: f64,
-    /// Gradient clipping norm (per parameter tensor, burn's `GradientClipping::Norm`).
-    pub grad_clip: f32,
     /// Add the mode embedding to the decoder's input at every step, not only to its initial
     /// state (MODEL.md: only the state). Without it the GRU forgets the mode within a few
     /// steps and the K modes of a lane collapse onto one trajectory (issue #11).
@@ -117,8 +113,6 @@ impl Default for JalMtpConfig {
             lambda_lane: 1.0,
             lambda_traj: 1.0,
             lambda_wp: 1.0,
-            learning_rate: 1e-3,
-            grad_clip: 5.0,
             mode_input: true,
             traj_label_temperature: 1.0,
             traj_selector_detach: true,
@@ -132,23 +126,48 @@ impl Default for JalMtpConfig {
 /// rebuilds the network a config saved without them was trained as.
 const SAVED_BEFORE: [(&str, bool); 2] = [("mode_input", false), ("traj_selector_detach", false)];
 
+/// Keys the model config no longer has, with where their setting lives now. The optimiser's
+/// learning rate and clipping were once copied here too; `jalmtp train` only ever read
+/// `TrainConfig`'s, so a saved value is dropped and a hand-written one refused.
+pub const MOVED_KEYS: [(&str, &str); 2] = [
+    ("learning_rate", "training.lr"),
+    ("grad_clip", "training.grad_clip_norm"),
+];
+
 /// Fills the keys a model config saved by an earlier version lacks with the values of the
 /// network it describes (see `SAVED_BEFORE`), so that an old checkpoint loads as the network it
-/// was trained as, not as today's default. Only for configs written by jalmtp (checkpoints,
-/// run folders): a hand-written `--config` takes today's defaults for what it leaves out.
+/// was trained as, not as today's default, and drops the [`MOVED_KEYS`]. Only for configs
+/// written by jalmtp (checkpoints, run folders): a hand-written `--config` takes today's
+/// defaults for what it leaves out.
 pub fn fill_saved_defaults(model: &mut serde_json::Value) {
     if let Some(obj) = model.as_object_mut() {
         for (key, value) in SAVED_BEFORE {
             obj.entry(key).or_insert(serde_json::Value::Bool(value));
         }
+        for (key, _) in MOVED_KEYS {
+            obj.remove(key);
+        }
     }
+}
+
+/// Refuses a hand-written model config that sets a key of [`MOVED_KEYS`] (it would be read
+/// and ignored), naming where the setting lives now.
+pub fn refuse_moved_keys(model: &serde_json::Value) -> Result<()> {
+    for (key, now) in MOVED_KEYS {
+        if model.get(key).is_some() {
+            return Err(ModelError::Config(format!(
+                "model.{key} is no longer a model setting: set {now} instead"
+            )));
+        }
+    }
+    Ok(())
 }
 
 impl JalMtpConfig {
     /// A smaller preset for demos and quick experiments on a laptop CPU: hidden size
     /// `d = 32` (about a quarter of the default's parameters and work per step), everything
-    /// else (input shapes `T_p`, `T_f`, `M`, `N`, `H`, `K = 6`, ablation switches, loss and
-    /// optimiser) as in [`JalMtpConfig::default`], so it reads the same feature batches.
+    /// else (input shapes `T_p`, `T_f`, `M`, `N`, `H`, `K = 6`, ablation switches, loss)
+    /// as in [`JalMtpConfig::default`], so it reads the same feature batches.
     /// Not the paper's model: use the default for reported numbers.
     pub fn demo() -> Self {
         JalMtpConfig {
@@ -204,12 +223,6 @@ impl JalMtpConfig {
                 "relation_radius must be finite and > 0 (got {})",
                 self.relation_radius
             )));
-        }
-        if !(self.learning_rate.is_finite() && self.learning_rate > 0.0) {
-            return Err(ModelError::Config("learning_rate must be > 0".into()));
-        }
-        if !(self.grad_clip.is_finite() && self.grad_clip > 0.0) {
-            return Err(ModelError::Config("grad_clip must be > 0".into()));
         }
         if !(self.score_temperature.is_finite() && self.score_temperature > 0.0) {
             return Err(ModelError::Config(format!(
@@ -367,7 +380,7 @@ mod tests {
         };
         assert!(c.validate().is_err());
         let c = JalMtpConfig {
-            grad_clip: f32::NAN,
+            score_temperature: f32::NAN,
             ..Default::default()
         };
         assert!(c.validate().is_err());

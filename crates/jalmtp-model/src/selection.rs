@@ -69,7 +69,8 @@ impl Selection {
         Selection::NmsClusters { radius: 2.0 }
     }
 
-    /// Parses `top-k`, `lane-first`, `nms[:RADIUS]` or `lane-first-nms[:MIN_LANE_PROB:RADIUS]`
+    /// Parses `top-k`, `lane-first`, `nms[:RADIUS]`, `nms-clusters[:RADIUS]` or
+    /// `lane-first-nms[:MIN_LANE_PROB:RADIUS]`
     /// (the CLI's `--selection`; defaults 2 m and 0.05), checking the parameters.
     pub fn parse(text: &str) -> Result<Self, String> {
         let mut it = text.split(':');

@@ -1,12 +1,12 @@
-//! One training step: forward, loss, backward, Adam (lr 1e-3) with gradient clipping.
+//! One training step: forward, loss, backward, Adam with global-norm gradient clipping.
 
-use burn::optim::grad_clipping::GradientClippingConfig;
-use burn::optim::{AdamConfig, GradientsAccumulator, GradientsParams, ModuleOptimizer};
+use burn::optim::{GradientsAccumulator, GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
 
 use crate::error::{ModelError, Result};
 use crate::loss::{loss_part, scenarios_with_ground_truth};
 use crate::predictor::{Inputs, JalMtp};
+use crate::training::{TrainConfig, clip_global_norm};
 
 /// Loss values of one step (before the update).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -23,16 +23,19 @@ pub struct StepLoss {
     pub waypoint: f32,
 }
 
-/// A model on an autodiff device and its Adam state.
+/// A model on an autodiff device and its Adam state: one optimizer step of a training run
+/// ([`crate::training::TrainLoop`]) at a constant learning rate, for benchmarks and tests.
 ///
-/// Clipping is burn's `GradientClipping::Norm`, which clips each parameter tensor's gradient
-/// to the norm (PyTorch's `clip_grad_norm_` clips the global norm instead). Adam's epsilon is
-/// PyTorch's 1e-8.
+/// Everything comes from a [`TrainConfig`], as in the training loop: Adam's betas and epsilon
+/// (PyTorch's 1e-8), the learning rate, the global-norm gradient clipping (PyTorch's
+/// `clip_grad_norm_`) and the number of batch parts.
 pub struct Trainer {
     /// The model being trained (parameters on an autodiff device).
     pub model: JalMtp,
     optim: ModuleOptimizer,
     lr: f64,
+    grad_clip_norm: Option<f32>,
+    parts: usize,
 }
 
 fn scalar(t: Tensor<1>) -> Result<f32> {
@@ -43,23 +46,26 @@ fn scalar(t: Tensor<1>) -> Result<f32> {
 }
 
 impl Trainer {
-    /// Wraps `model` (built on `device.autodiff()`) with Adam from its config.
-    pub fn new(model: JalMtp) -> Self {
-        let cfg = model.config();
-        let lr = cfg.learning_rate;
-        let optim = AdamConfig::new()
-            .with_epsilon(1e-8)
-            .with_grad_clipping(Some(GradientClippingConfig::Norm(cfg.grad_clip)))
-            .init();
-        Trainer { model, optim, lr }
+    /// Wraps `model` (built on `device.autodiff()`) with the optimizer of `cfg`.
+    pub fn new(model: JalMtp, cfg: &TrainConfig) -> Self {
+        Trainer {
+            model,
+            optim: cfg.adam(),
+            lr: cfg.lr,
+            grad_clip_norm: cfg.grad_clip_norm,
+            parts: cfg.parts,
+        }
     }
 
     /// One step on `x`; returns the loss before the update. Errors on a batch without ground
     /// truth or a non-finite loss (the model is then left unchanged).
     pub fn step(&mut self, x: &Inputs) -> Result<StepLoss> {
-        let (values, grads) = gradients(&self.model, x)?;
+        let (values, mut grads) = gradients_in_parts(&self.model, x, self.parts)?;
         if !values.total.is_finite() {
             return Err(ModelError::NonFinite("loss"));
+        }
+        if let Some(c) = self.grad_clip_norm {
+            clip_global_norm(&self.model, &mut grads, c);
         }
         self.model = self.optim.step(self.lr, self.model.clone(), grads);
         Ok(values)

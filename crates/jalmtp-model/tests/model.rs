@@ -4,6 +4,7 @@ use std::path::PathBuf;
 
 use burn::prelude::*;
 use jalmtp_data::features::{AgentFrame, FeatureBatch};
+use jalmtp_model::training::TrainConfig;
 use jalmtp_model::{
     Inputs, JalMtp, JalMtpConfig, LaneAttention, ModelError, Output, Social, Trainer, checkpoint,
     loss,
@@ -290,7 +291,7 @@ fn training_reduces_loss_on_fixed_batch() {
     let (model, b) = rla_s2l_fixture(&dev);
     let cfg = model.config().clone();
     let x = Inputs::from_batch(&b, &cfg, &dev).unwrap();
-    let mut tr = Trainer::new(model);
+    let mut tr = Trainer::new(model, &TrainConfig::default());
     let first = tr.step(&x).unwrap();
     let mut last = first;
     for _ in 0..15 {
@@ -520,7 +521,7 @@ fn trajectory_selector_learns_when_modes_differ() {
         };
         dev.seed(3);
         let x = Inputs::from_batch(&b, &cfg, &dev).unwrap();
-        let mut tr = Trainer::new(JalMtp::new(&cfg, &dev).unwrap());
+        let mut tr = Trainer::new(JalMtp::new(&cfg, &dev).unwrap(), &TrainConfig::default());
         let mut last = tr.step(&x).unwrap();
         for _ in 0..60 {
             last = tr.step(&x).unwrap();

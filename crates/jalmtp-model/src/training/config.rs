@@ -83,6 +83,16 @@ pub struct TrainConfigError {
 }
 
 impl TrainConfig {
+    /// Adam with this config's betas and epsilon (the learning rate is given per step, the
+    /// clipping applied before it: [`super::clip_global_norm`]).
+    pub fn adam(&self) -> burn::optim::ModuleOptimizer {
+        burn::optim::AdamConfig::new()
+            .with_beta_1(self.beta1)
+            .with_beta_2(self.beta2)
+            .with_epsilon(self.epsilon)
+            .init()
+    }
+
     /// Checks the values, naming the offending field.
     pub fn validate(&self) -> Result<(), TrainConfigError> {
         let bad = |field, message| Err(TrainConfigError { field, message });

@@ -22,7 +22,8 @@ pub type JalMtpRunConfig = RunConfig<JalMtpConfig>;
 
 impl JalMtpRunConfig {
     /// Checks each part and that the model's sizes match the features it will be fed
-    /// (`T_p`, `T_f`, `M`, `N`, `H`, relation radius), naming the fields that disagree.
+    /// (`T_p`, `T_f`, `M`, `N`, `H`, relation radius) and the proposals' horizon the future's
+    /// length, naming the fields that disagree.
     pub fn validate(&self) -> Result<()> {
         self.model.validate()?;
         self.training.validate()?;
@@ -48,6 +49,13 @@ impl JalMtpRunConfig {
             .filter(|(_, a, b)| a != b)
             .map(|(n, a, b)| format!("{n}: model {a} vs features {b}"))
             .collect();
+        let horizon_s = jalmtp_data::time::seconds(f.fut_len);
+        if (f.proposals.horizon_s - horizon_s).abs() > 1e-9 {
+            bad.push(format!(
+                "proposals.horizon_s: {} s, but fut_len {} steps is {horizon_s} s",
+                f.proposals.horizon_s, f.fut_len
+            ));
+        }
         if (f64::from(m.relation_radius) - f.relation_radius).abs() > 1e-6 {
             bad.push(format!(
                 "relation_radius: model {} vs features {}",
@@ -63,7 +71,8 @@ impl JalMtpRunConfig {
         Ok(())
     }
 
-    /// A run config whose feature sizes follow `model` (other feature settings default).
+    /// A run config whose feature sizes and proposal horizon follow `model` (other feature
+    /// settings default).
     pub fn for_model(model: JalMtpConfig, training: super::TrainConfig) -> Self {
         let mut features = FeatureConfig {
             obs_len: model.obs_len,
@@ -74,6 +83,7 @@ impl JalMtpRunConfig {
         };
         features.proposals.max_proposals = model.max_lanes;
         features.proposals.nodes = model.lane_nodes;
+        features.proposals.horizon_s = jalmtp_data::time::seconds(model.fut_len);
         RunConfig {
             model,
             features,
@@ -102,8 +112,12 @@ impl JalMtpRunConfig {
     /// Reads a run config JSON file (a hand-written `--config`: what it leaves out takes
     /// today's defaults).
     pub fn read(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|e| TrainError::io(path, e))?;
-        serde_json::from_str(&text).map_err(|source| TrainError::Json {
+        let value = read_json(path)?;
+        if let Some(m) = value.get("model") {
+            crate::config::refuse_moved_keys(m)
+                .map_err(|e| TrainError::Config(format!("{}: {e}", path.display())))?;
+        }
+        serde_json::from_value(value).map_err(|source| TrainError::Json {
             path: path.to_path_buf(),
             source,
         })

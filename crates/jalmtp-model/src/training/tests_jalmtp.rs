@@ -178,6 +178,49 @@ fn config_mismatch_between_model_and_features_is_named() {
 }
 
 #[test]
+fn proposal_horizon_follows_the_future_length() {
+    let cfg = JalMtpRunConfig::for_model(
+        JalMtpConfig {
+            fut_len: 60,
+            ..tiny()
+        },
+        TrainConfig::default(),
+    );
+    assert_eq!(cfg.features.proposals.horizon_s, 6.0);
+    cfg.validate().unwrap();
+    let mut bad = cfg.clone();
+    bad.features.proposals.horizon_s = 3.0;
+    let e = bad.validate().unwrap_err().to_string();
+    assert!(
+        e.contains("proposals.horizon_s: 3 s, but fut_len 60 steps is 6 s"),
+        "{e}"
+    );
+}
+
+#[test]
+fn optimiser_settings_live_in_the_training_config_only() {
+    let dir = tempfile::tempdir().unwrap();
+    // A hand-written config that sets them on the model is refused, naming the new place.
+    let p = dir.path().join("config.json");
+    fs::write(&p, r#"{"model": {"learning_rate": 0.01}}"#).unwrap();
+    let e = JalMtpRunConfig::read(&p).unwrap_err().to_string();
+    assert!(
+        e.contains("model.learning_rate") && e.contains("training.lr"),
+        "{e}"
+    );
+    fs::write(&p, r#"{"model": {"grad_clip": 1.0}}"#).unwrap();
+    let e = JalMtpRunConfig::read(&p).unwrap_err().to_string();
+    assert!(e.contains("training.grad_clip_norm"), "{e}");
+    // A config saved before the move still loads (the saved copy was never read).
+    let saved = JalMtpRunConfig::for_model(tiny(), TrainConfig::default());
+    let mut v = serde_json::to_value(&saved).unwrap();
+    v["model"]["learning_rate"] = serde_json::json!(0.001);
+    v["model"]["grad_clip"] = serde_json::json!(5.0);
+    fs::write(&p, v.to_string()).unwrap();
+    assert_eq!(JalMtpRunConfig::read_saved(&p).unwrap(), saved);
+}
+
+#[test]
 fn predictor_loading_errors_are_clear() {
     let _rng = crate::rng_lock();
     let dir = tempfile::tempdir().unwrap();

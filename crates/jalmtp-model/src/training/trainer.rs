@@ -5,7 +5,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use burn::module::Module;
-use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::optim::{GradientsParams, ModuleOptimizer};
 use burn::tensor::{Device, Tensor};
 
 use super::checkpoint::{
@@ -184,11 +184,7 @@ impl<T: Task> TrainLoop<T> {
     }
 
     fn optimizer(&self) -> ModuleOptimizer {
-        AdamConfig::new()
-            .with_beta_1(self.cfg.beta1)
-            .with_beta_2(self.cfg.beta2)
-            .with_epsilon(self.cfg.epsilon)
-            .init()
+        self.cfg.adam()
     }
 
     /// A model initialised from the config's seed, with stable parameter ids.

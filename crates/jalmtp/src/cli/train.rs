@@ -40,9 +40,9 @@ pub struct Args {
     #[arg(long)]
     pub max_steps: Option<u64>,
     /// Continue the run in --out exactly where its last checkpoint stopped (weights, Adam
-    /// state, schedule, epoch order, position in the epoch). Bit for bit the same weights as an
-    /// uninterrupted run with RAYON_NUM_THREADS=1; with more threads burn's parallel sums may
-    /// differ in the last bit.
+    /// state, schedule, epoch order, position in the epoch): bit for bit the same weights as an
+    /// uninterrupted run, on any thread count (the batch is split into `training.parts` parts
+    /// whatever the cores, and their gradients are summed in a fixed order).
     #[arg(long)]
     pub resume: bool,
     /// Seed of the initialisation and of every epoch's shuffle.

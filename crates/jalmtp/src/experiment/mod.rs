@@ -181,7 +181,7 @@ pub fn settings(opts: &Options) -> Result<Settings> {
     } else {
         JalMtpConfig::demo()
     };
-    // The paper keeps the top six scores: its rows are plain top-k, not our default NMS.
+    // The paper keeps the top six scores: its rows are plain top-k, not our default (NMS scored by cluster mass).
     let model = JalMtpConfig {
         selection: Selection::TopK,
         ..model

@@ -161,7 +161,7 @@ fn default_selection_md(done: &BTreeMap<String, Vec<SeedResult>>, h: usize) -> O
             full.iter().map(|r| Some(&r.top_k)).collect(),
         ),
         (
-            "NMS 2 m (jalmtp's default)",
+            "NMS 2 m scored by cluster mass (`nms-clusters`, jalmtp's default)",
             full.iter().map(|r| r.default_selection.as_ref()).collect(),
         ),
     ];
@@ -306,7 +306,7 @@ pub(crate) fn write(
          Adam lr {} with a cosine decay to {}x over those steps), {} seed(s) each; the \
          checkpoint with the best validation minFDE6 is scored on the test set, horizon {:.1} s, \
          miss threshold 2 m. Final selection: plain top-k of the lane x mode scores, as the \
-         paper (jalmtp's default is NMS; see below), probabilities untempered.\n\n\
+         paper (jalmtp's default is NMS scored by cluster mass; see below), probabilities untempered.\n\n\
          Each cell: ours, mean ± sample standard deviation over the seeds finished (paper, \
          Argoverse 1 validation set). A claim's difference counts as resolved only when the \
          means differ by more than the two spreads together. The paper's numbers are on real \
@@ -321,7 +321,7 @@ pub(crate) fn write(
         s.model.modes,
         plan.steps_per_model,
         s.batch_size,
-        s.model.learning_rate,
+        super::train_config(s, 1, 1, s.seed).lr,
         s.lr_min_factor,
         plan.seeds,
         h as f64 / 10.0,

@@ -82,7 +82,7 @@ fn quick_paper_experiment_writes_tables_claims_and_resumes() {
         md.lines()
             .any(|l| l.starts_with("| nn (non-learned baseline"))
     );
-    assert!(md.contains("NMS 2 m (jalmtp's default)"));
+    assert!(md.contains("NMS 2 m scored by cluster mass (`nms-clusters`, jalmtp's default)"));
     // Every claim is decided from two seeds: none is left "not run".
     let claims: Vec<&str> = md.lines().filter(|l| l.starts_with("- **")).collect();
     assert_eq!(claims.len(), 5, "{md}");
