@@ -179,8 +179,10 @@ fn check_size((w, h): (u32, u32)) -> Result<()> {
 /// Font family every figure uses (registered from the embedded DejaVu Sans).
 pub(crate) const FONT: &str = "sans-serif";
 
-/// A qualitative palette (Tableau 10) for one line per model or per metric.
-pub(crate) const PALETTE: [RGBColor; 10] = [
+/// A qualitative palette for one line per model or per metric: Tableau 10, then ten darker
+/// colours of other hues, so that a figure of up to 20 lines (the paper experiment's ten
+/// configurations and three baselines) never draws two of them alike.
+pub(crate) const PALETTE: [RGBColor; 20] = [
     RGBColor(31, 119, 180),
     RGBColor(255, 127, 14),
     RGBColor(44, 160, 44),
@@ -191,6 +193,16 @@ pub(crate) const PALETTE: [RGBColor; 10] = [
     RGBColor(127, 127, 127),
     RGBColor(188, 189, 34),
     RGBColor(23, 190, 207),
+    RGBColor(0, 0, 0),
+    RGBColor(0, 0, 128),
+    RGBColor(128, 0, 0),
+    RGBColor(0, 128, 128),
+    RGBColor(128, 128, 0),
+    RGBColor(170, 85, 0),
+    RGBColor(100, 0, 160),
+    RGBColor(0, 90, 40),
+    RGBColor(200, 0, 120),
+    RGBColor(70, 70, 200),
 ];
 
 #[cfg(test)]
@@ -207,6 +219,20 @@ mod tests {
             Some(ImageFormat::Svg)
         );
         assert_eq!(ImageFormat::from_path(Path::new("a/b")), None);
+    }
+
+    #[test]
+    fn palette_colours_differ() {
+        // 13 lines (the paper experiment's figure) must not share a colour: every pair of the
+        // palette differs by more than a barely visible step.
+        for (i, a) in PALETTE.iter().enumerate() {
+            for b in &PALETTE[i + 1..] {
+                let d = (i32::from(a.0) - i32::from(b.0)).abs()
+                    + (i32::from(a.1) - i32::from(b.1)).abs()
+                    + (i32::from(a.2) - i32::from(b.2)).abs();
+                assert!(d > 60, "{a:?} vs {b:?}");
+            }
+        }
     }
 
     #[test]
