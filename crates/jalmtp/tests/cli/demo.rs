@@ -3,7 +3,7 @@
 
 use crate::common::*;
 
-const MODELS: [&str; 4] = ["cv", "lane-cv", "nn", "jalmtp"];
+const MODELS: [&str; 5] = ["cv", "lane-cv", "nn", "jalmtp", "jalmtp-top-k"];
 
 #[test]
 fn quick_demo_writes_everything() {

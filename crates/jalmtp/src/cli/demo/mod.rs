@@ -15,6 +15,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use jalmtp_data::Dataset;
 use jalmtp_eval::{GroundTruth, ground_truth};
 use jalmtp_model::JalMtpConfig;
+use jalmtp_model::selection::Selection;
 use jalmtp_model::training::{JalMtpRunConfig, LrSchedule, TrainConfig};
 
 mod report;
@@ -66,12 +67,13 @@ struct Plan {
 const DEFAULT_MINUTES: f64 = 12.0;
 
 /// Training throughput of the demo preset on 2 cores, scenarios/s, validation included, used to
-/// stretch the cosine schedule over the epochs the time budget will hold. The demo measured
-/// 62-67 when `bench model --hidden 32` gave ~64; with only the best lane decoded in training
-/// the bench gives ~128 (BENCHMARKS.md, issue 10). 100 allows for loading and validation
-/// until a demo run measures it: an underestimate only leaves the last epochs at the floor
-/// rate, an overestimate would stop before the decay ends.
-const DEMO_SCENARIOS_PER_S: f64 = 100.0;
+/// stretch the cosine schedule over the epochs the time budget will hold. With the fused
+/// training ops `bench model --hidden 32` gives 151-152 on this project's machine kind
+/// (BENCHMARKS.md, issue 10), and the demo then ran at 174 with validation (63 epochs, the
+/// cosine sized for 47: the last quarter at the floor rate). 130 stays below what slower
+/// machines reach: an underestimate only leaves the last epochs at the floor rate, an
+/// overestimate would stop before the decay ends.
+const DEMO_SCENARIOS_PER_S: f64 = 130.0;
 
 fn plan(args: &Args) -> anyhow::Result<Plan> {
     let (train_n, val_n, scenes) = if args.quick {
@@ -257,8 +259,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     timings.push(("train", t.elapsed().as_secs_f64()));
 
     let t = stage(4, "predicting the validation set with JAL-MTP");
-    let (preds, jal_path) = stages::predict_jalmtp(&dirs, &val)?;
+    let (preds, jal_path) = stages::predict_jalmtp(&dirs, &val, "jalmtp", None)?;
     models.push(("jalmtp".to_string(), jal_path));
+    // The same checkpoint with the paper's plain top-k: what the default selection adds.
+    let (_, top_k_path) =
+        stages::predict_jalmtp(&dirs, &val, "jalmtp-top-k", Some(Selection::TopK))?;
+    models.push(("jalmtp-top-k".to_string(), top_k_path));
     timings.push(("predict", t.elapsed().as_secs_f64()));
 
     let t = stage(5, "evaluating (K = 1 and 6)");
@@ -300,10 +306,10 @@ mod tests {
         let p = plan(&args(false)).unwrap();
         assert_eq!((p.train_scenarios, p.val_scenarios), (2000, 300));
         assert_eq!(p.run.training.minutes, Some(DEFAULT_MINUTES));
-        // 12 min x 60 s x 100 scenarios/s over 2000 scenarios: the cosine spans 36 epochs.
+        // 12 min x 60 s x 130 scenarios/s over 2000 scenarios: the cosine spans 46.8 epochs.
         match p.run.training.schedule {
             LrSchedule::Cosine { epochs, min_factor } => {
-                assert!((epochs.unwrap() - 36.0).abs() < 1e-9, "{epochs:?}");
+                assert!((epochs.unwrap() - 46.8).abs() < 1e-9, "{epochs:?}");
                 assert_eq!(min_factor, 0.1);
             }
             other => panic!("expected a cosine schedule, got {other:?}"),

@@ -6,6 +6,7 @@ use anyhow::{Context, bail};
 use jalmtp_data::{Dataset, Scenario};
 use jalmtp_eval::Prediction;
 use jalmtp_eval::io::PredictionWriter;
+use jalmtp_model::selection::Selection;
 use jalmtp_model::training::{ModelPredictor, TrainOptions, TrainOutcome, train_jalmtp};
 use jalmtp_sim::{SimConfig, write_dataset};
 use rayon::prelude::*;
@@ -156,24 +157,32 @@ pub(super) fn train_model(
     Ok(outcome)
 }
 
-/// Stage 4: predicts `val` with the trained model (its best checkpoint, else the last); the
-/// predictions and the file they were written to.
+/// Stage 4: predicts `val` with the trained model (its best checkpoint, else the last) as
+/// `name`, with the checkpoint's selection rule or `rule`; the predictions and the file they
+/// were written to.
 pub(super) fn predict_jalmtp(
     dirs: &Dirs,
     val: &[Scenario],
+    name: &str,
+    rule: Option<Selection>,
 ) -> anyhow::Result<(Vec<Prediction>, PathBuf)> {
-    let model = ModelPredictor::load(&dirs.run)
+    let mut model = ModelPredictor::load(&dirs.run)
         .with_context(|| format!("loading the trained model from {}", dirs.run.display()))?;
-    let pb = bar(val.len() as u64, "predicting jalmtp");
+    if let Some(rule) = rule {
+        model = model
+            .with_selection(rule)
+            .with_context(|| format!("selection {rule:?}"))?;
+    }
+    let pb = bar(val.len() as u64, &format!("predicting {name}"));
     let mut preds = Vec::with_capacity(val.len());
     for chunk in val.chunks(64) {
         for (p, s) in model.predict_many(chunk).into_iter().zip(chunk) {
-            preds.push(p.with_context(|| format!("scenario {}: predicting with JAL-MTP", s.id))?);
+            preds.push(p.with_context(|| format!("scenario {}: predicting with {name}", s.id))?);
         }
         pb.inc(chunk.len() as u64);
     }
     pb.finish_and_clear();
-    let path = dirs.pred.join("jalmtp.jsonl");
+    let path = dirs.pred.join(format!("{name}.jsonl"));
     write_predictions(&path, &preds)?;
     Ok((preds, path))
 }
