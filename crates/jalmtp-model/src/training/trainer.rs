@@ -183,10 +183,6 @@ impl<T: Task> TrainLoop<T> {
         &self.task
     }
 
-    fn optimizer(&self) -> ModuleOptimizer {
-        self.cfg.adam()
-    }
-
     /// A model initialised from the config's seed, with stable parameter ids.
     pub fn fresh_model(&self) -> Result<T::Model> {
         let device = self.device.clone().autodiff();
@@ -223,7 +219,7 @@ impl<T: Task> TrainLoop<T> {
     /// model (or the `with_init` weights) in a folder that holds no run yet.
     fn start(&self, resume: bool) -> Result<(T::Model, ModuleOptimizer, TrainState)> {
         let mut model = self.fresh_model()?;
-        let mut optim = self.optimizer();
+        let mut optim = self.cfg.adam();
         let mut state = TrainState::new(self.cfg.seed);
         if resume {
             self.run.last().recover()?;

@@ -15,7 +15,6 @@ use indicatif::{ProgressBar, ProgressStyle};
 use jalmtp_data::Dataset;
 use jalmtp_eval::{GroundTruth, ground_truth};
 use jalmtp_model::JalMtpConfig;
-use jalmtp_model::selection::Selection;
 use jalmtp_model::training::{JalMtpRunConfig, LrSchedule, TrainConfig};
 
 mod report;
@@ -259,12 +258,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     timings.push(("train", t.elapsed().as_secs_f64()));
 
     let t = stage(4, "predicting the validation set with JAL-MTP");
-    let (preds, jal_path) = stages::predict_jalmtp(&dirs, &val, "jalmtp", None)?;
-    models.push(("jalmtp".to_string(), jal_path));
-    // The same checkpoint with the paper's plain top-k: what the default selection adds.
-    let (_, top_k_path) =
-        stages::predict_jalmtp(&dirs, &val, "jalmtp-top-k", Some(Selection::TopK))?;
-    models.push(("jalmtp-top-k".to_string(), top_k_path));
+    let (preds, files) = stages::predict_jalmtp(&dirs, &val)?;
+    models.extend(files);
     timings.push(("predict", t.elapsed().as_secs_f64()));
 
     let t = stage(5, "evaluating (K = 1 and 6)");

@@ -7,7 +7,7 @@ use jalmtp_data::{Dataset, Scenario};
 use jalmtp_eval::Prediction;
 use jalmtp_eval::io::PredictionWriter;
 use jalmtp_model::selection::Selection;
-use jalmtp_model::training::{ModelPredictor, TrainOptions, TrainOutcome, train_jalmtp};
+use jalmtp_model::training::{ModelPredictor, TrainOptions, TrainOutcome, featurize, train_jalmtp};
 use jalmtp_sim::{SimConfig, write_dataset};
 use rayon::prelude::*;
 
@@ -76,10 +76,7 @@ pub(super) fn simulate_sets(plan: &Plan, dirs: &Dirs) -> anyhow::Result<SimConfi
 }
 
 /// Stage 2: the baselines (cv, lane-cv, nn on the training set) on `val`: (name, predictions file).
-pub(super) fn run_baselines(
-    dirs: &Dirs,
-    val: &[Scenario],
-) -> anyhow::Result<Vec<(String, PathBuf)>> {
+pub(super) fn run_baselines(dirs: &Dirs, val: &[Scenario]) -> anyhow::Result<NamedFiles> {
     std::fs::create_dir_all(&dirs.pred)
         .with_context(|| format!("creating {}", dirs.pred.display()))?;
     let opts = PredictorOptions {
@@ -90,7 +87,7 @@ pub(super) fn run_baselines(
         nn_exclude_same_track: false,
         ..PredictorOptions::default()
     };
-    let mut models: Vec<(String, PathBuf)> = Vec::new();
+    let mut models: NamedFiles = Vec::new();
     for name in ["cv", "lane-cv", "nn"] {
         let predictor = load_predictor(name, &opts)?;
         let pb = bar(val.len() as u64, &format!("predicting {name}"));
@@ -157,32 +154,47 @@ pub(super) fn train_model(
     Ok(outcome)
 }
 
-/// Stage 4: predicts `val` with the trained model (its best checkpoint, else the last) as
-/// `name`, with the checkpoint's selection rule or `rule`; the predictions and the file they
-/// were written to.
+/// Predictions files, each with the model name it is scored under.
+pub(super) type NamedFiles = Vec<(String, PathBuf)>;
+
+/// Stage 4: predicts `val` with the trained model (its best checkpoint, else the last), once
+/// with the checkpoint's selection rule (`jalmtp`) and once with the paper's plain top-k
+/// (`jalmtp-top-k`, what the default selection adds). The checkpoint is loaded and `val`
+/// featurised once for both. Returns the first's predictions and both files, named.
 pub(super) fn predict_jalmtp(
     dirs: &Dirs,
     val: &[Scenario],
-    name: &str,
-    rule: Option<Selection>,
-) -> anyhow::Result<(Vec<Prediction>, PathBuf)> {
-    let mut model = ModelPredictor::load(&dirs.run)
+) -> anyhow::Result<(Vec<Prediction>, NamedFiles)> {
+    let model = ModelPredictor::load(&dirs.run)
         .with_context(|| format!("loading the trained model from {}", dirs.run.display()))?;
-    if let Some(rule) = rule {
-        model = model
-            .with_selection(rule)
-            .with_context(|| format!("selection {rule:?}"))?;
-    }
-    let pb = bar(val.len() as u64, &format!("predicting {name}"));
-    let mut preds = Vec::with_capacity(val.len());
-    for chunk in val.chunks(64) {
-        for (p, s) in model.predict_many(chunk).into_iter().zip(chunk) {
-            preds.push(p.with_context(|| format!("scenario {}: predicting with {name}", s.id))?);
-        }
-        pb.inc(chunk.len() as u64);
-    }
+    let pb = bar(val.len() as u64, "featurising for jalmtp");
+    let feats = val
+        .par_iter()
+        .map(|s| {
+            let f = featurize(s, &model.config().features)
+                .with_context(|| format!("scenario {}: features for JAL-MTP", s.id));
+            pb.inc(1);
+            f
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
     pb.finish_and_clear();
-    let path = dirs.pred.join(format!("{name}.jsonl"));
-    write_predictions(&path, &preds)?;
-    Ok((preds, path))
+    let predict =
+        |model: &ModelPredictor, name: &str| -> anyhow::Result<(Vec<Prediction>, PathBuf)> {
+            let preds = model
+                .predict_features(&feats)
+                .with_context(|| format!("predicting with {name}"))?;
+            let path = dirs.pred.join(format!("{name}.jsonl"));
+            write_predictions(&path, &preds)?;
+            Ok((preds, path))
+        };
+    let (preds, path) = predict(&model, "jalmtp")?;
+    let top_k = model
+        .with_selection(Selection::TopK)
+        .context("selection top-k")?;
+    let (_, top_k_path) = predict(&top_k, "jalmtp-top-k")?;
+    let files = vec![
+        ("jalmtp".to_string(), path),
+        ("jalmtp-top-k".to_string(), top_k_path),
+    ];
+    Ok((preds, files))
 }
