@@ -19,13 +19,7 @@ use rand_chacha::ChaCha8Rng;
 /// A seeded random batch of the config's shapes: straight histories, lanes along x.
 fn batch(cfg: &JalMtpConfig, b: usize) -> FeatureBatch {
     let mut rng = ChaCha8Rng::seed_from_u64(b as u64);
-    let (tp, tf, m, n, h) = (
-        cfg.obs_len,
-        cfg.fut_len,
-        cfg.max_agents,
-        cfg.max_lanes,
-        cfg.lane_nodes,
-    );
+    let (tp, tf, m, n, h) = cfg.input_dims();
     let mut r =
         |len: usize, s: f32| -> Vec<f32> { (0..len).map(|_| rng.random_range(-s..s)).collect() };
     let mut history = Vec::new();

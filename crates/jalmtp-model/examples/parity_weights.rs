@@ -11,18 +11,9 @@ use jalmtp_model::{JalMtp, JalMtpConfig, LaneAttention, Social, checkpoint};
 
 fn tiny(lane_attention: LaneAttention, social: Social) -> JalMtpConfig {
     JalMtpConfig {
-        hidden: 8,
-        obs_len: 6,
-        fut_len: 7,
-        max_agents: 3,
-        max_lanes: 3,
-        lane_nodes: 12,
-        modes: 2,
-        window_max: 4,
-        waypoint_lookahead: 3,
         lane_attention,
         social,
-        ..Default::default()
+        ..JalMtpConfig::tiny()
     }
 }
 

@@ -17,13 +17,7 @@ use crate::training::TrainConfig;
 /// Synthetic inputs of `cfg`'s shapes for `b` scenarios on `dev` (random parts drawn from the
 /// device's generator: seed it for repeatable numbers).
 pub fn synthetic_inputs(cfg: &JalMtpConfig, b: usize, dev: &Device) -> Inputs {
-    let (tp, tf, m, n, h) = (
-        cfg.obs_len,
-        cfg.fut_len,
-        cfg.max_agents,
-        cfg.max_lanes,
-        cfg.lane_nodes,
-    );
+    let (tp, tf, m, n, h) = cfg.input_dims();
     let nrm = |s: f64| Distribution::Normal(0.0, s);
     let along_x = |t: Tensor<1>, len: usize| {
         Tensor::cat(

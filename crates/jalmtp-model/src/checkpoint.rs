@@ -1,6 +1,11 @@
 //! Checkpoints: weights as safetensors (burn-store, tensor names = module paths, e.g.
 //! `rla.gru.layers.0.input.weight`) and the config as JSON beside them (`<path>.json`, same
 //! stem), so a checkpoint is always loaded with the config that made it.
+//!
+//! This is the network alone, as the PyTorch twin's parity fixtures store it. A training
+//! run's checkpoints are folders (`training::Checkpoint`: `model.safetensors` beside the
+//! run's `config.json`, plus the optimizer and loop state); that is the one layout
+//! `ModelPredictor`, `jalmtp predict` and `jalmtp::Forecaster` load.
 
 use std::path::{Path, PathBuf};
 

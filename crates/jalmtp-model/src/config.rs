@@ -176,6 +176,51 @@ impl JalMtpConfig {
         }
     }
 
+    /// The sizes of the PyTorch twin's parity fixtures (`hidden = 8`, 6 + 7 steps, 3 agents, 3
+    /// lanes of 12 nodes, 2 modes): small enough for exact checks and gradient fixtures, every
+    /// other field the default. Tests and `examples/parity_weights.rs` share it so a fixture
+    /// and its test cannot drift apart.
+    pub fn tiny() -> Self {
+        JalMtpConfig {
+            hidden: 8,
+            obs_len: 6,
+            fut_len: 7,
+            max_agents: 3,
+            max_lanes: 3,
+            lane_nodes: 12,
+            modes: 2,
+            window_max: 4,
+            waypoint_lookahead: 3,
+            ..Default::default()
+        }
+    }
+
+    /// The network of `--quick` runs (`jalmtp demo --quick`, `jalmtp experiment --quick`):
+    /// `hidden = 8`, 4 agents, 2 lanes of 20 nodes, the default 20 + 30 steps so it reads the
+    /// simulator's scenarios. It exercises the pipeline, not the accuracy.
+    pub fn quick() -> Self {
+        JalMtpConfig {
+            hidden: 8,
+            max_agents: 4,
+            max_lanes: 2,
+            lane_nodes: 20,
+            window_max: 6,
+            ..Default::default()
+        }
+    }
+
+    /// The input tensors' sizes `(T_p, T_f, M, N, H)`: observed and future steps, agents,
+    /// lanes and nodes per lane, in the order the feature batch lays its axes out.
+    pub fn input_dims(&self) -> (usize, usize, usize, usize, usize) {
+        (
+            self.obs_len,
+            self.fut_len,
+            self.max_agents,
+            self.max_lanes,
+            self.lane_nodes,
+        )
+    }
+
     /// Checks that every size is usable (non-zero, window within the lane, at least 2 observed
     /// steps for the teacher-forced encoder).
     pub fn validate(&self) -> Result<()> {

@@ -92,13 +92,7 @@ impl Inputs {
                 got: 0,
             });
         }
-        let (tp, tf, m, n, h) = (
-            cfg.obs_len,
-            cfg.fut_len,
-            cfg.max_agents,
-            cfg.max_lanes,
-            cfg.lane_nodes,
-        );
+        let (tp, tf, m, n, h) = cfg.input_dims();
         Ok(Inputs {
             history: tensor("history", &batch.history, [b, tp, 2], device)?,
             history_mask: tensor("history_mask", &batch.history_mask, [b, tp], device)?,

@@ -18,29 +18,8 @@ fn t<const D: usize>(v: Vec<f32>, shape: [usize; D], dev: &Device) -> Tensor<D> 
     Tensor::from_data(TensorData::new(v, shape), dev)
 }
 
-fn tiny_cfg() -> JalMtpConfig {
-    JalMtpConfig {
-        hidden: 8,
-        obs_len: 6,
-        fut_len: 7,
-        max_agents: 3,
-        max_lanes: 3,
-        lane_nodes: 12,
-        modes: 2,
-        window_max: 4,
-        waypoint_lookahead: 3,
-        ..Default::default()
-    }
-}
-
 fn zero_batch(cfg: &JalMtpConfig, b: usize) -> FeatureBatch {
-    let (tp, tf, m, n, h) = (
-        cfg.obs_len,
-        cfg.fut_len,
-        cfg.max_agents,
-        cfg.max_lanes,
-        cfg.lane_nodes,
-    );
+    let (tp, tf, m, n, h) = cfg.input_dims();
     FeatureBatch {
         batch_size: b,
         scenario_ids: vec!["s".into(); b],
@@ -124,7 +103,7 @@ fn loss_hand_computed() {
 #[test]
 fn loss_without_ground_truth_is_an_error() {
     let dev = Device::flex();
-    let cfg = tiny_cfg();
+    let cfg = JalMtpConfig::tiny();
     let mut b = zero_batch(&cfg, 2);
     b.future_mask.iter_mut().for_each(|v| *v = 0.0);
     let x = Inputs::from_batch(&b, &cfg, &dev).unwrap();
@@ -139,7 +118,7 @@ fn loss_without_ground_truth_is_an_error() {
 #[test]
 fn inputs_reject_bad_shapes_and_nan() {
     let dev = Device::flex();
-    let cfg = tiny_cfg();
+    let cfg = JalMtpConfig::tiny();
     let mut b = zero_batch(&cfg, 1);
     b.lanes.pop();
     let e = Inputs::from_batch(&b, &cfg, &dev).unwrap_err();
@@ -168,7 +147,7 @@ fn forward_shapes_all_variants_and_top_k() {
             let cfg = JalMtpConfig {
                 lane_attention: la,
                 social,
-                ..tiny_cfg()
+                ..JalMtpConfig::tiny()
             };
             let x = Inputs::from_batch(&zero_batch(&cfg, 2), &cfg, &dev).unwrap();
             let model = JalMtp::new(&cfg, &dev).unwrap();
@@ -196,7 +175,7 @@ fn forward_shapes_all_variants_and_top_k() {
 #[test]
 fn checkpoint_round_trip_and_corrupt_files() {
     let dev = Device::flex();
-    let cfg = tiny_cfg();
+    let cfg = JalMtpConfig::tiny();
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("m.safetensors");
     let model = JalMtp::new(&cfg, &dev).unwrap();

@@ -6,6 +6,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use crate::error::{PlotError, Result};
+use crate::lines::draw_legend;
 use crate::{FONT, Figure, PALETTE};
 
 /// One bin of a model's reliability table.
@@ -175,15 +176,8 @@ impl Figure for CalibrationPlot<'_> {
                     PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
                 });
         }
-        chart
-            .configure_series_labels()
-            // Over-confident models sit below the diagonal: the upper left stays free.
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.85))
-            .border_style(RGBColor(160, 160, 160))
-            .label_font((FONT, 13))
-            .draw()
-            .map_err(PlotError::draw)?;
+        // Over-confident models sit below the diagonal: the upper left stays free.
+        draw_legend(&mut chart, SeriesLabelPosition::UpperLeft, 13)?;
 
         let max_count = self
             .series
@@ -258,10 +252,7 @@ mod tests {
         assert_eq!(img.len(), 600 * 700 * 3);
         for c in &PALETTE[..2] {
             let count = |rows: std::ops::Range<usize>| {
-                img[rows.start * 600 * 3..rows.end * 600 * 3]
-                    .chunks(3)
-                    .filter(|p| p[0] == c.0 && p[1] == c.1 && p[2] == c.2)
-                    .count()
+                crate::lines::pixels_of(&img[rows.start * 600 * 3..rows.end * 600 * 3], *c)
             };
             // In the diagram (top two thirds) and as bars (bottom third).
             assert!(count(0..450) > 50, "colour {c:?} missing in the diagram");

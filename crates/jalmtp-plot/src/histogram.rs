@@ -6,6 +6,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use crate::error::{PlotError, Result};
+use crate::lines::draw_legend;
 use crate::{FONT, Figure, PALETTE};
 
 /// One dataset's sample.
@@ -160,14 +161,7 @@ impl Figure for HistogramPlot<'_> {
                     PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
                 });
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(RGBColor(160, 160, 160))
-            .label_font((FONT, 13))
-            .draw()
-            .map_err(PlotError::draw)?;
+        draw_legend(&mut chart, SeriesLabelPosition::UpperRight, 13)?;
         Ok(())
     }
 }
@@ -201,10 +195,7 @@ mod tests {
         let plot = HistogramPlot::new("speed", "m/s", &s).unwrap();
         let img = render_rgb(&plot).unwrap();
         for c in &PALETTE[..2] {
-            let n = img
-                .chunks(3)
-                .filter(|p| p[0] == c.0 && p[1] == c.1 && p[2] == c.2)
-                .count();
+            let n = crate::lines::pixels_of(&img, *c);
             assert!(n > 100, "colour {c:?}: {n} pixels");
         }
         let svg = render_svg(&plot).unwrap();

@@ -157,10 +157,7 @@ mod tests {
         assert_eq!(img.len(), 800 * 400 * 3);
         // The first two palette colours appear (one per model).
         for c in &crate::PALETTE[..2] {
-            let n = img
-                .chunks(3)
-                .filter(|p| p[0] == c.0 && p[1] == c.1 && p[2] == c.2)
-                .count();
+            let n = crate::lines::pixels_of(&img, *c);
             assert!(n > 100, "colour {c:?}: {n} pixels");
         }
         let svg = render_svg(&plot).unwrap();

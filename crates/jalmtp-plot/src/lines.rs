@@ -6,6 +6,32 @@ use plotters::prelude::*;
 use crate::error::{PlotError, Result};
 use crate::{FONT, PALETTE};
 
+/// Draws the series legend at `position` in the one style every figure uses (a translucent
+/// white box, grey border), labels at `font_px`.
+pub(crate) fn draw_legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    position: SeriesLabelPosition,
+    font_px: u32,
+) -> Result<()> {
+    chart
+        .configure_series_labels()
+        .position(position)
+        .background_style(WHITE.mix(0.85))
+        .border_style(RGBColor(160, 160, 160))
+        .label_font((FONT, font_px))
+        .draw()
+        .map_err(PlotError::draw)
+}
+
+/// Pixels of `img` (RGB, 3 bytes each) that are exactly `c`: how the figure tests check that
+/// a series was drawn in its colour.
+#[cfg(test)]
+pub(crate) fn pixels_of(img: &[u8], c: RGBColor) -> usize {
+    img.chunks(3)
+        .filter(|p| p[0] == c.0 && p[1] == c.1 && p[2] == c.2)
+        .count()
+}
+
 /// A named series; `None` values are gaps (the line breaks there).
 pub(crate) struct Line<'a> {
     pub name: &'a str,
@@ -106,14 +132,7 @@ pub(crate) fn draw_panel<DB: DrawingBackend>(
             }
         }
     }
-    chart
-        .configure_series_labels()
-        .position(legend)
-        .background_style(WHITE.mix(0.85))
-        .border_style(RGBColor(160, 160, 160))
-        .label_font((FONT, 13))
-        .draw()
-        .map_err(PlotError::draw)?;
+    draw_legend(&mut chart, legend, 13)?;
     Ok(())
 }
 

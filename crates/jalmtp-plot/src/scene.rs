@@ -9,6 +9,7 @@ use plotters::prelude::*;
 
 use crate::clip::{Rect, clip_polyline};
 use crate::error::{PlotError, Result};
+use crate::lines::draw_legend;
 use crate::{FONT, Figure};
 
 /// K predicted trajectories of the target (map frame, metres) with their probabilities. Kept
@@ -313,23 +314,16 @@ impl Figure for ScenePlot<'_> {
             .draw()
             .map_err(PlotError::draw)?;
 
-        self.draw_map(&mut chart, &view)?;
+        self.draw_map(&mut chart, view)?;
 
-        self.draw_agents(&mut chart, &view)?;
+        self.draw_agents(&mut chart, view)?;
 
         let start = history.last().copied();
-        self.draw_future(&mut chart, &view, start, &future)?;
+        self.draw_future(&mut chart, view, start, &future)?;
 
-        draw_target(&mut chart, &view, &history)?;
+        draw_target(&mut chart, view, &history)?;
 
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.85))
-            .border_style(RGBColor(160, 160, 160))
-            .label_font((FONT, 14))
-            .draw()
-            .map_err(PlotError::draw)?;
+        draw_legend(&mut chart, SeriesLabelPosition::UpperLeft, 14)?;
         Ok(())
     }
 }
@@ -342,10 +336,9 @@ impl ScenePlot<'_> {
     fn draw_map<'a, DB: DrawingBackend + 'a>(
         &self,
         chart: &mut Chart<'a, DB>,
-        view: &Rect,
+        view: Rect,
     ) -> Result<()> {
         let s = self.scenario;
-        let view = *view;
         // Lanes: boundaries first (lighter), centerlines over them.
         let mut labelled = false;
         for lane in &s.map.lanes {
@@ -402,10 +395,9 @@ impl ScenePlot<'_> {
     fn draw_agents<'a, DB: DrawingBackend + 'a>(
         &self,
         chart: &mut Chart<'a, DB>,
-        view: &Rect,
+        view: Rect,
     ) -> Result<()> {
         let s = self.scenario;
-        let view = *view;
         // Social agents: thin dark history, a dot at t = 0 (the last observed step).
         let t0 = s.num_observed.saturating_sub(1);
         let mut labelled = false;
@@ -451,11 +443,10 @@ impl ScenePlot<'_> {
     fn draw_future<'a, DB: DrawingBackend + 'a>(
         &self,
         chart: &mut Chart<'a, DB>,
-        view: &Rect,
+        view: Rect,
         start: Option<[f64; 2]>,
         future: &[[f64; 2]],
     ) -> Result<()> {
-        let view = *view;
         // Future lines start at the target's current position so they join its history.
         let joined = |poly: &[[f64; 2]]| -> Vec<[f64; 2]> {
             start.into_iter().chain(poly.iter().copied()).collect()
@@ -550,10 +541,9 @@ impl ScenePlot<'_> {
 /// The target's history on top of everything, with its t = 0 dot.
 fn draw_target<'a, DB: DrawingBackend + 'a>(
     chart: &mut Chart<'a, DB>,
-    view: &Rect,
+    view: Rect,
     history: &[[f64; 2]],
 ) -> Result<()> {
-    let view = *view;
     // Target history on top of everything, with its t = 0 dot.
     let mut labelled = false;
     for piece in clip_polyline(history, &view) {

@@ -344,6 +344,18 @@ fn check_value(field: &str, v: f64, lo: f64, hi: f64) -> SimResult<()> {
     Ok(())
 }
 
+/// Route and layout weights: each finite and non-negative, and not all zero (a draw needs
+/// something to pick).
+fn check_weights(field: &str, weights: &[(&str, f64)]) -> SimResult<()> {
+    for &(f, w) in weights {
+        check_value(f, w, 0.0, f64::MAX)?;
+    }
+    if weights.iter().map(|&(_, w)| w).sum::<f64>() <= 0.0 {
+        return Err(SimError::config(field, "all weights are zero"));
+    }
+    Ok(())
+}
+
 impl SimConfig {
     /// The Argoverse 2 horizon: 50 observed + 60 future steps.
     pub fn argoverse2() -> Self {
@@ -482,49 +494,56 @@ impl SimConfig {
         if self.scenarios_per_map == 0 {
             return Err(SimError::config("scenarios_per_map", "must be at least 1"));
         }
-        let m = &self.map;
-        let l = &m.layouts;
-        for (f, w) in [
-            ("map.layouts.four_way", l.four_way),
-            ("map.layouts.t_junction", l.t_junction),
-            ("map.layouts.fork", l.fork),
-            ("map.layouts.merge", l.merge),
-        ] {
-            check_value(f, w, 0.0, f64::MAX)?;
-        }
-        if l.four_way + l.t_junction + l.fork + l.merge <= 0.0 {
-            return Err(SimError::config("map.layouts", "all weights are zero"));
-        }
-        let [lo, hi] = m.lanes_per_direction;
+        self.map.validate()?;
+        self.traffic.validate()?;
+        self.driver.validate()?;
+        self.signals.validate()?;
+        self.mining.validate()
+    }
+}
+
+impl MapConfig {
+    fn validate(&self) -> SimResult<()> {
+        let l = &self.layouts;
+        check_weights(
+            "map.layouts",
+            &[
+                ("map.layouts.four_way", l.four_way),
+                ("map.layouts.t_junction", l.t_junction),
+                ("map.layouts.fork", l.fork),
+                ("map.layouts.merge", l.merge),
+            ],
+        )?;
+        let [lo, hi] = self.lanes_per_direction;
         if !(1 <= lo && lo <= hi && hi <= 3) {
             return Err(SimError::config(
                 "map.lanes_per_direction",
                 format!("[{lo}, {hi}] must satisfy 1 <= min <= max <= 3"),
             ));
         }
-        check_value("map.lane_width", m.lane_width, 2.5, 5.0)?;
-        check_range("map.arm_length", m.arm_length, 30.0, 2000.0)?;
-        check_value("map.curved_arm_prob", m.curved_arm_prob, 0.0, 1.0)?;
-        check_value("map.max_arm_bend_deg", m.max_arm_bend_deg, 0.0, 60.0)?;
-        check_range("map.segment_length", m.segment_length, 10.0, 2000.0)?;
-        check_value("map.angle_jitter_deg", m.angle_jitter_deg, 0.0, 15.0)?;
-        let t = &self.traffic;
+        check_value("map.lane_width", self.lane_width, 2.5, 5.0)?;
+        check_range("map.arm_length", self.arm_length, 30.0, 2000.0)?;
+        check_value("map.curved_arm_prob", self.curved_arm_prob, 0.0, 1.0)?;
+        check_value("map.max_arm_bend_deg", self.max_arm_bend_deg, 0.0, 60.0)?;
+        check_range("map.segment_length", self.segment_length, 10.0, 2000.0)?;
+        check_value("map.angle_jitter_deg", self.angle_jitter_deg, 0.0, 15.0)
+    }
+}
+
+impl TrafficConfig {
+    fn validate(&self) -> SimResult<()> {
+        let t = self;
         check_range("traffic.arrival_rate", t.arrival_rate, 0.0, 2.0)?;
         check_range("traffic.initial_spacing", t.initial_spacing, 8.0, 10_000.0)?;
         let w = &t.turn_weights;
-        for (f, v) in [
-            ("traffic.turn_weights.straight", w.straight),
-            ("traffic.turn_weights.left", w.left),
-            ("traffic.turn_weights.right", w.right),
-        ] {
-            check_value(f, v, 0.0, f64::MAX)?;
-        }
-        if w.straight + w.left + w.right <= 0.0 {
-            return Err(SimError::config(
-                "traffic.turn_weights",
-                "all weights are zero",
-            ));
-        }
+        check_weights(
+            "traffic.turn_weights",
+            &[
+                ("traffic.turn_weights.straight", w.straight),
+                ("traffic.turn_weights.left", w.left),
+                ("traffic.turn_weights.right", w.right),
+            ],
+        )?;
         check_value(
             "traffic.desired_speed_mean",
             t.desired_speed_mean,
@@ -555,23 +574,50 @@ impl SimConfig {
             1e4,
         )?;
         check_value("traffic.accel_noise_std", t.accel_noise_std, 0.0, 1.0)?;
+        t.validate_counts()?;
+        check_value("traffic.lateral_bias", t.lateral_bias, 0.0, 2.0)?;
+        check_value("traffic.speed_wander_std", t.speed_wander_std, 0.0, 10.0)?;
+        check_value(
+            "traffic.speed_wander_time",
+            t.speed_wander_time,
+            0.1,
+            1000.0,
+        )?;
+        check_value(
+            "traffic.observation_noise_std",
+            t.observation_noise_std,
+            0.0,
+            0.5,
+        )
+    }
+
+    /// Parked cars, pedestrians, cyclists and static objects: integer bounds, not ranges of
+    /// reals, so they get their own messages.
+    fn validate_counts(&self) -> SimResult<()> {
+        let t = self;
         if t.max_parked > 100 || t.max_pedestrians > 100 || t.cyclists[1] > 100 {
             return Err(SimError::config(
                 "traffic.max_parked/max_pedestrians/cyclists",
                 "at most 100",
             ));
         }
-        if t.min_parked > t.max_parked {
-            return Err(SimError::config(
+        for (f, lo, hi_name, hi) in [
+            (
                 "traffic.min_parked",
-                "must not exceed max_parked",
-            ));
-        }
-        if t.min_pedestrians > t.max_pedestrians {
-            return Err(SimError::config(
+                t.min_parked,
+                "max_parked",
+                t.max_parked,
+            ),
+            (
                 "traffic.min_pedestrians",
-                "must not exceed max_pedestrians",
-            ));
+                t.min_pedestrians,
+                "max_pedestrians",
+                t.max_pedestrians,
+            ),
+        ] {
+            if lo > hi {
+                return Err(SimError::config(f, format!("must not exceed {hi_name}")));
+            }
         }
         for (f, [lo, hi]) in [
             ("traffic.cyclists", t.cyclists),
@@ -584,49 +630,39 @@ impl SimConfig {
                 ));
             }
         }
-        check_value("traffic.lateral_bias", t.lateral_bias, 0.0, 2.0)?;
-        check_value("traffic.speed_wander_std", t.speed_wander_std, 0.0, 10.0)?;
-        check_value(
-            "traffic.speed_wander_time",
-            t.speed_wander_time,
-            0.1,
-            1000.0,
-        )?;
-        if t.cyclists[0] > t.cyclists[1] {
-            return Err(SimError::config(
-                "traffic.cyclists",
-                "[min, max] must satisfy min <= max",
-            ));
-        }
-        check_value(
-            "traffic.observation_noise_std",
-            t.observation_noise_std,
-            0.0,
-            0.5,
-        )?;
-        let d = &self.driver;
-        check_range("driver.time_headway", d.time_headway, 0.3, 5.0)?;
-        check_value("driver.min_gap", d.min_gap, 0.5, 10.0)?;
-        check_range("driver.max_accel", d.max_accel, 0.3, 5.0)?;
-        check_range("driver.comfortable_decel", d.comfortable_decel, 0.5, 5.0)?;
-        check_value(
-            "driver.max_decel",
-            d.max_decel,
-            d.comfortable_decel[1],
-            15.0,
-        )?;
-        check_value("driver.delta", d.delta, 1.0, 10.0)?;
-        let s = &self.signals;
-        check_value("signals.signalized_prob", s.signalized_prob, 0.0, 1.0)?;
-        check_range("signals.green", s.green, 2.0, 300.0)?;
-        check_value("signals.yellow", s.yellow, 0.0, 30.0)?;
-        check_value("signals.all_red", s.all_red, 0.0, 30.0)?;
-        let g = &self.mining;
-        check_value("mining.interesting_bias", g.interesting_bias, 0.0, 20.0)?;
-        check_value("mining.scored_radius", g.scored_radius, 0.0, 1e4)?;
-        check_value("mining.min_focal_travel", g.min_focal_travel, 0.0, 1e4)?;
-        check_value("mining.visible_radius", g.visible_radius, 0.0, 1e5)?;
-        if g.max_attempts == 0 {
+        Ok(())
+    }
+}
+
+impl DriverConfig {
+    fn validate(&self) -> SimResult<()> {
+        check_range("driver.time_headway", self.time_headway, 0.3, 5.0)?;
+        check_value("driver.min_gap", self.min_gap, 0.5, 10.0)?;
+        check_range("driver.max_accel", self.max_accel, 0.3, 5.0)?;
+        check_range("driver.comfortable_decel", self.comfortable_decel, 0.5, 5.0)?;
+        // Emergency braking must be at least as hard as the hardest comfortable braking.
+        let b = self.comfortable_decel[1];
+        check_value("driver.max_decel", self.max_decel, b, 15.0)?;
+        check_value("driver.delta", self.delta, 1.0, 10.0)
+    }
+}
+
+impl SignalConfig {
+    fn validate(&self) -> SimResult<()> {
+        check_value("signals.signalized_prob", self.signalized_prob, 0.0, 1.0)?;
+        check_range("signals.green", self.green, 2.0, 300.0)?;
+        check_value("signals.yellow", self.yellow, 0.0, 30.0)?;
+        check_value("signals.all_red", self.all_red, 0.0, 30.0)
+    }
+}
+
+impl MiningConfig {
+    fn validate(&self) -> SimResult<()> {
+        check_value("mining.interesting_bias", self.interesting_bias, 0.0, 20.0)?;
+        check_value("mining.scored_radius", self.scored_radius, 0.0, 1e4)?;
+        check_value("mining.min_focal_travel", self.min_focal_travel, 0.0, 1e4)?;
+        check_value("mining.visible_radius", self.visible_radius, 0.0, 1e5)?;
+        if self.max_attempts == 0 {
             return Err(SimError::config(
                 "mining.max_attempts",
                 "must be at least 1",

@@ -354,20 +354,18 @@ fn build_arm(b: &mut Builder, rng: &mut impl Rng, arm: &Arm, seg: [f64; 2]) -> A
     let mut out = Vec::new();
     let mut inn = Vec::new();
     for wnd in us.windows(2) {
-        let ids: Vec<LaneId> = (0..arm.n_out)
-            .map(|k| {
-                let marks = (mark(k, arm.n_out, true), mark(k, arm.n_out, false));
-                b.arm_lane(arm, wnd[0], wnd[1], oo[k], true, marks)
-            })
-            .collect();
-        out.push(ids);
-        let ids: Vec<LaneId> = (0..arm.n_in)
-            .map(|k| {
-                let marks = (mark(k, arm.n_in, true), mark(k, arm.n_in, false));
-                b.arm_lane(arm, wnd[0], wnd[1], io[k], false, marks)
-            })
-            .collect();
-        inn.push(ids);
+        // One direction's lanes of this segment; outward first, as ids follow creation order.
+        let mut side = |offsets: &[f64], outward: bool| -> Vec<LaneId> {
+            let n = offsets.len();
+            (0..n)
+                .map(|k| {
+                    let marks = (mark(k, n, true), mark(k, n, false));
+                    b.arm_lane(arm, wnd[0], wnd[1], offsets[k], outward, marks)
+                })
+                .collect()
+        };
+        out.push(side(&oo, true));
+        inn.push(side(&io, false));
     }
     for segs in [&out, &inn] {
         for ids in segs.iter() {

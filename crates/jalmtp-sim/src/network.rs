@@ -122,6 +122,138 @@ fn zone(samples: &[(f64, f64)], len: f64) -> Option<[f64; 2]> {
     Some([(lo - 1.0).max(0.0), (hi + 1.0).min(len)])
 }
 
+/// Successor and predecessor lists made symmetric: some maps list only one side. `fwd` and
+/// `back` pick the two lists, so one pass serves both directions.
+fn mirror(
+    lanes: &mut [Lane],
+    fwd: fn(&mut Lane) -> &mut Vec<usize>,
+    back: fn(&mut Lane) -> &mut Vec<usize>,
+) {
+    for i in 0..lanes.len() {
+        for k in 0..fwd(&mut lanes[i]).len() {
+            let j = fwd(&mut lanes[i])[k];
+            let list = back(&mut lanes[j]);
+            if !list.contains(&i) {
+                list.push(i);
+            }
+        }
+    }
+}
+
+impl Lane {
+    /// Curvature speed limit every `CURVE_STEP` metres: the speed at which the lateral
+    /// acceleration on the local curvature stays at `max_lat_accel`.
+    fn curvature_profile(&self, max_lat_accel: f64) -> Vec<f64> {
+        let m = (self.len / CURVE_STEP).ceil() as usize + 1;
+        let heads: Vec<f64> = (0..m)
+            .map(|k| heading_at(&self.pts, &self.cum, k as f64 * CURVE_STEP))
+            .collect();
+        (0..m)
+            .map(|k| {
+                let (a, b) = (k.saturating_sub(1), (k + 1).min(m - 1));
+                if a == b {
+                    return f64::INFINITY;
+                }
+                let kappa = wrap_angle(heads[b] - heads[a]).abs() / ((b - a) as f64 * CURVE_STEP);
+                (max_lat_accel / kappa.max(1e-6)).sqrt()
+            })
+            .collect()
+    }
+}
+
+/// Each lane of `map` with topology as indices; turn classes, conflicts and speed profile
+/// are filled in later, once all lanes exist.
+fn raw_lanes(map: &VectorMap, signals: &HashMap<LaneId, (usize, usize)>) -> Vec<Lane> {
+    let idx = |id: LaneId| map.lane_index(id);
+    map.lanes
+        .iter()
+        .map(|l| {
+            let pts = l.centerline.clone();
+            let cum = cumulative_lengths(&pts);
+            let len = cum.last().copied().unwrap_or(0.0).max(1e-3);
+            Lane {
+                id: l.id,
+                pts,
+                cum,
+                len,
+                succ: l.successors.iter().filter_map(|&s| idx(s)).collect(),
+                pred: l.predecessors.iter().filter_map(|&s| idx(s)).collect(),
+                left: l.left_neighbor.and_then(idx),
+                right: l.right_neighbor.and_then(idx),
+                is_intersection: l.is_intersection,
+                succ_turn: Vec::new(),
+                straight_succ: None,
+                conflicts: Vec::new(),
+                zone_end: 0.0,
+                vcurve: Vec::new(),
+                signal: signals.get(&l.id).copied(),
+            }
+        })
+        .collect()
+}
+
+/// Turn classes from the end heading of each successor relative to this lane's end.
+fn classify_turns(lanes: &mut [Lane]) {
+    for i in 0..lanes.len() {
+        let end_h = lanes[i].heading(lanes[i].len);
+        let deltas: Vec<f64> = lanes[i]
+            .succ
+            .iter()
+            .map(|&j| wrap_angle(lanes[j].heading(lanes[j].len) - end_h))
+            .collect();
+        let straight =
+            (0..deltas.len()).min_by(|&a, &b| deltas[a].abs().total_cmp(&deltas[b].abs()));
+        let turns = deltas
+            .iter()
+            .enumerate()
+            .map(|(k, &d)| {
+                if Some(k) == straight && d.abs() < 0.6 {
+                    Turn::Straight
+                } else if d > 0.0 {
+                    Turn::Left
+                } else {
+                    Turn::Right
+                }
+            })
+            .collect();
+        lanes[i].succ_turn = turns;
+        lanes[i].straight_succ = straight;
+    }
+}
+
+/// Conflicting pairs `(i, j, zone on i, zone on j)` with `i < j`: centerlines within
+/// `CONFLICT_DETECT` and not consecutive along a route (within two successor hops either
+/// way).
+fn find_conflicts(lanes: &[Lane]) -> Vec<(usize, usize, [f64; 2], [f64; 2])> {
+    let n = lanes.len();
+    let boxes: Vec<[f64; 4]> = lanes.iter().map(|l| bbox(&l.pts)).collect();
+    let near = |i: usize, j: usize| -> bool {
+        lanes[i].succ.contains(&j) || lanes[i].succ.iter().any(|&k| lanes[k].succ.contains(&j))
+    };
+    let mut found = Vec::new();
+    for i in 0..n {
+        for j in i + 1..n {
+            let (a, b) = (boxes[i], boxes[j]);
+            let m = CONFLICT_ZONE;
+            if a[0] > b[2] + m || b[0] > a[2] + m || a[1] > b[3] + m || b[1] > a[3] + m {
+                continue;
+            }
+            if near(i, j) || near(j, i) {
+                continue;
+            }
+            let di = distances(&lanes[i], &lanes[j]);
+            if di.iter().all(|(_, d)| *d >= CONFLICT_DETECT) {
+                continue;
+            }
+            let dj = distances(&lanes[j], &lanes[i]);
+            if let (Some(zi), Some(zj)) = (zone(&di, lanes[i].len), zone(&dj, lanes[j].len)) {
+                found.push((i, j, zi, zj));
+            }
+        }
+    }
+    found
+}
+
 impl Network {
     /// Builds the network; `max_lat_accel` sets the curvature speed limit. Successor and
     /// neighbour ids missing from the map are ignored (cropped log maps reference lanes outside
@@ -137,126 +269,18 @@ impl Network {
                 message: "it has no lane segments".into(),
             });
         }
-        let idx = |id: LaneId| map.lane_index(id);
-        let mut lanes: Vec<Lane> = map
-            .lanes
-            .iter()
-            .map(|l| {
-                let pts = l.centerline.clone();
-                let cum = cumulative_lengths(&pts);
-                let len = cum.last().copied().unwrap_or(0.0).max(1e-3);
-                Lane {
-                    id: l.id,
-                    pts,
-                    cum,
-                    len,
-                    succ: l.successors.iter().filter_map(|&s| idx(s)).collect(),
-                    pred: l.predecessors.iter().filter_map(|&s| idx(s)).collect(),
-                    left: l.left_neighbor.and_then(idx),
-                    right: l.right_neighbor.and_then(idx),
-                    is_intersection: l.is_intersection,
-                    succ_turn: Vec::new(),
-                    straight_succ: None,
-                    conflicts: Vec::new(),
-                    zone_end: 0.0,
-                    vcurve: Vec::new(),
-                    signal: signals.get(&l.id).copied(),
-                }
-            })
-            .collect();
-        // Predecessor lists are made symmetric with successor lists: some maps list only one.
-        let n = lanes.len();
-        for i in 0..n {
-            for k in 0..lanes[i].succ.len() {
-                let j = lanes[i].succ[k];
-                if !lanes[j].pred.contains(&i) {
-                    lanes[j].pred.push(i);
-                }
-            }
-        }
-        for i in 0..n {
-            for k in 0..lanes[i].pred.len() {
-                let j = lanes[i].pred[k];
-                if !lanes[j].succ.contains(&i) {
-                    lanes[j].succ.push(i);
-                }
-            }
-        }
+        let mut lanes = raw_lanes(map, signals);
+        mirror(&mut lanes, |l| &mut l.succ, |l| &mut l.pred);
+        mirror(&mut lanes, |l| &mut l.pred, |l| &mut l.succ);
         for lane in &mut lanes {
             lane.succ.sort_unstable();
             lane.succ.dedup();
             lane.pred.sort_unstable();
             lane.pred.dedup();
-            let m = (lane.len / CURVE_STEP).ceil() as usize + 1;
-            let heads: Vec<f64> = (0..m)
-                .map(|k| heading_at(&lane.pts, &lane.cum, k as f64 * CURVE_STEP))
-                .collect();
-            lane.vcurve = (0..m)
-                .map(|k| {
-                    let (a, b) = (k.saturating_sub(1), (k + 1).min(m - 1));
-                    if a == b {
-                        return f64::INFINITY;
-                    }
-                    let kappa =
-                        wrap_angle(heads[b] - heads[a]).abs() / ((b - a) as f64 * CURVE_STEP);
-                    (max_lat_accel / kappa.max(1e-6)).sqrt()
-                })
-                .collect();
+            lane.vcurve = lane.curvature_profile(max_lat_accel);
         }
-        // Turn classes from the end heading of each successor relative to this lane's end.
-        for i in 0..n {
-            let end_h = lanes[i].heading(lanes[i].len);
-            let deltas: Vec<f64> = lanes[i]
-                .succ
-                .iter()
-                .map(|&j| wrap_angle(lanes[j].heading(lanes[j].len) - end_h))
-                .collect();
-            let straight =
-                (0..deltas.len()).min_by(|&a, &b| deltas[a].abs().total_cmp(&deltas[b].abs()));
-            let turns = deltas
-                .iter()
-                .enumerate()
-                .map(|(k, &d)| {
-                    if Some(k) == straight && d.abs() < 0.6 {
-                        Turn::Straight
-                    } else if d > 0.0 {
-                        Turn::Left
-                    } else {
-                        Turn::Right
-                    }
-                })
-                .collect();
-            lanes[i].succ_turn = turns;
-            lanes[i].straight_succ = straight;
-        }
-        // Conflicts: pairs whose centerlines come within CONFLICT_DETECT and that are not
-        // consecutive along a route (within two successor hops either way).
-        let boxes: Vec<[f64; 4]> = lanes.iter().map(|l| bbox(&l.pts)).collect();
-        let near = |i: usize, j: usize| -> bool {
-            lanes[i].succ.contains(&j) || lanes[i].succ.iter().any(|&k| lanes[k].succ.contains(&j))
-        };
-        let mut found: Vec<(usize, usize, [f64; 2], [f64; 2])> = Vec::new();
-        for i in 0..n {
-            for j in i + 1..n {
-                let (a, b) = (boxes[i], boxes[j]);
-                let m = CONFLICT_ZONE;
-                if a[0] > b[2] + m || b[0] > a[2] + m || a[1] > b[3] + m || b[1] > a[3] + m {
-                    continue;
-                }
-                if near(i, j) || near(j, i) {
-                    continue;
-                }
-                let di = distances(&lanes[i], &lanes[j]);
-                if di.iter().all(|(_, d)| *d >= CONFLICT_DETECT) {
-                    continue;
-                }
-                let dj = distances(&lanes[j], &lanes[i]);
-                if let (Some(zi), Some(zj)) = (zone(&di, lanes[i].len), zone(&dj, lanes[j].len)) {
-                    found.push((i, j, zi, zj));
-                }
-            }
-        }
-        for (i, j, zi, zj) in found {
+        classify_turns(&mut lanes);
+        for (i, j, zi, zj) in find_conflicts(&lanes) {
             lanes[i].conflicts.push(Conflict {
                 other: j,
                 other_zone: zj,

@@ -3,7 +3,8 @@
 //! merging vehicles never share a zone), discretionary lane changes, smooth lateral and
 //! acceleration noise, parked cars and pedestrians on sidewalks.
 
-use jalmtp_data::geometry::{cumulative_lengths, heading_at, point_at};
+mod others;
+
 use jalmtp_data::{LaneId, ObjectType};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -11,8 +12,9 @@ use rand_chacha::ChaCha8Rng;
 use crate::SimMap;
 use crate::config::SimConfig;
 use crate::mapgen::Light;
-use crate::network::{CURVE_STEP, Turn};
+use crate::network::{CURVE_STEP, Network, Turn};
 use crate::rng::{normal, uniform, weighted_index};
+use others::Other;
 
 /// Simulation time step, seconds (10 Hz).
 pub const DT: f64 = jalmtp_data::time::STEP_S;
@@ -77,6 +79,24 @@ impl Vehicle {
         self.lc.is_some()
     }
 
+    /// Arc length of this vehicle's centre measured along `lane`: on it, in a lane change away
+    /// from it, on a successor (beyond its end) or, with `preds`, on a predecessor (negative).
+    /// `None` when it is elsewhere.
+    fn s_along(&self, net: &Network, lane: usize, preds: bool) -> Option<f64> {
+        let (on, len) = (self.lane(), net.lanes[lane].len);
+        if on == lane {
+            Some(self.s)
+        } else if self.lc.as_ref().is_some_and(|lc| lc.from == lane) {
+            Some(self.s * len / net.lanes[on].len)
+        } else if net.lanes[lane].succ.contains(&on) {
+            Some(self.s + len)
+        } else if preds && net.lanes[lane].pred.contains(&on) {
+            Some(self.s - net.lanes[on].len)
+        } else {
+            None
+        }
+    }
+
     fn lc_offset(&self) -> (f64, f64) {
         match &self.lc {
             None => (0.0, 0.0),
@@ -88,21 +108,6 @@ impl Vehicle {
             }
         }
     }
-}
-
-/// A static or walking non-vehicle agent, or a parked car.
-#[derive(Debug, Clone)]
-pub(crate) struct Other {
-    pub id: u64,
-    pub kind: ObjectType,
-    pub length: f64,
-    pub width: f64,
-    path: Vec<[f64; 2]>,
-    cum: Vec<f64>,
-    s: f64,
-    speed: f64,
-    dir: f64,
-    pub parked: bool,
 }
 
 /// One agent's kinematic state at a step.
@@ -225,8 +230,7 @@ impl<'a> World<'a> {
         let v0 = (t.desired_speed_mean + t.desired_speed_std * normal(&mut self.rng))
             .clamp(t.desired_speed_range[0], t.desired_speed_range[1])
             * if bus { 0.85 } else { 1.0 };
-        let id = self.next_id;
-        self.next_id += 1;
+        let id = self.take_id();
         let v = v.unwrap_or(v0 * uniform(&mut self.rng, [0.7, 1.0]));
         let lat = self.cfg.traffic.lateral_noise_std * normal(&mut self.rng);
         let bias = if t.lateral_bias > 0.0 {
@@ -299,133 +303,10 @@ impl<'a> World<'a> {
         self.place_others();
     }
 
-    fn place_others(&mut self) {
-        let t = &self.cfg.traffic;
-        let ex = &self.map.extras;
-        if !ex.parking.is_empty() && t.max_parked > 0 {
-            let k = self.rng.random_range(t.min_parked..=t.max_parked);
-            let mut used: Vec<usize> = Vec::new();
-            for _ in 0..k {
-                let j = self.rng.random_range(0..ex.parking.len());
-                if used.contains(&j) {
-                    continue;
-                }
-                used.push(j);
-                let sp = ex.parking[j];
-                let h = sp.heading;
-                let path = vec![sp.pos, [sp.pos[0] + h.cos(), sp.pos[1] + h.sin()]];
-                let id = self.next_id;
-                self.next_id += 1;
-                self.others.push(Other {
-                    id,
-                    kind: ObjectType::Vehicle,
-                    length: uniform(&mut self.rng, [4.2, 5.0]),
-                    width: 1.9,
-                    cum: cumulative_lengths(&path),
-                    path,
-                    s: 0.0,
-                    speed: 0.0,
-                    dir: 1.0,
-                    parked: true,
-                });
-            }
-        }
-        if !ex.sidewalks.is_empty() && t.max_pedestrians > 0 {
-            let k = self.rng.random_range(t.min_pedestrians..=t.max_pedestrians);
-            for _ in 0..k {
-                let j = self.rng.random_range(0..ex.sidewalks.len());
-                let path = ex.sidewalks[j].clone();
-                if path.len() < 2 {
-                    continue;
-                }
-                let cum = cumulative_lengths(&path);
-                let len = cum.last().copied().unwrap_or(0.0);
-                let s = self.rng.random::<f64>() * len;
-                let speed = if self.rng.random::<f64>() < 0.2 {
-                    0.0
-                } else {
-                    uniform(&mut self.rng, [0.8, 1.6])
-                };
-                let dir = if self.rng.random::<bool>() { 1.0 } else { -1.0 };
-                let id = self.next_id;
-                self.next_id += 1;
-                self.others.push(Other {
-                    id,
-                    kind: ObjectType::Pedestrian,
-                    length: 0.5,
-                    width: 0.5,
-                    path,
-                    cum,
-                    s,
-                    speed,
-                    dir,
-                    parked: false,
-                });
-            }
-        }
-        let [o_lo, o_hi] = t.static_objects;
-        if !ex.sidewalks.is_empty() && o_hi > 0 {
-            let k = self.rng.random_range(o_lo..=o_hi);
-            for _ in 0..k {
-                let j = self.rng.random_range(0..ex.sidewalks.len());
-                let side = &ex.sidewalks[j];
-                if side.len() < 2 {
-                    continue;
-                }
-                let cum = cumulative_lengths(side);
-                let s = self.rng.random::<f64>() * cum.last().copied().unwrap_or(0.0);
-                // Between the sidewalk and the kerb.
-                let p = point_at(side, &cum, s);
-                let h = heading_at(side, &cum, s);
-                let off = uniform(&mut self.rng, [-1.2, 1.2]);
-                let p = [p[0] - off * h.sin(), p[1] + off * h.cos()];
-                let path = vec![p, [p[0] + h.cos(), p[1] + h.sin()]];
-                let id = self.next_id;
-                self.next_id += 1;
-                self.others.push(Other {
-                    id,
-                    kind: ObjectType::Static,
-                    length: 0.6,
-                    width: 0.6,
-                    cum: cumulative_lengths(&path),
-                    path,
-                    s: 0.0,
-                    speed: 0.0,
-                    dir: 1.0,
-                    parked: true,
-                });
-            }
-        }
-        let [c_lo, c_hi] = t.cyclists;
-        if !ex.sidewalks.is_empty() && c_hi > 0 {
-            let k = self.rng.random_range(c_lo..=c_hi);
-            for _ in 0..k {
-                let j = self.rng.random_range(0..ex.sidewalks.len());
-                let path = ex.sidewalks[j].clone();
-                if path.len() < 2 {
-                    continue;
-                }
-                let cum = cumulative_lengths(&path);
-                let len = cum.last().copied().unwrap_or(0.0);
-                let s = self.rng.random::<f64>() * len;
-                let speed = uniform(&mut self.rng, [3.0, 6.0]);
-                let dir = if self.rng.random::<bool>() { 1.0 } else { -1.0 };
-                let id = self.next_id;
-                self.next_id += 1;
-                self.others.push(Other {
-                    id,
-                    kind: ObjectType::Cyclist,
-                    length: 1.8,
-                    width: 0.7,
-                    path,
-                    cum,
-                    s,
-                    speed,
-                    dir,
-                    parked: false,
-                });
-            }
-        }
+    fn take_id(&mut self) -> u64 {
+        let id = self.next_id;
+        self.next_id += 1;
+        id
     }
 
     fn exp_arrival(&mut self) -> f64 {
@@ -671,16 +552,7 @@ impl<'a> World<'a> {
             self.lane_changes();
         }
         self.spawn();
-        for o in &mut self.others {
-            if o.speed > 0.0 {
-                let len = o.cum.last().copied().unwrap_or(0.0);
-                o.s += o.dir * o.speed * DT;
-                if o.s > len || o.s < 0.0 {
-                    o.dir = -o.dir;
-                    o.s = o.s.clamp(0.0, len);
-                }
-            }
-        }
+        self.move_others();
     }
 
     fn lane_changes(&mut self) {
@@ -724,15 +596,7 @@ impl<'a> World<'a> {
                 if j == i || !o.alive {
                     continue;
                 }
-                let so = if o.lane() == target {
-                    o.s
-                } else if o.lc.as_ref().is_some_and(|lc| lc.from == target) {
-                    o.s * lt_len / net.lanes[o.lane()].len
-                } else if net.lanes[target].succ.contains(&o.lane()) {
-                    o.s + lt_len
-                } else if net.lanes[target].pred.contains(&o.lane()) {
-                    o.s - net.lanes[o.lane()].len
-                } else {
+                let Some(so) = o.s_along(net, target, true) else {
                     continue;
                 };
                 let g = (so - s_t).abs() - (o.length + veh.length) / 2.0;
@@ -787,14 +651,7 @@ impl<'a> World<'a> {
             // First vehicle on the lane or its successors within 60 m.
             let mut first: Option<(f64, f64, f64)> = None;
             for o in self.vehicles.iter().filter(|o| o.alive) {
-                let l = o.lane();
-                let s = if l == lane {
-                    o.s
-                } else if o.lc.as_ref().is_some_and(|lc| lc.from == lane) {
-                    o.s * self.map.net.lanes[lane].len / self.map.net.lanes[l].len
-                } else if self.map.net.lanes[lane].succ.contains(&l) {
-                    o.s + self.map.net.lanes[lane].len
-                } else {
+                let Some(s) = o.s_along(&self.map.net, lane, false) else {
                     continue;
                 };
                 let rear = s - o.length / 2.0;
@@ -865,22 +722,6 @@ impl<'a> World<'a> {
             pos,
             heading,
             vel: [veh.v * heading.cos(), veh.v * heading.sin()],
-        }
-    }
-
-    /// Kinematic state of other agent `i` now.
-    pub fn other_pose(&self, i: usize) -> Pose {
-        let o = &self.others[i];
-        let pos = point_at(&o.path, &o.cum, o.s);
-        let mut h = heading_at(&o.path, &o.cum, o.s);
-        if o.dir < 0.0 {
-            h += std::f64::consts::PI;
-        }
-        let h = jalmtp_data::geometry::wrap_angle(h);
-        Pose {
-            pos,
-            heading: h,
-            vel: [o.speed * h.cos(), o.speed * h.sin()],
         }
     }
 

@@ -20,7 +20,7 @@
 //! With K = 6 renormalised probabilities `p1 >= 1/6`, so the lowest bin stays empty.
 
 use crate::error::{EvalError, Result};
-use crate::metrics::{MetricSpec, fde, top_k};
+use crate::metrics::{MetricSpec, best_by_fde, top_k};
 
 /// Number of equal-width ECE bins on [0, 1].
 pub const CALIBRATION_BINS: usize = 10;
@@ -87,17 +87,8 @@ pub fn top_one_outcome(
         )));
     }
     let (kept, probs) = top_k(probabilities, spec.k)?;
-    let gt = &gt[..h];
-    // Same rule as minFDE: strictly smaller wins, so ties go to the first in rank order.
-    let mut best = 0;
-    let mut min_fde = f64::INFINITY;
-    for (j, &i) in kept.iter().enumerate() {
-        let f = fde(&trajectories[i][..h], gt);
-        if f < min_fde {
-            min_fde = f;
-            best = j;
-        }
-    }
+    // Same rule as minFDE: ties go to the first in rank order.
+    let (best, _) = best_by_fde(trajectories, &kept, &gt[..h]);
     let endpoints: Vec<[f64; 2]> = kept.iter().map(|&i| trajectories[i][h - 1]).collect();
     Ok(TopOneOutcome {
         p1: probs[0],
@@ -276,7 +267,7 @@ impl CalibrationAccumulator {
         Ok(CalibrationReport {
             k: self.spec.k,
             horizon_steps: self.spec.horizon,
-            horizon_s: self.spec.horizon as f64 / 10.0,
+            horizon_s: jalmtp_data::time::seconds(self.spec.horizon),
             count: self.n,
             ece,
             top1_brier: self.brier / n,

@@ -216,16 +216,8 @@ pub fn scenario_metrics_where(
     let (kept, probs) = top_k(probabilities, spec.k)?;
     let h = spec.horizon;
     let gt = &gt[..h];
-    let mut best = 0;
-    let mut min_fde = f64::INFINITY;
-    for (j, &i) in kept.iter().enumerate() {
-        let f = fde(&trajectories[i][..h], gt);
-        if f < min_fde {
-            min_fde = f;
-            best = j;
-        }
-    }
-    // All FDEs NaN cannot happen on validated input; keep the first so nothing panics.
+    // All FDEs NaN cannot happen on validated input; the first is kept so nothing panics.
+    let (best, min_fde) = best_by_fde(trajectories, &kept, gt);
     let best_index = kept[best];
     let min_ade = ade_where(&trajectories[best_index][..h], gt, valid.map(|v| &v[..h]));
     let p = probs[best];
@@ -242,6 +234,27 @@ pub fn scenario_metrics_where(
         best_index,
         best_probability: p,
     })
+}
+
+/// The rank `j` within `kept` of the forecast with the smallest final displacement over
+/// `gt`'s length, and that displacement. Strictly smaller wins, so ties go to the first in
+/// rank order (argoverse-api's `np.argmin`); with every FDE NaN it is rank 0 and infinity.
+pub(crate) fn best_by_fde(
+    trajectories: &[Vec<[f64; 2]>],
+    kept: &[usize],
+    gt: &[[f64; 2]],
+) -> (usize, f64) {
+    let h = gt.len();
+    let mut best = 0;
+    let mut min_fde = f64::INFINITY;
+    for (j, &i) in kept.iter().enumerate() {
+        let f = fde(&trajectories[i][..h], gt);
+        if f < min_fde {
+            min_fde = f;
+            best = j;
+        }
+    }
+    (best, min_fde)
 }
 
 #[cfg(test)]

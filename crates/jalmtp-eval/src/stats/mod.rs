@@ -17,12 +17,13 @@ use std::sync::Arc;
 use jalmtp_data::features::{FeatureConfig, propose_for_focal};
 use jalmtp_data::geometry::wrap_angle;
 use jalmtp_data::map::LaneGraph;
+use jalmtp_data::time::{STEP_S, STEPS_PER_SECOND};
 use jalmtp_data::{ObjectType, Scenario, Track};
 
 pub use distance::{kolmogorov_smirnov, wasserstein1};
 
-/// Time step of every supported dataset, seconds (10 Hz).
-const DT: f64 = 0.1;
+/// Seconds per step: the one 10 Hz of the workspace.
+const DT: f64 = STEP_S;
 /// Steps over which a speed is averaged (0.5 s, the constant-velocity baseline's window).
 const SPEED_WINDOW: usize = 5;
 /// Below this speed (m/s) an agent counts as standing; its heading is not trusted.
@@ -305,25 +306,47 @@ fn lane_change(graph: &LaneGraph, start: usize, end: usize) -> bool {
     })
 }
 
+/// The values of one scenario being measured, in [`STATS`] order; a non-finite value is
+/// stored as `None` (not measurable) so a summary never averages a NaN.
+struct Values(Vec<Option<f64>>);
+
+impl Values {
+    fn set(&mut self, key: &str, x: Option<f64>) {
+        if let Some(i) = stat_index(key) {
+            self.0[i] = x.filter(|x| x.is_finite());
+        }
+    }
+}
+
+/// 1.0 or 0.0: a yes/no statistic whose mean is a share.
+fn share(b: bool) -> Option<f64> {
+    Some(if b { 1.0 } else { 0.0 })
+}
+
 /// Measures one scenario. `graph` is the lane graph of `scenario.map`. Never fails: a
 /// statistic that cannot be measured is `None` (e.g. proposals when the focal has no usable
 /// heading).
 pub fn measure(scenario: &Scenario, graph: &LaneGraph) -> ScenarioStats {
-    let mut v: Vec<Option<f64>> = vec![None; STATS.len()];
-    let mut set = |key: &str, x: Option<f64>| {
-        if let Some(i) = stat_index(key) {
-            v[i] = x.filter(|x| x.is_finite());
-        }
-    };
+    let mut v = Values(vec![None; STATS.len()]);
     let n_obs = scenario.num_observed;
-    let n_all = scenario.num_timesteps;
-    let n_fut = n_all.saturating_sub(n_obs);
-    set("future_steps", Some(n_fut as f64));
-    set("observed_steps", Some(n_obs as f64));
-    let share = |b: bool| Some(if b { 1.0 } else { 0.0 });
+    let n_fut = scenario.num_timesteps.saturating_sub(n_obs);
+    v.set("future_steps", Some(n_fut as f64));
+    v.set("observed_steps", Some(n_obs as f64));
+    measure_scene(&mut v, scenario);
+    if let (Some(focal), Some(t0)) = (
+        scenario.tracks.get(scenario.focal_index),
+        n_obs.checked_sub(1),
+    ) {
+        let motion = measure_focal_motion(&mut v, focal, t0, n_fut);
+        measure_map(&mut v, scenario, graph, focal, t0, motion);
+    }
+    ScenarioStats { values: v.0 }
+}
 
-    // Scene.
-    set("tracks", Some(scenario.tracks.len() as f64));
+/// Counts and observation shares of the scene's tracks.
+fn measure_scene(v: &mut Values, scenario: &Scenario) {
+    let n_all = scenario.num_timesteps;
+    v.set("tracks", Some(scenario.tracks.len() as f64));
     for (name, types) in GROUPS {
         let of: Vec<&Track> = scenario
             .tracks
@@ -331,8 +354,8 @@ pub fn measure(scenario: &Scenario, graph: &LaneGraph) -> ScenarioStats {
             .filter(|t| types.contains(&t.object_type))
             .collect();
         let states: usize = of.iter().map(|t| t.states.len()).sum();
-        set(name, Some(of.len() as f64));
-        set(
+        v.set(name, Some(of.len() as f64));
+        v.set(
             &format!("{name}_per_step"),
             Some(states as f64 / n_all.max(1) as f64),
         );
@@ -349,48 +372,56 @@ pub fn measure(scenario: &Scenario, graph: &LaneGraph) -> ScenarioStats {
             .iter()
             .filter(|t| t.states.len() == n_all)
             .count();
-        set("completeness", Some(seen / n));
-        set("full_tracks", Some(full as f64 / n));
+        v.set("completeness", Some(seen / n));
+        v.set("full_tracks", Some(full as f64 / n));
     }
+}
 
-    // Focal motion.
-    let Some(focal) = scenario.tracks.get(scenario.focal_index) else {
-        return ScenarioStats { values: v };
-    };
-    let Some(t0) = n_obs.checked_sub(1) else {
-        return ScenarioStats { values: v };
-    };
-    set("jitter", jitter(focal, n_obs));
+/// What the focal-motion statistics found that the map statistics need.
+#[derive(Clone, Copy)]
+struct FocalMotion {
+    /// Moving at the last observed step (speed >= [`MOVING`]).
+    moving: bool,
+    /// The focal's last timestep after `t0`, if it has one.
+    last: Option<usize>,
+}
+
+/// The focal's speed, acceleration, turning, braking and the constant-velocity errors, from
+/// its state at the last observed step `t0`.
+fn measure_focal_motion(v: &mut Values, focal: &Track, t0: usize, n_fut: usize) -> FocalMotion {
+    // One second back from t0, for the acceleration and the yaw rate.
+    let one_s = STEPS_PER_SECOND;
+    v.set("jitter", jitter(focal, t0 + 1));
     let v0 = speed_at(focal, t0);
-    set("focal_speed", v0);
+    v.set("focal_speed", v0);
     let moving = v0.is_some_and(|s| s >= MOVING);
     if let Some(s0) = v0 {
-        set("standing", share(s0 < MOVING));
-        if t0 >= 10 {
-            set(
+        v.set("standing", share(s0 < MOVING));
+        if t0 >= one_s {
+            v.set(
                 "focal_accel",
-                speed_at(focal, t0 - 10).map(|s1| (s0 - s1) / (10.0 * DT)),
+                speed_at(focal, t0 - one_s).map(|s1| (s0 - s1) / (one_s as f64 * DT)),
             );
         }
     }
-    if moving && t0 >= 10 {
-        let yaw = match (heading_at(focal, t0), heading_at(focal, t0 - 10)) {
-            (Some(a), Some(b)) => Some(wrap_angle(a - b).abs() / (10.0 * DT)),
+    if moving && t0 >= one_s {
+        let yaw = match (heading_at(focal, t0), heading_at(focal, t0 - one_s)) {
+            (Some(a), Some(b)) => Some(wrap_angle(a - b).abs() / (one_s as f64 * DT)),
             _ => None,
         };
-        set("focal_yaw_rate", yaw.map(f64::to_degrees));
-        set(
+        v.set("focal_yaw_rate", yaw.map(f64::to_degrees));
+        v.set(
             "focal_curvature",
             yaw.zip(v0).map(|(y, s)| y / s.max(MOVING)),
         );
     }
     for (sec, key) in [(1usize, "cv_fde_1s"), (2, "cv_fde_2s"), (3, "cv_fde_3s")] {
-        let h = sec * 10;
+        let h = sec * STEPS_PER_SECOND;
         if n_fut >= h {
             let fde = cv_fde(focal, t0, h);
-            set(key, fde);
+            v.set(key, fde);
             if sec == 3 {
-                set(
+                v.set(
                     "cv_fde_3s_below_2m",
                     fde.map(|f| if f < 2.0 { 1.0 } else { 0.0 }),
                 );
@@ -400,7 +431,7 @@ pub fn measure(scenario: &Scenario, graph: &LaneGraph) -> ScenarioStats {
     let last = focal.states.last().map(|s| s.timestep).filter(|&t| t > t0);
     if let Some(last) = last {
         if let (Some(a), Some(b)) = (heading_at(focal, t0), heading_at(focal, last)) {
-            set(
+            v.set(
                 "turning",
                 share(moving && wrap_angle(b - a).abs() > TURN_DEG.to_radians()),
             );
@@ -413,32 +444,44 @@ pub fn measure(scenario: &Scenario, graph: &LaneGraph) -> ScenarioStats {
                 peak = peak.max(s);
                 drop = drop.max(peak - s);
             }
-            set("braking", share(drop > BRAKE_DROP));
+            v.set("braking", share(drop > BRAKE_DROP));
             let min_after = speeds[1..].iter().copied().fold(f64::INFINITY, f64::min);
-            set("stopping", share(moving && min_after < STOPPED));
+            v.set("stopping", share(moving && min_after < STOPPED));
         }
     }
+    FocalMotion { moving, last }
+}
 
-    // Map.
+/// The focal's distance to the nearest lane, whether it changed lanes, and how many lane
+/// proposals the model's own path gives it.
+fn measure_map(
+    v: &mut Values,
+    scenario: &Scenario,
+    graph: &LaneGraph,
+    focal: &Track,
+    t0: usize,
+    motion: FocalMotion,
+) {
     if let Some(p0) = pos(focal, t0) {
-        set("lane_distance", graph.nearest_lane(p0).map(|(_, d)| d));
-        if let (Some(last), Some(h0)) = (last, heading_at(focal, t0))
-            && moving
+        v.set("lane_distance", graph.nearest_lane(p0).map(|(_, d)| d));
+        if let (Some(last), Some(h0)) = (motion.last, heading_at(focal, t0))
+            && motion.moving
         {
             let start = matched_lane(graph, p0, h0);
             let end = pos(focal, last).zip(heading_at(focal, last));
             let end = end.and_then(|(p, h)| matched_lane(graph, p, h));
             if let (Some(a), Some(b)) = (start, end) {
-                set("lane_change", share(lane_change(graph, a, b)));
+                v.set("lane_change", share(lane_change(graph, a, b)));
             }
         }
     }
+    let n_obs = scenario.num_observed;
     let cfg = FeatureConfig {
         obs_len: n_obs.min(FeatureConfig::default().obs_len),
         ..FeatureConfig::default()
     };
     if n_obs > 0 {
-        set(
+        v.set(
             "proposals",
             propose_for_focal(scenario, graph, &cfg).ok().map(|p| {
                 if p.is_virtual {
@@ -449,7 +492,6 @@ pub fn measure(scenario: &Scenario, graph: &LaneGraph) -> ScenarioStats {
             }),
         );
     }
-    ScenarioStats { values: v }
 }
 
 /// Measures a scenario, building its lane graph.

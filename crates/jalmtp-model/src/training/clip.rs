@@ -84,6 +84,16 @@ mod tests {
     use burn::nn::{Linear, LinearConfig};
     use burn::tensor::{Device, TensorData};
 
+    /// The weight gradient of `model` as a plain vector.
+    fn weight_grad(model: &Linear, grads: &GradientsParams) -> Vec<f32> {
+        grads
+            .get::<2>(model.weight.id)
+            .unwrap()
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap()
+    }
+
     #[test]
     fn clips_to_the_global_norm_like_pytorch() {
         let _rng = crate::rng_lock();
@@ -96,12 +106,7 @@ mod tests {
         let total = clip_global_norm(&model, &mut grads, 5.0);
         // Hand-computed: sqrt(300^2 + 400^2 + 100^2) = sqrt(260000) = 509.902
         assert!((total - 260000f64.sqrt()).abs() < 1e-3, "{total}");
-        let gw: Vec<f32> = grads
-            .get::<2>(model.weight.id)
-            .unwrap()
-            .into_data()
-            .try_to_vec::<f32>()
-            .unwrap();
+        let gw = weight_grad(&model, &grads);
         let gb: Vec<f32> = grads
             .get::<1>(model.bias.as_ref().unwrap().id)
             .unwrap()
@@ -125,12 +130,7 @@ mod tests {
         let mut grads = GradientsParams::from_grads(model.forward(x).sum().backward(), &model);
         let total = clip_global_norm(&model, &mut grads, 5.0);
         assert!((total - (0.09f64 + 0.16 + 1.0).sqrt()).abs() < 1e-5);
-        let gw: Vec<f32> = grads
-            .get::<2>(model.weight.id)
-            .unwrap()
-            .into_data()
-            .try_to_vec::<f32>()
-            .unwrap();
+        let gw = weight_grad(&model, &grads);
         assert!((gw[0] - 0.3).abs() < 1e-6 && (gw[1] - 0.4).abs() < 1e-6);
     }
 }

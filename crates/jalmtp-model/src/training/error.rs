@@ -46,12 +46,100 @@ pub enum TrainError {
     /// A training config value is out of range (the error names the field).
     #[error(transparent)]
     TrainConfig(#[from] super::config::TrainConfigError),
-    /// The training configuration is inconsistent.
-    #[error("invalid training config: {0}")]
-    Config(String),
-    /// The data could not be loaded or featurised.
-    #[error("data: {0}")]
-    Data(String),
+    /// The model's and the features' sizes differ: each entry names the field and both
+    /// values (`max_lanes: model 6 vs features 4`).
+    #[error("model and features configs disagree: {}", fields.join("; "))]
+    ConfigMismatch {
+        /// One entry per field that differs.
+        fields: Vec<String>,
+    },
+    /// A run config file sets a key that has moved; the source names where it lives now.
+    #[error("{}: {source}", path.display())]
+    MovedKey {
+        /// The config file.
+        path: PathBuf,
+        /// The model config's refusal (names the key and its new place).
+        source: crate::error::ModelError,
+    },
+    /// The output folder already holds a training run and resuming was not asked for.
+    #[error(
+        "{} already holds a training run: pass --resume to continue it, or choose another --out",
+        path.display()
+    )]
+    RunExists {
+        /// The run folder.
+        path: PathBuf,
+    },
+    /// A prediction option is out of range.
+    #[error("{option}: {message}")]
+    InvalidOption {
+        /// `k`, `selection` or `temperature`.
+        option: &'static str,
+        /// The allowed range and the value given.
+        message: String,
+    },
+    /// The training set is too small for one batch.
+    #[error(
+        "the training set yields no batch ({scenarios} scenarios, batch size {batch_size}, drop_last {drop_last})"
+    )]
+    NoBatch {
+        /// Scenarios in the training set.
+        scenarios: usize,
+        /// The configured batch size.
+        batch_size: usize,
+        /// Whether a last partial batch is dropped.
+        drop_last: bool,
+    },
+    /// Loading a batch panicked: a bug in a reader or the features, not bad data (bad
+    /// scenarios are skipped and logged, not fatal).
+    #[error("{role} data: {message}")]
+    LoaderFailed {
+        /// `training` or `validation`.
+        role: &'static str,
+        /// The loader's report (the batch and the panic message).
+        message: String,
+    },
+    /// The loader ended an epoch before its last batch without reporting a failure (a bug:
+    /// checked so a short epoch cannot pass for a full one).
+    #[error("the data loader ended epoch {epoch} after {done} of {expected} batches")]
+    EpochCutShort {
+        /// Epoch (1-based).
+        epoch: usize,
+        /// Batches it yielded.
+        done: usize,
+        /// Batches an epoch has.
+        expected: usize,
+    },
+    /// A tensor could not be read back from the device as `f32`.
+    #[error("reading {what} back from the device: {message}")]
+    TensorRead {
+        /// Which output (`trajectories`, `probabilities`, ...).
+        what: String,
+        /// burn's report.
+        message: String,
+    },
+    /// A checkpoint's config does not describe a usable network; the source names the field.
+    #[error("checkpoint {}: {source}", path.display())]
+    CheckpointConfig {
+        /// The config file.
+        path: PathBuf,
+        /// Why it was refused ([`TrainError::ConfigMismatch`], [`TrainError::Model`], ...).
+        source: Box<TrainError>,
+    },
+    /// Forecasting one scenario failed.
+    #[error("scenario {scenario}: {source}")]
+    ScenarioPrediction {
+        /// Its id.
+        scenario: String,
+        /// What failed (shared: one failed forward pass fails every scenario of its batch).
+        source: std::sync::Arc<TrainError>,
+    },
+    /// The forward pass returned fewer forecasts than it was given scenarios (a bug).
+    #[error("the network returned no forecast for this scenario")]
+    PredictionMissing,
+    /// The model has no parameters, so there is no device to run it on.
+    #[error("the model has no parameters")]
+    NoParameters,
     /// The loss became NaN or infinite; the run stops before the optimizer step, so its
     /// last checkpoint is the last good one.
     #[error(

@@ -63,10 +63,7 @@ impl JalMtpRunConfig {
             ));
         }
         if !bad.is_empty() {
-            return Err(TrainError::Config(format!(
-                "model and features configs disagree: {}",
-                bad.join("; ")
-            )));
+            return Err(TrainError::ConfigMismatch { fields: bad });
         }
         Ok(())
     }
@@ -114,8 +111,10 @@ impl JalMtpRunConfig {
     pub fn read(path: &Path) -> Result<Self> {
         let value = read_json(path)?;
         if let Some(m) = value.get("model") {
-            crate::config::refuse_moved_keys(m)
-                .map_err(|e| TrainError::Config(format!("{}: {e}", path.display())))?;
+            crate::config::refuse_moved_keys(m).map_err(|source| TrainError::MovedKey {
+                path: path.to_path_buf(),
+                source,
+            })?;
         }
         serde_json::from_value(value).map_err(|source| TrainError::Json {
             path: path.to_path_buf(),
@@ -248,7 +247,7 @@ fn model_device(model: &JalMtp) -> Result<Device> {
         .devices()
         .into_iter()
         .next()
-        .ok_or_else(|| TrainError::Config("the model has no parameters".into()))
+        .ok_or(TrainError::NoParameters)
 }
 
 fn values(t: burn::tensor::Tensor<1>) -> Option<f64> {
@@ -297,8 +296,10 @@ impl Task for JalMtpTask {
         let out = model.forward(&x);
         let top = model.top_k(&out, self.k)?;
         let read = |t: burn::tensor::TensorData, what: &str| {
-            t.try_to_vec::<f32>()
-                .map_err(|e| TrainError::Data(format!("reading {what}: {e:?}")))
+            t.try_to_vec::<f32>().map_err(|e| TrainError::TensorRead {
+                what: what.to_string(),
+                message: format!("{e:?}"),
+            })
         };
         Ok(ValPredictions {
             batch_size: batch.batch_size,

@@ -3,6 +3,7 @@
 //! features -> forward -> top-6 -> back to the map frame.
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use burn::module::Module;
 use burn::tensor::Device;
@@ -12,11 +13,9 @@ use jalmtp_eval::{EvalError, Prediction, Predictor};
 use rayon::prelude::*;
 
 use super::checkpoint::{CHECKPOINT_CONFIG, CHECKPOINT_MODEL, load_model_weights};
-use super::config::TrainConfig;
 use super::error::{Result, TrainError};
 use super::jalmtp::{JalMtpRunConfig, featurize};
 use super::run::RunDir;
-use crate::config::JalMtpConfig;
 use crate::predictor::{Inputs, JalMtp};
 
 /// Scenarios per forward pass in batched prediction.
@@ -31,42 +30,18 @@ pub struct ModelPredictor {
     k: usize,
 }
 
-/// Where the weights and the config of `path` are.
+/// Where the weights and the config of `path` are. There is one checkpoint layout, the one
+/// training writes: a folder holding `model.safetensors` and the run's `config.json`. `path`
+/// may name that folder, the weights file in it, or a run folder (its `best/`, else `last/`).
 fn resolve(path: &Path) -> Result<(PathBuf, PathBuf)> {
     if path.is_file() {
         let dir = path.parent().unwrap_or(Path::new("."));
-        let beside = dir.join(CHECKPOINT_CONFIG);
-        if beside.is_file() {
-            return Ok((path.to_path_buf(), beside));
-        }
-        // helper F's checkpoint layout: `<weights>.json` holding the model config only.
-        let same_stem = path.with_extension("json");
-        if same_stem.is_file() {
-            return Ok((path.to_path_buf(), same_stem));
-        }
-        return Err(TrainError::Missing {
-            path: beside,
-            hint: format!(
-                "the config that made {} must lie beside it (config.json)",
-                path.display()
-            ),
-        });
+        return Ok((path.to_path_buf(), config_beside(dir, path)?));
     }
     if path.is_dir() {
         let weights = path.join(CHECKPOINT_MODEL);
         if weights.is_file() {
-            let own = path.join(CHECKPOINT_CONFIG);
-            let parent = path.parent().map(|p| p.join(CHECKPOINT_CONFIG));
-            let config = if own.is_file() {
-                own
-            } else if let Some(p) = parent.filter(|p| p.is_file()) {
-                p
-            } else {
-                return Err(TrainError::Missing {
-                    path: own,
-                    hint: "a checkpoint needs the config.json of its run beside its weights".into(),
-                });
-            };
+            let config = config_beside(path, &weights)?;
             return Ok((weights, config));
         }
         let run = RunDir::new(path);
@@ -85,23 +60,29 @@ fn resolve(path: &Path) -> Result<(PathBuf, PathBuf)> {
     })
 }
 
+/// The run config in the checkpoint folder `dir` of `weights`.
+fn config_beside(dir: &Path, weights: &Path) -> Result<PathBuf> {
+    let config = dir.join(CHECKPOINT_CONFIG);
+    if config.is_file() {
+        return Ok(config);
+    }
+    Err(TrainError::Missing {
+        path: config,
+        hint: format!(
+            "the run config that made {} must lie beside it (config.json)",
+            weights.display()
+        ),
+    })
+}
+
 fn read_config(path: &Path) -> Result<JalMtpRunConfig> {
     // A checkpoint's config is written by jalmtp: keys it lacks predate them.
-    let mut value = super::jalmtp::read_json(path)?;
-    let cfg = if value.get("model").is_some() {
-        JalMtpRunConfig::from_saved_json(value, path)?
-    } else {
-        // A bare model config: features follow the model's sizes.
-        crate::config::fill_saved_defaults(&mut value);
-        let model: JalMtpConfig =
-            serde_json::from_value(value).map_err(|source| TrainError::Json {
-                path: path.to_path_buf(),
-                source,
-            })?;
-        JalMtpRunConfig::for_model(model, TrainConfig::default())
-    };
-    cfg.validate()
-        .map_err(|e| TrainError::checkpoint(path, e.to_string()))?;
+    let value = super::jalmtp::read_json(path)?;
+    let cfg = JalMtpRunConfig::from_saved_json(value, path)?;
+    cfg.validate().map_err(|e| TrainError::CheckpointConfig {
+        path: path.to_path_buf(),
+        source: Box::new(e),
+    })?;
     Ok(cfg)
 }
 
@@ -116,8 +97,11 @@ impl ModelPredictor {
     pub fn load_on(path: &Path, device: &Device) -> Result<Self> {
         let (weights, config_path) = resolve(path)?;
         let config = read_config(&config_path)?;
-        let model = JalMtp::new(&config.model, device)
-            .map_err(|e| TrainError::checkpoint(&config_path, e.to_string()))?;
+        let model =
+            JalMtp::new(&config.model, device).map_err(|e| TrainError::CheckpointConfig {
+                path: config_path.clone(),
+                source: Box::new(TrainError::Model(e)),
+            })?;
         let model = load_model_weights(model, &weights)?;
         Ok(Self::from_parts(model, config, weights))
     }
@@ -139,9 +123,10 @@ impl ModelPredictor {
     pub fn with_k(mut self, k: usize) -> Result<Self> {
         let most = self.config.model.max_lanes * self.config.model.modes;
         if k == 0 || k > most {
-            return Err(TrainError::Config(format!(
-                "k must be in 1..={most} (N x K candidates of this model), got {k}"
-            )));
+            return Err(TrainError::InvalidOption {
+                option: "k",
+                message: format!("must be in 1..={most} (N x K candidates of this model), got {k}"),
+            });
         }
         self.k = k;
         Ok(self)
@@ -149,7 +134,11 @@ impl ModelPredictor {
 
     /// Chooses the final forecasts with `rule` instead of the config's.
     pub fn with_selection(mut self, rule: crate::selection::Selection) -> Result<Self> {
-        rule.validate().map_err(TrainError::Config)?;
+        rule.validate()
+            .map_err(|message| TrainError::InvalidOption {
+                option: "selection",
+                message,
+            })?;
         self.config.model.selection = rule;
         self.model = self
             .model
@@ -160,9 +149,10 @@ impl ModelPredictor {
     /// Uses `temperature` for the final probabilities instead of the config's.
     pub fn with_temperature(mut self, temperature: f32) -> Result<Self> {
         if !(temperature.is_finite() && temperature > 0.0) {
-            return Err(TrainError::Config(format!(
-                "temperature must be finite and > 0, got {temperature}"
-            )));
+            return Err(TrainError::InvalidOption {
+                option: "temperature",
+                message: format!("must be finite and > 0, got {temperature}"),
+            });
         }
         self.config.model.score_temperature = temperature;
         self.model = self
@@ -209,8 +199,10 @@ impl ModelPredictor {
         let o = model.forward(&x);
         let top = model.top_k(&o, k)?;
         let read = |d: burn::tensor::TensorData, what: &str| {
-            d.try_to_vec::<f32>()
-                .map_err(|e| TrainError::Data(format!("reading {what}: {e:?}")))
+            d.try_to_vec::<f32>().map_err(|e| TrainError::TensorRead {
+                what: what.to_string(),
+                message: format!("{e:?}"),
+            })
         };
         let tr = read(top.trajectories.into_data(), "trajectories")?;
         let pr = read(top.probabilities.into_data(), "probabilities")?;
@@ -299,8 +291,8 @@ impl ModelPredictor {
         let mut preds = match self.predict_features(&ok) {
             Ok(p) => p.into_iter().map(Ok).collect::<Vec<_>>(),
             Err(e) => {
-                let msg = e.to_string();
-                ok.iter().map(|_| Err(msg.clone())).collect()
+                let e = Arc::new(e);
+                ok.iter().map(|_| Err(Arc::clone(&e))).collect()
             }
         }
         .into_iter();
@@ -311,17 +303,21 @@ impl ModelPredictor {
                 Err(e) => Err(EvalError::from(e)),
                 Ok(_) => match preds.next() {
                     Some(Ok(p)) => Ok(p),
-                    Some(Err(msg)) => Err(self.error(&s.id, msg)),
-                    None => Err(self.error(&s.id, "prediction missing".into())),
+                    Some(Err(e)) => Err(self.error(&s.id, e)),
+                    None => Err(self.error(&s.id, Arc::new(TrainError::PredictionMissing))),
                 },
             })
             .collect()
     }
 
-    fn error(&self, scenario_id: &str, msg: String) -> EvalError {
+    /// `source` as the evaluator's error for one scenario, the typed chain kept.
+    fn error(&self, scenario_id: &str, source: Arc<TrainError>) -> EvalError {
         EvalError::Predictor {
             predictor: self.name.clone(),
-            source: format!("scenario {scenario_id}: {msg}").into(),
+            source: Box::new(TrainError::ScenarioPrediction {
+                scenario: scenario_id.to_string(),
+                source,
+            }),
         }
     }
 }
@@ -333,8 +329,10 @@ pub fn store_temperature(checkpoint: &Path, temperature: f32) -> Result<()> {
     let path = checkpoint.join(CHECKPOINT_CONFIG);
     let mut cfg = read_config(&path)?;
     cfg.model.score_temperature = temperature;
-    cfg.validate()
-        .map_err(|e| TrainError::checkpoint(&path, e.to_string()))?;
+    cfg.validate().map_err(|e| TrainError::CheckpointConfig {
+        path: path.clone(),
+        source: Box::new(e),
+    })?;
     let json = serde_json::to_string_pretty(&cfg).map_err(|source| TrainError::Json {
         path: path.clone(),
         source,
@@ -351,8 +349,8 @@ impl Predictor for ModelPredictor {
         let f = featurize(scenario, &self.config.features)?;
         let mut p = self
             .predict_features(std::slice::from_ref(&f))
-            .map_err(|e| self.error(&scenario.id, e.to_string()))?;
+            .map_err(|e| self.error(&scenario.id, Arc::new(e)))?;
         p.pop()
-            .ok_or_else(|| self.error(&scenario.id, "prediction missing".into()))
+            .ok_or_else(|| self.error(&scenario.id, Arc::new(TrainError::PredictionMissing)))
     }
 }

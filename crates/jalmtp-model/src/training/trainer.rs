@@ -201,7 +201,10 @@ impl<T: Task> TrainLoop<T> {
         let total = val.batches_per_epoch();
         for (i, lb) in val.sequential(self.cfg.prefetch).enumerate() {
             if let Some(f) = lb.failure {
-                return Err(TrainError::Data(format!("validation data: {f}")));
+                return Err(TrainError::LoaderFailed {
+                    role: "validation",
+                    message: f,
+                });
             }
             for (idx, why) in &lb.skipped {
                 tracing::warn!(index = idx, reason = %why, "validation item skipped");
@@ -248,10 +251,9 @@ impl<T: Task> TrainLoop<T> {
                 }
             }
         } else if RunDir::is_run(&self.run.root) {
-            return Err(TrainError::Config(format!(
-                "{} already holds a training run: pass --resume to continue it, or choose another --out",
-                self.run.root.display()
-            )));
+            return Err(TrainError::RunExists {
+                path: self.run.root.clone(),
+            });
         } else if let Some(init) = &self.init {
             model = load_model_weights(model, init)?;
         }
@@ -286,6 +288,28 @@ impl<T: Task> TrainLoop<T> {
         Ok((optim.step(lr, model, grads), parts, grad_norm))
     }
 
+    /// Checks the config and that the training set yields a batch, then opens the run folder:
+    /// a fresh model (or the `--init` weights) or the `last/` checkpoint when resuming, with the
+    /// run's `config.json` written.
+    fn prepare<S: ItemSource>(
+        &self,
+        train: &BatchLoader<S, T::Batch>,
+        resume: bool,
+    ) -> Result<(T::Model, ModuleOptimizer, TrainState)> {
+        self.cfg.validate()?;
+        if train.batches_per_epoch() == 0 {
+            return Err(TrainError::NoBatch {
+                scenarios: train.len(),
+                batch_size: train.batch_size(),
+                drop_last: self.cfg.drop_last,
+            });
+        }
+        std::fs::create_dir_all(&self.run.root).map_err(|e| TrainError::io(&self.run.root, e))?;
+        let started = self.start(resume)?;
+        super::checkpoint::write_atomic(&self.run.config_path(), self.config_json.as_bytes())?;
+        Ok(started)
+    }
+
     /// Trains from scratch (`resume = false`; the run folder must not hold a run yet) or
     /// continues the run in the folder exactly where its `last/` checkpoint stopped
     /// (`resume = true`): same data order, optimizer moments, LR schedule and step counter.
@@ -296,19 +320,7 @@ impl<T: Task> TrainLoop<T> {
         resume: bool,
         observer: &mut dyn TrainObserver,
     ) -> Result<TrainOutcome> {
-        self.cfg.validate()?;
-        if train.batches_per_epoch() == 0 {
-            return Err(TrainError::Data(format!(
-                "the training set yields no batch ({} scenarios, batch size {}, drop_last {})",
-                train.len(),
-                train.batch_size(),
-                self.cfg.drop_last
-            )));
-        }
-        std::fs::create_dir_all(&self.run.root).map_err(|e| TrainError::io(&self.run.root, e))?;
-        let (mut model, mut optim, mut state) = self.start(resume)?;
-        super::checkpoint::write_atomic(&self.run.config_path(), self.config_json.as_bytes())?;
-
+        let (mut model, mut optim, mut state) = self.prepare(train, resume)?;
         let bpe = train.batches_per_epoch();
         let session = Instant::now();
         let seconds_before = state.seconds;
@@ -340,7 +352,10 @@ impl<T: Task> TrainLoop<T> {
                     break;
                 }
                 if let Some(f) = lb.failure {
-                    return Err(TrainError::Data(format!("training data: {f}")));
+                    return Err(TrainError::LoaderFailed {
+                        role: "training",
+                        message: f,
+                    });
                 }
                 tally.skipped += lb.skipped.len();
                 for (idx, why) in &lb.skipped {
@@ -374,11 +389,11 @@ impl<T: Task> TrainLoop<T> {
             }
             if !stopped_by_time && state.batch_in_epoch < bpe {
                 // Defensive: the loader yields every batch unless it failed (handled above).
-                return Err(TrainError::Data(format!(
-                    "the data loader ended epoch {} after {} of {bpe} batches",
-                    epoch + 1,
-                    state.batch_in_epoch
-                )));
+                return Err(TrainError::EpochCutShort {
+                    epoch: epoch + 1,
+                    done: state.batch_in_epoch,
+                    expected: bpe,
+                });
             }
             if tally.counts[0] == 0 && stopped_by_time {
                 // The budget ran out before this epoch's first step: nothing new to log or save.

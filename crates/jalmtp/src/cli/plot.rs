@@ -9,7 +9,6 @@
 //!   (the top-1 reliability diagram of `jalmtp eval`'s calibration table).
 
 use std::collections::HashMap;
-use std::io::BufRead;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -32,7 +31,8 @@ pub struct Args {
     /// Dataset folder (AV2 scenario folders, one scenario folder, or AV1 CSVs with a map).
     #[arg(long, value_name = "DIR")]
     pub data: Option<PathBuf>,
-    /// Prediction file (JSON lines: scenario_id, track_id, trajectories, probabilities).
+    /// Prediction file: JSON lines as `jalmtp predict` writes them (scenario_id, track_id,
+    /// trajectories, probabilities) or an AV2 submission `.parquet`.
     #[arg(long, value_name = "FILE", conflicts_with_all = ["curves", "horizon", "calibration"])]
     pub predictions: Option<PathBuf>,
     /// Only these scenario ids (repeat the flag or list several after it).
@@ -223,40 +223,22 @@ pub(crate) fn horizon_series(name: String, report: &MetricsReport, k: usize) -> 
     }
 }
 
-/// One line of a prediction file.
-#[derive(Debug, serde::Deserialize)]
-struct PredictionLine {
-    scenario_id: String,
-    track_id: String,
-    trajectories: Vec<Vec<[f64; 2]>>,
-    probabilities: Vec<f64>,
-}
-
-/// Reads a JSON-lines prediction file into `scenario_id -> (track_id, predictions)`.
-/// Blank lines are skipped; a repeated scenario id is an error (which one would be plotted?).
+/// Reads a prediction file (JSON lines or an AV2 submission parquet, by its extension, through
+/// jalmtp-eval's readers as `eval` does) into `scenario_id -> (track_id, predictions)`. A
+/// repeated scenario id is an error (which one would be plotted?).
 fn read_predictions(path: &Path) -> anyhow::Result<HashMap<String, (String, PredictionSet)>> {
-    let file = std::fs::File::open(path)
-        .with_context(|| format!("opening prediction file {}", path.display()))?;
     let mut out = HashMap::new();
-    for (i, line) in std::io::BufReader::new(file).lines().enumerate() {
-        let line = line.with_context(|| format!("{}: reading line {}", path.display(), i + 1))?;
-        if line.trim().is_empty() {
-            continue;
-        }
-        let p: PredictionLine = serde_json::from_str(&line).with_context(|| {
-            format!(
-                "{}: line {}: not a prediction record",
-                path.display(),
-                i + 1
-            )
-        })?;
+    let records = read_prediction_file(path)
+        .with_context(|| format!("opening prediction file {}", path.display()))?;
+    for (i, p) in records.enumerate() {
+        let p = p.with_context(|| format!("{}: not a prediction file", path.display()))?;
         let set = PredictionSet {
             trajectories: p.trajectories,
             probabilities: p.probabilities,
         };
         set.validate().with_context(|| {
             format!(
-                "{}: line {}: scenario {}: bad trajectories/probabilities",
+                "{}: record {}: scenario {}: bad trajectories/probabilities",
                 path.display(),
                 i + 1,
                 p.scenario_id
@@ -267,7 +249,7 @@ fn read_predictions(path: &Path) -> anyhow::Result<HashMap<String, (String, Pred
             .is_some()
         {
             bail!(
-                "{}: line {}: scenario {} appears twice",
+                "{}: record {}: scenario {} appears twice",
                 path.display(),
                 i + 1,
                 p.scenario_id
@@ -471,7 +453,7 @@ mod tests {
     }
 
     #[test]
-    fn prediction_file_errors_name_the_line() {
+    fn prediction_file_errors_name_the_line_or_record() {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("p.jsonl");
         let good = r#"{"scenario_id":"s1","track_id":"t","trajectories":[[[0,0],[1,1]]],"probabilities":[1.0]}"#;
@@ -482,7 +464,7 @@ mod tests {
 
         std::fs::write(&p, format!("{good}\n{good}\n")).unwrap();
         let e = format!("{:#}", read_predictions(&p).unwrap_err());
-        assert!(e.contains("line 2") && e.contains("twice"), "{e}");
+        assert!(e.contains("record 2") && e.contains("twice"), "{e}");
 
         std::fs::write(&p, "{\"scenario_id\": 3}\n").unwrap();
         let e = format!("{:#}", read_predictions(&p).unwrap_err());

@@ -148,6 +148,78 @@ fn ratio(agg: &Aggregates, m: Metric, paper: f64) -> Option<(Verdict, String)> {
     ))
 }
 
+/// The selectors claim: on (full) against off (rla-s2l), the p- and brier- metrics must be
+/// lower and the plain ones unresolved.
+fn selectors(agg: &Aggregates) -> (Verdict, String) {
+    let score = |m: Metric| Some((get(agg, "rla-s2l", m)?, get(agg, FULL, m)?));
+    let prob = [Metric::PMinFde6, Metric::BrierMinFde6];
+    let plain = [Metric::MinFde6, Metric::MinAde6, Metric::Mr6];
+    let mut parts = Vec::new();
+    let mut prob_c = Vec::new();
+    let mut plain_c = Vec::new();
+    let mut missing = false;
+    for (set, list) in [(&prob[..], &mut prob_c), (&plain[..], &mut plain_c)] {
+        for &m in set {
+            match score(m) {
+                Some((off, on)) => {
+                    let c = compare(&on, &off);
+                    list.push(c);
+                    parts.push(format!(
+                        "{}: {} -> {} ({})",
+                        m.label(),
+                        off.text(),
+                        on.text(),
+                        word(c)
+                    ));
+                }
+                None => missing = true,
+            }
+        }
+    }
+    if missing {
+        (
+            Verdict::NotRun,
+            "not trained yet: rla-s2l and/or full".to_string(),
+        )
+    } else {
+        let against = prob_c.contains(&Comparison::Higher)
+            || plain_c.iter().any(|&c| c != Comparison::NotResolved);
+        let verdict = if against {
+            Verdict::DoesNotHold
+        } else if prob_c.iter().all(|&c| c == Comparison::Lower) {
+            Verdict::Holds
+        } else {
+            Verdict::NotResolved
+        };
+        (verdict, parts.join("; "))
+    }
+}
+
+/// The two ratio claims (minFDE6 and MR6 of JAL-MTP over GRU ED) as one verdict.
+fn ratios(agg: &Aggregates) -> (Verdict, String) {
+    let ratios = [
+        ratio(agg, Metric::MinFde6, PAPER_FDE_RATIO),
+        ratio(agg, Metric::Mr6, PAPER_MR_RATIO),
+    ];
+    if ratios.iter().any(Option::is_none) {
+        (
+            Verdict::NotRun,
+            "not trained yet: full and/or gru-ed".to_string(),
+        )
+    } else {
+        let rs: Vec<_> = ratios.into_iter().flatten().collect();
+        let verdict = if rs.iter().any(|r| r.0 == Verdict::DoesNotHold) {
+            Verdict::DoesNotHold
+        } else if rs.iter().all(|r| r.0 == Verdict::Holds) {
+            Verdict::Holds
+        } else {
+            Verdict::NotResolved
+        };
+        let text: Vec<_> = rs.into_iter().map(|r| r.1).collect();
+        (verdict, text.join("; "))
+    }
+}
+
 /// Checks every claim against `agg`.
 pub fn check(agg: &Aggregates) -> Vec<ClaimResult> {
     let mut out = Vec::new();
@@ -168,50 +240,7 @@ pub fn check(agg: &Aggregates) -> Vec<ClaimResult> {
         detail,
     });
 
-    let selectors = {
-        let score = |m: Metric| Some((get(agg, "rla-s2l", m)?, get(agg, FULL, m)?));
-        let prob = [Metric::PMinFde6, Metric::BrierMinFde6];
-        let plain = [Metric::MinFde6, Metric::MinAde6, Metric::Mr6];
-        let mut parts = Vec::new();
-        let mut prob_c = Vec::new();
-        let mut plain_c = Vec::new();
-        let mut missing = false;
-        for (set, list) in [(&prob[..], &mut prob_c), (&plain[..], &mut plain_c)] {
-            for &m in set {
-                match score(m) {
-                    Some((off, on)) => {
-                        let c = compare(&on, &off);
-                        list.push(c);
-                        parts.push(format!(
-                            "{}: {} -> {} ({})",
-                            m.label(),
-                            off.text(),
-                            on.text(),
-                            word(c)
-                        ));
-                    }
-                    None => missing = true,
-                }
-            }
-        }
-        if missing {
-            (
-                Verdict::NotRun,
-                "not trained yet: rla-s2l and/or full".to_string(),
-            )
-        } else {
-            let against = prob_c.contains(&Comparison::Higher)
-                || plain_c.iter().any(|&c| c != Comparison::NotResolved);
-            let verdict = if against {
-                Verdict::DoesNotHold
-            } else if prob_c.iter().all(|&c| c == Comparison::Lower) {
-                Verdict::Holds
-            } else {
-                Verdict::NotResolved
-            };
-            (verdict, parts.join("; "))
-        }
-    };
+    let selectors = selectors(agg);
     out.push(ClaimResult {
         id: "selectors_improve_only_p_and_brier",
         statement: "the selectors improve only the p- and brier-metrics (minFDE6, minADE6, MR6 unchanged)",
@@ -245,27 +274,7 @@ pub fn check(agg: &Aggregates) -> Vec<ClaimResult> {
         detail,
     });
 
-    let ratios = [
-        ratio(agg, Metric::MinFde6, PAPER_FDE_RATIO),
-        ratio(agg, Metric::Mr6, PAPER_MR_RATIO),
-    ];
-    let (verdict, detail) = if ratios.iter().any(Option::is_none) {
-        (
-            Verdict::NotRun,
-            "not trained yet: full and/or gru-ed".to_string(),
-        )
-    } else {
-        let rs: Vec<_> = ratios.into_iter().flatten().collect();
-        let verdict = if rs.iter().any(|r| r.0 == Verdict::DoesNotHold) {
-            Verdict::DoesNotHold
-        } else if rs.iter().all(|r| r.0 == Verdict::Holds) {
-            Verdict::Holds
-        } else {
-            Verdict::NotResolved
-        };
-        let text: Vec<_> = rs.into_iter().map(|r| r.1).collect();
-        (verdict, text.join("; "))
-    };
+    let (verdict, detail) = ratios(agg);
     out.push(ClaimResult {
         id: "jalmtp_over_gru_ed_ratios",
         statement: "JAL-MTP / GRU ED: minFDE6 ratio 0.63, MR6 ratio 0.42",

@@ -170,14 +170,7 @@ pub fn settings(opts: &Options) -> Result<Settings> {
     }
     let model = if opts.quick {
         // A tiny network: the pipeline is exercised, not the accuracy.
-        JalMtpConfig {
-            hidden: 8,
-            max_agents: 4,
-            max_lanes: 2,
-            lane_nodes: 20,
-            window_max: 6,
-            ..JalMtpConfig::default()
-        }
+        JalMtpConfig::quick()
     } else {
         JalMtpConfig::demo()
     };
@@ -443,24 +436,20 @@ fn load_all(ds: &Dataset, what: &str) -> Result<Vec<Scenario>> {
 }
 
 fn splits(out: &Path, s: &Settings, observer: &mut dyn Observer) -> Result<Splits> {
-    let train = split(out, &s.data, "train", s.seed, s.train_scenarios, observer)?;
     // Other seeds give other procedural maps: the test maps are never seen in training.
-    let val = split(
-        out,
-        &s.val,
-        "val",
-        s.seed.wrapping_add(1),
-        s.val_scenarios,
-        observer,
-    )?;
-    let test_ds = split(
-        out,
-        &s.test,
-        "test",
-        s.seed.wrapping_add(2),
-        s.test_scenarios,
-        observer,
-    )?;
+    let mut split_at = |source: &Option<PathBuf>, name: &str, seed_offset: u64, n: u64| {
+        split(
+            out,
+            source,
+            name,
+            s.seed.wrapping_add(seed_offset),
+            n,
+            observer,
+        )
+    };
+    let train = split_at(&s.data, "train", 0, s.train_scenarios)?;
+    let val = split_at(&s.val, "val", 1, s.val_scenarios)?;
+    let test_ds = split_at(&s.test, "test", 2, s.test_scenarios)?;
     let test = load_all(&test_ds, "test")?;
     let test_gt = test
         .iter()

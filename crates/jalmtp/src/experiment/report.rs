@@ -4,6 +4,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use jalmtp_data::time::seconds;
 use jalmtp_eval::MetricsReport;
 use jalmtp_plot::{CurvesPlot, HorizonPlot, HorizonSeries, ImageFormat, TrainingLog, save};
 
@@ -287,11 +288,68 @@ pub(crate) fn write(
     done: &BTreeMap<String, Vec<SeedResult>>,
     base: &[(String, MetricsReport)],
 ) -> Result<Written> {
-    let s = &plan.settings;
-    let h = s.model.fut_len;
+    let h = plan.settings.model.fut_len;
     let agg = aggregate(done, h);
     let claims = claims::check(&agg);
     let plots = plots(out, variants, done, base)?;
+    let mut md = header_md(out, plan);
+    md.push_str(&partial_md(plan, variants, done));
+    md.push_str("## Claims\n\n");
+    for c in &claims {
+        md.push_str(&format!(
+            "- **{}**: {}. {}\n",
+            c.verdict.text(),
+            c.statement,
+            c.detail
+        ));
+    }
+    md.push('\n');
+    for t in &plan.tables {
+        let title = match t {
+            Table::One => "Table I: comparison (K = 1 and 6)",
+            Table::Two => "Table II: modules added one by one (K = 6)",
+            Table::Three => "Table III: one part of the full model swapped (K = 6)",
+        };
+        md.push_str(&format!("## {title}\n\n{}\n", table_md(*t, &agg, base, h)));
+    }
+    if let Some(t) = default_selection_md(done, h) {
+        md.push_str(&format!(
+            "## The full model with jalmtp's default selection\n\nSame checkpoints, test set scored with both selection rules:\n\n{t}\n"
+        ));
+    }
+    md.push_str(&configurations_md(variants, done));
+    md.push_str("\n## Figures\n\n");
+    for p in &plots {
+        if let Ok(rel) = p.strip_prefix(out) {
+            md.push_str(&format!("- `{}`\n", rel.display()));
+        }
+    }
+
+    let results_md = out.join("results.md");
+    write_text(&results_md, &md)?;
+    let results_json = out.join("results.json");
+    let json = serde_json::json!({
+        "command": command_line(plan, out),
+        "plan": plan,
+        "configs": configs_json(variants, done, &agg),
+        "tables": tables_json(plan, &agg),
+        "baselines": base.iter().map(|(n, r)| (n.as_str(), r)).collect::<BTreeMap<&str, &MetricsReport>>(),
+        "claims": claims,
+    });
+    write_json(&results_json, &json)?;
+    Ok(Written {
+        results_md,
+        results_json,
+        plots,
+        claims,
+        markdown: md,
+    })
+}
+
+/// The title and the paragraphs that say how the tables were made (data, network, budget,
+/// selection) and how to read them.
+fn header_md(out: &Path, plan: &Plan) -> String {
+    let s = &plan.settings;
     let data = |given: &Option<PathBuf>, n: u64, seed: u64| match given {
         Some(p) => format!("`{}`", p.display()),
         None => format!("{n} simulated (seed {seed})"),
@@ -324,8 +382,17 @@ pub(crate) fn write(
         super::train_config(s, 1, 1, s.seed).lr,
         s.lr_min_factor,
         plan.seeds,
-        h as f64 / 10.0,
+        seconds(s.model.fut_len),
     ));
+    md
+}
+
+/// A line naming the configurations with seeds still to run, or nothing when all finished.
+fn partial_md(
+    plan: &Plan,
+    variants: &[&Variant],
+    done: &BTreeMap<String, Vec<SeedResult>>,
+) -> String {
     let missing: Vec<String> = variants
         .iter()
         .filter_map(|v| {
@@ -333,37 +400,21 @@ pub(crate) fn write(
             (n < plan.seeds).then(|| format!("`{}` {n}/{}", v.id, plan.seeds))
         })
         .collect();
-    if !missing.is_empty() {
-        md.push_str(&format!(
-            "**Partial**: seeds finished of the configurations still running: {}. Rerun the \
+    if missing.is_empty() {
+        return String::new();
+    }
+    format!(
+        "**Partial**: seeds finished of the configurations still running: {}. Rerun the \
              command above to continue.\n\n",
-            missing.join(", ")
-        ));
-    }
-    md.push_str("## Claims\n\n");
-    for c in &claims {
-        md.push_str(&format!(
-            "- **{}**: {}. {}\n",
-            c.verdict.text(),
-            c.statement,
-            c.detail
-        ));
-    }
-    md.push('\n');
-    for t in &plan.tables {
-        let title = match t {
-            Table::One => "Table I: comparison (K = 1 and 6)",
-            Table::Two => "Table II: modules added one by one (K = 6)",
-            Table::Three => "Table III: one part of the full model swapped (K = 6)",
-        };
-        md.push_str(&format!("## {title}\n\n{}\n", table_md(*t, &agg, base, h)));
-    }
-    if let Some(t) = default_selection_md(done, h) {
-        md.push_str(&format!(
-            "## The full model with jalmtp's default selection\n\nSame checkpoints, test set scored with both selection rules:\n\n{t}\n"
-        ));
-    }
-    md.push_str("## Configurations\n\n| id | network | seeds finished | steps | mean training s |\n|---|---|---:|---:|---:|\n");
+        missing.join(", ")
+    )
+}
+
+/// The table of configurations: seeds finished, steps and mean training time.
+fn configurations_md(variants: &[&Variant], done: &BTreeMap<String, Vec<SeedResult>>) -> String {
+    let mut md = String::from(
+        "## Configurations\n\n| id | network | seeds finished | steps | mean training s |\n|---|---|---:|---:|---:|\n",
+    );
     for v in variants {
         let rs = done.get(v.id).map(Vec::as_slice).unwrap_or(&[]);
         let secs = if rs.is_empty() {
@@ -382,21 +433,20 @@ pub(crate) fn write(
             rs.len()
         ));
     }
-    md.push_str("\n## Figures\n\n");
-    for p in &plots {
-        if let Ok(rel) = p.strip_prefix(out) {
-            md.push_str(&format!("- `{}`\n", rel.display()));
-        }
-    }
+    md
+}
 
-    let results_md = out.join("results.md");
-    write_text(&results_md, &md)?;
-    let results_json = out.join("results.json");
-    let configs: BTreeMap<&str, serde_json::Value> = variants
+/// `results.json`'s `configs`: each configuration's switches, summary and per-seed results.
+fn configs_json(
+    variants: &[&Variant],
+    done: &BTreeMap<String, Vec<SeedResult>>,
+    agg: &Aggregates,
+) -> BTreeMap<String, serde_json::Value> {
+    variants
         .iter()
         .map(|v| {
             (
-                v.id,
+                v.id.to_string(),
                 serde_json::json!({
                     "description": v.description,
                     "lane_attention": v.lane_attention,
@@ -407,8 +457,12 @@ pub(crate) fn write(
                 }),
             )
         })
-        .collect();
-    let tables: Vec<serde_json::Value> = matrix::PAPER_ROWS
+        .collect()
+}
+
+/// `results.json`'s `tables`: every paper row of the tables run, the paper's number beside ours.
+fn tables_json(plan: &Plan, agg: &Aggregates) -> Vec<serde_json::Value> {
+    matrix::PAPER_ROWS
         .iter()
         .filter(|r| plan.tables.contains(&r.table))
         .map(|r| {
@@ -432,25 +486,7 @@ pub(crate) fn write(
                 "cells": cells,
             })
         })
-        .collect();
-    let baselines: BTreeMap<&str, &MetricsReport> =
-        base.iter().map(|(n, r)| (n.as_str(), r)).collect();
-    let json = serde_json::json!({
-        "command": command_line(plan, out),
-        "plan": plan,
-        "configs": configs,
-        "tables": tables,
-        "baselines": baselines,
-        "claims": claims,
-    });
-    write_json(&results_json, &json)?;
-    Ok(Written {
-        results_md,
-        results_json,
-        plots,
-        claims,
-        markdown: md,
-    })
+        .collect()
 }
 
 #[cfg(test)]

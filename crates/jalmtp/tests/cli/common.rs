@@ -86,18 +86,23 @@ pub fn small_dataset(n: usize) -> tempfile::TempDir {
     tmp
 }
 
-/// `jalmtp predict --model MODEL --data DATA --out DIR/MODEL.jsonl`, asserted to succeed;
-/// the predictions file.
-pub fn predict_into(model: &str, data: &Path, dir: &Path) -> PathBuf {
-    let f = dir.join(format!("{model}.jsonl"));
-    ok(&jalmtp(&[
+/// The arguments of `jalmtp predict --model MODEL --data DATA --out OUT` (extend for more).
+pub fn predict_args<'a>(model: &'a str, data: &'a Path, out: &'a Path) -> Vec<&'a str> {
+    vec![
         "predict",
         "--model",
         model,
         "--data",
         s(data),
         "--out",
-        s(&f),
-    ]));
+        s(out),
+    ]
+}
+
+/// `jalmtp predict --model MODEL --data DATA --out DIR/MODEL.jsonl`, asserted to succeed;
+/// the predictions file.
+pub fn predict_into(model: &str, data: &Path, dir: &Path) -> PathBuf {
+    let f = dir.join(format!("{model}.jsonl"));
+    ok(&jalmtp(&predict_args(model, data, &f)));
     f
 }

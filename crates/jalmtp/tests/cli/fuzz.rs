@@ -535,15 +535,7 @@ fn base() -> Base {
     let submission = root.join("sub.parquet");
     let jsonl = root.join("pred.jsonl");
     for out in [&submission, &jsonl] {
-        ok(&jalmtp(&[
-            "predict",
-            "--model",
-            "lane-cv",
-            "--data",
-            s(&data),
-            "--out",
-            s(out),
-        ]));
+        ok(&jalmtp(&predict_args("lane-cv", &data, out)));
     }
     let tiny_config = root.join("tiny.json");
     fs::write(&tiny_config, tiny_config_text(&|_| {})).unwrap();
@@ -1015,40 +1007,27 @@ fn known_cases(b: &Base, t: &mut Tally) {
     let sim_out = b.root.join("sim-nonempty");
     fs::create_dir_all(&sim_out).unwrap();
     fs::write(sim_out.join("keep.txt"), "mine").unwrap();
+    let o_jsonl = b.root.join("o.jsonl");
+    // `predict --model cv --data DATA EXTRA... --out o.jsonl`
+    let predict_cv = |extra: &[&str]| {
+        let mut a = ss(&["predict", "--model", "cv", "--data", s(&b.data)]);
+        a.extend(ss(extra));
+        a.extend(ss(&["--out", s(&o_jsonl)]));
+        a
+    };
+    // `simulate --scenarios N --quiet --out DIR`
+    let simulate =
+        |n: &str, out: &Path| ss(&["simulate", "--scenarios", n, "--quiet", "--out", s(out)]);
     let flag_cases: Vec<(&str, Vec<String>, &str, Vec<PathBuf>)> = vec![
         (
             "predict --horizon 10^9",
-            ss(&[
-                "predict",
-                "--model",
-                "cv",
-                "--data",
-                s(&b.data),
-                "--horizon",
-                "1000000000",
-                "--out",
-            ])
-            .into_iter()
-            .chain([s(&b.root.join("o.jsonl")).to_string()])
-            .collect(),
+            predict_cv(&["--horizon", "1000000000"]),
             "--horizon",
             vec![b.data.clone()],
         ),
         (
             "predict --horizon 0",
-            ss(&[
-                "predict",
-                "--model",
-                "cv",
-                "--data",
-                s(&b.data),
-                "--horizon",
-                "0",
-                "--out",
-            ])
-            .into_iter()
-            .chain([s(&b.root.join("o.jsonl")).to_string()])
-            .collect(),
+            predict_cv(&["--horizon", "0"]),
             "--horizon",
             vec![b.data.clone()],
         ),
@@ -1068,38 +1047,19 @@ fn known_cases(b: &Base, t: &mut Tally) {
         ),
         (
             "simulate --scenarios 10^12",
-            ss(&[
-                "simulate",
-                "--scenarios",
-                "1000000000000",
-                "--quiet",
-                "--out",
-            ])
-            .into_iter()
-            .chain([s(&b.root.join("sim-huge")).to_string()])
-            .collect(),
+            simulate("1000000000000", &b.root.join("sim-huge")),
             "--scenarios",
             vec![],
         ),
         (
             "simulate --scenarios 0",
-            ss(&["simulate", "--scenarios", "0", "--quiet", "--out"])
-                .into_iter()
-                .chain([s(&b.root.join("sim-zero")).to_string()])
-                .collect(),
+            simulate("0", &b.root.join("sim-zero")),
             "--scenarios",
             vec![],
         ),
         (
             "simulate into a non-empty folder",
-            ss(&[
-                "simulate",
-                "--scenarios",
-                "1",
-                "--quiet",
-                "--out",
-                s(&sim_out),
-            ]),
+            simulate("1", &sim_out),
             "--out",
             vec![sim_out.clone()],
         ),
@@ -1174,10 +1134,15 @@ fn known_cases(b: &Base, t: &mut Tally) {
         for strict in [false, true] {
             for cmd in ["predict", "eval", "proposals", "inspect"] {
                 let mut args = match cmd {
-                    "predict" => ss(&["predict", "--model", "cv", "--data", s(&ds), "--out"])
-                        .into_iter()
-                        .chain([s(&b.root.join("o.jsonl")).to_string()])
-                        .collect(),
+                    "predict" => ss(&[
+                        "predict",
+                        "--model",
+                        "cv",
+                        "--data",
+                        s(&ds),
+                        "--out",
+                        s(&o_jsonl),
+                    ]),
                     "eval" => ss(&["eval", "--data", s(&ds), "--predictions", s(&b.jsonl)]),
                     "proposals" => ss(&["proposals", "--data", s(&ds)]),
                     _ => ss(&["inspect", s(&ds)]),

@@ -21,15 +21,7 @@ fn predict_refuses_to_write_over_its_input() {
         // The same file spelt another way.
         member.join(".").join(format!("scenario_{id}.parquet")),
     ] {
-        let e = err(&jalmtp(&[
-            "predict",
-            "--model",
-            "cv",
-            "--data",
-            s(data.path()),
-            "--out",
-            s(&out),
-        ]));
+        let e = err(&jalmtp(&predict_args("cv", data.path(), &out)));
         assert!(e.contains("refusing to overwrite"), "{e}");
         assert_eq!(fs::read(&input).unwrap(), before, "the input was changed");
     }
@@ -74,15 +66,7 @@ fn a_member_without_a_scenario_is_named_and_strict_refuses_it() {
     fs::write(data.path().join("broken-member/readme.txt"), "x").unwrap();
     let out = tempfile::tempdir().unwrap();
     let o = out.path().join("p.jsonl");
-    let args = [
-        "predict",
-        "--model",
-        "cv",
-        "--data",
-        s(data.path()),
-        "--out",
-        s(&o),
-    ];
+    let args = predict_args("cv", data.path(), &o);
     let (success, _, stderr) = outcome(&args);
     assert!(success, "{stderr}");
     assert!(

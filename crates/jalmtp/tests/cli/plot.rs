@@ -1,6 +1,8 @@
 // End-to-end tests of `jalmtp plot`.
 
 use crate::common::*;
+use std::path::{Path, PathBuf};
+use std::process::Output;
 
 const METRICS: &str = "epoch,train_loss,val_loss,val_min_ade6,val_min_fde6,val_mr6,lr\n\
                        1,3.0,3.2,1.6,3.4,0.55,0.001\n\
@@ -98,62 +100,57 @@ fn nothing_to_plot_and_bad_horizon_input() {
     assert!(!out.join("horizon.png").exists());
 }
 
-#[test]
-fn horizon_chart_of_two_prediction_files() {
+/// Predictions of cv and lane-cv on three real scenarios: the two files the multi-file plots
+/// compare. The folders are returned so they live as long as the test.
+fn cv_and_lane_cv() -> (tempfile::TempDir, tempfile::TempDir, Vec<PathBuf>) {
     let data = small_dataset(3);
     let dir = tempfile::tempdir().unwrap();
-    let files: Vec<_> = ["cv", "lane-cv"]
+    let files = ["cv", "lane-cv"]
         .iter()
         .map(|m| predict_into(m, data.path(), dir.path()))
         .collect();
+    (data, dir, files)
+}
+
+/// `jalmtp plot FLAG FILE... [--data DATA] --out OUT EXTRA...`: `FLAG` goes before the first
+/// file; `EXTRA` may carry a second flag and its file.
+fn plot(flag: &str, files: &[&Path], data: Option<&Path>, out: &Path, extra: &[&str]) -> Output {
+    let mut a = vec!["plot", flag];
+    a.extend(files.iter().map(|f| s(f)));
+    if let Some(d) = data {
+        a.extend(["--data", s(d)]);
+    }
+    a.extend(["--out", s(out)]);
+    a.extend(extra);
+    jalmtp(&a)
+}
+
+#[test]
+fn horizon_chart_of_two_prediction_files() {
+    let (data, dir, files) = cv_and_lane_cv();
+    let both = [files[0].as_path(), files[1].as_path()];
     let out = dir.path().join("plots");
-    let stdout = ok(&jalmtp(&[
-        "plot",
-        "--horizon",
-        s(&files[0]),
-        s(&files[1]),
-        "--data",
-        s(data.path()),
-        "--out",
-        s(&out),
-    ]));
+    let stdout = ok(&plot("--horizon", &both, Some(data.path()), &out, &[]));
     let png = out.join("horizon.png");
     assert!(stdout.contains("horizon.png"), "{stdout}");
     assert_eq!(png_size(&std::fs::read(&png).unwrap()), (1200, 500));
     // --k 0 is refused before anything is read.
-    let e = err(&jalmtp(&[
-        "plot",
+    let e = err(&plot(
         "--horizon",
-        s(&files[0]),
-        "--data",
-        s(data.path()),
-        "--k",
-        "0",
-        "--out",
-        s(&out),
-    ]));
+        &both[..1],
+        Some(data.path()),
+        &out,
+        &["--k", "0"],
+    ));
     assert!(e.contains("--k"), "{e}");
 }
 
 #[test]
 fn reliability_diagram_of_two_prediction_files() {
-    let data = small_dataset(3);
-    let dir = tempfile::tempdir().unwrap();
-    let files: Vec<_> = ["cv", "lane-cv"]
-        .iter()
-        .map(|m| predict_into(m, data.path(), dir.path()))
-        .collect();
+    let (data, dir, files) = cv_and_lane_cv();
+    let both = [files[0].as_path(), files[1].as_path()];
     let out = dir.path().join("plots");
-    let stdout = ok(&jalmtp(&[
-        "plot",
-        "--calibration",
-        s(&files[0]),
-        s(&files[1]),
-        "--data",
-        s(data.path()),
-        "--out",
-        s(&out),
-    ]));
+    let stdout = ok(&plot("--calibration", &both, Some(data.path()), &out, &[]));
     let png = std::fs::read(out.join("calibration.png")).unwrap();
     assert_eq!(png_size(&png), (800, 900));
     assert!(png.len() > 10_000, "{} bytes", png.len());
@@ -164,42 +161,27 @@ fn reliability_diagram_of_two_prediction_files() {
         "{stdout}"
     );
     // The legend names the files (SVG keeps the text).
-    ok(&jalmtp(&[
-        "plot",
+    ok(&plot(
         "--calibration",
-        s(&files[0]),
-        s(&files[1]),
-        "--data",
-        s(data.path()),
-        "--out",
-        s(&out),
-        "--format",
-        "svg",
-    ]));
+        &both,
+        Some(data.path()),
+        &out,
+        &["--format", "svg"],
+    ));
     let svg = std::fs::read_to_string(out.join("calibration.svg")).unwrap();
     assert!(
         svg.contains("lane-cv (ECE") && svg.contains("cv (ECE"),
         "legend"
     );
     // Without --data it is a named error; --horizon and --calibration do not mix.
-    let e = err(&jalmtp(&[
-        "plot",
-        "--calibration",
-        s(&files[0]),
-        "--out",
-        s(&out),
-    ]));
+    let e = err(&plot("--calibration", &both[..1], None, &out, &[]));
     assert!(e.contains("--calibration needs --data"), "{e}");
-    let e = err(&jalmtp(&[
-        "plot",
+    let e = err(&plot(
         "--calibration",
-        s(&files[0]),
-        "--horizon",
-        s(&files[1]),
-        "--data",
-        s(data.path()),
-        "--out",
-        s(&out),
-    ]));
+        &both[..1],
+        Some(data.path()),
+        &out,
+        &["--horizon", s(&files[1])],
+    ));
     assert!(e.contains("cannot be used with"), "{e}");
 }

@@ -2,6 +2,7 @@
 
 use crate::common::*;
 use std::path::Path;
+use std::process::Output;
 
 const DEV: &str = "av2-real-dev";
 const ID: &str = "adcf7d18-000-293bdc1c";
@@ -15,24 +16,23 @@ fn files(dir: &Path) -> Vec<String> {
     v
 }
 
+/// `jalmtp plot --data DATA --out OUT EXTRA...`: the scene images of a dataset.
+fn scenes(data: &Path, out: &Path, extra: &[&str]) -> Output {
+    let mut a = vec!["plot", "--data", s(data), "--out", s(out)];
+    a.extend(extra);
+    jalmtp(&a)
+}
+
 #[test]
 fn scenes_png_limit_and_size() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("scenes");
     let data = shared_data().join(DEV);
-    let o = jalmtp(&[
-        "plot",
-        "--data",
-        s(&data),
-        "--limit",
-        "3",
-        "--out",
-        s(&out),
-        "--width",
-        "640",
-        "--height",
-        "480",
-    ]);
+    let o = scenes(
+        &data,
+        &out,
+        &["--limit", "3", "--width", "640", "--height", "480"],
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     let names = files(&out);
     assert_eq!(names.len(), 3, "{names:?}");
@@ -57,33 +57,22 @@ fn scene_svg_with_predictions_names_the_scenario() {
         "trajectories": [traj, traj], "probabilities": [0.5, 0.5]
     });
     std::fs::write(&pred, format!("{line}\n")).unwrap();
-    let o = jalmtp(&[
-        "plot",
-        "--data",
-        s(&data),
-        "--scenario",
-        ID,
-        "--predictions",
-        s(&pred),
-        "--out",
-        s(&out),
-        "--format",
-        "svg",
-    ]);
+    let o = scenes(
+        &data,
+        &out,
+        &[
+            "--scenario",
+            ID,
+            "--predictions",
+            s(&pred),
+            "--format",
+            "svg",
+        ],
+    );
     assert!(!o.status.success());
     assert!(stderr(&o).contains("focal track"), "{}", stderr(&o));
 
-    let o = jalmtp(&[
-        "plot",
-        "--data",
-        s(&data),
-        "--scenario",
-        ID,
-        "--out",
-        s(&out),
-        "--format",
-        "svg",
-    ]);
+    let o = scenes(&data, &out, &["--scenario", ID, "--format", "svg"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let svg = std::fs::read_to_string(out.join(format!("{ID}.svg"))).unwrap();
     assert!(svg.contains(&format!("scenario {ID}")), "title missing");
@@ -95,15 +84,7 @@ fn bad_selection_is_a_clear_error() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("scenes");
     let data = shared_data().join(DEV);
-    let o = jalmtp(&[
-        "plot",
-        "--data",
-        s(&data),
-        "--scenario",
-        "no-such-id",
-        "--out",
-        s(&out),
-    ]);
+    let o = scenes(&data, &out, &["--scenario", "no-such-id"]);
     assert!(!o.status.success());
     assert!(
         stderr(&o).contains("unknown scenario id(s)"),
@@ -119,17 +100,7 @@ fn bad_selection_is_a_clear_error() {
         "trajectories": [[[0.0, 0.0]]], "probabilities": [1.0]
     });
     std::fs::write(&pred, format!("{line}\n")).unwrap();
-    let o = jalmtp(&[
-        "plot",
-        "--data",
-        s(&data),
-        "--predictions",
-        s(&pred),
-        "--limit",
-        "2",
-        "--out",
-        s(&out),
-    ]);
+    let o = scenes(&data, &out, &["--predictions", s(&pred), "--limit", "2"]);
     assert!(!o.status.success());
     assert!(
         stderr(&o).contains("no prediction for any"),
@@ -140,7 +111,7 @@ fn bad_selection_is_a_clear_error() {
     // An empty dataset folder.
     let empty = dir.path().join("empty");
     std::fs::create_dir(&empty).unwrap();
-    let o = jalmtp(&["plot", "--data", s(&empty), "--out", s(&out)]);
+    let o = scenes(&empty, &out, &[]);
     assert!(!o.status.success());
     assert!(!stderr(&o).contains("panicked"), "{}", stderr(&o));
 }

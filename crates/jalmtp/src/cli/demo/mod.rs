@@ -92,14 +92,7 @@ fn plan(args: &Args) -> anyhow::Result<Plan> {
     }
     let (model, training) = if args.quick {
         // A tiny network and three steps: the pipeline is exercised, not the accuracy.
-        let model = JalMtpConfig {
-            hidden: 8,
-            max_agents: 4,
-            max_lanes: 2,
-            lane_nodes: 20,
-            window_max: 6,
-            ..JalMtpConfig::default()
-        };
+        let model = JalMtpConfig::quick();
         let training = TrainConfig {
             epochs: Some(1),
             minutes: args.minutes,
