@@ -28,6 +28,24 @@ fn read_err(text: &str, num_observed: usize) -> DataError {
     read_av1_csv(&write_tmp(dir.path(), text), num_observed, map()).unwrap_err()
 }
 
+/// Asserts that reading `text` fails with a message holding `needle`.
+#[track_caller]
+fn assert_err_contains(text: &str, num_observed: usize, needle: &str) {
+    let e = read_err(text, num_observed);
+    assert!(e.to_string().contains(needle), "`{e}` lacks `{needle}`");
+}
+
+/// Asserts that reading `text` fails on column `field` with a message holding `needle`.
+#[track_caller]
+fn assert_invalid_field(text: &str, num_observed: usize, field: &str, needle: &str) {
+    let e = read_err(text, num_observed);
+    assert!(
+        matches!(&e, DataError::InvalidField { field: f, .. } if f == field),
+        "{e}"
+    );
+    assert!(e.to_string().contains(needle), "`{e}` lacks `{needle}`");
+}
+
 #[test]
 fn official_test_file() {
     let s = read_av1_csv(&data_dir().join("av1-sample/0.csv"), 1, map()).unwrap();
@@ -114,83 +132,65 @@ fn missing_column() {
 
 #[test]
 fn non_numeric_x() {
-    let e = read_err(&format!("{HEADER}0,a,AGENT,abc,0,MIA\n"), 1);
-    assert!(
-        matches!(&e, DataError::InvalidField { field, .. } if field == "X"),
-        "{e}"
-    );
-    assert!(e.to_string().contains("line 2"), "{e}");
+    assert_invalid_field(&format!("{HEADER}0,a,AGENT,abc,0,MIA\n"), 1, "X", "line 2");
 }
 
 #[test]
 fn nan_x() {
-    let e = read_err(&format!("{HEADER}0,a,AGENT,NaN,0,MIA\n"), 1);
-    assert!(
-        matches!(&e, DataError::InvalidField { field, .. } if field == "X"),
-        "{e}"
+    assert_invalid_field(
+        &format!("{HEADER}0,a,AGENT,NaN,0,MIA\n"),
+        1,
+        "X",
+        "non-finite",
     );
-    let e = read_err(&format!("{HEADER}0,a,AGENT,1,inf,MIA\n"), 1);
-    assert!(
-        matches!(&e, DataError::InvalidField { field, .. } if field == "Y"),
-        "{e}"
+    assert_invalid_field(
+        &format!("{HEADER}0,a,AGENT,1,inf,MIA\n"),
+        1,
+        "Y",
+        "non-finite",
     );
 }
 
 #[test]
 fn no_agent_track() {
-    let e = read_err(&format!("{HEADER}0,a,AV,1,0,MIA\n1,a,AV,2,0,MIA\n"), 1);
-    assert!(e.to_string().contains("no AGENT"), "{e}");
-    let e = read_err(
-        &format!("{HEADER}0,a,AGENT,1,0,MIA\n0,b,AGENT,2,0,MIA\n"),
+    assert_err_contains(
+        &format!("{HEADER}0,a,AV,1,0,MIA\n1,a,AV,2,0,MIA\n"),
         1,
+        "no AGENT",
     );
-    assert!(e.to_string().contains("exactly one"), "{e}");
+    let two = format!("{HEADER}0,a,AGENT,1,0,MIA\n0,b,AGENT,2,0,MIA\n");
+    assert_err_contains(&two, 1, "exactly one");
 }
 
 #[test]
 fn duplicate_track_timestamp() {
-    let e = read_err(
-        &format!("{HEADER}0,a,AGENT,1,0,MIA\n0,a,AGENT,2,0,MIA\n"),
-        1,
-    );
-    assert!(e.to_string().contains("two rows at timestamp 0"), "{e}");
+    let text = format!("{HEADER}0,a,AGENT,1,0,MIA\n0,a,AGENT,2,0,MIA\n");
+    assert_err_contains(&text, 1, "two rows at timestamp 0");
 }
 
 #[test]
 fn empty_file_and_header_only() {
-    let e = read_err("", 1);
-    assert!(e.to_string().contains("empty file"), "{e}");
-    let e = read_err(HEADER, 1);
-    assert!(e.to_string().contains("no rows"), "{e}");
+    assert_err_contains("", 1, "empty file");
+    assert_err_contains(HEADER, 1, "no rows");
 }
 
 #[test]
 fn two_cities() {
-    let e = read_err(
-        &format!("{HEADER}0,a,AGENT,1,0,MIA\n1,a,AGENT,2,0,PIT\n"),
-        1,
-    );
-    assert!(
-        matches!(&e, DataError::InvalidField { field, .. } if field == "CITY_NAME"),
-        "{e}"
-    );
+    let text = format!("{HEADER}0,a,AGENT,1,0,MIA\n1,a,AGENT,2,0,PIT\n");
+    assert_invalid_field(&text, 1, "CITY_NAME", "two cities");
 }
 
 #[test]
 fn unknown_or_changing_object_type() {
-    let e = read_err(&format!("{HEADER}0,a,AGENT,1,0,MIA\n0,b,CAR,2,0,MIA\n"), 1);
-    assert!(e.to_string().contains("unknown object type `CAR`"), "{e}");
-    let e = read_err(
-        &format!("{HEADER}0,a,AGENT,1,0,MIA\n1,a,OTHERS,2,0,MIA\n"),
-        1,
-    );
-    assert!(e.to_string().contains("changes"), "{e}");
+    let car = format!("{HEADER}0,a,AGENT,1,0,MIA\n0,b,CAR,2,0,MIA\n");
+    assert_err_contains(&car, 1, "unknown object type `CAR`");
+    let change = format!("{HEADER}0,a,AGENT,1,0,MIA\n1,a,OTHERS,2,0,MIA\n");
+    assert_err_contains(&change, 1, "changes");
 }
 
 #[test]
 fn zero_observed_is_rejected() {
-    let e = read_err(&format!("{HEADER}0,a,AGENT,1,0,MIA\n"), 0);
-    assert!(e.to_string().contains("observed"), "{e}");
+    assert_err_contains(&format!("{HEADER}0,a,AGENT,1,0,MIA\n"), 0, "observed");
 }
 
 #[test]
@@ -199,20 +199,15 @@ fn a_timestamp_far_off_is_an_error() {
     for (t, x) in [(0.0, 0.0), (0.1, 1.0), (30_000.2, 2.0)] {
         text.push_str(&format!("{t},a,AGENT,{x},0,MIA\n"));
     }
-    let e = read_err(&text, 1);
-    assert!(
-        matches!(&e, DataError::InvalidField { field, .. } if field == "TIMESTAMP"),
-        "{e}"
-    );
-    assert!(e.to_string().contains("apart"), "{e}");
+    assert_invalid_field(&text, 1, "TIMESTAMP", "apart");
 }
 
 #[test]
 fn implausible_x_is_an_error() {
-    let e = read_err(&format!("{HEADER}0,a,AGENT,1e300,0,MIA\n"), 1);
-    assert!(
-        matches!(&e, DataError::InvalidField { field, .. } if field == "X"),
-        "{e}"
+    assert_invalid_field(
+        &format!("{HEADER}0,a,AGENT,1e300,0,MIA\n"),
+        1,
+        "X",
+        "plausible",
     );
-    assert!(e.to_string().contains("plausible"), "{e}");
 }

@@ -51,6 +51,14 @@ fn sample_map() -> VectorMap {
     VectorMap::new("seq", vec![a, b, c], Vec::new(), Vec::new(), "test").unwrap()
 }
 
+/// The text [`write_vector_map_xml`] writes for [`sample_map`].
+fn sample_xml() -> String {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("seq.xml");
+    write_vector_map_xml(&sample_map(), &p).unwrap();
+    std::fs::read_to_string(&p).unwrap()
+}
+
 fn write_tmp(dir: &Path, text: &str) -> PathBuf {
     let p = dir.join("m.xml");
     std::fs::write(&p, text).unwrap();
@@ -78,10 +86,7 @@ fn read_after_write_equals() {
 
 #[test]
 fn written_layout_is_the_official_one() {
-    let dir = tempfile::tempdir().unwrap();
-    let p = dir.path().join("seq.xml");
-    write_vector_map_xml(&sample_map(), &p).unwrap();
-    let text = std::fs::read_to_string(&p).unwrap();
+    let text = sample_xml();
     assert!(text.contains("<ArgoverseVectorMap>"));
     // Nodes first, then ways.
     let last_node = text.rfind("<node ").unwrap();
@@ -268,10 +273,7 @@ fn malformed_xml() {
 
 #[test]
 fn truncated_file() {
-    let dir = tempfile::tempdir().unwrap();
-    let p = dir.path().join("full.xml");
-    write_vector_map_xml(&sample_map(), &p).unwrap();
-    let text = std::fs::read_to_string(&p).unwrap();
+    let text = sample_xml();
     let cut = text.find("<way ").unwrap() + 40;
     let e = read_err(&text[..cut]);
     assert!(matches!(e, DataError::Malformed { .. }), "{e}");
@@ -330,21 +332,7 @@ fn an_nd_tag_turned_into_text_is_an_error() {
 
 #[test]
 fn an_implausible_node_is_an_error() {
-    let text = r#"<?xml version="1.0"?>
-<ArgoverseVectorMap>
-  <node id="0" x="0.0" y="0.0" />
-  <node id="1" x="1e300" y="0.0" />
-  <way lane_id="7">
-    <tag k="has_traffic_control" v="False" />
-    <tag k="turn_direction" v="NONE" />
-    <tag k="is_intersection" v="False" />
-    <tag k="l_neighbor_id" v="None" />
-    <tag k="r_neighbor_id" v="None" />
-    <nd ref="0" />
-    <nd ref="1" />
-  </way>
-</ArgoverseVectorMap>
-"#;
-    let e = read_err(text).to_string();
-    assert!(e.contains("lane 7") && e.contains("plausible"), "{e}");
+    let text = way(r#"<nd ref="1"/><nd ref="2"/>"#).replace(r#"x="1" y="0""#, r#"x="1e300" y="0""#);
+    let e = read_err(&text).to_string();
+    assert!(e.contains("lane 5") && e.contains("plausible"), "{e}");
 }

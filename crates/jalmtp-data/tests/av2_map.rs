@@ -64,6 +64,13 @@ fn map_with_lanes(lanes: &[String]) -> String {
     )
 }
 
+/// Reads a map file holding just `lanes`.
+fn read_lanes(lanes: &[String]) -> Result<VectorMap, DataError> {
+    let dir = tempfile::tempdir().unwrap();
+    let p = write_tmp(dir.path(), "log_map_archive_x.json", &map_with_lanes(lanes));
+    read_log_map(&p)
+}
+
 #[test]
 fn reads_every_real_map() {
     let maps = real_maps();
@@ -141,16 +148,11 @@ fn centerline_follows_the_files_own_centerline() {
 
 #[test]
 fn dangling_successors_are_kept() {
-    let dir = tempfile::tempdir().unwrap();
-    let p = write_tmp(
-        dir.path(),
-        "m.json",
-        &map_with_lanes(&[
-            lane_json(1, LEFT, RIGHT, "[2, 999]"),
-            lane_json(2, LEFT, RIGHT, "[]"),
-        ]),
-    );
-    let m = read_log_map(&p).unwrap();
+    let m = read_lanes(&[
+        lane_json(1, LEFT, RIGHT, "[2, 999]"),
+        lane_json(2, LEFT, RIGHT, "[]"),
+    ])
+    .unwrap();
     assert_eq!(m.lane(1).unwrap().successors, vec![2, 999]);
     assert!(m.lane(999).is_none());
     // Hand-computed: boundaries y = +-2, x in [0, 9] -> centerline (k, 0).
@@ -300,15 +302,9 @@ fn missing_file() {
 
 #[test]
 fn one_point_boundary_uses_the_official_pivot() {
-    let dir = tempfile::tempdir().unwrap();
     let one = r#"[{"x": 0.0, "y": 0.0, "z": 0.0}]"#;
     let arc = r#"[{"x": 2.0, "y": 0.0, "z": 0.0}, {"x": 2.0, "y": 2.0, "z": 0.0}, {"x": 0.0, "y": 2.0, "z": 0.0}]"#;
-    let p = write_tmp(
-        dir.path(),
-        "m.json",
-        &map_with_lanes(&[lane_json(7, one, arc, "[]")]),
-    );
-    let m = read_log_map(&p).unwrap();
+    let m = read_lanes(&[lane_json(7, one, arc, "[]")]).unwrap();
     assert_eq!(
         m.lane(7).unwrap().centerline,
         vec![[1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]
@@ -373,42 +369,27 @@ fn duplicate_lane_ids() {
 
 #[test]
 fn a_corrupted_neighbour_key_is_an_error_not_no_neighbour() {
-    let dir = tempfile::tempdir().unwrap();
     let lane = lane_json(1, LEFT, RIGHT, "[]").replace("right_neighbor_id", "right_neighbor_ie");
-    let p = write_tmp(
-        dir.path(),
-        "log_map_archive_x.json",
-        &map_with_lanes(&[lane]),
-    );
-    let e = read_log_map(&p).unwrap_err().to_string();
+    let e = read_lanes(&[lane]).unwrap_err().to_string();
     assert!(e.contains("right_neighbor_id"), "{e}");
 }
 
 #[test]
 fn implausible_coordinates_are_errors() {
-    let dir = tempfile::tempdir().unwrap();
     let far = r#"[{"x": 0.0, "y": 2.0, "z": 0.0}, {"x": 1e300, "y": 2.0, "z": 0.0}]"#;
-    let p = write_tmp(
-        dir.path(),
-        "log_map_archive_x.json",
-        &map_with_lanes(&[lane_json(1, far, RIGHT, "[]")]),
-    );
-    let e = read_log_map(&p).unwrap_err().to_string();
+    let e = read_lanes(&[lane_json(1, far, RIGHT, "[]")])
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("lane 1") && e.contains("plausible"), "{e}");
 }
 
 #[test]
 fn dangling_references_are_counted() {
-    let dir = tempfile::tempdir().unwrap();
-    let p = write_tmp(
-        dir.path(),
-        "log_map_archive_x.json",
-        &map_with_lanes(&[
-            lane_json(1, LEFT, RIGHT, "[2, 99]"),
-            lane_json(2, LEFT, RIGHT, "[]")
-                .replace(r#""left_neighbor_id": null"#, r#""left_neighbor_id": 77"#),
-        ]),
-    );
-    let m = read_log_map(&p).unwrap();
+    let m = read_lanes(&[
+        lane_json(1, LEFT, RIGHT, "[2, 99]"),
+        lane_json(2, LEFT, RIGHT, "[]")
+            .replace(r#""left_neighbor_id": null"#, r#""left_neighbor_id": 77"#),
+    ])
+    .unwrap();
     assert_eq!(m.dangling_references(), (1, 1));
 }

@@ -480,123 +480,135 @@ fn null_in_required_column_is_an_error() {
     assert_field_error(read_cols(cols), "position_y", "null");
 }
 
-#[test]
-fn nan_position_is_an_error() {
-    let mut r = Rows::new();
-    r.position_y[7] = f64::NAN;
-    assert_field_error(read_rows(&r), "position_y", "track F");
-}
+/// One edit of the good rows per case: the label, the edit, and the column and words the
+/// error must name.
+type RowEdit = (&'static str, fn(&mut Rows), &'static str, &'static str);
 
-#[test]
-fn huge_num_timestamps_is_refused_before_allocating() {
-    let mut r = Rows::new();
-    r.num_timestamps = vec![1_000_000_000_000; r.len()];
-    assert_field_error(
-        read_rows(&r),
+const ROW_EDITS: &[RowEdit] = &[
+    (
+        "nan position",
+        |r| r.position_y[7] = f64::NAN,
+        "position_y",
+        "track F",
+    ),
+    (
+        "huge num_timestamps is refused before allocating",
+        |r| r.num_timestamps = vec![1_000_000_000_000; r.len()],
         "num_timestamps",
         "exceeds the limit of 10000",
-    );
-}
+    ),
+    (
+        "implausible finite x",
+        |r| r.position_x[2] = 1.7e308,
+        "position_x",
+        "plausible bound",
+    ),
+    (
+        "implausible finite y",
+        |r| r.position_y[6] = 1e143,
+        "position_y",
+        "track F",
+    ),
+    (
+        "infinite heading",
+        |r| r.heading[1] = f64::INFINITY,
+        "heading",
+        "track P",
+    ),
+    (
+        "missing focal track",
+        |r| r.focal_track_id = vec!["nobody".into(); r.len()],
+        "focal_track_id",
+        "nobody",
+    ),
+    (
+        // F's timestep 1 becomes a second 0 (both observed).
+        "duplicate timestep",
+        |r| r.timestep[6] = 0,
+        "timestep",
+        "track F: timestep 0",
+    ),
+    (
+        "unknown object type",
+        |r| {
+            for t in &mut r.object_type[..5] {
+                *t = "spaceship".into();
+            }
+        },
+        "object_type",
+        "spaceship",
+    ),
+    (
+        "object type changing within a track",
+        |r| r.object_type[3] = "cyclist".into(),
+        "object_type",
+        "cyclist",
+    ),
+    (
+        "object category out of range",
+        |r| r.object_category = vec![4; r.len()],
+        "object_category",
+        "4 is outside 0..=3",
+    ),
+    (
+        "timestep beyond num_timestamps",
+        |r| r.timestep[9] = 5,
+        "timestep",
+        "timestep 5 outside 0..5",
+    ),
+    (
+        "negative timestep",
+        |r| r.timestep[9] = -1,
+        "timestep",
+        "-1",
+    ),
+    (
+        "no observed rows",
+        |r| r.observed = vec![false; r.len()],
+        "observed",
+        "no row is marked observed",
+    ),
+    (
+        // F at timestep 0, while P at timestep 0 is observed.
+        "observed disagreeing between rows",
+        |r| r.observed[5] = false,
+        "observed",
+        "timestep 0",
+    ),
+    (
+        // Timestep 3 observed everywhere, timestep 2 not.
+        "observed not a prefix",
+        |r| {
+            for i in [0, 5 + 3] {
+                r.observed[i] = true;
+            }
+        },
+        "observed",
+        "not a leading prefix",
+    ),
+    (
+        "non-constant scenario_id",
+        |r| r.scenario_id[4] = "other".into(),
+        "scenario_id",
+        "other",
+    ),
+    (
+        "non-constant num_timestamps",
+        |r| r.num_timestamps[0] = 6,
+        "num_timestamps",
+        "6",
+    ),
+];
 
 #[test]
-fn implausible_finite_coordinates_are_errors() {
-    let mut r = Rows::new();
-    r.position_x[2] = 1.7e308;
-    assert_field_error(read_rows(&r), "position_x", "plausible bound");
-    let mut r = Rows::new();
-    r.position_y[6] = 1e143;
-    assert_field_error(read_rows(&r), "position_y", "track F");
-}
-
-#[test]
-fn infinite_heading_is_an_error() {
-    let mut r = Rows::new();
-    r.heading[1] = f64::INFINITY;
-    assert_field_error(read_rows(&r), "heading", "track P");
-}
-
-#[test]
-fn missing_focal_track_is_an_error() {
-    let mut r = Rows::new();
-    r.focal_track_id = vec!["nobody".into(); r.len()];
-    assert_field_error(read_rows(&r), "focal_track_id", "nobody");
-}
-
-#[test]
-fn duplicate_timestep_is_an_error() {
-    let mut r = Rows::new();
-    r.timestep[6] = 0; // F's timestep 1 becomes a second 0 (both observed)
-    assert_field_error(read_rows(&r), "timestep", "track F: timestep 0");
-}
-
-#[test]
-fn unknown_object_type_is_named() {
-    let mut r = Rows::new();
-    for t in &mut r.object_type[..5] {
-        *t = "spaceship".into();
+fn each_bad_edit_is_an_error_naming_its_column() {
+    for &(what, edit, field, needle) in ROW_EDITS {
+        let mut r = Rows::new();
+        edit(&mut r);
+        // Captured, so shown only when this case fails.
+        println!("case: {what}");
+        assert_field_error(read_rows(&r), field, needle);
     }
-    assert_field_error(read_rows(&r), "object_type", "spaceship");
-}
-
-#[test]
-fn object_type_changing_within_a_track_is_an_error() {
-    let mut r = Rows::new();
-    r.object_type[3] = "cyclist".into();
-    assert_field_error(read_rows(&r), "object_type", "cyclist");
-}
-
-#[test]
-fn object_category_out_of_range_is_an_error() {
-    let mut r = Rows::new();
-    r.object_category = vec![4; r.len()];
-    assert_field_error(read_rows(&r), "object_category", "4 is outside 0..=3");
-}
-
-#[test]
-fn timestep_beyond_num_timestamps_is_an_error() {
-    let mut r = Rows::new();
-    r.timestep[9] = 5;
-    assert_field_error(read_rows(&r), "timestep", "timestep 5 outside 0..5");
-}
-
-#[test]
-fn negative_timestep_is_an_error() {
-    let mut r = Rows::new();
-    r.timestep[9] = -1;
-    assert_field_error(read_rows(&r), "timestep", "-1");
-}
-
-#[test]
-fn no_observed_rows_is_an_error() {
-    let mut r = Rows::new();
-    r.observed = vec![false; r.len()];
-    assert_field_error(read_rows(&r), "observed", "no row is marked observed");
-}
-
-#[test]
-fn observed_disagreeing_between_rows_is_an_error() {
-    let mut r = Rows::new();
-    r.observed[5] = false; // F at timestep 0, while P at timestep 0 is observed
-    assert_field_error(read_rows(&r), "observed", "timestep 0");
-}
-
-#[test]
-fn observed_not_a_prefix_is_an_error() {
-    let mut r = Rows::new();
-    for i in [0, 5 + 3] {
-        r.observed[i] = true; // timestep 3 observed everywhere, timestep 2 not
-    }
-    assert_field_error(read_rows(&r), "observed", "not a leading prefix");
-}
-
-#[test]
-fn non_constant_scenario_column_is_an_error() {
-    let mut r = Rows::new();
-    r.scenario_id[4] = "other".into();
-    assert_field_error(read_rows(&r), "scenario_id", "other");
-    let mut r = Rows::new();
-    r.num_timestamps[0] = 6;
-    assert_field_error(read_rows(&r), "num_timestamps", "6");
 }
 
 #[test]

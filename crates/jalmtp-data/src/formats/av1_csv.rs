@@ -104,12 +104,11 @@ fn csv_error(
     }
 }
 
-/// Reads one AV1 sequence; `num_observed` is 20 for the official splits; `map` is the city map.
-pub fn read_av1_csv(path: &Path, num_observed: usize, map: Arc<VectorMap>) -> Result<Scenario> {
-    let file = std::fs::File::open(path).map_err(|e| DataError::io(path, e))?;
-    let mut rdr = csv::ReaderBuilder::new()
-        .trim(csv::Trim::All)
-        .from_reader(file);
+/// Reads the header row and checks every AV1 column is there.
+fn read_headers<R: std::io::Read>(
+    path: &Path,
+    rdr: &mut csv::Reader<R>,
+) -> Result<csv::StringRecord> {
     let headers = rdr
         .headers()
         .map_err(|e| csv_error(path, &csv::StringRecord::new(), e, None))?
@@ -125,41 +124,61 @@ pub fn read_av1_csv(path: &Path, num_observed: usize, map: Arc<VectorMap>) -> Re
             });
         }
     }
+    Ok(headers)
+}
 
-    struct Raw {
-        id: String,
-        role: Role,
-        rows: Vec<(f64, [f64; 2])>,
+/// Parses one record into a row and its line, checking the numbers are finite and plausible.
+fn parse_row(
+    path: &Path,
+    headers: &csv::StringRecord,
+    rec: &csv::StringRecord,
+) -> Result<(u64, Row)> {
+    let line = rec.position().map_or(0, |p| p.line());
+    let row: Row = rec
+        .deserialize(Some(headers))
+        .map_err(|e| csv_error(path, headers, e, Some(line)))?;
+    for (name, v) in [("X", row.x), ("Y", row.y)] {
+        if let Err(m) = crate::limits::check_coord(v) {
+            return Err(DataError::invalid_field(
+                path,
+                name,
+                format!("line {line}: track {}: {m}", row.track_id),
+            ));
+        }
     }
-    let mut tracks: Vec<Raw> = Vec::new();
-    let mut index: HashMap<String, usize> = HashMap::new();
-    let mut city: Option<String> = None;
-    for rec in rdr.records() {
-        let rec = rec.map_err(|e| csv_error(path, &headers, e, None))?;
-        let line = rec.position().map_or(0, |p| p.line());
-        let row: Row = rec
-            .deserialize(Some(&headers))
-            .map_err(|e| csv_error(path, &headers, e, Some(line)))?;
-        for (name, v) in [("X", row.x), ("Y", row.y)] {
-            if let Err(m) = crate::limits::check_coord(v) {
-                return Err(DataError::invalid_field(
-                    path,
-                    name,
-                    format!("line {line}: track {}: {m}", row.track_id),
-                ));
-            }
-        }
-        for (name, v) in [("TIMESTAMP", row.timestamp)] {
-            if !v.is_finite() {
-                return Err(DataError::invalid_field(
-                    path,
-                    name,
-                    format!("line {line}: track {}: non-finite value {v}", row.track_id),
-                ));
-            }
-        }
-        match &city {
-            None => city = Some(row.city_name.clone()),
+    if !row.timestamp.is_finite() {
+        return Err(DataError::invalid_field(
+            path,
+            "TIMESTAMP",
+            format!(
+                "line {line}: track {}: non-finite value {}",
+                row.track_id, row.timestamp
+            ),
+        ));
+    }
+    Ok((line, row))
+}
+
+/// A track as read: its rows in file order, not yet placed on the timeline.
+struct RawTrack {
+    id: String,
+    role: Role,
+    rows: Vec<(f64, [f64; 2])>,
+}
+
+/// Rows grouped into tracks in order of first appearance, with the one city they share.
+#[derive(Default)]
+struct Grouping {
+    tracks: Vec<RawTrack>,
+    index: HashMap<String, usize>,
+    city: Option<String>,
+}
+
+impl Grouping {
+    /// Files `row` (from `line`) under its track, checking the city and the track's role.
+    fn add(&mut self, path: &Path, line: u64, row: Row) -> Result<()> {
+        match &self.city {
+            None => self.city = Some(row.city_name.clone()),
             Some(c) if *c != row.city_name => {
                 return Err(DataError::invalid_field(
                     path,
@@ -182,19 +201,19 @@ pub fn read_av1_csv(path: &Path, num_observed: usize, map: Arc<VectorMap>) -> Re
                 ),
             )
         })?;
-        let i = match index.get(&row.track_id) {
+        let i = match self.index.get(&row.track_id) {
             Some(&i) => i,
             None => {
-                index.insert(row.track_id.clone(), tracks.len());
-                tracks.push(Raw {
+                self.index.insert(row.track_id.clone(), self.tracks.len());
+                self.tracks.push(RawTrack {
                     id: row.track_id.clone(),
                     role,
                     rows: Vec::new(),
                 });
-                tracks.len() - 1
+                self.tracks.len() - 1
             }
         };
-        if tracks[i].role != role {
+        if self.tracks[i].role != role {
             return Err(DataError::invalid_field(
                 path,
                 "OBJECT_TYPE",
@@ -204,13 +223,14 @@ pub fn read_av1_csv(path: &Path, num_observed: usize, map: Arc<VectorMap>) -> Re
                 ),
             ));
         }
-        tracks[i].rows.push((row.timestamp, [row.x, row.y]));
+        self.tracks[i].rows.push((row.timestamp, [row.x, row.y]));
+        Ok(())
     }
-    let ctx = path.display().to_string();
-    if tracks.is_empty() {
-        return Err(DataError::invalid(&ctx, "no rows after the header"));
-    }
+}
 
+/// The distinct timestamps in increasing order (timestep `k` is the `k`-th), checked for size,
+/// gaps and against `num_observed`.
+fn timeline(path: &Path, tracks: &[RawTrack], num_observed: usize) -> Result<Vec<f64>> {
     let mut stamps: Vec<f64> = tracks
         .iter()
         .flat_map(|t| t.rows.iter().map(|r| r.0))
@@ -245,63 +265,92 @@ pub fn read_av1_csv(path: &Path, num_observed: usize, map: Arc<VectorMap>) -> Re
     }
     if num_timesteps < num_observed {
         return Err(DataError::invalid(
-            &ctx,
+            path.display().to_string(),
             format!(
                 "{num_timesteps} distinct timestamps, fewer than the {num_observed} observed steps asked for"
             ),
         ));
     }
+    Ok(stamps)
+}
 
+/// Index of the one AGENT track.
+fn focal_index(ctx: &str, tracks: &[RawTrack]) -> Result<usize> {
     let agents: Vec<usize> = (0..tracks.len())
         .filter(|&i| tracks[i].role == Role::Agent)
         .collect();
-    let focal_index = match agents.as_slice() {
-        [i] => *i,
-        [] => return Err(DataError::invalid(&ctx, "no AGENT track (the focal agent)")),
-        _ => {
-            return Err(DataError::invalid(
-                &ctx,
-                format!("{} tracks are AGENT, expected exactly one", agents.len()),
-            ));
-        }
-    };
-
-    let mut out = Vec::with_capacity(tracks.len());
-    for t in tracks {
-        let (object_type, category) = t.role.type_and_category();
-        let mut states: Vec<ObjectState> = t
-            .rows
-            .iter()
-            .map(|&(ts, position)| {
-                // Every timestamp is in `stamps` by construction.
-                let timestep = stamps.partition_point(|&s| s < ts);
-                ObjectState {
-                    timestep,
-                    observed: timestep < num_observed,
-                    position,
-                    heading: None,
-                    velocity: None,
-                }
-            })
-            .collect();
-        states.sort_by_key(|s| s.timestep);
-        if let Some(w) = states.windows(2).find(|w| w[0].timestep == w[1].timestep) {
-            return Err(DataError::invalid_field(
-                path,
-                "TIMESTAMP",
-                format!(
-                    "track {}: two rows at timestamp {}",
-                    t.id, stamps[w[0].timestep]
-                ),
-            ));
-        }
-        out.push(Track {
-            id: t.id,
-            object_type,
-            category,
-            states,
-        });
+    match agents.as_slice() {
+        [i] => Ok(*i),
+        [] => Err(DataError::invalid(ctx, "no AGENT track (the focal agent)")),
+        _ => Err(DataError::invalid(
+            ctx,
+            format!("{} tracks are AGENT, expected exactly one", agents.len()),
+        )),
     }
+}
+
+/// Places a track's rows on the timeline `stamps`; two rows at one timestamp are an error.
+fn build_track(path: &Path, t: RawTrack, stamps: &[f64], num_observed: usize) -> Result<Track> {
+    let (object_type, category) = t.role.type_and_category();
+    let mut states: Vec<ObjectState> = t
+        .rows
+        .iter()
+        .map(|&(ts, position)| {
+            // Every timestamp is in `stamps` by construction.
+            let timestep = stamps.partition_point(|&s| s < ts);
+            ObjectState {
+                timestep,
+                observed: timestep < num_observed,
+                position,
+                heading: None,
+                velocity: None,
+            }
+        })
+        .collect();
+    states.sort_by_key(|s| s.timestep);
+    if let Some(w) = states.windows(2).find(|w| w[0].timestep == w[1].timestep) {
+        return Err(DataError::invalid_field(
+            path,
+            "TIMESTAMP",
+            format!(
+                "track {}: two rows at timestamp {}",
+                t.id, stamps[w[0].timestep]
+            ),
+        ));
+    }
+    Ok(Track {
+        id: t.id,
+        object_type,
+        category,
+        states,
+    })
+}
+
+/// Reads one AV1 sequence; `num_observed` is 20 for the official splits; `map` is the city map.
+pub fn read_av1_csv(path: &Path, num_observed: usize, map: Arc<VectorMap>) -> Result<Scenario> {
+    let file = std::fs::File::open(path).map_err(|e| DataError::io(path, e))?;
+    let mut rdr = csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .from_reader(file);
+    let headers = read_headers(path, &mut rdr)?;
+    let mut grouping = Grouping::default();
+    for rec in rdr.records() {
+        let rec = rec.map_err(|e| csv_error(path, &headers, e, None))?;
+        let (line, row) = parse_row(path, &headers, &rec)?;
+        grouping.add(path, line, row)?;
+    }
+    let Grouping { tracks, city, .. } = grouping;
+    let ctx = path.display().to_string();
+    if tracks.is_empty() {
+        return Err(DataError::invalid(&ctx, "no rows after the header"));
+    }
+    let stamps = timeline(path, &tracks, num_observed)?;
+    let num_timesteps = stamps.len();
+    let focal_index = focal_index(&ctx, &tracks)?;
+    let tracks = tracks
+        .into_iter()
+        .map(|t| build_track(path, t, &stamps, num_observed))
+        .collect::<Result<Vec<_>>>()?;
 
     let id = path
         .file_stem()
@@ -310,7 +359,7 @@ pub fn read_av1_csv(path: &Path, num_observed: usize, map: Arc<VectorMap>) -> Re
     let scenario = Scenario {
         id,
         city: city.unwrap_or_default(),
-        tracks: out,
+        tracks,
         focal_index,
         num_observed,
         num_timesteps,

@@ -98,6 +98,9 @@ fn parse_bool(path: &Path, what: &str, field: &str, v: &str) -> Result<bool> {
     }
 }
 
+/// Node coordinates by id, kept until every way's refs can be resolved.
+type Nodes = HashMap<u64, [f64; 2]>;
+
 /// A way as read, before its node refs are resolved.
 #[derive(Default)]
 struct RawWay {
@@ -116,241 +119,288 @@ const SINGLE_TAGS: [&str; 5] = [
     "r_neighbor_id",
 ];
 
-/// Reads an AV1 vector-map XML. The map's name is the file stem.
-pub fn read_vector_map_xml(path: &Path) -> Result<VectorMap> {
-    let text = std::fs::read_to_string(path).map_err(|e| DataError::io(path, e))?;
-    let mut reader = Reader::from_str(&text);
-    let mut nodes: HashMap<u64, [f64; 2]> = HashMap::new();
-    let mut ways: Vec<RawWay> = Vec::new();
-    // Element stack below the root: 0 = outside the root, 1 = in the root, 2 = in a child.
-    let mut depth = 0usize;
-    let mut seen_root = false;
-    let mut current: Option<RawWay> = None;
+impl RawWay {
+    /// The prefix of every error about this way, so all of them name it alike.
+    fn what(&self) -> String {
+        format!("way {}", self.lane_id)
+    }
+
+    /// Appends the node ref of an `<nd ref=..>` child.
+    fn read_nd(&mut self, path: &Path, e: &BytesStart) -> Result<()> {
+        let what = self.what();
+        let v = attr(path, e, "ref")?.ok_or_else(|| DataError::MissingField {
+            path: path.to_path_buf(),
+            field: format!("{what}: nd.ref"),
+        })?;
+        self.refs.push(parse_id(path, &what, "nd.ref", &v)?);
+        Ok(())
+    }
+
+    /// Records a `<tag k=.. v=..>` child: topology tags accumulate, single-valued ones may
+    /// appear once, others are ignored.
+    fn read_tag(&mut self, path: &Path, e: &BytesStart) -> Result<()> {
+        let what = self.what();
+        let (Some(k), Some(v)) = (attr(path, e, "k")?, attr(path, e, "v")?) else {
+            return Err(DataError::MissingField {
+                path: path.to_path_buf(),
+                field: format!("{what}: tag k/v"),
+            });
+        };
+        match k.as_str() {
+            "predecessor" => self.predecessors.push(parse_id(path, &what, &k, &v)?),
+            "successor" => self.successors.push(parse_id(path, &what, &k, &v)?),
+            _ if SINGLE_TAGS.contains(&k.as_str()) && self.tags.insert(k.clone(), v).is_some() => {
+                return Err(DataError::invalid_field(
+                    path,
+                    k,
+                    format!("{what}: tag given twice"),
+                ));
+            }
+            // First sight of a single-valued tag (stored by the guard), or an unknown key,
+            // ignored like the official loader does.
+            _ => {}
+        }
+        Ok(())
+    }
+}
+
+/// State of the streaming pass: what has been read so far and where in the tree it is.
+struct XmlPass<'p> {
+    path: &'p Path,
+    nodes: Nodes,
+    ways: Vec<RawWay>,
+    /// Element stack below the root: 0 = outside the root, 1 = in the root, 2 = in a child.
+    depth: usize,
+    seen_root: bool,
+    /// The `<way>` whose children are being read.
+    current: Option<RawWay>,
+}
+
+impl<'p> XmlPass<'p> {
+    fn new(path: &'p Path) -> Self {
+        Self {
+            path,
+            nodes: HashMap::new(),
+            ways: Vec::new(),
+            depth: 0,
+            seen_root: false,
+            current: None,
+        }
+    }
+
+    /// Handles a start (`is_start`) or empty element; `pos` is the reader's byte position.
+    fn element(&mut self, e: &BytesStart, is_start: bool, pos: u64) -> Result<()> {
+        if self.depth == 0 {
+            if self.seen_root {
+                return Err(malformed(self.path, "more than one root element"));
+            }
+            self.seen_root = true;
+            if is_start {
+                self.depth = 1;
+            }
+            return Ok(());
+        }
+        let name = e.name().as_ref().to_string();
+        let path = self.path;
+        let unexpected = || malformed(path, format!("unexpected element <{name}> at byte {pos}"));
+        match (self.depth, name.as_str()) {
+            (1, "node") => self.read_node(e)?,
+            (1, "way") => self.read_way(e, is_start)?,
+            (2, child) => match (&mut self.current, child) {
+                // Children of a <node> (none in the official files) are ignored.
+                (None, _) => {}
+                (Some(w), "nd") => w.read_nd(path, e)?,
+                (Some(w), "tag") => w.read_tag(path, e)?,
+                (Some(_), _) => return Err(unexpected()),
+            },
+            _ => return Err(unexpected()),
+        }
+        if is_start {
+            self.depth += 1;
+        }
+        Ok(())
+    }
+
+    /// Handles an end tag: a way is filed only when closed, once all its children are read.
+    fn end(&mut self) {
+        self.depth = self.depth.saturating_sub(1);
+        if self.depth == 1
+            && let Some(w) = self.current.take()
+        {
+            self.ways.push(w);
+        }
+    }
+
+    /// Reads a `<node id x y [height]>`; `height` is only checked, as centerlines are planar.
+    fn read_node(&mut self, e: &BytesStart) -> Result<()> {
+        let path = self.path;
+        let id_s = attr(path, e, "id")?.ok_or_else(|| DataError::MissingField {
+            path: path.to_path_buf(),
+            field: "node.id".into(),
+        })?;
+        let id = parse_id(path, "node", "node.id", &id_s)?;
+        let what = format!("node {id}");
+        let mut xy = [0.0; 2];
+        for (k, c) in ["x", "y"].iter().enumerate() {
+            let v = attr(path, e, c)?.ok_or_else(|| DataError::MissingField {
+                path: path.to_path_buf(),
+                field: format!("node {id}: {c}"),
+            })?;
+            xy[k] = parse_f64(path, &what, c, &v)?;
+        }
+        if let Some(h) = attr(path, e, "height")? {
+            parse_f64(path, &what, "height", &h)?;
+        }
+        if self.nodes.insert(id, xy).is_some() {
+            return Err(DataError::invalid_field(
+                path,
+                "node.id",
+                format!("node {id} appears twice"),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Reads a `<way lane_id=..>`; an empty `<way/>` gets no end tag, so it is filed at once.
+    fn read_way(&mut self, e: &BytesStart, is_start: bool) -> Result<()> {
+        let path = self.path;
+        let v = attr(path, e, "lane_id")?.ok_or_else(|| DataError::MissingField {
+            path: path.to_path_buf(),
+            field: format!("way.lane_id (way #{})", self.ways.len() + 1),
+        })?;
+        let lane_id = parse_id(path, "way", "way.lane_id", &v)?;
+        let w = RawWay {
+            lane_id,
+            ..Default::default()
+        };
+        if is_start {
+            self.current = Some(w);
+        } else {
+            self.ways.push(w);
+        }
+        Ok(())
+    }
+
+    /// Checks the document was complete and hands over the nodes and raw ways.
+    fn finish(self) -> Result<(Nodes, Vec<RawWay>)> {
+        if self.depth > 0 {
+            return Err(malformed(
+                self.path,
+                "unexpected end of file: the file is truncated (elements left open)",
+            ));
+        }
+        if !self.seen_root {
+            return Err(malformed(self.path, "no root element"));
+        }
+        Ok((self.nodes, self.ways))
+    }
+}
+
+/// Reads `text` in one streaming pass into its nodes and (unresolved) ways.
+fn scan(path: &Path, text: &str) -> Result<(Nodes, Vec<RawWay>)> {
+    let mut reader = Reader::from_str(text);
+    let mut pass = XmlPass::new(path);
     loop {
         let ev = reader
             .read_event()
             .map_err(|e| malformed(path, format!("at byte {}: {e}", reader.error_position())))?;
-        let (e, is_start) = match ev {
+        let pos = reader.buffer_position();
+        match ev {
             Event::Eof => break,
-            Event::Start(e) => (e, true),
-            Event::Empty(e) => (e, false),
-            Event::End(_) => {
-                depth = depth.saturating_sub(1);
-                if depth == 1
-                    && let Some(w) = current.take()
-                {
-                    ways.push(w);
-                }
-                continue;
-            }
+            Event::Start(e) => pass.element(&e, true, pos)?,
+            Event::Empty(e) => pass.element(&e, false, pos)?,
+            Event::End(_) => pass.end(),
             // The official files have no text content: text that is not whitespace is a tag
             // whose `<` was lost (a `<nd ref=.../>` turned into text would silently drop a
             // node of its lane).
             Event::Text(t) => {
                 let raw = t.into_inner();
-                if raw.trim().is_empty() {
-                    continue;
+                if !raw.trim().is_empty() {
+                    let shown: String = raw.chars().take(40).collect();
+                    return Err(malformed(
+                        path,
+                        format!("unexpected text `{}` at byte {pos}", shown.trim()),
+                    ));
                 }
-                let shown: String = raw.chars().take(40).collect();
-                return Err(malformed(
-                    path,
-                    format!(
-                        "unexpected text `{}` at byte {}",
-                        shown.trim(),
-                        reader.buffer_position()
-                    ),
-                ));
             }
             Event::CData(_) => {
-                return Err(malformed(
-                    path,
-                    format!("unexpected CDATA at byte {}", reader.buffer_position()),
-                ));
+                return Err(malformed(path, format!("unexpected CDATA at byte {pos}")));
             }
             // Declarations, comments, whitespace: nothing to read.
-            _ => continue,
-        };
-        {
-            let e = &e;
-            if depth == 0 {
-                if seen_root {
-                    return Err(malformed(path, "more than one root element"));
-                }
-                seen_root = true;
-                if is_start {
-                    depth = 1;
-                }
-                continue;
-            }
-            {
-                let name = e.name().as_ref().to_string();
-                match (depth, name.as_str()) {
-                    (1, "node") => {
-                        let id_s = attr(path, e, "id")?.ok_or_else(|| DataError::MissingField {
-                            path: path.to_path_buf(),
-                            field: "node.id".into(),
-                        })?;
-                        let id = parse_id(path, "node", "node.id", &id_s)?;
-                        let what = format!("node {id}");
-                        let mut xy = [0.0; 2];
-                        for (k, c) in ["x", "y"].iter().enumerate() {
-                            let v = attr(path, e, c)?.ok_or_else(|| DataError::MissingField {
-                                path: path.to_path_buf(),
-                                field: format!("node {id}: {c}"),
-                            })?;
-                            xy[k] = parse_f64(path, &what, c, &v)?;
-                        }
-                        if let Some(h) = attr(path, e, "height")? {
-                            parse_f64(path, &what, "height", &h)?;
-                        }
-                        if nodes.insert(id, xy).is_some() {
-                            return Err(DataError::invalid_field(
-                                path,
-                                "node.id",
-                                format!("node {id} appears twice"),
-                            ));
-                        }
-                    }
-                    (1, "way") => {
-                        let v =
-                            attr(path, e, "lane_id")?.ok_or_else(|| DataError::MissingField {
-                                path: path.to_path_buf(),
-                                field: format!("way.lane_id (way #{})", ways.len() + 1),
-                            })?;
-                        let lane_id = parse_id(path, "way", "way.lane_id", &v)?;
-                        let w = RawWay {
-                            lane_id,
-                            ..Default::default()
-                        };
-                        if is_start {
-                            current = Some(w);
-                        } else {
-                            ways.push(w);
-                        }
-                    }
-                    (2, "nd") if current.is_some() => {
-                        let w = current.as_mut().expect("checked by the match guard");
-                        let what = format!("way {}", w.lane_id);
-                        let v = attr(path, e, "ref")?.ok_or_else(|| DataError::MissingField {
-                            path: path.to_path_buf(),
-                            field: format!("{what}: nd.ref"),
-                        })?;
-                        w.refs.push(parse_id(path, &what, "nd.ref", &v)?);
-                    }
-                    (2, "tag") if current.is_some() => {
-                        let w = current.as_mut().expect("checked by the match guard");
-                        let what = format!("way {}", w.lane_id);
-                        let (Some(k), Some(v)) = (attr(path, e, "k")?, attr(path, e, "v")?) else {
-                            return Err(DataError::MissingField {
-                                path: path.to_path_buf(),
-                                field: format!("{what}: tag k/v"),
-                            });
-                        };
-                        match k.as_str() {
-                            "predecessor" => w.predecessors.push(parse_id(path, &what, &k, &v)?),
-                            "successor" => w.successors.push(parse_id(path, &what, &k, &v)?),
-                            _ if SINGLE_TAGS.contains(&k.as_str())
-                                && w.tags.insert(k.clone(), v).is_some() =>
-                            {
-                                return Err(DataError::invalid_field(
-                                    path,
-                                    k,
-                                    format!("{what}: tag given twice"),
-                                ));
-                            }
-                            // First sight of a single-valued tag (stored by the guard), or an
-                            // unknown key, ignored like the official loader does.
-                            _ => {}
-                        }
-                    }
-                    (2, _) if current.is_none() => {
-                        // Children of a <node> (none in the official files) are ignored.
-                    }
-                    _ => {
-                        return Err(malformed(
-                            path,
-                            format!(
-                                "unexpected element <{name}> at byte {}",
-                                reader.buffer_position()
-                            ),
-                        ));
-                    }
-                }
-                if is_start {
-                    depth += 1;
-                }
-            }
+            _ => {}
         }
     }
-    if depth > 0 {
-        return Err(malformed(
-            path,
-            "unexpected end of file: the file is truncated (elements left open)",
-        ));
-    }
-    if !seen_root {
-        return Err(malformed(path, "no root element"));
-    }
+    pass.finish()
+}
 
-    let mut lanes = Vec::with_capacity(ways.len());
-    for w in ways {
-        let what = format!("way {}", w.lane_id);
-        let tag = |k: &str| -> Result<&str> {
-            w.tags
-                .get(k)
-                .map(String::as_str)
-                .ok_or_else(|| DataError::MissingField {
-                    path: path.to_path_buf(),
-                    field: format!("{what}: tag {k}"),
-                })
-        };
-        let turn = match tag("turn_direction")? {
-            "NONE" => TurnDirection::None,
-            "LEFT" => TurnDirection::Left,
-            "RIGHT" => TurnDirection::Right,
-            other => {
-                return Err(DataError::invalid_field(
-                    path,
-                    "turn_direction",
-                    format!("{what}: unknown turn direction `{other}` (NONE, LEFT or RIGHT)"),
-                ));
-            }
-        };
-        let neighbor = |k: &str| -> Result<Option<LaneId>> {
-            match tag(k)? {
-                "None" => Ok(None),
-                v => parse_id(path, &what, k, v).map(Some),
-            }
-        };
-        let mut centerline = Vec::with_capacity(w.refs.len());
-        for r in &w.refs {
-            let p = nodes.get(r).ok_or_else(|| {
-                DataError::invalid_field(path, "nd.ref", format!("{what}: node {r} does not exist"))
-            })?;
-            centerline.push(*p);
-        }
-        lanes.push(LaneSegment {
-            id: w.lane_id,
-            is_intersection: parse_bool(path, &what, "is_intersection", tag("is_intersection")?)?,
-            lane_type: LaneType::Vehicle,
-            centerline,
-            left_boundary: Vec::new(),
-            right_boundary: Vec::new(),
-            left_mark_type: AV1_MARK_TYPE.into(),
-            right_mark_type: AV1_MARK_TYPE.into(),
-            successors: w.successors.clone(),
-            predecessors: w.predecessors.clone(),
-            left_neighbor: neighbor("l_neighbor_id")?,
-            right_neighbor: neighbor("r_neighbor_id")?,
-            turn_direction: Some(turn),
-            has_traffic_control: Some(parse_bool(
+/// Turns a raw way into a lane: its refs become the centerline, its tags the AV1 attributes.
+fn resolve_way(path: &Path, nodes: &Nodes, w: RawWay) -> Result<LaneSegment> {
+    let what = w.what();
+    let tag = |k: &str| -> Result<&str> {
+        w.tags
+            .get(k)
+            .map(String::as_str)
+            .ok_or_else(|| DataError::MissingField {
+                path: path.to_path_buf(),
+                field: format!("{what}: tag {k}"),
+            })
+    };
+    let turn = match tag("turn_direction")? {
+        "NONE" => TurnDirection::None,
+        "LEFT" => TurnDirection::Left,
+        "RIGHT" => TurnDirection::Right,
+        other => {
+            return Err(DataError::invalid_field(
                 path,
-                &what,
-                "has_traffic_control",
-                tag("has_traffic_control")?,
-            )?),
-        });
+                "turn_direction",
+                format!("{what}: unknown turn direction `{other}` (NONE, LEFT or RIGHT)"),
+            ));
+        }
+    };
+    let neighbor = |k: &str| -> Result<Option<LaneId>> {
+        match tag(k)? {
+            "None" => Ok(None),
+            v => parse_id(path, &what, k, v).map(Some),
+        }
+    };
+    let mut centerline = Vec::with_capacity(w.refs.len());
+    for r in &w.refs {
+        let p = nodes.get(r).ok_or_else(|| {
+            DataError::invalid_field(path, "nd.ref", format!("{what}: node {r} does not exist"))
+        })?;
+        centerline.push(*p);
     }
+    Ok(LaneSegment {
+        id: w.lane_id,
+        is_intersection: parse_bool(path, &what, "is_intersection", tag("is_intersection")?)?,
+        lane_type: LaneType::Vehicle,
+        centerline,
+        left_boundary: Vec::new(),
+        right_boundary: Vec::new(),
+        left_mark_type: AV1_MARK_TYPE.into(),
+        right_mark_type: AV1_MARK_TYPE.into(),
+        successors: w.successors,
+        predecessors: w.predecessors,
+        left_neighbor: neighbor("l_neighbor_id")?,
+        right_neighbor: neighbor("r_neighbor_id")?,
+        turn_direction: Some(turn),
+        has_traffic_control: Some(parse_bool(
+            path,
+            &what,
+            "has_traffic_control",
+            tag("has_traffic_control")?,
+        )?),
+    })
+}
+
+/// Reads an AV1 vector-map XML. The map's name is the file stem.
+pub fn read_vector_map_xml(path: &Path) -> Result<VectorMap> {
+    let text = std::fs::read_to_string(path).map_err(|e| DataError::io(path, e))?;
+    let (nodes, ways) = scan(path, &text)?;
+    let lanes = ways
+        .into_iter()
+        .map(|w| resolve_way(path, &nodes, w))
+        .collect::<Result<Vec<_>>>()?;
     let name = path
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())

@@ -68,6 +68,16 @@ impl<T> Default for Entries<T> {
     }
 }
 
+impl<T> Entries<T> {
+    /// The records converted by `convert`, sorted by `id`, so the map does not depend on the
+    /// file's key order.
+    fn into_sorted<U>(self, mut convert: impl FnMut(T) -> U, id: impl FnMut(&U) -> u64) -> Vec<U> {
+        let mut out: Vec<U> = self.0.into_iter().map(|(_, r)| convert(r)).collect();
+        out.sort_by_key(id);
+        out
+    }
+}
+
 impl<'de, T: Deserialize<'de>> Deserialize<'de> for Entries<T> {
     fn deserialize<D: Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
         struct V<T>(PhantomData<T>);
@@ -235,27 +245,21 @@ pub fn read_log_map(path: &Path) -> Result<VectorMap> {
             has_traffic_control: None,
         });
     }
-    let mut areas: Vec<DrivableArea> = raw
-        .drivable_areas
-        .0
-        .into_iter()
-        .map(|(_, a)| DrivableArea {
+    let areas = raw.drivable_areas.into_sorted(
+        |a| DrivableArea {
             id: a.id,
             boundary: a.area_boundary,
-        })
-        .collect();
-    areas.sort_by_key(|a| a.id);
-    let mut crossings: Vec<PedestrianCrossing> = raw
-        .pedestrian_crossings
-        .0
-        .into_iter()
-        .map(|(_, c)| PedestrianCrossing {
+        },
+        |a| a.id,
+    );
+    let crossings = raw.pedestrian_crossings.into_sorted(
+        |c| PedestrianCrossing {
             id: c.id,
             edge1: c.edge1,
             edge2: c.edge2,
-        })
-        .collect();
-    crossings.sort_by_key(|c| c.id);
+        },
+        |c| c.id,
+    );
     // serde_json never yields a non-finite f64 (no NaN literal; `1e999` is a parse error), so
     // the coordinates are finite here; VectorMap::new re-checks the lanes anyway.
     let ctx = path.display().to_string();

@@ -278,14 +278,10 @@ pub fn propose_with_heading(
         if kept.len() >= cfg.max_proposals.max(1) {
             break;
         }
-        let duplicate = kept.iter().any(|k| {
-            k.nodes
-                .iter()
-                .zip(&c.nodes)
-                .take(compare_nodes)
-                .all(|(a, b)| dist(*a, *b) <= DUPLICATE_TOLERANCE)
-        });
-        if !duplicate {
+        if !kept
+            .iter()
+            .any(|k| same_start(&k.nodes, &c.nodes, compare_nodes))
+        {
             kept.push(c);
         }
     }
@@ -305,14 +301,10 @@ pub fn propose_with_heading(
         let worst = lanes.iter().map(|l| l.score).fold(f64::INFINITY, f64::min);
         let mut line = virtual_proposal(last, heading, cfg).lanes.remove(0);
         line.score = worst - 1.0;
-        let duplicate = lanes.iter().any(|k| {
-            k.nodes
-                .iter()
-                .zip(&line.nodes)
-                .take(compare_nodes)
-                .all(|(a, b)| dist(*a, *b) <= DUPLICATE_TOLERANCE)
-        });
-        if !duplicate {
+        if !lanes
+            .iter()
+            .any(|k| same_start(&k.nodes, &line.nodes, compare_nodes))
+        {
             lanes.push(line);
         }
     }
@@ -320,6 +312,15 @@ pub fn propose_with_heading(
         lanes,
         is_virtual: false,
     }
+}
+
+/// Whether node lists `a` and `b` agree within [`DUPLICATE_TOLERANCE`] over their first `n`
+/// nodes: proposals that part only beyond the decision distance offer the agent one choice.
+fn same_start(a: &[[f64; 2]], b: &[[f64; 2]], n: usize) -> bool {
+    a.iter()
+        .zip(b)
+        .take(n)
+        .all(|(p, q)| dist(*p, *q) <= DUPLICATE_TOLERANCE)
 }
 
 /// Step 1: seed lanes, nearest first.

@@ -172,9 +172,68 @@ fn config_mismatch_between_model_and_features_is_named() {
     let mut cfg = run_cfg(1);
     cfg.features.obs_len = 7;
     cfg.features.proposals.nodes = 9;
-    let e = cfg.validate().unwrap_err().to_string();
+    let e = cfg.validate().unwrap_err();
+    // A typed variant with one entry per field, so a caller can tell which sizes differ.
+    let TrainError::ConfigMismatch { fields } = &e else {
+        panic!("expected ConfigMismatch, got {e:?}");
+    };
+    assert_eq!(fields.len(), 2, "{fields:?}");
+    let e = e.to_string();
     assert!(e.contains("obs_len: model 4 vs features 7"), "{e}");
     assert!(e.contains("lane_nodes"), "{e}");
+}
+
+#[test]
+fn errors_are_typed_and_keep_their_source() {
+    let _rng = crate::rng_lock();
+    let dir = tempfile::tempdir().unwrap();
+    train(dir.path(), 1, false);
+    // Options out of range name the option.
+    let option = |e: TrainError| match e {
+        TrainError::InvalidOption { option, .. } => option,
+        other => panic!("expected InvalidOption, got {other:?}"),
+    };
+    let p = || ModelPredictor::load(dir.path()).unwrap();
+    assert_eq!(option(p().with_k(0).err().unwrap()), "k");
+    assert_eq!(option(p().with_k(5).err().unwrap()), "k", "N x K = 4");
+    assert_eq!(
+        option(p().with_temperature(0.0).err().unwrap()),
+        "temperature"
+    );
+    assert!(p().with_k(4).is_ok());
+    // A second fresh run into the same folder is refused as RunExists.
+    let cfg = run_cfg(1);
+    let t = TrainLoop::new(
+        JalMtpTask::new(cfg.model.clone()),
+        cfg.training.clone(),
+        RunDir::new(dir.path()),
+        serde_json::to_string(&cfg).unwrap(),
+        Device::flex(),
+    );
+    let tr = BatchLoader::new(Synthetic(8, tiny()), 4, stack);
+    let va = BatchLoader::new(Synthetic(4, tiny()), 4, stack);
+    match t.fit(&tr, &va, false, &mut ()) {
+        Err(TrainError::RunExists { path }) => assert_eq!(path, dir.path()),
+        other => panic!("expected RunExists, got {:?}", other.map(|o| o.state.step)),
+    }
+    // A checkpoint whose config does not fit the model's own checks: the source is the
+    // typed mismatch, not a string.
+    let ck = RunDir::new(dir.path()).best().dir;
+    let mut bad = run_cfg(1);
+    bad.features.obs_len = 9;
+    fs::write(ck.join("config.json"), serde_json::to_string(&bad).unwrap()).unwrap();
+    let e = ModelPredictor::load(&ck).err().unwrap();
+    match &e {
+        TrainError::CheckpointConfig { path, source } => {
+            assert!(path.ends_with("config.json"));
+            assert!(
+                matches!(**source, TrainError::ConfigMismatch { .. }),
+                "{source:?}"
+            );
+        }
+        other => panic!("expected CheckpointConfig, got {other:?}"),
+    }
+    assert!(std::error::Error::source(&e).is_some());
 }
 
 #[test]
@@ -246,6 +305,23 @@ fn predictor_loading_errors_are_clear() {
     fs::copy(run.last().model_path(), lone_ck.join("model.safetensors")).unwrap();
     let e = ModelPredictor::load(&lone_ck).err().unwrap().to_string();
     assert!(e.contains("config.json"), "{e}");
+    // One layout: a bare model config under the weights' stem (the parity fixtures' format)
+    // is not a checkpoint, and neither is a run config one folder up.
+    fs::write(
+        lone_ck.join("model.json"),
+        serde_json::to_string(&tiny()).unwrap(),
+    )
+    .unwrap();
+    fs::write(
+        lone.path().join("config.json"),
+        serde_json::to_string(&run_cfg(1)).unwrap(),
+    )
+    .unwrap();
+    for path in [lone_ck.clone(), lone_ck.join("model.safetensors")] {
+        let e = ModelPredictor::load(&path).err().unwrap();
+        assert!(matches!(e, TrainError::Missing { .. }), "{e:?}");
+        assert!(e.to_string().contains("ck/config.json"), "{e}");
+    }
     // Config / weights mismatch: a config with another hidden size.
     let mut other = run_cfg(1);
     other.model.hidden = 16;
