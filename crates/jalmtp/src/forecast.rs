@@ -21,9 +21,20 @@ pub enum ForecastError {
         #[source]
         source: TrainError,
     },
-    /// An option is out of range (`k`, threads).
-    #[error("{0}")]
-    Option(String),
+    /// An option is out of range.
+    #[error("{option}: {message}")]
+    Option {
+        /// `k` or `threads`.
+        option: &'static str,
+        /// The allowed range and the value given.
+        message: String,
+    },
+    /// A batch came back without the forecast of one of its scenarios (a bug).
+    #[error("scenario {scenario}: no forecast came back")]
+    Missing {
+        /// The scenario's id.
+        scenario: String,
+    },
     /// A setting the learned model refuses (`k` beyond its N x K candidates, ...).
     #[error("{setting}: refused by the model")]
     Setting {
@@ -203,13 +214,17 @@ impl Forecaster {
     /// candidates), lane-cv and nn `1..=1000`; constant velocity has only `k = 1`.
     pub fn with_k(mut self, k: usize) -> Result<Self> {
         if k == 0 {
-            return Err(ForecastError::Option("k must be at least 1".into()));
+            return Err(ForecastError::Option {
+                option: "k",
+                message: "must be at least 1".into(),
+            });
         }
         let baseline_k = |k: usize| {
             if k > MAX_BASELINE_K {
-                Err(ForecastError::Option(format!(
-                    "k = {k} exceeds the limit of {MAX_BASELINE_K}"
-                )))
+                Err(ForecastError::Option {
+                    option: "k",
+                    message: format!("{k} exceeds the limit of {MAX_BASELINE_K}"),
+                })
             } else {
                 Ok(k)
             }
@@ -223,9 +238,10 @@ impl Forecaster {
             })?)),
             Engine::Cv(c) if k == 1 => Engine::Cv(c),
             Engine::Cv(_) => {
-                return Err(ForecastError::Option(format!(
-                    "constant velocity forecasts one trajectory, not k = {k}"
-                )));
+                return Err(ForecastError::Option {
+                    option: "k",
+                    message: format!("constant velocity forecasts one trajectory, not {k}"),
+                });
             }
             Engine::LaneCv(mut l) => {
                 l.config.k = baseline_k(k)?;
@@ -243,7 +259,10 @@ impl Forecaster {
     /// rayon's global pool (all cores). The learned model's results do not depend on it.
     pub fn with_threads(mut self, threads: usize) -> Result<Self> {
         if threads == 0 {
-            return Err(ForecastError::Option("threads must be at least 1".into()));
+            return Err(ForecastError::Option {
+                option: "threads",
+                message: "must be at least 1".into(),
+            });
         }
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
@@ -290,8 +309,8 @@ impl Forecaster {
     /// Forecasts the focal agent of `scenario`.
     pub fn predict(&self, scenario: &Scenario) -> Result<Forecast> {
         let mut out = self.predict_batch(std::slice::from_ref(scenario))?;
-        out.pop().ok_or_else(|| {
-            ForecastError::Option(format!("scenario {}: no forecast came back", scenario.id))
+        out.pop().ok_or_else(|| ForecastError::Missing {
+            scenario: scenario.id.clone(),
         })
     }
 

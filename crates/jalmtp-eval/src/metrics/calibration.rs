@@ -20,7 +20,7 @@
 //! With K = 6 renormalised probabilities `p1 >= 1/6`, so the lowest bin stays empty.
 
 use crate::error::{EvalError, Result};
-use crate::metrics::{MetricSpec, best_by_fde, top_k};
+use crate::metrics::{MetricSpec, best_by_fde, check_inputs, top_k};
 
 /// Number of equal-width ECE bins on [0, 1].
 pub const CALIBRATION_BINS: usize = 10;
@@ -71,21 +71,7 @@ pub fn top_one_outcome(
     spec: &MetricSpec,
 ) -> Result<TopOneOutcome> {
     let h = spec.horizon;
-    if h == 0 {
-        return Err(EvalError::Config("horizon must be at least 1 step".into()));
-    }
-    if trajectories.len() != probabilities.len() {
-        return Err(EvalError::Config(format!(
-            "{} trajectories but {} probabilities",
-            trajectories.len(),
-            probabilities.len()
-        )));
-    }
-    if gt.len() < h || trajectories.iter().any(|t| t.len() < h) {
-        return Err(EvalError::Config(format!(
-            "a trajectory or the ground truth is shorter than the horizon of {h} steps"
-        )));
-    }
+    check_inputs(trajectories, probabilities, gt, h)?;
     let (kept, probs) = top_k(probabilities, spec.k)?;
     // Same rule as minFDE: ties go to the first in rank order.
     let (best, _) = best_by_fde(trajectories, &kept, &gt[..h]);

@@ -189,30 +189,7 @@ pub fn scenario_metrics_where(
             "the ground truth's final step is not valid".into(),
         ));
     }
-    if spec.horizon == 0 {
-        return Err(EvalError::Config("horizon must be at least 1 step".into()));
-    }
-    if trajectories.len() != probabilities.len() {
-        return Err(EvalError::Config(format!(
-            "{} trajectories but {} probabilities",
-            trajectories.len(),
-            probabilities.len()
-        )));
-    }
-    if gt.len() < spec.horizon {
-        return Err(EvalError::Config(format!(
-            "ground truth has {} steps, horizon is {}",
-            gt.len(),
-            spec.horizon
-        )));
-    }
-    if let Some(t) = trajectories.iter().find(|t| t.len() < spec.horizon) {
-        return Err(EvalError::Config(format!(
-            "a trajectory has {} steps, horizon is {}",
-            t.len(),
-            spec.horizon
-        )));
-    }
+    check_inputs(trajectories, probabilities, gt, spec.horizon)?;
     let (kept, probs) = top_k(probabilities, spec.k)?;
     let h = spec.horizon;
     let gt = &gt[..h];
@@ -234,6 +211,40 @@ pub fn scenario_metrics_where(
         best_index,
         best_probability: p,
     })
+}
+
+/// The checks every per-scenario score makes before indexing: a horizon of at least one step,
+/// one probability per trajectory, and the ground truth and every trajectory at least
+/// `horizon` steps long.
+pub(crate) fn check_inputs(
+    trajectories: &[Vec<[f64; 2]>],
+    probabilities: &[f64],
+    gt: &[[f64; 2]],
+    horizon: usize,
+) -> Result<()> {
+    if horizon == 0 {
+        return Err(EvalError::Config("horizon must be at least 1 step".into()));
+    }
+    if trajectories.len() != probabilities.len() {
+        return Err(EvalError::Config(format!(
+            "{} trajectories but {} probabilities",
+            trajectories.len(),
+            probabilities.len()
+        )));
+    }
+    if gt.len() < horizon {
+        return Err(EvalError::Config(format!(
+            "ground truth has {} steps, horizon is {horizon}",
+            gt.len()
+        )));
+    }
+    if let Some(t) = trajectories.iter().find(|t| t.len() < horizon) {
+        return Err(EvalError::Config(format!(
+            "a trajectory has {} steps, horizon is {horizon}",
+            t.len()
+        )));
+    }
+    Ok(())
 }
 
 /// The rank `j` within `kept` of the forecast with the smallest final displacement over

@@ -6,8 +6,8 @@ use crate::common::*;
 use std::path::Path;
 
 use jalmtp::data::Dataset;
-use jalmtp::model::training::{JalMtpRunConfig, TrainOptions, train_jalmtp};
-use jalmtp::{Forecast, Forecaster};
+use jalmtp::model::training::{JalMtpRunConfig, TrainError, TrainOptions, train_jalmtp};
+use jalmtp::{Forecast, ForecastError, Forecaster};
 
 use crate::train::tiny_config;
 
@@ -120,6 +120,13 @@ fn a_trained_checkpoint_forecasts_the_real_dev_scenarios() {
         .with_k(5)
         .err()
         .unwrap();
+    match &e {
+        ForecastError::Setting {
+            setting: "k",
+            source: TrainError::InvalidOption { option: "k", .. },
+        } => {}
+        other => panic!("expected the model's typed k refusal, got {other:?}"),
+    }
     assert!(std::error::Error::source(&e).is_some(), "{e}");
 
     // The CLI honours --k for the learned model too.
@@ -152,7 +159,19 @@ fn baselines_forecast_through_the_same_calls() {
     let f = cv.predict(&scenarios[0]).unwrap();
     assert_eq!((f.trajectories.len(), f.probabilities[0]), (1, 1.0));
     assert!(f.proposals.is_empty());
-    assert!(Forecaster::constant_velocity().with_k(2).is_err());
+    let option = |e: ForecastError| match e {
+        ForecastError::Option { option, .. } => option,
+        other => panic!("expected an option error, got {other:?}"),
+    };
+    assert_eq!(
+        option(Forecaster::constant_velocity().with_k(2).err().unwrap()),
+        "k"
+    );
+    assert_eq!(option(Forecaster::lane_cv().with_k(0).err().unwrap()), "k");
+    assert_eq!(
+        option(Forecaster::lane_cv().with_threads(0).err().unwrap()),
+        "threads"
+    );
     let lane = Forecaster::lane_cv().with_k(4).unwrap();
     for f in lane.predict_batch(&scenarios).unwrap() {
         assert_eq!(f.trajectories.len(), 4);
@@ -169,5 +188,11 @@ fn baselines_forecast_through_the_same_calls() {
             .iter()
             .all(|f| f.trajectories.len() <= 2)
     );
-    assert!(Forecaster::load("/no/such/run").is_err());
+    assert!(matches!(
+        Forecaster::load("/no/such/run"),
+        Err(ForecastError::Load {
+            source: TrainError::Missing { .. },
+            ..
+        })
+    ));
 }
