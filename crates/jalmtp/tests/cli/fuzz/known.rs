@@ -488,15 +488,7 @@ fn known_flags(b: &Base, t: &mut Tally) {
         ),
         (
             "predict --out an input parquet",
-            ss(&[
-                "predict",
-                "--model",
-                "cv",
-                "--data",
-                s(&b.data),
-                "--out",
-                s(&into_input),
-            ]),
+            ss(&predict_args("cv", &b.data, &into_input)),
             "--out",
             vec![b.data.clone()],
         ),
@@ -593,15 +585,7 @@ fn known_members(b: &Base, t: &mut Tally) {
         for strict in [false, true] {
             for cmd in ["predict", "eval", "proposals", "inspect"] {
                 let mut args = match cmd {
-                    "predict" => ss(&[
-                        "predict",
-                        "--model",
-                        "cv",
-                        "--data",
-                        s(&ds),
-                        "--out",
-                        s(&o_jsonl),
-                    ]),
+                    "predict" => ss(&predict_args("cv", &ds, &o_jsonl)),
                     "eval" => ss(&["eval", "--data", s(&ds), "--predictions", s(&b.jsonl)]),
                     "proposals" => ss(&["proposals", "--data", s(&ds)]),
                     _ => ss(&["inspect", s(&ds)]),

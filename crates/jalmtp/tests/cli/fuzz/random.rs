@@ -2,7 +2,7 @@
 // each mutation read by the library and (every `bin_every`-th round) run through the binary.
 
 use std::fs;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use jalmtp_data::VectorMap;
@@ -99,15 +99,7 @@ fn random_scenario(b: &Base, t: &mut Tally, rng: &mut Rng, inp: &Inputs, i: usiz
         let args = if i.is_multiple_of(2) {
             ss(&["inspect", s(&ds)])
         } else {
-            ss(&[
-                "predict",
-                "--model",
-                "cv",
-                "--data",
-                s(&ds),
-                "--out",
-                &inp.o_jsonl,
-            ])
+            ss(&predict_args("cv", &ds, Path::new(&inp.o_jsonl)))
         };
         run_bin(
             t,
