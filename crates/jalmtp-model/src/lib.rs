@@ -5,9 +5,9 @@
 //! defaults, ablation switches) -> [`JalMtp::new`] -> [`Inputs::from_batch`] (a
 //! `jalmtp_data::features::FeatureBatch` as tensors) -> [`JalMtp::forward`] -> [`loss`] /
 //! [`JalMtp::top_k`]; [`Trainer::step`] for one Adam step; [`checkpoint::save`] /
-//! [`checkpoint::load`] for the network's weights + config alone (the parity fixtures' format;
-//! training runs write `training::Checkpoint` folders, which prediction loads). Parity with the PyTorch twin in
-//! `scripts/torch_twin/` is tested in `tests/parity.rs`.
+//! [`checkpoint::load`] for the network's weights + config alone (the parity fixtures'
+//! format; training runs write `training::Checkpoint` folders, which prediction loads).
+//! Parity with the PyTorch twin in `scripts/torch_twin/` is tested in `tests/parity.rs`.
 //!
 //! ```no_run
 //! use burn::prelude::*;

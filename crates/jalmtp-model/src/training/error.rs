@@ -114,7 +114,7 @@ pub enum TrainError {
     #[error("reading {what} back from the device: {message}")]
     TensorRead {
         /// Which output (`trajectories`, `probabilities`, ...).
-        what: String,
+        what: &'static str,
         /// burn's report.
         message: String,
     },

@@ -242,6 +242,18 @@ impl JalMtpTask {
     }
 }
 
+/// The values of an output tensor (`what`: which one, for the error) as `f32`.
+pub(super) fn tensor_values(
+    data: burn::tensor::TensorData,
+    what: &'static str,
+) -> Result<Vec<f32>> {
+    data.try_to_vec::<f32>()
+        .map_err(|e| TrainError::TensorRead {
+            what,
+            message: format!("{e:?}"),
+        })
+}
+
 fn model_device(model: &JalMtp) -> Result<Device> {
     model
         .devices()
@@ -295,18 +307,12 @@ impl Task for JalMtpTask {
         let x = Inputs::from_batch(batch, &self.config, &device)?;
         let out = model.forward(&x);
         let top = model.top_k(&out, self.k)?;
-        let read = |t: burn::tensor::TensorData, what: &str| {
-            t.try_to_vec::<f32>().map_err(|e| TrainError::TensorRead {
-                what: what.to_string(),
-                message: format!("{e:?}"),
-            })
-        };
         Ok(ValPredictions {
             batch_size: batch.batch_size,
             k: self.k,
             horizon: self.config.fut_len,
-            trajectories: read(top.trajectories.into_data(), "trajectories")?,
-            probabilities: read(top.probabilities.into_data(), "probabilities")?,
+            trajectories: tensor_values(top.trajectories.into_data(), "trajectories")?,
+            probabilities: tensor_values(top.probabilities.into_data(), "probabilities")?,
             future: batch.future.clone(),
             future_mask: batch.future_mask.clone(),
         })

@@ -14,7 +14,7 @@ use rayon::prelude::*;
 
 use super::checkpoint::{CHECKPOINT_CONFIG, CHECKPOINT_MODEL, load_model_weights};
 use super::error::{Result, TrainError};
-use super::jalmtp::{JalMtpRunConfig, featurize};
+use super::jalmtp::{JalMtpRunConfig, featurize, tensor_values};
 use super::run::RunDir;
 use crate::predictor::{Inputs, JalMtp};
 
@@ -79,11 +79,16 @@ fn read_config(path: &Path) -> Result<JalMtpRunConfig> {
     // A checkpoint's config is written by jalmtp: keys it lacks predate them.
     let value = super::jalmtp::read_json(path)?;
     let cfg = JalMtpRunConfig::from_saved_json(value, path)?;
+    validate_checkpoint_config(&cfg, path)?;
+    Ok(cfg)
+}
+
+/// `cfg`'s own checks, failing as the checkpoint config at `path`.
+fn validate_checkpoint_config(cfg: &JalMtpRunConfig, path: &Path) -> Result<()> {
     cfg.validate().map_err(|e| TrainError::CheckpointConfig {
         path: path.to_path_buf(),
         source: Box::new(e),
-    })?;
-    Ok(cfg)
+    })
 }
 
 impl ModelPredictor {
@@ -198,14 +203,8 @@ impl ModelPredictor {
         let x = Inputs::from_batch(&batch, &config.model, &device)?;
         let o = model.forward(&x);
         let top = model.top_k(&o, k)?;
-        let read = |d: burn::tensor::TensorData, what: &str| {
-            d.try_to_vec::<f32>().map_err(|e| TrainError::TensorRead {
-                what: what.to_string(),
-                message: format!("{e:?}"),
-            })
-        };
-        let tr = read(top.trajectories.into_data(), "trajectories")?;
-        let pr = read(top.probabilities.into_data(), "probabilities")?;
+        let tr = tensor_values(top.trajectories.into_data(), "trajectories")?;
+        let pr = tensor_values(top.probabilities.into_data(), "probabilities")?;
         Ok((batch, tr, pr))
     }
 
@@ -329,10 +328,7 @@ pub fn store_temperature(checkpoint: &Path, temperature: f32) -> Result<()> {
     let path = checkpoint.join(CHECKPOINT_CONFIG);
     let mut cfg = read_config(&path)?;
     cfg.model.score_temperature = temperature;
-    cfg.validate().map_err(|e| TrainError::CheckpointConfig {
-        path: path.clone(),
-        source: Box::new(e),
-    })?;
+    validate_checkpoint_config(&cfg, &path)?;
     let json = serde_json::to_string_pretty(&cfg).map_err(|source| TrainError::Json {
         path: path.clone(),
         source,

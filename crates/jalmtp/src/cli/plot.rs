@@ -231,7 +231,8 @@ fn read_predictions(path: &Path) -> anyhow::Result<HashMap<String, (String, Pred
     let records = read_prediction_file(path)
         .with_context(|| format!("opening prediction file {}", path.display()))?;
     for (i, p) in records.enumerate() {
-        let p = p.with_context(|| format!("{}: not a prediction file", path.display()))?;
+        // The reader's error already names the file and the line.
+        let p = p?;
         let set = PredictionSet {
             trajectories: p.trajectories,
             probabilities: p.probabilities,

@@ -122,6 +122,14 @@ pub struct Settings {
     pub lr_min_factor: f64,
 }
 
+impl Settings {
+    /// The simulator seeds of the train, validation and test splits: three different seeds,
+    /// so three different sets of procedural maps (the test maps are never seen in training).
+    pub fn split_seeds(&self) -> [u64; 3] {
+        [0, 1, 2].map(|offset| self.seed.wrapping_add(offset))
+    }
+}
+
 /// `DIR/experiment.json`.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Plan {
@@ -436,20 +444,17 @@ fn load_all(ds: &Dataset, what: &str) -> Result<Vec<Scenario>> {
 }
 
 fn splits(out: &Path, s: &Settings, observer: &mut dyn Observer) -> Result<Splits> {
-    // Other seeds give other procedural maps: the test maps are never seen in training.
-    let mut split_at = |source: &Option<PathBuf>, name: &str, seed_offset: u64, n: u64| {
-        split(
-            out,
-            source,
-            name,
-            s.seed.wrapping_add(seed_offset),
-            n,
-            observer,
-        )
-    };
-    let train = split_at(&s.data, "train", 0, s.train_scenarios)?;
-    let val = split_at(&s.val, "val", 1, s.val_scenarios)?;
-    let test_ds = split_at(&s.test, "test", 2, s.test_scenarios)?;
+    let [train_seed, val_seed, test_seed] = s.split_seeds();
+    let train = split(
+        out,
+        &s.data,
+        "train",
+        train_seed,
+        s.train_scenarios,
+        observer,
+    )?;
+    let val = split(out, &s.val, "val", val_seed, s.val_scenarios, observer)?;
+    let test_ds = split(out, &s.test, "test", test_seed, s.test_scenarios, observer)?;
     let test = load_all(&test_ds, "test")?;
     let test_gt = test
         .iter()

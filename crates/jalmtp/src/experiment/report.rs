@@ -328,12 +328,14 @@ pub(crate) fn write(
     let results_md = out.join("results.md");
     write_text(&results_md, &md)?;
     let results_json = out.join("results.json");
+    let baselines: BTreeMap<&str, &MetricsReport> =
+        base.iter().map(|(n, r)| (n.as_str(), r)).collect();
     let json = serde_json::json!({
         "command": command_line(plan, out),
         "plan": plan,
         "configs": configs_json(variants, done, &agg),
         "tables": tables_json(plan, &agg),
-        "baselines": base.iter().map(|(n, r)| (n.as_str(), r)).collect::<BTreeMap<&str, &MetricsReport>>(),
+        "baselines": baselines,
         "claims": claims,
     });
     write_json(&results_json, &json)?;
@@ -350,6 +352,7 @@ pub(crate) fn write(
 /// selection) and how to read them.
 fn header_md(out: &Path, plan: &Plan) -> String {
     let s = &plan.settings;
+    let [train_seed, val_seed, test_seed] = s.split_seeds();
     let data = |given: &Option<PathBuf>, n: u64, seed: u64| match given {
         Some(p) => format!("`{}`", p.display()),
         None => format!("{n} simulated (seed {seed})"),
@@ -371,9 +374,9 @@ fn header_md(out: &Path, plan: &Plan) -> String {
          Argoverse 1 data with d = 64 and long training: compare directions and ratios, not \
          values.\n\n",
         command_line(plan, out),
-        data(&s.data, s.train_scenarios, s.seed),
-        data(&s.val, s.val_scenarios, s.seed.wrapping_add(1)),
-        data(&s.test, s.test_scenarios, s.seed.wrapping_add(2)),
+        data(&s.data, s.train_scenarios, train_seed),
+        data(&s.val, s.val_scenarios, val_seed),
+        data(&s.test, s.test_scenarios, test_seed),
         s.model.hidden,
         s.model.max_lanes,
         s.model.modes,
@@ -441,12 +444,12 @@ fn configs_json(
     variants: &[&Variant],
     done: &BTreeMap<String, Vec<SeedResult>>,
     agg: &Aggregates,
-) -> BTreeMap<String, serde_json::Value> {
+) -> BTreeMap<&'static str, serde_json::Value> {
     variants
         .iter()
         .map(|v| {
             (
-                v.id.to_string(),
+                v.id,
                 serde_json::json!({
                     "description": v.description,
                     "lane_attention": v.lane_attention,
