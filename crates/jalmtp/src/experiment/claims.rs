@@ -99,14 +99,23 @@ fn improvements(agg: &Aggregates, steps: &[(&str, &str, &str)], m: Metric) -> (V
             format!("not trained yet: {}", missing.join(", ")),
         );
     }
-    let verdict = if cmps.contains(&Comparison::Higher) {
+    let verdict = verdict(
+        cmps.contains(&Comparison::Higher),
+        cmps.iter().all(|&c| c == Comparison::Lower),
+    );
+    (verdict, parts.join("; "))
+}
+
+/// A claim's verdict from its evidence: any resolved difference against it decides, then it
+/// holds only when every part resolved in its favour.
+fn verdict(against: bool, all_for: bool) -> Verdict {
+    if against {
         Verdict::DoesNotHold
-    } else if cmps.iter().all(|&c| c == Comparison::Lower) {
+    } else if all_for {
         Verdict::Holds
     } else {
         Verdict::NotResolved
-    };
-    (verdict, parts.join("; "))
+    }
 }
 
 /// Our ratio of two means with its spread propagated from the relative spreads, against the
@@ -184,13 +193,7 @@ fn selectors(agg: &Aggregates) -> (Verdict, String) {
     } else {
         let against = prob_c.contains(&Comparison::Higher)
             || plain_c.iter().any(|&c| c != Comparison::NotResolved);
-        let verdict = if against {
-            Verdict::DoesNotHold
-        } else if prob_c.iter().all(|&c| c == Comparison::Lower) {
-            Verdict::Holds
-        } else {
-            Verdict::NotResolved
-        };
+        let verdict = verdict(against, prob_c.iter().all(|&c| c == Comparison::Lower));
         (verdict, parts.join("; "))
     }
 }
@@ -208,13 +211,10 @@ fn ratios(agg: &Aggregates) -> (Verdict, String) {
         )
     } else {
         let rs: Vec<_> = ratios.into_iter().flatten().collect();
-        let verdict = if rs.iter().any(|r| r.0 == Verdict::DoesNotHold) {
-            Verdict::DoesNotHold
-        } else if rs.iter().all(|r| r.0 == Verdict::Holds) {
-            Verdict::Holds
-        } else {
-            Verdict::NotResolved
-        };
+        let verdict = verdict(
+            rs.iter().any(|r| r.0 == Verdict::DoesNotHold),
+            rs.iter().all(|r| r.0 == Verdict::Holds),
+        );
         let text: Vec<_> = rs.into_iter().map(|r| r.1).collect();
         (verdict, text.join("; "))
     }
