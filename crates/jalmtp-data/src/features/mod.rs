@@ -16,8 +16,12 @@ use crate::map::proposals::{
 use crate::map::{LaneGraph, ProposalConfig, Proposals, VectorMap};
 use crate::scenario::{ObjectState, ObjectType, Scenario, Track};
 
+pub mod actor_map;
 mod batch;
 
+pub use actor_map::{
+    ActorMapBatch, ActorMapConfig, ActorMapFeatures, extract_actor_map, stack_actor_maps,
+};
 pub use batch::{FeatureBatch, stack};
 
 /// Sizes of the feature tensors.

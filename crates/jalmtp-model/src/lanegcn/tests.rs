@@ -1,0 +1,1 @@
+//! Model tests of LaneGCN (filled in below).
