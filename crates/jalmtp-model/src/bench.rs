@@ -1,7 +1,8 @@
 //! The network benchmark behind `jalmtp bench model` and the `bench` example: forward + top-K at
-//! batch 1 and batch `B`, and training steps at batch `B`, on synthetic inputs of the config's
-//! shapes (a straight history, lanes along it with random offsets, random agents and relations),
-//! the same inputs as the PyTorch speed peer's synthetic batches.
+//! batch 1 and batch `B`, and training steps at batch `B`. JAL-MTP runs on synthetic inputs of
+//! the config's shapes (a straight history, lanes along it with random offsets, random agents
+//! and relations), the same inputs as the PyTorch speed peer's synthetic batches; LaneGCN on
+//! the inputs of given scenarios ([`measure_lanegcn`]), since its cost is the lane graph's.
 
 use std::time::Instant;
 
@@ -117,5 +118,69 @@ pub fn measure(
         train_scenarios_per_s: batch as f64 * 1e3 / train_step_b32_ms,
         batch,
         params: crate::num_params(&model),
+    })
+}
+
+/// Times LaneGCN (`cfg`: its run config) on `items` (real or simulated scenarios' inputs, at
+/// least `batch`; LaneGCN's cost depends on the lane graph, so no synthetic stand-in): forward
+/// + top-6 of the first scenario and of the first `batch`, and training steps (forward, loss,
+/// backward, clipping, Adam, with `cfg.training`'s optimiser) on the first `batch`; medians.
+pub fn measure_lanegcn(
+    cfg: &crate::training::LaneGcnRunConfig,
+    items: &[jalmtp_data::features::ActorMapFeatures],
+    batch: usize,
+    reps_forward: usize,
+    reps_train: usize,
+) -> crate::training::Result<ModelTimings> {
+    use burn::optim::GradientsParams;
+
+    use crate::lanegcn::{LaneGcn, LaneGcnInputs, lanegcn_loss};
+    use crate::training::{TrainError, clip_global_norm};
+    if items.len() < batch || batch == 0 {
+        return Err(TrainError::InvalidOption {
+            option: "batch",
+            message: format!("{} scenarios for a batch of {batch}", items.len()),
+        });
+    }
+    let stack = |n: usize| jalmtp_data::features::stack_actor_maps(&items[..n], &cfg.features);
+    let dev = Device::flex();
+    dev.seed(1);
+    let model = LaneGcn::new(&cfg.model, &dev)?;
+    let k = cfg.model.modes.min(6);
+    let forward = |b: usize, reps: usize| -> crate::training::Result<f64> {
+        let x = LaneGcnInputs::from_batch(&stack(b)?, &cfg.model, &dev)?;
+        Ok(median_ms(reps, || {
+            let out = model.forward(&x);
+            model.focal_top_k(&out, &x, k).map(|_| ())
+        })?)
+    };
+    let forward_b1_ms = forward(1, reps_forward)?;
+    let forward_b32_ms = forward(batch, (reps_forward / 3).max(3))?;
+    let ad = dev.clone().autodiff();
+    let mut net = Some(LaneGcn::new(&cfg.model, &ad)?);
+    let mut optim = cfg.training.adam();
+    let x = LaneGcnInputs::from_batch(&stack(batch)?, &cfg.model, &ad)?;
+    // median_ms stops at the first error, so a failed step never leaves `net` empty for
+    // the next one.
+    let train_step_b32_ms = median_ms(reps_train, || {
+        let m = net.take().ok_or_else(|| {
+            crate::error::ModelError::Config("no network after a failed step".into())
+        })?;
+        let out = m.forward(&x);
+        let l = lanegcn_loss(&out.reg, &out.cls, &x, &cfg.model)?;
+        let mut grads = GradientsParams::from_grads(l.total.backward(), &m);
+        if let Some(c) = cfg.training.grad_clip_norm {
+            clip_global_norm(&m, &mut grads, c);
+        }
+        net = Some(optim.step(cfg.training.lr, m, grads));
+        Ok(())
+    })?;
+    Ok(ModelTimings {
+        forward_b1_ms,
+        forward_b32_ms,
+        train_step_b32_ms,
+        train_scenarios_per_s: batch as f64 * 1e3 / train_step_b32_ms,
+        batch,
+        params: burn::module::Module::num_params(&model),
     })
 }

@@ -5,6 +5,8 @@
 //!   proposals), framed on the target with an equal aspect ratio;
 //! - [`horizon::HorizonPlot`]: minADE / minFDE by prediction horizon, one line per model;
 //! - [`curves::CurvesPlot`]: training curves from a run's `metrics.csv`;
+//! - [`compare::ComparePlot`]: the paper's qualitative figure, LaneGCN beside JAL-MTP's N x K
+//!   candidates and its final six, one row per scene;
 //! - [`calibration::CalibrationPlot`]: reliability diagram of the top-1 probability, one line per
 //!   model, with the scenario count of each bin;
 //! - [`histogram::HistogramPlot`]: overlaid histograms of one statistic, one per dataset.
@@ -16,6 +18,7 @@
 
 pub mod calibration;
 mod clip;
+pub mod compare;
 pub mod curves;
 pub mod error;
 mod font;
@@ -30,6 +33,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 pub use calibration::{CalibrationPlot, CalibrationSeries, ReliabilityBin};
+pub use compare::{ComparePlot, CompareRow};
 pub use curves::{CurvesPlot, TrainingLog};
 pub use error::{PlotError, Result};
 pub use histogram::{HistogramPlot, HistogramSeries};

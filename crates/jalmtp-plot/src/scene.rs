@@ -110,6 +110,21 @@ pub struct ScenePlot<'a> {
     proposals: Vec<Vec<[f64; 2]>>,
     min_fde: Option<f64>,
     config: SceneConfig,
+    /// Panel options of [`crate::compare::ComparePlot`].
+    panel: Panel,
+}
+
+/// How a scene drawn as one panel of a comparison differs from a stand-alone scene.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Panel {
+    /// Title instead of "scenario ID minFDE ...".
+    pub title: Option<String>,
+    /// Every prediction thin and faint, without its probability (many candidates).
+    pub faint: bool,
+    /// Proposals dotted instead of dashed.
+    pub dotted: bool,
+    /// Frame these points instead of the scene's own (panels of a row share one view).
+    pub view_points: Option<Vec<[f64; 2]>>,
 }
 
 /// Colours of the figure's elements.
@@ -130,7 +145,14 @@ impl<'a> ScenePlot<'a> {
             proposals: Vec::new(),
             min_fde: None,
             config: SceneConfig::default(),
+            panel: Panel::default(),
         }
+    }
+
+    /// As a panel of a comparison figure.
+    pub(crate) fn panel(mut self, panel: Panel) -> Self {
+        self.panel = panel;
+        self
     }
 
     /// Adds the target's predictions; errors when they fail [`PredictionSet::validate`].
@@ -152,6 +174,12 @@ impl<'a> ScenePlot<'a> {
                     .collect()
             })
             .collect();
+        self
+    }
+
+    /// Adds predictions already checked by the caller ([`crate::compare::ComparePlot::new`]).
+    pub(crate) fn predictions_unchecked(mut self, predictions: &'a PredictionSet) -> Self {
+        self.predictions = Some(predictions);
         self
     }
 
@@ -191,6 +219,9 @@ impl<'a> ScenePlot<'a> {
 
     /// The title: scenario id and minFDE.
     pub fn title(&self) -> String {
+        if let Some(t) = &self.panel.title {
+            return t.clone();
+        }
         let fde = match self.title_min_fde() {
             Some(v) => format!("{v:.2} m"),
             None => "n/a".to_string(),
@@ -199,7 +230,10 @@ impl<'a> ScenePlot<'a> {
     }
 
     /// The points the view must show: target history, future and predictions.
-    fn focus_points(&self) -> Vec<[f64; 2]> {
+    pub(crate) fn focus_points(&self) -> Vec<[f64; 2]> {
+        if let Some(v) = &self.panel.view_points {
+            return v.clone();
+        }
         let mut pts = self.history();
         pts.extend(self.future());
         if let Some(p) = self.predictions {
@@ -372,17 +406,23 @@ impl ScenePlot<'_> {
                 .into_iter()
                 .filter(|p| p.len() > 1)
             {
+                let (dash, gap) = if self.panel.dotted { (2, 4) } else { (6, 4) };
                 let series = chart
                     .draw_series(DashedLineSeries::new(
                         pts(&piece).collect::<Vec<_>>(),
-                        6,
-                        4,
+                        dash,
+                        gap,
                         PROPOSAL.mix(0.8).stroke_width(1),
                     ))
                     .map_err(PlotError::draw)?;
                 if !labelled {
                     labelled = true;
-                    series.label("lane proposal").legend(|(x, y)| {
+                    let label = if self.panel.dotted {
+                        "reachable lane"
+                    } else {
+                        "lane proposal"
+                    };
+                    series.label(label).legend(|(x, y)| {
                         PathElement::new(vec![(x, y), (x + 20, y)], PROPOSAL.stroke_width(2))
                     });
                 }
@@ -491,9 +531,14 @@ impl ScenePlot<'_> {
                 } else {
                     1.0
                 };
-                // Rounding to whole pixels: 1 px for the least likely up to 4 px.
-                let width = 1 + (3.0 * rel).round() as u32;
-                let style = PREDICTION.mix(0.35 + 0.65 * rel).stroke_width(width);
+                // Rounding to whole pixels: 1 px for the least likely up to 4 px; every one
+                // thin and faint in a panel of many candidates.
+                let style = if self.panel.faint {
+                    PREDICTION.mix(0.3).stroke_width(1)
+                } else {
+                    let width = 1 + (3.0 * rel).round() as u32;
+                    PREDICTION.mix(0.35 + 0.65 * rel).stroke_width(width)
+                };
                 let traj = &pred.trajectories[k];
                 for piece in clip_polyline(&joined(traj), &view)
                     .into_iter()
@@ -504,19 +549,19 @@ impl ScenePlot<'_> {
                         .map_err(PlotError::draw)?;
                     if !labelled {
                         labelled = true;
-                        series
-                            .label("prediction (width ~ probability)")
-                            .legend(|(x, y)| {
-                                PathElement::new(
-                                    vec![(x, y), (x + 20, y)],
-                                    PREDICTION.stroke_width(3),
-                                )
-                            });
+                        let label = if self.panel.faint {
+                            "candidate (one per lane and mode)"
+                        } else {
+                            "prediction (width ~ probability)"
+                        };
+                        series.label(label).legend(|(x, y)| {
+                            PathElement::new(vec![(x, y), (x + 20, y)], PREDICTION.stroke_width(3))
+                        });
                     }
                 }
                 // Invariant: validate() rejected empty trajectories.
                 let end = traj[traj.len() - 1];
-                if view.contains(end) {
+                if view.contains(end) && !self.panel.faint {
                     chart
                         .draw_series([Circle::new(
                             (end[0], end[1]),

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use jalmtp_data::{DataError, Dataset, Scenario};
 use jalmtp_eval::baselines::{ConstantVelocity, LaneCv, NearestNeighbor, NnConfig, NnIndex};
 use jalmtp_eval::{EvalError, Prediction, Predictor};
-use jalmtp_model::training::{ModelPredictor, TrainError, featurize};
+use jalmtp_model::training::{ModelPredictor, TrainError, featurize, featurize_actor_map};
 use rayon::prelude::*;
 
 /// Errors of [`Forecaster`]; each names what it is about and keeps its cause as `source`.
@@ -106,8 +106,8 @@ pub struct Forecast {
     pub trajectories: Vec<Vec<[f64; 2]>>,
     /// `[K]` probabilities summing to 1.
     pub probabilities: Vec<f64>,
-    /// The lane proposals the model was given (`[N][H]` points, map frame); empty for the
-    /// baselines.
+    /// The lane proposals JAL-MTP was given (`[N][H]` points, map frame); empty for LaneGCN
+    /// (it reads the whole local map) and the baselines.
     pub proposals: Vec<Vec<[f64; 2]>>,
 }
 
@@ -135,7 +135,7 @@ impl Forecast {
 
 /// What does the forecasting.
 enum Engine {
-    /// A trained JAL-MTP.
+    /// A trained JAL-MTP or LaneGCN.
     Model(Box<ModelPredictor>),
     /// Constant velocity (K = 1).
     Cv(ConstantVelocity),
@@ -145,7 +145,7 @@ enum Engine {
     Nn(Box<NearestNeighbor>),
 }
 
-/// Forecasts the focal agent of scenarios with a trained JAL-MTP or a baseline.
+/// Forecasts the focal agent of scenarios with a trained JAL-MTP or LaneGCN, or a baseline.
 ///
 /// ```no_run
 /// let forecaster = jalmtp::Forecaster::load("demo-out/run")?.with_k(3)?;
@@ -163,9 +163,10 @@ pub struct Forecaster {
 const MAX_BASELINE_K: usize = 1000;
 
 impl Forecaster {
-    /// Loads a trained JAL-MTP: a run folder of `jalmtp train` (its best checkpoint, else the
-    /// last), a checkpoint folder, or a `model.safetensors` with the `config.json` beside it.
-    /// K is the checkpoint's (6, or N x K when the network has fewer candidates).
+    /// Loads a trained JAL-MTP or LaneGCN: a run folder of `jalmtp train` (its best
+    /// checkpoint, else the last), a checkpoint folder, or a `model.safetensors` with the
+    /// `config.json` beside it. K is 6, or fewer when the network has fewer candidates (JAL-MTP's
+    /// N x K, LaneGCN's modes).
     pub fn load(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
         let model = ModelPredictor::load(path).map_err(|source| ForecastError::Load {
@@ -340,7 +341,10 @@ impl Forecaster {
                 })
                 .collect();
         };
-        let cfg = &model.config().features;
+        let Some(run) = model.jalmtp_config() else {
+            return Self::predict_lanegcn(model, scenarios);
+        };
+        let cfg = &run.features;
         let feats = scenarios
             .par_iter()
             .map(|s| {
@@ -371,6 +375,32 @@ impl Forecaster {
                     .collect();
                 Forecast::from_prediction(p, proposals)
             })
+            .collect())
+    }
+
+    /// LaneGCN's forecasts (it reads the whole local map, so there are no proposals).
+    fn predict_lanegcn(model: &ModelPredictor, scenarios: &[Scenario]) -> Result<Vec<Forecast>> {
+        let Some(run) = model.lanegcn_config() else {
+            return Ok(Vec::new());
+        };
+        let feats = scenarios
+            .par_iter()
+            .map(|s| {
+                featurize_actor_map(s, &run.features).map_err(|source| ForecastError::Features {
+                    scenario: s.id.clone(),
+                    source,
+                })
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let preds = model
+            .predict_actor_maps(&feats)
+            .map_err(|source| ForecastError::Model {
+                model: model.weights().display().to_string(),
+                source,
+            })?;
+        Ok(preds
+            .into_iter()
+            .map(|p| Forecast::from_prediction(p, Vec::new()))
             .collect())
     }
 }

@@ -95,7 +95,8 @@ impl ActorMapConfig {
         if self.obs_len == 0 || self.fut_len == 0 {
             return bad("obs_len and fut_len must be at least 1".into());
         }
-        if self.obs_len > crate::limits::MAX_TIMESTEPS || self.fut_len > crate::limits::MAX_TIMESTEPS
+        if self.obs_len > crate::limits::MAX_TIMESTEPS
+            || self.fut_len > crate::limits::MAX_TIMESTEPS
         {
             return bad(format!(
                 "obs_len and fut_len must be at most {}",
@@ -246,9 +247,8 @@ pub fn extract_actor_map(
         (None, None)
     };
     let nodes = lane_nodes(graph, &frame, cfg);
-    let relations = relations(graph, &nodes, cfg).map_err(|what| {
-        DataError::invalid(&scenario.id, format!("lane-node relations: {what}"))
-    })?;
+    let relations = relations(graph, &nodes, cfg)
+        .map_err(|what| DataError::invalid(&scenario.id, format!("lane-node relations: {what}")))?;
     Ok(ActorMapFeatures {
         scenario_id: scenario.id.clone(),
         track_id: scenario.focal().id.clone(),
@@ -693,8 +693,10 @@ pub fn stack_actor_maps(items: &[ActorMapFeatures], cfg: &ActorMapConfig) -> Res
                 out.actor_future_mask.extend_from_slice(m);
             }
             _ => {
-                out.actor_future.extend(std::iter::repeat_n(0.0, a * tf * 2));
-                out.actor_future_mask.extend(std::iter::repeat_n(0.0, a * tf));
+                out.actor_future
+                    .extend(std::iter::repeat_n(0.0, a * tf * 2));
+                out.actor_future_mask
+                    .extend(std::iter::repeat_n(0.0, a * tf));
             }
         }
         out.node_ctrs.extend_from_slice(&it.node_ctrs);

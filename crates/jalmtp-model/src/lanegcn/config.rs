@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{ModelError, Result};
 
 /// The `model.network` tag of a LaneGCN run config. A run config without one is JAL-MTP's
-/// (every run folder written before LaneGCN existed); see [`crate::Network`].
+/// (every run folder written before LaneGCN existed); see [`crate::training::Network`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum LaneGcnTag {
@@ -148,7 +148,11 @@ impl LaneGcnConfig {
                 return bad(format!("{name} must be in {lo}..={hi}, got {v}"));
             }
         }
-        if let Some(c) = self.pyramid.iter().find(|c| !(4..=MAX_CHANNELS).contains(*c)) {
+        if let Some(c) = self
+            .pyramid
+            .iter()
+            .find(|c| !(4..=MAX_CHANNELS).contains(*c))
+        {
             return bad(format!(
                 "pyramid channels must be in 4..={MAX_CHANNELS}, got {c}"
             ));
@@ -197,7 +201,10 @@ impl LaneGcnConfig {
             .map(|(n, a, b)| format!("{n}: {a} vs {b}"))
             .collect();
         if self.pyramid != other.pyramid {
-            out.push(format!("pyramid: {:?} vs {:?}", self.pyramid, other.pyramid));
+            out.push(format!(
+                "pyramid: {:?} vs {:?}",
+                self.pyramid, other.pyramid
+            ));
         }
         out
     }
@@ -230,7 +237,12 @@ mod tests {
     fn bad_values_are_named_and_unknown_keys_refused() {
         let mut c = LaneGcnConfig::tiny();
         c.map_channels = 2;
-        assert!(c.validate().unwrap_err().to_string().contains("map_channels"));
+        assert!(
+            c.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("map_channels")
+        );
         let mut c = LaneGcnConfig::tiny();
         c.pyramid = vec![];
         assert!(c.validate().unwrap_err().to_string().contains("pyramid"));

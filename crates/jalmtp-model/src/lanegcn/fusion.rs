@@ -77,7 +77,8 @@ impl Att {
                 w.clone().narrow(0, n_ctx, n_ctx),
                 w.narrow(0, 2 * n_ctx, n_ctx),
             );
-            let offset = agt_ctrs.clone().select(0, p.u.clone()) - ctx_ctrs.clone().select(0, p.v.clone());
+            let offset =
+                agt_ctrs.clone().select(0, p.u.clone()) - ctx_ctrs.clone().select(0, p.v.clone());
             let d = self.dist.forward(offset).matmul(w_d);
             let q = self.query.forward(agts).matmul(w_q).select(0, p.u.clone());
             let c = ctx.clone().matmul(w_c).select(0, p.v.clone());

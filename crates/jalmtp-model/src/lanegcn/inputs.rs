@@ -148,7 +148,8 @@ impl LaneGcnInputs {
         if b == 0 {
             return Err(shape_err("batch_size", 1, 0));
         }
-        let offsets_ok = |o: &[usize]| o.len() == b + 1 && o[0] == 0 && o.windows(2).all(|w| w[0] <= w[1]);
+        let offsets_ok =
+            |o: &[usize]| o.len() == b + 1 && o[0] == 0 && o.windows(2).all(|w| w[0] <= w[1]);
         if !offsets_ok(&batch.actor_offsets) {
             return Err(shape_err("actor_offsets", b + 1, batch.actor_offsets.len()));
         }
@@ -164,7 +165,12 @@ impl LaneGcnInputs {
         let actors = tensor("actors", &batch.actors, [a, tp, 3], device)?;
         let actor_ctrs = tensor("actor_ctrs", &batch.actor_ctrs, [a, 2], device)?;
         let future = tensor("actor_future", &batch.actor_future, [a, tf, 2], device)?;
-        let future_mask = tensor("actor_future_mask", &batch.actor_future_mask, [a, tf], device)?;
+        let future_mask = tensor(
+            "actor_future_mask",
+            &batch.actor_future_mask,
+            [a, tf],
+            device,
+        )?;
         for (field, got) in [
             ("node_ctrs", batch.node_ctrs.len()),
             ("node_feats", batch.node_feats.len()),
@@ -177,7 +183,11 @@ impl LaneGcnInputs {
             return Err(shape_err("node_meta", v * 4, batch.node_meta.len()));
         }
         if batch.pre.len() != cfg.num_scales || batch.suc.len() != cfg.num_scales {
-            return Err(shape_err("pre / suc", cfg.num_scales, batch.pre.len().min(batch.suc.len())));
+            return Err(shape_err(
+                "pre / suc",
+                cfg.num_scales,
+                batch.pre.len().min(batch.suc.len()),
+            ));
         }
         let edges = batch
             .pre

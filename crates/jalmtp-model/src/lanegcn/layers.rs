@@ -19,9 +19,7 @@ pub fn norm(c: usize, device: &Device) -> GroupNorm {
 
 /// A linear layer without bias.
 pub fn linear_no_bias(c_in: usize, c_out: usize, device: &Device) -> Linear {
-    LinearConfig::new(c_in, c_out)
-        .with_bias(false)
-        .init(device)
+    LinearConfig::new(c_in, c_out).with_bias(false).init(device)
 }
 
 /// `relu?(norm(W x))`: LaneGCN's `Linear(n_in, n_out, norm="GN", ng=1, act)`.
@@ -255,7 +253,10 @@ mod tests {
         let dev = Device::flex();
         let l = LinearGn::new(3, 4, false, &dev);
         let y = l
-            .forward(Tensor::from_data([[1.0f32, -2.0, 0.5], [0.0, 3.0, 1.0]], &dev))
+            .forward(Tensor::from_data(
+                [[1.0f32, -2.0, 0.5], [0.0, 3.0, 1.0]],
+                &dev,
+            ))
             .try_into_vec_as::<f32>()
             .unwrap();
         for row in y.chunks(4) {

@@ -50,12 +50,7 @@ pub fn lanegcn_loss(
     let has = &x.future_mask_values;
     // Rows with a valid future and their last valid step.
     let (rows, last): (Vec<usize>, Vec<usize>) = (0..a)
-        .filter_map(|r| {
-            (0..t)
-                .rev()
-                .find(|&s| has[r * t + s] > 0.0)
-                .map(|s| (r, s))
-        })
+        .filter_map(|r| (0..t).rev().find(|&s| has[r * t + s] > 0.0).map(|s| (r, s)))
         .unzip();
     if rows.is_empty() {
         return Err(ModelError::NoGroundTruth);
@@ -63,8 +58,7 @@ pub fn lanegcn_loss(
     let n = rows.len();
     let values = reg
         .clone()
-        .into_data()
-        .try_to_vec::<f32>()
+        .try_into_vec_as::<f32>()
         .map_err(|e| ModelError::Config(format!("reading the trajectories: {e:?}")))?;
     let gt = &x.future_values;
     // Per counted row: the nearest mode (first of equals) and the modes its margin covers.

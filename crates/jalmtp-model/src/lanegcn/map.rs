@@ -129,9 +129,8 @@ impl MapNet {
 
     /// Node features `[V, map_channels]`.
     pub fn forward(&self, graph: &MapGraph) -> Tensor<2> {
-        let mut feat = relu(
-            self.input.forward(graph.ctrs.clone()) + self.seg.forward(graph.feats.clone()),
-        );
+        let mut feat =
+            relu(self.input.forward(graph.ctrs.clone()) + self.seg.forward(graph.feats.clone()));
         for l in &self.layers {
             feat = l.forward(feat, graph);
         }

@@ -135,19 +135,23 @@ impl LaneGcn {
     /// The `k` most probable forecasts of each focal agent: scores softmaxed with the
     /// config's temperature (in f64), sorted (ties by mode), the kept ones renormalised.
     /// Errors unless `1 <= k <= K`.
-    pub fn focal_top_k(&self, out: &LaneGcnOutput, x: &LaneGcnInputs, k: usize) -> Result<FocalTopK> {
+    pub fn focal_top_k(
+        &self,
+        out: &LaneGcnOutput,
+        x: &LaneGcnInputs,
+        k: usize,
+    ) -> Result<FocalTopK> {
         let [_, modes, t, _] = out.reg.dims();
         if k == 0 || k > modes {
             return Err(ModelError::Config(format!(
                 "k must be in 1..={modes} (LaneGCN's modes), got {k}"
             )));
         }
-        let read = |d: TensorData| {
-            d.try_to_vec::<f32>()
-                .map_err(|e| ModelError::Config(format!("reading the outputs: {e:?}")))
+        let err = |e: burn::tensor::TensorReadError| {
+            ModelError::Config(format!("reading the outputs: {e:?}"))
         };
-        let reg = read(out.reg.clone().into_data())?;
-        let cls = read(out.cls.clone().into_data())?;
+        let reg = out.reg.clone().try_into_vec_as::<f32>().map_err(err)?;
+        let cls = out.cls.clone().try_into_vec_as::<f32>().map_err(err)?;
         let temp = f64::from(self.config.score_temperature.max(1e-6));
         let mut trajectories = Vec::with_capacity(x.batch_size * k * t * 2);
         let mut probabilities = Vec::with_capacity(x.batch_size * k);

@@ -153,15 +153,17 @@ impl TrainConfig {
 /// be reloaded with the config that produced it).
 ///
 /// Each of the three parts may be left out of a `--config` file and then takes its defaults.
+/// `F` is the network's feature config: JAL-MTP's lane proposals (the default) or LaneGCN's
+/// actors and lane nodes.
 #[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct RunConfig<M> {
+pub struct RunConfig<M, F = jalmtp_data::features::FeatureConfig> {
     /// Network configuration.
     #[serde(default)]
     pub model: M,
     /// Feature extraction configuration.
     #[serde(default)]
-    pub features: jalmtp_data::features::FeatureConfig,
+    pub features: F,
     /// Training hyper-parameters.
     #[serde(default)]
     pub training: TrainConfig,

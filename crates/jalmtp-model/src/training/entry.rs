@@ -8,7 +8,7 @@ use jalmtp_data::Dataset;
 use rayon::prelude::*;
 
 use super::error::{Result, TrainError};
-use super::jalmtp::{JalMtpRunConfig, JalMtpTask, ScenarioFeatureSource, featurize};
+use super::jalmtp::{JalMtpRunConfig, JalMtpTask, ScenarioFeatureSource};
 use super::loader::BatchLoader;
 use super::predictor::{ModelPredictor, store_temperature};
 use super::run::RunDir;
@@ -62,8 +62,9 @@ pub fn train_jalmtp(
     observer: &mut dyn TrainObserver,
 ) -> Result<TrainReport> {
     config.validate()?;
-    check_fits(&train, "training", config)?;
-    check_fits(&val, "validation", config)?;
+    let steps = (config.model.obs_len, config.model.fut_len);
+    check_fits(&train, "training", steps)?;
+    check_fits(&val, "validation", steps)?;
     let t = &config.training;
     let feats = &config.features;
     let collate = super::jalmtp::collate_features;
@@ -102,8 +103,8 @@ pub fn train_jalmtp(
         trainer = trainer.with_init(w.clone());
     }
     let outcome = trainer.fit(&train_loader, &val_loader, options.resume, observer)?;
-    let temperature = if options.fit_temperature {
-        fit_best_temperature(out, &val, config)?
+    let temperature = if options.fit_temperature && config.model.selectors {
+        fit_best_temperature(out, &val, t.max_val_scenarios)?
     } else {
         None
     };
@@ -118,13 +119,18 @@ pub fn train_jalmtp(
 /// run fits its own.
 pub fn init_from(path: &Path) -> Result<(JalMtpRunConfig, PathBuf)> {
     let p = ModelPredictor::load(path)?;
-    let mut cfg = p.config().clone();
+    let mut cfg = p.jalmtp_config().cloned().ok_or(TrainError::WrongNetwork {
+        what: "--init with a JAL-MTP config",
+        needed: super::Network::JalMtp.name(),
+        found: p.network().name(),
+    })?;
     cfg.model.score_temperature = 1.0;
     Ok((cfg, p.weights().to_path_buf()))
 }
 
-/// Errors unless the first scenario of `ds` has the observed and future steps `cfg` needs.
-fn check_fits(ds: &Dataset, role: &'static str, cfg: &JalMtpRunConfig) -> Result<()> {
+/// Errors unless the first scenario of `ds` has the `(observed, future)` steps a run config
+/// needs.
+pub(super) fn check_fits(ds: &Dataset, role: &'static str, steps: (usize, usize)) -> Result<()> {
     let Some(entry) = ds.entries.first() else {
         return Err(TrainError::EmptyDataset { role });
     };
@@ -134,13 +140,8 @@ fn check_fits(ds: &Dataset, role: &'static str, cfg: &JalMtpRunConfig) -> Result
         source,
     })?;
     let checks = [
-        (
-            "observed",
-            "model.obs_len",
-            s.num_observed,
-            cfg.model.obs_len,
-        ),
-        ("future", "model.fut_len", s.num_future(), cfg.model.fut_len),
+        ("observed", "model.obs_len", s.num_observed, steps.0),
+        ("future", "model.fut_len", s.num_future(), steps.1),
     ];
     for (what, field, have, need) in checks {
         if have < need {
@@ -156,38 +157,80 @@ fn check_fits(ds: &Dataset, role: &'static str, cfg: &JalMtpRunConfig) -> Result
     Ok(())
 }
 
-/// Fits the score temperature of the run's best checkpoint on `val` and stores it in that
-/// checkpoint's config; `None` when there is no best checkpoint or no selector to calibrate.
-fn fit_best_temperature(
+/// Fits the score temperature of the run's best checkpoint (either network) on the first
+/// `max_val` scenarios of `val` (all when `None`) and stores it in that checkpoint's config;
+/// `None` when there is no best checkpoint.
+pub(super) fn fit_best_temperature(
     run: &Path,
     val: &Dataset,
-    cfg: &JalMtpRunConfig,
+    max_val: Option<usize>,
 ) -> Result<Option<FittedTemperature>> {
     let Some(best) = RunDir::new(run).best().resolve() else {
         return Ok(None);
     };
-    if !cfg.model.selectors {
-        return Ok(None);
-    }
-    let n = cfg
-        .training
-        .max_val_scenarios
-        .unwrap_or(val.len())
-        .min(val.len());
-    // A scenario that cannot be read or featurised is skipped here as the loader skips it.
-    let feats: Vec<_> = (0..n)
-        .into_par_iter()
-        .filter_map(|i| {
-            let s = val.load(i).ok()?;
-            featurize(&s, &cfg.features).ok()
-        })
-        .collect();
+    let n = max_val.unwrap_or(val.len()).min(val.len());
     let predictor = ModelPredictor::load(&best.dir)?;
-    let value = predictor.fit_temperature(&feats)?;
+    // A scenario that cannot be read or featurised is skipped here as the loader skips it.
+    let scenarios: Vec<_> = (0..n)
+        .into_par_iter()
+        .filter_map(|i| val.load(i).ok())
+        .collect();
+    let (value, scenarios) = predictor.fit_temperature_on(&scenarios)?;
     store_temperature(&best.dir, value)?;
     Ok(Some(FittedTemperature {
         value,
-        scenarios: feats.len(),
+        scenarios,
         config_path: best.config_path(),
     }))
+}
+
+impl super::network::NetworkRunConfig for JalMtpRunConfig {
+    const NETWORK: super::network::Network = super::network::Network::JalMtp;
+
+    fn defaults() -> Self {
+        Self::for_model(Default::default(), Default::default())
+    }
+
+    fn read_value(value: serde_json::Value, path: &Path) -> Result<Self> {
+        JalMtpRunConfig::read_value(value, path)
+    }
+
+    fn read_saved(path: &Path) -> Result<Self> {
+        JalMtpRunConfig::read_saved(path)
+    }
+
+    fn validate(&self) -> Result<()> {
+        JalMtpRunConfig::validate(self)
+    }
+
+    fn training(&self) -> &super::TrainConfig {
+        &self.training
+    }
+
+    fn training_mut(&mut self) -> &mut super::TrainConfig {
+        &mut self.training
+    }
+
+    fn same_model_and_features(&self, other: &Self) -> bool {
+        self.model == other.model && self.features == other.features
+    }
+
+    fn weight_shape_differences(&self, other: &Self) -> Vec<String> {
+        self.model.weight_shape_differences(&other.model)
+    }
+
+    fn init_from(path: &Path) -> Result<(Self, PathBuf)> {
+        init_from(path)
+    }
+
+    fn train(
+        &self,
+        train: Dataset,
+        val: Dataset,
+        out: &Path,
+        options: &TrainOptions,
+        observer: &mut dyn TrainObserver,
+    ) -> Result<TrainReport> {
+        train_jalmtp(self, train, val, out, options, observer)
+    }
 }

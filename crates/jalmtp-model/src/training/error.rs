@@ -134,6 +134,28 @@ pub enum TrainError {
         /// What failed (shared: one failed forward pass fails every scenario of its batch).
         source: std::sync::Arc<TrainError>,
     },
+    /// A run config names a network jalmtp does not have.
+    #[error(
+        "{}: model.network is {value}; jalmtp knows \"jalmtp\" (the default) and \"lanegcn\"",
+        path.display()
+    )]
+    UnknownNetwork {
+        /// The config file.
+        path: std::path::PathBuf,
+        /// The value found.
+        value: String,
+    },
+    /// An operation of one network asked of the other (e.g. JAL-MTP's lane-proposal features
+    /// given to LaneGCN).
+    #[error("{what} is for {needed}, but the model is {found}")]
+    WrongNetwork {
+        /// What was asked.
+        what: &'static str,
+        /// The network it needs.
+        needed: &'static str,
+        /// The network loaded.
+        found: &'static str,
+    },
     /// The forward pass returned fewer forecasts than it was given scenarios (a bug).
     #[error("the network returned no forecast for this scenario")]
     PredictionMissing,

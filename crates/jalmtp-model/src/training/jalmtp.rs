@@ -97,6 +97,7 @@ impl JalMtpRunConfig {
 
     /// [`Self::read_saved`] of JSON already parsed from `path` (named in errors).
     pub(crate) fn from_saved_json(mut value: serde_json::Value, path: &Path) -> Result<Self> {
+        ensure_jalmtp(&value, path)?;
         if let Some(m) = value.get_mut("model") {
             crate::config::fill_saved_defaults(m);
         }
@@ -109,7 +110,12 @@ impl JalMtpRunConfig {
     /// Reads a run config JSON file (a hand-written `--config`: what it leaves out takes
     /// today's defaults).
     pub fn read(path: &Path) -> Result<Self> {
-        let value = read_json(path)?;
+        Self::read_value(read_json(path)?, path)
+    }
+
+    /// [`Self::read`] of JSON already parsed from `path` (named in errors).
+    pub fn read_value(value: serde_json::Value, path: &Path) -> Result<Self> {
+        ensure_jalmtp(&value, path)?;
         if let Some(m) = value.get("model") {
             crate::config::refuse_moved_keys(m).map_err(|source| TrainError::MovedKey {
                 path: path.to_path_buf(),
@@ -121,6 +127,21 @@ impl JalMtpRunConfig {
             source,
         })
     }
+}
+
+/// Errors unless the run config JSON read from `path` is JAL-MTP's (no `model.network`, or
+/// `"jalmtp"`): JAL-MTP's model config ignores keys it does not know, so a LaneGCN config would
+/// otherwise read as a default JAL-MTP.
+fn ensure_jalmtp(value: &serde_json::Value, path: &Path) -> Result<()> {
+    let network = super::network::Network::of_config(value, path)?;
+    if network != super::network::Network::JalMtp {
+        return Err(TrainError::WrongNetwork {
+            what: "a JAL-MTP run config",
+            needed: "jalmtp",
+            found: network.name(),
+        });
+    }
+    Ok(())
 }
 
 /// The JSON in the file at `path`.

@@ -3,7 +3,9 @@
 //! checkpoints written atomically) and the loop with exact resume.
 //!
 //! The loop is generic over a [`Task`] (model init, loss, top-K prediction), so it is tested on
-//! a tiny network of its own and drives JAL-MTP through the JAL-MTP task the same way.
+//! a tiny network of its own and drives JAL-MTP and LaneGCN through their tasks the same way;
+//! [`Network`] says which network a run config describes, [`NetworkRunConfig`] is what the
+//! commands need of either.
 
 mod checkpoint;
 mod clip;
@@ -22,6 +24,8 @@ mod val;
 mod tests;
 #[cfg(test)]
 mod tests_jalmtp;
+#[cfg(test)]
+mod tests_lanegcn;
 
 pub use checkpoint::{
     CHECKPOINT_CONFIG, CHECKPOINT_MANIFEST, CHECKPOINT_MODEL, CHECKPOINT_OPTIMIZER,
@@ -41,9 +45,16 @@ pub use trainer::{LossParts, StepGrads, StepInfo, Task, TrainLoop, TrainObserver
 pub use val::{ValAccumulator, ValMetrics, ValPredictions};
 
 mod jalmtp;
+mod lanegcn;
+mod network;
 mod predictor;
 
 pub use jalmtp::{
     InMemorySource, JalMtpRunConfig, JalMtpTask, ScenarioFeatureSource, collate_features, featurize,
 };
+pub use lanegcn::{
+    ActorMapSource, InMemoryActorMapSource, LaneGcnRunConfig, LaneGcnTask, collate_actor_maps,
+    featurize_actor_map, train_lanegcn,
+};
+pub use network::{Network, NetworkRunConfig};
 pub use predictor::{ModelPredictor, store_temperature};

@@ -1,6 +1,7 @@
-//! Prediction with a trained JAL-MTP: [`ModelPredictor`] loads a run folder or checkpoint
-//! (weights + the `config.json` beside them) and implements jalmtp-eval's `Predictor`:
-//! features -> forward -> top-6 -> back to the map frame.
+//! Prediction with a trained network: [`ModelPredictor`] loads a run folder or checkpoint
+//! (weights + the `config.json` beside them) of JAL-MTP or LaneGCN (the config's
+//! `model.network` says which) and implements jalmtp-eval's `Predictor`: features -> forward ->
+//! top-6 -> back to the map frame.
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -8,26 +9,42 @@ use std::sync::Arc;
 use burn::module::Module;
 use burn::tensor::Device;
 use jalmtp_data::Scenario;
-use jalmtp_data::features::{self, ScenarioFeatures};
+use jalmtp_data::features::{self, ActorMapFeatures, AgentFrame, ScenarioFeatures};
 use jalmtp_eval::{EvalError, Prediction, Predictor};
 use rayon::prelude::*;
 
 use super::checkpoint::{CHECKPOINT_CONFIG, CHECKPOINT_MODEL, load_model_weights};
 use super::error::{Result, TrainError};
 use super::jalmtp::{JalMtpRunConfig, featurize, tensor_values};
+use super::lanegcn::{LaneGcnRunConfig, featurize_actor_map};
+use super::network::{Network, NetworkRunConfig};
 use super::run::RunDir;
+use crate::lanegcn::{LaneGcn, LaneGcnInputs};
 use crate::predictor::{Inputs, JalMtp};
 
 /// Scenarios per forward pass in batched prediction.
 const PREDICT_BATCH: usize = 32;
 
-/// A trained JAL-MTP ready to forecast.
+/// A trained JAL-MTP or LaneGCN ready to forecast.
+#[derive(Clone)]
 pub struct ModelPredictor {
     name: String,
-    model: JalMtp,
-    config: JalMtpRunConfig,
+    net: Net,
     weights: PathBuf,
     k: usize,
+}
+
+/// The network and the run config it was trained with.
+#[derive(Clone)]
+enum Net {
+    JalMtp {
+        model: JalMtp,
+        config: JalMtpRunConfig,
+    },
+    LaneGcn {
+        model: LaneGcn,
+        config: LaneGcnRunConfig,
+    },
 }
 
 /// Where the weights and the config of `path` are. There is one checkpoint layout, the one
@@ -75,20 +92,35 @@ fn config_beside(dir: &Path, weights: &Path) -> Result<PathBuf> {
     })
 }
 
-fn read_config(path: &Path) -> Result<JalMtpRunConfig> {
-    // A checkpoint's config is written by jalmtp: keys it lacks predate them.
+/// The run config at `path` (written by jalmtp: keys it lacks predate them), checked.
+fn read_config(path: &Path) -> Result<RunConfigOf> {
     let value = super::jalmtp::read_json(path)?;
-    let cfg = JalMtpRunConfig::from_saved_json(value, path)?;
-    validate_checkpoint_config(&cfg, path)?;
+    let cfg = match Network::of_config(&value, path)? {
+        Network::JalMtp => RunConfigOf::JalMtp(JalMtpRunConfig::from_saved_json(value, path)?),
+        Network::LaneGcn => {
+            RunConfigOf::LaneGcn(serde_json::from_value(value).map_err(|source| {
+                TrainError::Json {
+                    path: path.to_path_buf(),
+                    source,
+                }
+            })?)
+        }
+    };
+    let checked = match &cfg {
+        RunConfigOf::JalMtp(c) => c.validate(),
+        RunConfigOf::LaneGcn(c) => NetworkRunConfig::validate(c),
+    };
+    checked.map_err(|e| TrainError::CheckpointConfig {
+        path: path.to_path_buf(),
+        source: Box::new(e),
+    })?;
     Ok(cfg)
 }
 
-/// `cfg`'s own checks, failing as the checkpoint config at `path`.
-fn validate_checkpoint_config(cfg: &JalMtpRunConfig, path: &Path) -> Result<()> {
-    cfg.validate().map_err(|e| TrainError::CheckpointConfig {
-        path: path.to_path_buf(),
-        source: Box::new(e),
-    })
+/// A checkpoint's run config, of either network.
+enum RunConfigOf {
+    JalMtp(JalMtpRunConfig),
+    LaneGcn(LaneGcnRunConfig),
 }
 
 impl ModelPredictor {
@@ -101,53 +133,110 @@ impl ModelPredictor {
     /// As [`ModelPredictor::load`], on `device`.
     pub fn load_on(path: &Path, device: &Device) -> Result<Self> {
         let (weights, config_path) = resolve(path)?;
-        let config = read_config(&config_path)?;
-        let model =
-            JalMtp::new(&config.model, device).map_err(|e| TrainError::CheckpointConfig {
-                path: config_path.clone(),
-                source: Box::new(TrainError::Model(e)),
-            })?;
-        let model = load_model_weights(model, &weights)?;
-        Ok(Self::from_parts(model, config, weights))
+        let bad_config = |e: crate::error::ModelError| TrainError::CheckpointConfig {
+            path: config_path.clone(),
+            source: Box::new(TrainError::Model(e)),
+        };
+        let net = match read_config(&config_path)? {
+            RunConfigOf::JalMtp(config) => Net::JalMtp {
+                model: load_model_weights(
+                    JalMtp::new(&config.model, device).map_err(bad_config)?,
+                    &weights,
+                )?,
+                config,
+            },
+            RunConfigOf::LaneGcn(config) => Net::LaneGcn {
+                model: load_model_weights(
+                    LaneGcn::new(&config.model, device).map_err(bad_config)?,
+                    &weights,
+                )?,
+                config,
+            },
+        };
+        Ok(Self::with_net(net, weights))
     }
 
-    /// Wraps an already built model (`weights`: where it came from, for messages).
-    pub fn from_parts(model: JalMtp, config: JalMtpRunConfig, weights: PathBuf) -> Self {
-        let k = 6.min(config.model.max_lanes * config.model.modes);
-        ModelPredictor {
+    fn with_net(net: Net, weights: PathBuf) -> Self {
+        let mut p = ModelPredictor {
             name: weights.display().to_string(),
-            model,
-            config,
+            net,
             weights,
-            k,
+            k: 0,
+        };
+        p.k = 6.min(p.max_k());
+        p
+    }
+
+    /// Wraps an already built JAL-MTP (`weights`: where it came from, for messages).
+    pub fn from_parts(model: JalMtp, config: JalMtpRunConfig, weights: PathBuf) -> Self {
+        Self::with_net(Net::JalMtp { model, config }, weights)
+    }
+
+    /// Wraps an already built LaneGCN (`weights`: where it came from, for messages).
+    pub fn from_lanegcn(model: LaneGcn, config: LaneGcnRunConfig, weights: PathBuf) -> Self {
+        Self::with_net(Net::LaneGcn { model, config }, weights)
+    }
+
+    /// The network.
+    pub fn network(&self) -> Network {
+        match &self.net {
+            Net::JalMtp { .. } => Network::JalMtp,
+            Net::LaneGcn { .. } => Network::LaneGcn,
         }
     }
 
-    /// Keeps `k` forecasts per scenario (default 6, or `N x K` when smaller). Errors unless
-    /// `1 <= k <= N x K`.
+    /// Most forecasts per scenario: JAL-MTP's `N x K` candidates, LaneGCN's `K` modes.
+    pub fn max_k(&self) -> usize {
+        match &self.net {
+            Net::JalMtp { config, .. } => config.model.max_lanes * config.model.modes,
+            Net::LaneGcn { config, .. } => config.model.modes,
+        }
+    }
+
+    /// Keeps `k` forecasts per scenario (default 6, or [`Self::max_k`] when smaller). Errors
+    /// unless `1 <= k <= max_k`.
     pub fn with_k(mut self, k: usize) -> Result<Self> {
-        let most = self.config.model.max_lanes * self.config.model.modes;
+        let most = self.max_k();
         if k == 0 || k > most {
+            let what = match self.network() {
+                Network::JalMtp => "N x K candidates",
+                Network::LaneGcn => "K modes",
+            };
             return Err(TrainError::InvalidOption {
                 option: "k",
-                message: format!("must be in 1..={most} (N x K candidates of this model), got {k}"),
+                message: format!("must be in 1..={most} ({what} of this model), got {k}"),
             });
         }
         self.k = k;
         Ok(self)
     }
 
-    /// Chooses the final forecasts with `rule` instead of the config's.
+    /// Chooses JAL-MTP's final forecasts with `rule` instead of the config's. LaneGCN's K
+    /// forecasts are its K modes, ranked by score: `top-k` is what it does (accepted), any other
+    /// rule is an error.
     pub fn with_selection(mut self, rule: crate::selection::Selection) -> Result<Self> {
         rule.validate()
             .map_err(|message| TrainError::InvalidOption {
                 option: "selection",
                 message,
             })?;
-        self.config.model.selection = rule;
-        self.model = self
-            .model
-            .with_selection(rule, self.config.model.score_temperature);
+        match &mut self.net {
+            Net::JalMtp { model, config } => {
+                config.model.selection = rule;
+                *model = model
+                    .clone()
+                    .with_selection(rule, config.model.score_temperature);
+            }
+            Net::LaneGcn { .. } if rule == crate::selection::Selection::TopK => {}
+            Net::LaneGcn { .. } => {
+                return Err(TrainError::InvalidOption {
+                    option: "selection",
+                    message: format!(
+                        "LaneGCN ranks its K modes by score (top-k); {rule:?} is a JAL-MTP rule"
+                    ),
+                });
+            }
+        }
         Ok(self)
     }
 
@@ -159,11 +248,68 @@ impl ModelPredictor {
                 message: format!("must be finite and > 0, got {temperature}"),
             });
         }
-        self.config.model.score_temperature = temperature;
-        self.model = self
-            .model
-            .with_selection(self.config.model.selection, temperature);
+        match &mut self.net {
+            Net::JalMtp { model, config } => {
+                config.model.score_temperature = temperature;
+                *model = model
+                    .clone()
+                    .with_selection(config.model.selection, temperature);
+            }
+            Net::LaneGcn { model, config } => {
+                config.model.score_temperature = temperature;
+                *model = model.clone().with_temperature(temperature);
+            }
+        }
         Ok(self)
+    }
+
+    /// The JAL-MTP network, when this is one.
+    pub fn jalmtp_model(&self) -> Option<&JalMtp> {
+        match &self.net {
+            Net::JalMtp { model, .. } => Some(model),
+            Net::LaneGcn { .. } => None,
+        }
+    }
+
+    /// The run config, when this is a JAL-MTP.
+    pub fn jalmtp_config(&self) -> Option<&JalMtpRunConfig> {
+        match &self.net {
+            Net::JalMtp { config, .. } => Some(config),
+            Net::LaneGcn { .. } => None,
+        }
+    }
+
+    /// The run config, when this is a LaneGCN.
+    pub fn lanegcn_config(&self) -> Option<&LaneGcnRunConfig> {
+        match &self.net {
+            Net::LaneGcn { config, .. } => Some(config),
+            Net::JalMtp { .. } => None,
+        }
+    }
+
+    /// Observed steps the model reads.
+    pub fn obs_len(&self) -> usize {
+        match &self.net {
+            Net::JalMtp { config, .. } => config.model.obs_len,
+            Net::LaneGcn { config, .. } => config.model.obs_len,
+        }
+    }
+
+    /// Steps it forecasts.
+    pub fn fut_len(&self) -> usize {
+        match &self.net {
+            Net::JalMtp { config, .. } => config.model.fut_len,
+            Net::LaneGcn { config, .. } => config.model.fut_len,
+        }
+    }
+
+    /// The run config as JSON (either network), e.g. for Python's `Forecaster.config`.
+    pub fn config_json(&self) -> serde_json::Value {
+        let v = match &self.net {
+            Net::JalMtp { config, .. } => serde_json::to_value(config),
+            Net::LaneGcn { config, .. } => serde_json::to_value(config),
+        };
+        v.unwrap_or(serde_json::Value::Null)
     }
 
     /// Forecasts kept per scenario.
@@ -171,19 +317,33 @@ impl ModelPredictor {
         self.k
     }
 
-    /// The network.
-    pub fn model(&self) -> &JalMtp {
-        &self.model
-    }
-
-    /// The run config the model was trained with.
-    pub fn config(&self) -> &JalMtpRunConfig {
-        &self.config
-    }
-
     /// The weights file.
     pub fn weights(&self) -> &Path {
         &self.weights
+    }
+
+    /// The JAL-MTP network and run config, or the [`TrainError::WrongNetwork`] for `what`.
+    fn jalmtp(&self, what: &'static str) -> Result<(&JalMtp, &JalMtpRunConfig)> {
+        match &self.net {
+            Net::JalMtp { model, config } => Ok((model, config)),
+            Net::LaneGcn { .. } => Err(TrainError::WrongNetwork {
+                what,
+                needed: Network::JalMtp.name(),
+                found: Network::LaneGcn.name(),
+            }),
+        }
+    }
+
+    /// The LaneGCN network and run config, or the [`TrainError::WrongNetwork`] for `what`.
+    fn lanegcn(&self, what: &'static str) -> Result<(&LaneGcn, &LaneGcnRunConfig)> {
+        match &self.net {
+            Net::LaneGcn { model, config } => Ok((model, config)),
+            Net::JalMtp { .. } => Err(TrainError::WrongNetwork {
+                what,
+                needed: Network::LaneGcn.name(),
+                found: Network::JalMtp.name(),
+            }),
+        }
     }
 
     /// One forward pass of `model` on `chunk` and its top `k`: the stacked batch, the
@@ -208,86 +368,190 @@ impl ModelPredictor {
         Ok((batch, tr, pr))
     }
 
-    /// Forecasts for already extracted features, one forward pass per [`PREDICT_BATCH`]
-    /// scenarios; trajectories in the map frame.
+    /// LaneGCN's forward pass on `chunk` and its focal agents' top `k`: the focal futures
+    /// `[B, T_f, 2]` and validity `[B, T_f]`, the trajectories `[B, k, T_f, 2]` (agent
+    /// frame) and the probabilities `[B, k]`.
+    fn lanegcn_top_k(
+        model: &LaneGcn,
+        config: &LaneGcnRunConfig,
+        k: usize,
+        chunk: &[ActorMapFeatures],
+    ) -> Result<LaneGcnForecasts> {
+        let device = model
+            .devices()
+            .into_iter()
+            .next()
+            .unwrap_or_else(Device::flex);
+        let batch = features::stack_actor_maps(chunk, &config.features)?;
+        let x = LaneGcnInputs::from_batch(&batch, &config.model, &device)?;
+        let out = model.forward(&x);
+        let top = model.focal_top_k(&out, &x, k)?;
+        let (future, future_mask) = batch.focal_future(config.model.fut_len);
+        Ok(LaneGcnForecasts {
+            future,
+            future_mask,
+            trajectories: top.trajectories,
+            probabilities: top.probabilities,
+        })
+    }
+
+    /// Forecasts for already extracted JAL-MTP features, one forward pass per
+    /// [`PREDICT_BATCH`] scenarios; trajectories in the map frame. A LaneGCN reads other
+    /// features ([`Self::predict_actor_maps`]): [`TrainError::WrongNetwork`].
     pub fn predict_features(&self, feats: &[ScenarioFeatures]) -> Result<Vec<Prediction>> {
+        let (model, config) = self.jalmtp("predicting from lane-proposal features")?;
         let mut out = Vec::with_capacity(feats.len());
         for chunk in feats.chunks(PREDICT_BATCH) {
-            let (_, tr, pr) = Self::forward_top_k(&self.model, &self.config, self.k, chunk)?;
-            let (k, t) = (self.k, self.config.model.fut_len);
+            let (_, tr, pr) = Self::forward_top_k(model, config, self.k, chunk)?;
             for (b, f) in chunk.iter().enumerate() {
-                let trajectories = (0..k)
-                    .map(|m| {
-                        (0..t)
-                            .map(|s| {
-                                let i = ((b * k + m) * t + s) * 2;
-                                f.frame.to_global([f64::from(tr[i]), f64::from(tr[i + 1])])
-                            })
-                            .collect()
-                    })
-                    .collect();
-                let probs: Vec<f64> = pr[b * k..(b + 1) * k]
-                    .iter()
-                    .map(|&p| f64::from(p))
-                    .collect();
-                // top_k renormalises in f32; renormalise in f64 so the sum is 1 to 1e-12.
-                let sum: f64 = probs.iter().sum();
-                let probabilities = probs.iter().map(|p| p / sum.max(1e-12)).collect();
-                out.push(Prediction {
-                    scenario_id: f.scenario_id.clone(),
-                    track_id: f.track_id.clone(),
-                    trajectories,
-                    probabilities,
-                });
+                let ids = (f.scenario_id.as_str(), f.track_id.as_str());
+                out.push(self.prediction(ids, &f.frame, &tr, &pr, b));
             }
         }
         Ok(out)
     }
 
-    /// The score temperature that makes this model's final probabilities best calibrated on
+    /// Forecasts for already extracted LaneGCN inputs, one forward pass per
+    /// [`PREDICT_BATCH`] scenarios; trajectories in the map frame. A JAL-MTP:
+    /// [`TrainError::WrongNetwork`].
+    pub fn predict_actor_maps(&self, feats: &[ActorMapFeatures]) -> Result<Vec<Prediction>> {
+        let (model, config) = self.lanegcn("predicting from actor and lane-node inputs")?;
+        let mut out = Vec::with_capacity(feats.len());
+        for chunk in feats.chunks(PREDICT_BATCH) {
+            let f = Self::lanegcn_top_k(model, config, self.k, chunk)?;
+            for (b, item) in chunk.iter().enumerate() {
+                let ids = (item.scenario_id.as_str(), item.track_id.as_str());
+                out.push(self.prediction(ids, &item.frame, &f.trajectories, &f.probabilities, b));
+            }
+        }
+        Ok(out)
+    }
+
+    /// Scenario `b` of a batch's top-k values as a [`Prediction`] in the map frame; `ids` =
+    /// (scenario, focal track).
+    fn prediction(
+        &self,
+        ids: (&str, &str),
+        frame: &AgentFrame,
+        tr: &[f32],
+        pr: &[f32],
+        b: usize,
+    ) -> Prediction {
+        let (k, t) = (self.k, self.fut_len());
+        let trajectories = (0..k)
+            .map(|m| {
+                (0..t)
+                    .map(|s| {
+                        let i = ((b * k + m) * t + s) * 2;
+                        frame.to_global([f64::from(tr[i]), f64::from(tr[i + 1])])
+                    })
+                    .collect()
+            })
+            .collect();
+        let probs: Vec<f64> = pr[b * k..(b + 1) * k]
+            .iter()
+            .map(|&p| f64::from(p))
+            .collect();
+        // top_k renormalises in f32; renormalise in f64 so the sum is 1 to 1e-12.
+        let sum: f64 = probs.iter().sum();
+        let probabilities = probs.iter().map(|p| p / sum.max(1e-12)).collect();
+        Prediction {
+            scenario_id: ids.0.to_string(),
+            track_id: ids.1.to_string(),
+            trajectories,
+            probabilities,
+        }
+    }
+
+    /// The score temperature that makes this JAL-MTP's final probabilities best calibrated on
     /// `feats` (validation scenarios with ground truth at the last step; the others are
     /// skipped): the minimiser of the mean negative log-likelihood of the kept forecast
     /// closest to the ground truth at the last step ([`crate::selection::fit_temperature`]),
     /// with the model's selection rule. 1 when no scenario has ground truth.
     pub fn fit_temperature(&self, feats: &[ScenarioFeatures]) -> Result<f32> {
-        let (k, t) = (self.k, self.config.model.fut_len);
-        let model = self
-            .model
-            .clone()
-            .with_selection(self.config.model.selection, 1.0);
+        let (model, config) = self.jalmtp("fitting on lane-proposal features")?;
+        let (k, t) = (self.k, config.model.fut_len);
+        let model = model.clone().with_selection(config.model.selection, 1.0);
         let mut samples = Vec::new();
         for chunk in feats.chunks(PREDICT_BATCH) {
-            let (batch, tr, pr) = Self::forward_top_k(&model, &self.config, k, chunk)?;
-            for b in 0..batch.batch_size {
-                if batch.future_mask[b * t + t - 1] <= 0.0 {
-                    continue;
-                }
-                let g = &batch.future[(b * t + t - 1) * 2..(b * t + t) * 2];
-                let fde = |m: usize| {
-                    let i = ((b * k + m) * t + t - 1) * 2;
-                    (tr[i] - g[0]).hypot(tr[i + 1] - g[1])
-                };
-                let best = (0..k)
-                    .min_by(|&x, &y| fde(x).total_cmp(&fde(y)))
-                    .unwrap_or(0);
-                samples.push((pr[b * k..(b + 1) * k].to_vec(), best));
-            }
+            let (batch, tr, pr) = Self::forward_top_k(&model, config, k, chunk)?;
+            collect_samples(
+                &mut samples,
+                &batch.future,
+                &batch.future_mask,
+                &tr,
+                &pr,
+                (batch.batch_size, k, t),
+            );
         }
         Ok(crate::selection::fit_temperature(&samples))
+    }
+
+    /// [`Self::fit_temperature`] for either network on `scenarios` (featurised here; one that
+    /// cannot be featurised is skipped, as the training loader skips it): the temperature and
+    /// the number of scenarios it was fitted on.
+    pub fn fit_temperature_on(&self, scenarios: &[Scenario]) -> Result<(f32, usize)> {
+        match &self.net {
+            Net::JalMtp { config, .. } => {
+                let feats: Vec<ScenarioFeatures> = scenarios
+                    .par_iter()
+                    .filter_map(|s| featurize(s, &config.features).ok())
+                    .collect();
+                Ok((self.fit_temperature(&feats)?, feats.len()))
+            }
+            Net::LaneGcn { model, config } => {
+                let feats: Vec<ActorMapFeatures> = scenarios
+                    .par_iter()
+                    .filter_map(|s| featurize_actor_map(s, &config.features).ok())
+                    .collect();
+                let (k, t) = (self.k, config.model.fut_len);
+                let model = model.clone().with_temperature(1.0);
+                let mut samples = Vec::new();
+                for chunk in feats.chunks(PREDICT_BATCH) {
+                    let f = Self::lanegcn_top_k(&model, config, k, chunk)?;
+                    collect_samples(
+                        &mut samples,
+                        &f.future,
+                        &f.future_mask,
+                        &f.trajectories,
+                        &f.probabilities,
+                        (chunk.len(), k, t),
+                    );
+                }
+                Ok((crate::selection::fit_temperature(&samples), feats.len()))
+            }
+        }
     }
 
     /// Forecasts many scenarios: features in parallel, batched forward passes. A scenario
     /// whose features fail gets its own error; the others are still predicted.
     pub fn predict_many(&self, scenarios: &[Scenario]) -> Vec<jalmtp_eval::Result<Prediction>> {
-        let feats: Vec<jalmtp_data::Result<ScenarioFeatures>> = scenarios
-            .par_iter()
-            .map(|s| featurize(s, &self.config.features))
-            .collect();
-        let ok: Vec<ScenarioFeatures> = feats
+        match &self.net {
+            Net::JalMtp { config, .. } => self.predict_featurised(
+                scenarios,
+                |s| featurize(s, &config.features),
+                |ok| self.predict_features(ok),
+            ),
+            Net::LaneGcn { config, .. } => self.predict_featurised(
+                scenarios,
+                |s| featurize_actor_map(s, &config.features),
+                |ok| self.predict_actor_maps(ok),
+            ),
+        }
+    }
+
+    fn predict_featurised<F: Clone + Send + Sync>(
+        &self,
+        scenarios: &[Scenario],
+        featurise: impl Fn(&Scenario) -> jalmtp_data::Result<F> + Sync + Send,
+        predict: impl Fn(&[F]) -> Result<Vec<Prediction>>,
+    ) -> Vec<jalmtp_eval::Result<Prediction>> {
+        let feats: Vec<jalmtp_data::Result<F>> = scenarios.par_iter().map(featurise).collect();
+        let ok: Vec<F> = feats
             .iter()
             .filter_map(|f| f.as_ref().ok().cloned())
             .collect();
-        let mut preds = match self.predict_features(&ok) {
+        let mut preds = match predict(&ok) {
             Ok(p) => p.into_iter().map(Ok).collect::<Vec<_>>(),
             Err(e) => {
                 let e = Arc::new(e);
@@ -321,15 +585,64 @@ impl ModelPredictor {
     }
 }
 
+/// LaneGCN's focal forecasts of one batch, plain values.
+struct LaneGcnForecasts {
+    future: Vec<f32>,
+    future_mask: Vec<f32>,
+    trajectories: Vec<f32>,
+    probabilities: Vec<f32>,
+}
+
+/// Appends `(kept probabilities, index of the kept forecast nearest the truth at the last
+/// step)` of every scenario of a batch with ground truth at its last step; `dims` = `(B, k,
+/// T_f)`.
+fn collect_samples(
+    samples: &mut Vec<(Vec<f32>, usize)>,
+    future: &[f32],
+    future_mask: &[f32],
+    tr: &[f32],
+    pr: &[f32],
+    dims: (usize, usize, usize),
+) {
+    let (batch, k, t) = dims;
+    for b in 0..batch {
+        if future_mask[b * t + t - 1] <= 0.0 {
+            continue;
+        }
+        let g = &future[(b * t + t - 1) * 2..(b * t + t) * 2];
+        let fde = |m: usize| {
+            let i = ((b * k + m) * t + t - 1) * 2;
+            (tr[i] - g[0]).hypot(tr[i + 1] - g[1])
+        };
+        let best = (0..k)
+            .min_by(|&x, &y| fde(x).total_cmp(&fde(y)))
+            .unwrap_or(0);
+        samples.push((pr[b * k..(b + 1) * k].to_vec(), best));
+    }
+}
+
 /// Stores `temperature` as the score temperature in the config of the checkpoint folder
 /// `checkpoint` (its `config.json`, rewritten atomically; the run's own `config.json`, which
-/// `--resume` compares against, is left alone).
+/// `--resume` compares against, is left alone). Either network.
 pub fn store_temperature(checkpoint: &Path, temperature: f32) -> Result<()> {
     let path = checkpoint.join(CHECKPOINT_CONFIG);
-    let mut cfg = read_config(&path)?;
-    cfg.model.score_temperature = temperature;
-    validate_checkpoint_config(&cfg, &path)?;
-    let json = serde_json::to_string_pretty(&cfg).map_err(|source| TrainError::Json {
+    let invalid = |e: TrainError| TrainError::CheckpointConfig {
+        path: path.clone(),
+        source: Box::new(e),
+    };
+    let json = match read_config(&path)? {
+        RunConfigOf::JalMtp(mut cfg) => {
+            cfg.model.score_temperature = temperature;
+            cfg.validate().map_err(invalid)?;
+            serde_json::to_string_pretty(&cfg)
+        }
+        RunConfigOf::LaneGcn(mut cfg) => {
+            cfg.model.score_temperature = temperature;
+            NetworkRunConfig::validate(&cfg).map_err(invalid)?;
+            serde_json::to_string_pretty(&cfg)
+        }
+    }
+    .map_err(|source| TrainError::Json {
         path: path.clone(),
         source,
     })?;
@@ -342,11 +655,9 @@ impl Predictor for ModelPredictor {
     }
 
     fn predict(&self, scenario: &Scenario) -> jalmtp_eval::Result<Prediction> {
-        let f = featurize(scenario, &self.config.features)?;
-        let mut p = self
-            .predict_features(std::slice::from_ref(&f))
-            .map_err(|e| self.error(&scenario.id, Arc::new(e)))?;
-        p.pop()
-            .ok_or_else(|| self.error(&scenario.id, Arc::new(TrainError::PredictionMissing)))
+        let mut p = self.predict_many(std::slice::from_ref(scenario));
+        p.pop().unwrap_or_else(|| {
+            Err(self.error(&scenario.id, Arc::new(TrainError::PredictionMissing)))
+        })
     }
 }

@@ -162,7 +162,7 @@ fn trains_and_resumes_exactly() {
 
     // The run folder loads as a predictor with the config beside the weights.
     let p = ModelPredictor::load(straight.path()).unwrap();
-    assert_eq!(p.config(), &run_cfg(2));
+    assert_eq!(p.jalmtp_config(), Some(&run_cfg(2)));
     assert!(p.weights().ends_with("best/model.safetensors"));
 }
 

@@ -1,4 +1,5 @@
-//! `Forecaster`: a trained JAL-MTP (`ModelPredictor`) forecasting scenarios from Python.
+//! `Forecaster`: a trained JAL-MTP or LaneGCN (`ModelPredictor`) forecasting scenarios from
+//! Python.
 
 use std::path::PathBuf;
 
@@ -12,7 +13,7 @@ use super::features::{Items, items};
 use super::{to_py, to_python};
 use crate::core::Error;
 
-/// A trained JAL-MTP model. Build it with :meth:`Forecaster.load`.
+/// A trained JAL-MTP or LaneGCN model. Build it with :meth:`Forecaster.load`.
 #[pyclass(name = "Forecaster", module = "jalmtp", frozen)]
 pub struct PyForecaster {
     inner: ModelPredictor,
@@ -82,30 +83,37 @@ impl PyForecaster {
         Ok(PyForecaster { inner })
     }
 
-    /// The most forecasts a scenario can get: the model's lanes x modes (N x K candidates).
+    /// The most forecasts a scenario can get: JAL-MTP's lanes x modes (N x K candidates),
+    /// LaneGCN's modes.
     #[getter]
     fn max_k(&self) -> usize {
-        let m = &self.inner.config().model;
-        m.max_lanes * m.modes
+        self.inner.max_k()
     }
 
     /// Predicted steps T.
     #[getter]
     fn horizon(&self) -> usize {
-        self.inner.config().model.fut_len
+        self.inner.fut_len()
     }
 
-    /// The feature config the model was trained with, as a dict: pass it as
-    /// ``jalmtp.features(..., config=forecaster.feature_config)`` to get its inputs.
+    /// ``"jalmtp"`` or ``"lanegcn"``.
+    #[getter]
+    fn network(&self) -> &'static str {
+        self.inner.network().name()
+    }
+
+    /// The feature config the model was trained with, as a dict. For JAL-MTP pass it as
+    /// ``jalmtp.features(..., config=forecaster.feature_config)`` to get its inputs; for
+    /// LaneGCN it is the actor and lane-node config (``jalmtp.features`` does not build those).
     #[getter]
     fn feature_config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        to_python(py, &self.inner.config().features)
+        to_python(py, &self.inner.config_json()["features"])
     }
 
     /// The whole run config (model, features, training), as a dict.
     #[getter]
     fn config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        to_python(py, self.inner.config())
+        to_python(py, &self.inner.config_json())
     }
 
     /// Forecasts the focal agent of each scenario: features, batched forward passes, the top
@@ -137,12 +145,7 @@ impl PyForecaster {
                 let predictor = if k == self.inner.k() {
                     &self.inner
                 } else {
-                    other = ModelPredictor::from_parts(
-                        self.inner.model().clone(),
-                        self.inner.config().clone(),
-                        self.inner.weights().to_path_buf(),
-                    )
-                    .with_k(k)?;
+                    other = self.inner.clone().with_k(k)?;
                     &other
                 };
                 let mut out = Vec::new();
@@ -178,8 +181,9 @@ impl PyForecaster {
 
     fn __repr__(&self) -> String {
         format!(
-            "Forecaster({:?}, max_k={}, horizon={})",
+            "Forecaster({:?}, network={}, max_k={}, horizon={})",
             self.inner.weights().display().to_string(),
+            self.network(),
             self.max_k(),
             self.horizon()
         )

@@ -35,9 +35,16 @@ pub enum Target {
 /// Arguments of `jalmtp bench model`.
 #[derive(Debug, clap::Args)]
 pub struct ModelArgs {
-    /// Hidden size d (MODEL.md: 64; the demo preset: 32).
+    /// The network: `jalmtp` (default), `lanegcn` (the paper's sizes) or `lanegcn-cpu`.
+    #[arg(long, value_enum, default_value = "jalmtp")]
+    pub model: super::train::ModelArg,
+    /// Hidden size d of JAL-MTP (MODEL.md: 64; the demo preset: 32).
     #[arg(long, default_value_t = 64)]
     pub hidden: usize,
+    /// LaneGCN: the dataset whose first `--batch` scenarios are timed (default: that many
+    /// simulated with `jalmtp simulate`'s defaults, seed 0, into a temporary folder).
+    #[arg(long)]
+    pub data: Option<PathBuf>,
     /// Batch size of the batched forward and of the training steps.
     #[arg(long, default_value_t = 32)]
     pub batch: usize,
@@ -209,6 +216,9 @@ fn run_model(a: ModelArgs) -> anyhow::Result<()> {
         hidden: a.hidden,
         ..Default::default()
     };
+    if a.model != super::train::ModelArg::Jalmtp {
+        return run_lanegcn(&a);
+    }
     if a.threads > 0 {
         // The global pool: the network splits its work only outside the rayon pool, by the
         // global pool's thread count.
@@ -231,6 +241,92 @@ fn run_model(a: ModelArgs) -> anyhow::Result<()> {
     println!(
         "network d = {}, {} parameters, {threads} threads (medians)",
         a.hidden, t.params
+    );
+    println!("| measurement | value |");
+    println!("| --- | --: |");
+    println!("| forward + top-6, B = 1 | {:.2} ms |", t.forward_b1_ms);
+    println!(
+        "| forward + top-6, B = {} | {:.1} ms ({:.0} scenarios/s) |",
+        t.batch,
+        t.forward_b32_ms,
+        t.batch as f64 * 1e3 / t.forward_b32_ms
+    );
+    println!(
+        "| training step, B = {} | {:.1} ms ({:.1} scenarios/s) |",
+        t.batch, t.train_step_b32_ms, t.train_scenarios_per_s
+    );
+    Ok(())
+}
+
+/// `jalmtp bench model --model lanegcn[-cpu]`: LaneGCN on the first `--batch` scenarios of
+/// `--data` (or of a simulated folder).
+fn run_lanegcn(a: &ModelArgs) -> anyhow::Result<()> {
+    use jalmtp_model::training::{LaneGcnRunConfig, NetworkRunConfig, featurize_actor_map};
+    let cfg = match a.model {
+        super::train::ModelArg::LanegcnCpu => LaneGcnRunConfig::cpu(Default::default()),
+        _ => <LaneGcnRunConfig as NetworkRunConfig>::defaults(),
+    };
+    if a.threads > 0 {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(a.threads)
+            .build_global()
+            .context("--threads: setting up the thread pool")?;
+    }
+    let tmp = std::env::temp_dir().join(format!("jalmtp-bench-{}", std::process::id()));
+    let dir = match &a.data {
+        Some(d) => d.clone(),
+        None => {
+            jalmtp_sim::write_dataset(
+                &jalmtp_sim::SimConfig::default(),
+                &tmp,
+                0,
+                a.batch as u64,
+                None,
+                &|| {},
+            )
+            .with_context(|| format!("simulating {} scenarios into {}", a.batch, tmp.display()))?;
+            tmp.clone()
+        }
+    };
+    let ds = Dataset::open(&dir).with_context(|| format!("--data {}", dir.display()))?;
+    let n = a.batch.min(ds.len());
+    let items = (0..n)
+        .into_par_iter()
+        .map(|i| {
+            let s = ds.load(i)?;
+            featurize_actor_map(&s, &cfg.features)
+        })
+        .collect::<Result<Vec<_>, _>>()
+        .with_context(|| format!("LaneGCN's inputs of {}", dir.display()));
+    if a.data.is_none() {
+        // Best effort: a leftover temporary folder is harmless.
+        let _ = std::fs::remove_dir_all(&tmp);
+    }
+    let items = items?;
+    if n < a.batch {
+        bail!(
+            "--data {}: {n} scenarios, fewer than --batch {}",
+            dir.display(),
+            a.batch
+        );
+    }
+    let t = jalmtp_model::bench::measure_lanegcn(&cfg, &items, a.batch, a.reps, a.train_steps)
+        .context("benchmarking LaneGCN")?;
+    if a.json {
+        println!("{}", serde_json::to_string(&t)?);
+        return Ok(());
+    }
+    let nodes: usize = items.iter().map(|f| f.num_nodes()).sum();
+    let actors: usize = items.iter().map(|f| f.num_actors()).sum();
+    println!(
+        "LaneGCN {} channels, {} parameters, {} threads; {} scenarios of {} ({:.0} lane nodes, {:.0} actors each; medians)",
+        cfg.model.map_channels,
+        t.params,
+        rayon::current_num_threads(),
+        n,
+        dir.display(),
+        nodes as f64 / n as f64,
+        actors as f64 / n as f64
     );
     println!("| measurement | value |");
     println!("| --- | --: |");

@@ -1,6 +1,7 @@
 //! Subcommands of the `jalmtp` binary: each file parses its arguments and calls the library.
 
 pub mod bench;
+pub mod compare;
 pub mod demo;
 pub mod eval;
 pub mod experiment;

@@ -6,7 +6,9 @@
 //! - curves: `--curves RUN_DIR/metrics.csv`, one `curves.<ext>` in `--out`;
 //! - horizon: `--horizon A.jsonl B.jsonl --data DIR`, one `horizon.<ext>` in `--out`;
 //! - calibration: `--calibration A.jsonl B.jsonl --data DIR`, one `calibration.<ext>` in `--out`
-//!   (the top-1 reliability diagram of `jalmtp eval`'s calibration table).
+//!   (the top-1 reliability diagram of `jalmtp eval`'s calibration table);
+//! - compare: `--compare --lanegcn RUN --jalmtp RUN --data DIR`, one `compare.<ext>` in `--out`
+//!   (the paper's qualitative figure, `cli/compare.rs`).
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -71,6 +73,20 @@ pub struct Args {
     /// Do not draw the target's lane proposals.
     #[arg(long)]
     pub no_proposals: bool,
+    /// Draw the paper's qualitative figure: for one scene of each kind (turn, fork,
+    /// intersection, deceleration; picked from --data by rule), LaneGCN's forecasts, JAL-MTP's
+    /// N x K candidates and its final six side by side (needs --lanegcn and --jalmtp).
+    #[arg(long, requires_all = ["lanegcn", "jalmtp", "data"], conflicts_with_all = ["predictions", "curves", "horizon", "calibration"])]
+    pub compare: bool,
+    /// --compare: LaneGCN's run folder or checkpoint.
+    #[arg(long, value_name = "RUN", requires = "compare")]
+    pub lanegcn: Option<PathBuf>,
+    /// --compare: JAL-MTP's run folder or checkpoint.
+    #[arg(long, value_name = "RUN", requires = "compare")]
+    pub jalmtp: Option<PathBuf>,
+    /// --compare: scenes per kind (rows of the figure).
+    #[arg(long, default_value_t = 1, requires = "compare")]
+    pub per_kind: usize,
 }
 
 fn parse_format(s: &str) -> Result<ImageFormat, String> {
@@ -89,6 +105,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     if !args.calibration.is_empty() {
         return run_calibration(&args);
+    }
+    if args.compare
+        && let (Some(data), Some(lanegcn), Some(jalmtp)) = (&args.data, &args.lanegcn, &args.jalmtp)
+    {
+        return super::compare::run(&super::compare::CompareArgs {
+            data,
+            lanegcn,
+            jalmtp,
+            per_kind: args.per_kind,
+            out: &args.out,
+            format: args.format,
+            panel: (args.width / 2, args.height / 2),
+        });
     }
     run_scenes(&args)
 }

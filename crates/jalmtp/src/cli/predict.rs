@@ -145,7 +145,7 @@ pub fn load_predictor(spec: &str, opts: &PredictorOptions) -> anyhow::Result<Box
             if let Some(t) = opts.temperature {
                 model = model.with_temperature(t).context("--temperature")?;
             }
-            let fut_len = model.config().model.fut_len;
+            let fut_len = model.fut_len();
             if let Some(h) = opts.horizon
                 && h != fut_len
             {

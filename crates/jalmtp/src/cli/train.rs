@@ -1,6 +1,6 @@
-//! `jalmtp train`: trains JAL-MTP on a dataset folder (e.g. one written by `jalmtp simulate`),
-//! validating each epoch, into a run folder with `config.json`, `metrics.csv`,
-//! `metrics.jsonl` and the `best/` and `last/` checkpoints.
+//! `jalmtp train`: trains JAL-MTP (or LaneGCN, `--model lanegcn`) on a dataset folder (e.g.
+//! one written by `jalmtp simulate`), validating each epoch, into a run folder with
+//! `config.json`, `metrics.csv`, `metrics.jsonl` and the `best/` and `last/` checkpoints.
 
 use std::path::{Path, PathBuf};
 
@@ -8,9 +8,29 @@ use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use jalmtp_data::Dataset;
 use jalmtp_model::training::{
-    EpochRecord, JalMtpRunConfig, RunDir, StepInfo, TrainObserver, TrainOptions, init_from,
-    train_jalmtp,
+    EpochRecord, JalMtpRunConfig, LaneGcnRunConfig, ModelPredictor, Network, NetworkRunConfig,
+    RunDir, StepInfo, TrainConfig, TrainObserver, TrainOptions,
 };
+
+/// The network `--model` names (a preset of it).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ModelArg {
+    /// JAL-MTP at MODEL.md's sizes (the default).
+    Jalmtp,
+    /// LaneGCN at the paper's sizes (128 channels, 100 m map).
+    Lanegcn,
+    /// LaneGCN's CPU preset: 32 channels, lanes within 50 m, the 32 nearest actors.
+    LanegcnCpu,
+}
+
+impl ModelArg {
+    fn network(self) -> Network {
+        match self {
+            ModelArg::Jalmtp => Network::JalMtp,
+            ModelArg::Lanegcn | ModelArg::LanegcnCpu => Network::LaneGcn,
+        }
+    }
+}
 
 /// Arguments of `jalmtp train`.
 #[derive(Debug, clap::Args)]
@@ -26,9 +46,16 @@ pub struct Args {
     #[arg(long)]
     pub out: PathBuf,
     /// Run config JSON (`{"model": {...}, "features": {...}, "training": {...}}`, every part
-    /// optional); defaults to MODEL.md's network and training settings.
+    /// optional; `"model": {"network": "lanegcn", ...}` is LaneGCN); defaults to MODEL.md's
+    /// network and training settings.
     #[arg(long)]
     pub config: Option<PathBuf>,
+    /// The network to train: `jalmtp` (default), `lanegcn` (the paper's sizes) or
+    /// `lanegcn-cpu` (LaneGCN's CPU preset). With --config, the parts the file leaves out
+    /// (`model`, `features`) are the preset's; with --resume or --init the network is the
+    /// run's, and a different --model is an error.
+    #[arg(long, value_enum)]
+    pub model: Option<ModelArg>,
     /// Train this many epochs in total (a resumed run counts the epochs already done).
     #[arg(long)]
     pub epochs: Option<usize>,
@@ -63,27 +90,86 @@ pub struct Args {
     pub strict: bool,
 }
 
-fn read_config(path: &Path) -> anyhow::Result<JalMtpRunConfig> {
-    JalMtpRunConfig::read(path).with_context(|| format!("reading run config {}", path.display()))
+/// `--config` read as a `C`; the `model` and `features` parts it leaves out are `preset`'s
+/// when `--model` named one.
+fn read_config<C: NetworkRunConfig>(path: &Path, preset: Option<&C>) -> anyhow::Result<C> {
+    let context = || format!("reading run config {}", path.display());
+    let text = std::fs::read_to_string(path).with_context(context)?;
+    let mut value: serde_json::Value =
+        serde_json::from_str(&text).with_context(|| format!("{}: invalid JSON", path.display()))?;
+    if let (Some(preset), Some(obj)) = (preset, value.as_object_mut()) {
+        let preset = serde_json::to_value(preset).context("the preset as JSON")?;
+        for part in ["model", "features"] {
+            if !obj.contains_key(part)
+                && let Some(v) = preset.get(part)
+            {
+                obj.insert(part.to_string(), v.clone());
+            }
+        }
+    }
+    C::read_value(value, path).with_context(context)
+}
+
+/// The network `args` train: the run's on `--resume` and `--init`, else `--config`'s
+/// `model.network`, else `--model`'s (JAL-MTP without either); a `--model` that disagrees is an
+/// error.
+fn network_of(args: &Args) -> anyhow::Result<Network> {
+    let (found, source) = if args.resume {
+        let path = RunDir::new(&args.out).config_path();
+        if !path.is_file() {
+            bail!(
+                "--resume: {} not found: nothing to resume (train without --resume first)",
+                path.display()
+            );
+        }
+        let n = Network::of_config_file(&path)
+            .with_context(|| format!("reading the run's config {}", path.display()))?;
+        (Some(n), path.display().to_string())
+    } else if let Some(init) = &args.init {
+        let n = ModelPredictor::load(init)
+            .with_context(|| {
+                format!(
+                    "--init {}: loading the weights to start from",
+                    init.display()
+                )
+            })?
+            .network();
+        (Some(n), format!("--init {}", init.display()))
+    } else if let Some(p) = &args.config {
+        let text = std::fs::read_to_string(p)
+            .with_context(|| format!("reading run config {}", p.display()))?;
+        let value: serde_json::Value = serde_json::from_str(&text)
+            .with_context(|| format!("{}: invalid JSON", p.display()))?;
+        let declared = value.get("model").and_then(|m| m.get("network")).is_some();
+        let n = Network::of_config(&value, p)?;
+        (declared.then_some(n), format!("--config {}", p.display()))
+    } else {
+        (None, String::new())
+    };
+    match (found, args.model) {
+        (Some(n), Some(m)) if m.network() != n => bail!(
+            "--model {}: {source} is a {} run",
+            m.network().name(),
+            n.name()
+        ),
+        (Some(n), _) => Ok(n),
+        (None, Some(m)) => Ok(m.network()),
+        (None, None) => Ok(Network::JalMtp),
+    }
 }
 
 /// The run config for `args`: the saved one on `--resume` (a `--config` must agree with it on
-/// the model and the features), else `--config` or the defaults; budget and seed overrides.
-fn effective_config(args: &Args) -> anyhow::Result<JalMtpRunConfig> {
+/// the model and the features), else `--config` or the defaults (`preset`: `--model`'s);
+/// budget and seed overrides.
+fn effective_config<C: NetworkRunConfig>(args: &Args, preset: Option<C>) -> anyhow::Result<C> {
     let run = RunDir::new(&args.out);
     let mut cfg = if args.resume {
         let saved_path = run.config_path();
-        if !saved_path.is_file() {
-            bail!(
-                "--resume: {} not found: nothing to resume (train without --resume first)",
-                saved_path.display()
-            );
-        }
-        let saved = JalMtpRunConfig::read_saved(&saved_path)
+        let saved = C::read_saved(&saved_path)
             .with_context(|| format!("reading the run's config {}", saved_path.display()))?;
         if let Some(p) = &args.config {
-            let given = read_config(p)?;
-            if given.model != saved.model || given.features != saved.features {
+            let given: C = read_config(p, Some(&saved))?;
+            if !given.same_model_and_features(&saved) {
                 bail!(
                     "--config {}: its model/features settings differ from the run's {}; a resumed run keeps them",
                     p.display(),
@@ -92,20 +178,20 @@ fn effective_config(args: &Args) -> anyhow::Result<JalMtpRunConfig> {
             }
         }
         if let Some(s) = args.seed
-            && s != saved.training.seed
+            && s != saved.training().seed
         {
             bail!(
                 "--seed {s}: the run was started with seed {} and a resumed run keeps it",
-                saved.training.seed
+                saved.training().seed
             );
         }
         saved
     } else if let Some(init) = &args.init {
-        let (from, _) = load_init(init)?;
+        let (from, _) = load_init::<C>(init)?;
         match &args.config {
             Some(p) => {
-                let given = read_config(p)?;
-                let diff = given.model.weight_shape_differences(&from.model);
+                let given: C = read_config(p, Some(&from))?;
+                let diff = given.weight_shape_differences(&from);
                 if !diff.is_empty() {
                     bail!(
                         "--config {} and --init {}: the weights do not fit the network ({}; --config vs --init)",
@@ -116,26 +202,28 @@ fn effective_config(args: &Args) -> anyhow::Result<JalMtpRunConfig> {
                 }
                 given
             }
-            None => JalMtpRunConfig {
-                training: Default::default(),
-                ..from
-            },
+            None => {
+                let mut c = from;
+                *c.training_mut() = TrainConfig::default();
+                c
+            }
         }
     } else {
         match &args.config {
-            Some(p) => read_config(p)?,
-            None => JalMtpRunConfig::for_model(Default::default(), Default::default()),
+            Some(p) => read_config(p, preset.as_ref())?,
+            None => preset.unwrap_or_else(C::defaults),
         }
     };
+    let t = cfg.training_mut();
     if args.epochs.is_some() || args.minutes.is_some() {
-        cfg.training.epochs = args.epochs;
-        cfg.training.minutes = args.minutes;
+        t.epochs = args.epochs;
+        t.minutes = args.minutes;
     }
     if args.max_steps.is_some() {
-        cfg.training.max_steps = args.max_steps;
+        t.max_steps = args.max_steps;
     }
     if let Some(s) = args.seed {
-        cfg.training.seed = s;
+        t.seed = s;
     }
     let source = if args.resume {
         run.config_path().display().to_string()
@@ -151,8 +239,8 @@ fn effective_config(args: &Args) -> anyhow::Result<JalMtpRunConfig> {
 }
 
 /// The run config and the weights file of the checkpoint `--init` names.
-fn load_init(init: &Path) -> anyhow::Result<(JalMtpRunConfig, PathBuf)> {
-    init_from(init).with_context(|| {
+fn load_init<C: NetworkRunConfig>(init: &Path) -> anyhow::Result<(C, PathBuf)> {
+    C::init_from(init).with_context(|| {
         format!(
             "--init {}: loading the weights to start from",
             init.display()
@@ -259,19 +347,40 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .build_global()
             .context("--threads: setting up the thread pool")?;
     }
-    let cfg = effective_config(&args)?;
+    match network_of(&args)? {
+        Network::JalMtp => {
+            let preset = args
+                .model
+                .map(|_| <JalMtpRunConfig as NetworkRunConfig>::defaults());
+            train_with(&args, preset)
+        }
+        Network::LaneGcn => {
+            let preset = match args.model {
+                Some(ModelArg::LanegcnCpu) => Some(LaneGcnRunConfig::cpu(TrainConfig::default())),
+                Some(_) => Some(<LaneGcnRunConfig as NetworkRunConfig>::defaults()),
+                None => None,
+            };
+            train_with(&args, preset)
+        }
+    }
+}
+
+/// Trains the network of run config type `C` (`preset`: the `--model` preset, if any).
+fn train_with<C: NetworkRunConfig>(args: &Args, preset: Option<C>) -> anyhow::Result<()> {
+    let cfg: C = effective_config(args, preset)?;
     let train_ds = open_training_data(&args.data, args.strict)?;
     let val_ds = open_dataset(&args.val, "val", args.strict)?;
     let options = TrainOptions {
         resume: args.resume,
         init_weights: match &args.init {
-            Some(init) => Some(load_init(init)?.1),
+            Some(init) => Some(load_init::<C>(init)?.1),
             None => None,
         },
         fit_temperature: true,
     };
     let mut progress = Progress::default();
-    let report = train_jalmtp(&cfg, train_ds, val_ds, &args.out, &options, &mut progress)
+    let report = cfg
+        .train(train_ds, val_ds, &args.out, &options, &mut progress)
         .with_context(|| format!("training into {}", args.out.display()))?;
     if let Some(t) = &report.temperature {
         eprintln!(

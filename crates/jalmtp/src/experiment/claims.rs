@@ -2,7 +2,7 @@
 
 use std::collections::BTreeMap;
 
-use super::matrix::{FULL, GRU_ED, Metric};
+use super::matrix::{FULL, GRU_ED, LANEGCN, Metric};
 use super::stats::{Comparison, Summary, compare};
 
 /// Our numbers: configuration id -> metric -> mean and spread over the seeds finished.
@@ -198,6 +198,55 @@ fn selectors(agg: &Aggregates) -> (Verdict, String) {
     }
 }
 
+/// How close "similar performance" is: JAL-MTP and LaneGCN within this fraction of LaneGCN's
+/// mean on every Table I column. The paper's own gaps are 1-3% (minFDE6 1.07 vs 1.08, minADE6
+/// 0.73 vs 0.71, MR6 0.10 vs 0.11, minFDE1 3.00 vs 2.97); 10% leaves room for our noisier
+/// short runs.
+pub const SIMILAR_WITHIN: f64 = 0.10;
+
+/// The similarity claim: on every Table I column, JAL-MTP's mean within [`SIMILAR_WITHIN`] of
+/// LaneGCN's. A column against it: the two differ by more than that, and by more than the two
+/// spreads (resolved). A column for it: within the band, and both spreads inside it too (so the
+/// closeness is not just noise).
+fn similar(agg: &Aggregates) -> (Verdict, String) {
+    let cols = [
+        Metric::MinFde1,
+        Metric::MinAde1,
+        Metric::MinFde6,
+        Metric::MinAde6,
+        Metric::Mr6,
+    ];
+    let mut parts = Vec::new();
+    let (mut against, mut all_for) = (false, true);
+    for m in cols {
+        let (Some(j), Some(l)) = (get(agg, FULL, m), get(agg, LANEGCN, m)) else {
+            return (
+                Verdict::NotRun,
+                "not trained yet: full and/or lanegcn".to_string(),
+            );
+        };
+        let band = SIMILAR_WITHIN * l.mean.abs();
+        let gap = j.mean - l.mean;
+        let resolved = compare(&j, &l) != Comparison::NotResolved;
+        against |= resolved && gap.abs() > band;
+        all_for &=
+            gap.abs() <= band && j.n >= 2 && l.n >= 2 && j.spread <= band && l.spread <= band;
+        let rel = if l.mean.abs() > 0.0 {
+            format!("{:+.0}%", 100.0 * gap / l.mean)
+        } else {
+            "–".to_string()
+        };
+        parts.push(format!(
+            "{}: JAL-MTP {} vs LaneGCN {} ({rel}, {})",
+            m.label(),
+            j.text(),
+            l.text(),
+            word(compare(&j, &l))
+        ));
+    }
+    (verdict(against, all_for), parts.join("; "))
+}
+
 /// The two ratio claims (minFDE6 and MR6 of JAL-MTP over GRU ED) as one verdict.
 fn ratios(agg: &Aggregates) -> (Verdict, String) {
     let ratios = [
@@ -278,6 +327,14 @@ pub fn check(agg: &Aggregates) -> Vec<ClaimResult> {
     out.push(ClaimResult {
         id: "jalmtp_over_gru_ed_ratios",
         statement: "JAL-MTP / GRU ED: minFDE6 ratio 0.63, MR6 ratio 0.42",
+        verdict,
+        detail,
+    });
+
+    let (verdict, detail) = similar(agg);
+    out.push(ClaimResult {
+        id: "similar_to_lanegcn",
+        statement: "JAL-MTP achieves similar performance to the GNN-based models (LaneGCN): within 10% on every Table I column",
         verdict,
         detail,
     });
@@ -392,6 +449,39 @@ mod tests {
             .unwrap();
         assert_eq!(r.verdict, Verdict::DoesNotHold);
         assert!(r.detail.contains("gains less"), "{}", r.detail);
+    }
+
+    #[test]
+    fn similarity_needs_every_column_inside_the_band() {
+        let cols = [
+            (Metric::MinFde1, 3.0),
+            (Metric::MinAde1, 1.4),
+            (Metric::MinFde6, 1.1),
+            (Metric::MinAde6, 0.7),
+            (Metric::Mr6, 0.1),
+        ];
+        let mut rows = Vec::new();
+        for (m, v) in cols {
+            rows.push((FULL, m, v * 1.03, v * 0.02));
+            rows.push((LANEGCN, m, v, v * 0.02));
+        }
+        let c = check(&agg(&rows));
+        assert_eq!(verdict(&c, "similar_to_lanegcn"), Verdict::Holds);
+        // JAL-MTP 30% worse on minFDE1, resolved: not similar.
+        rows[0].2 = 3.9;
+        let c = check(&agg(&rows));
+        let r = c.iter().find(|c| c.id == "similar_to_lanegcn").unwrap();
+        assert_eq!(r.verdict, Verdict::DoesNotHold);
+        assert!(r.detail.contains("+30%"), "{}", r.detail);
+        // Close means but spreads wider than the band: not resolved.
+        rows[0].2 = 3.09;
+        rows[0].3 = 0.5;
+        let c = check(&agg(&rows));
+        assert_eq!(verdict(&c, "similar_to_lanegcn"), Verdict::NotResolved);
+        assert_eq!(
+            verdict(&check(&agg(&rows[..9])), "similar_to_lanegcn"),
+            Verdict::NotRun
+        );
     }
 
     #[test]

@@ -2,6 +2,7 @@
 //! paper's published numbers beside it (Wang et al., Argoverse 1 validation set, K = 6 unless
 //! the column says K = 1).
 
+use jalmtp_model::training::Network;
 use jalmtp_model::{JalMtpConfig, LaneAttention, Social};
 
 /// One of the paper's three tables.
@@ -129,14 +130,17 @@ impl Metric {
     }
 }
 
-/// One trained configuration: a switch setting of [`JalMtpConfig`] that one or more table
-/// rows need. Each is trained once per seed, however many rows show it.
+/// One trained configuration: a switch setting of [`JalMtpConfig`] (or LaneGCN, whose
+/// settings are the experiment's `lanegcn` part) that one or more table rows need. Each is
+/// trained once per seed, however many rows show it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Variant {
     /// Folder name and key in `results.json`.
     pub id: &'static str,
     /// What the network is, for the tables' notes.
     pub description: &'static str,
+    /// The network (the switches below are JAL-MTP's; LaneGCN ignores them).
+    pub network: Network,
     /// Lane attention of the decoder.
     pub lane_attention: LaneAttention,
     /// How social agents enter.
@@ -161,13 +165,16 @@ impl Variant {
 pub const FULL: &str = "full";
 /// No module: the plain GRU encoder-decoder.
 pub const GRU_ED: &str = "gru-ed";
+/// LaneGCN, the paper's strongest GNN-based competitor.
+pub const LANEGCN: &str = "lanegcn";
 
 /// Every configuration the three tables need, the full model first (it anchors every table,
 /// so a partial run has it before the others).
-pub const VARIANTS: [Variant; 10] = [
+pub const VARIANTS: [Variant; 11] = [
     Variant {
         id: FULL,
         description: "JAL-MTP: RLA lane attention, S2L, selectors",
+        network: Network::JalMtp,
         lane_attention: LaneAttention::Rla,
         social: Social::S2l,
         selectors: true,
@@ -175,6 +182,7 @@ pub const VARIANTS: [Variant; 10] = [
     Variant {
         id: GRU_ED,
         description: "plain GRU encoder-decoder: no lane attention, no social agents, no selectors",
+        network: Network::JalMtp,
         lane_attention: LaneAttention::None,
         social: Social::None,
         selectors: false,
@@ -182,6 +190,7 @@ pub const VARIANTS: [Variant; 10] = [
     Variant {
         id: "la-window",
         description: "+ lane attention over the window A..B (no R), no social agents, no selectors",
+        network: Network::JalMtp,
         lane_attention: LaneAttention::WindowNoR,
         social: Social::None,
         selectors: false,
@@ -189,6 +198,7 @@ pub const VARIANTS: [Variant; 10] = [
     Variant {
         id: "la-rla",
         description: "+ position R (RLA), no social agents, no selectors",
+        network: Network::JalMtp,
         lane_attention: LaneAttention::Rla,
         social: Social::None,
         selectors: false,
@@ -196,6 +206,7 @@ pub const VARIANTS: [Variant; 10] = [
     Variant {
         id: "rla-s2l",
         description: "+ S2L (RLA, S2L), no selectors",
+        network: Network::JalMtp,
         lane_attention: LaneAttention::Rla,
         social: Social::S2l,
         selectors: false,
@@ -203,6 +214,7 @@ pub const VARIANTS: [Variant; 10] = [
     Variant {
         id: "la-mtpla",
         description: "full model with MTPLA-style lane attention (one max-pooled vector per lane)",
+        network: Network::JalMtp,
         lane_attention: LaneAttention::Pooled,
         social: Social::S2l,
         selectors: true,
@@ -210,6 +222,7 @@ pub const VARIANTS: [Variant; 10] = [
     Variant {
         id: "la-lapred",
         description: "full model with LaPred-style lane attention (one GRU-encoded vector per lane)",
+        network: Network::JalMtp,
         lane_attention: LaneAttention::RecurrentVector,
         social: Social::S2l,
         selectors: true,
@@ -217,6 +230,7 @@ pub const VARIANTS: [Variant; 10] = [
     Variant {
         id: "la-overall",
         description: "full model with attention over all lane nodes (with R)",
+        network: Network::JalMtp,
         lane_attention: LaneAttention::Overall,
         social: Social::S2l,
         selectors: true,
@@ -224,6 +238,7 @@ pub const VARIANTS: [Variant; 10] = [
     Variant {
         id: "la-wimp",
         description: "full model with WIMP-style lane attention (window A..B without R)",
+        network: Network::JalMtp,
         lane_attention: LaneAttention::WindowNoR,
         social: Social::S2l,
         selectors: true,
@@ -231,9 +246,18 @@ pub const VARIANTS: [Variant; 10] = [
     Variant {
         id: "social-gat",
         description: "full model with social agents by GAT (separately from the lanes) instead of S2L",
+        network: Network::JalMtp,
         lane_attention: LaneAttention::Rla,
         social: Social::Gat,
         selectors: true,
+    },
+    Variant {
+        id: LANEGCN,
+        description: "LaneGCN (Liang et al. 2020): ActorNet, MapNet over the local lane graph, four fusion blocks, 6 regressed modes; CPU preset",
+        network: Network::LaneGcn,
+        lane_attention: LaneAttention::None,
+        social: Social::None,
+        selectors: false,
     },
 ];
 
@@ -287,14 +311,14 @@ pub const PAPER_ROWS: [PaperRow; 19] = [
     },
     PaperRow {
         table: Table::One,
-        label: "TPCN (not implemented here)",
+        label: "TPCN (not implemented here: its voxel branch needs sparse convolutions, which burn lacks)",
         variant: None,
         paper: &[Some(2.95), Some(1.34), Some(1.15), Some(0.73), Some(0.11)],
     },
     PaperRow {
         table: Table::One,
-        label: "LaneGCN (not implemented here)",
-        variant: None,
+        label: "LaneGCN (CPU preset: 32 channels, 50 m map)",
+        variant: Some(LANEGCN),
         paper: &[Some(2.97), Some(1.35), Some(1.08), Some(0.71), Some(0.11)],
     },
     PaperRow {
@@ -429,6 +453,13 @@ mod tests {
             (gru.lane_attention, gru.social, gru.selectors),
             (LaneAttention::None, Social::None, false)
         );
+        assert_eq!(variant(LANEGCN).unwrap().network, Network::LaneGcn);
+        assert!(
+            VARIANTS
+                .iter()
+                .filter(|v| v.id != LANEGCN)
+                .all(|v| v.network == Network::JalMtp)
+        );
         // Table III rows change exactly one part of the full model.
         for r in rows(Table::Three) {
             let v = variant(r.variant.unwrap()).unwrap();
@@ -450,7 +481,10 @@ mod tests {
     #[test]
     fn tables_select_their_variants() {
         let one: Vec<_> = variants_for(&[Table::One]).iter().map(|v| v.id).collect();
-        assert_eq!(one, [FULL, GRU_ED, "la-mtpla", "la-lapred", "la-wimp"]);
+        assert_eq!(
+            one,
+            [FULL, GRU_ED, "la-mtpla", "la-lapred", "la-wimp", LANEGCN]
+        );
         assert_eq!(variants_for(&Table::ALL).len(), VARIANTS.len());
         assert_eq!(variants_for(&[Table::Three]).len(), 6);
         let full2 = rows(Table::Two).find(|r| r.variant == Some(FULL)).unwrap();

@@ -28,14 +28,15 @@ mod stats;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use jalmtp_data::features::ActorMapConfig;
 use jalmtp_data::{Dataset, Scenario};
 use jalmtp_eval::baselines::{ConstantVelocity, LaneCv, NearestNeighbor, NnConfig, NnIndex};
 use jalmtp_eval::{EvalConfig, Evaluator, GroundTruth, MetricsReport, Prediction, Predictor};
 use jalmtp_model::training::{
-    JalMtpRunConfig, LrSchedule, ModelPredictor, RunDir, TrainConfig, TrainObserver, TrainOptions,
-    TrainOutcome, train_jalmtp,
+    JalMtpRunConfig, LaneGcnRunConfig, LrSchedule, ModelPredictor, Network, NetworkRunConfig,
+    RunDir, TrainConfig, TrainObserver, TrainOptions, TrainOutcome,
 };
-use jalmtp_model::{JalMtpConfig, Selection};
+use jalmtp_model::{JalMtpConfig, LaneGcnConfig, Selection};
 use jalmtp_sim::{SimConfig, write_dataset};
 use rayon::prelude::*;
 
@@ -116,6 +117,10 @@ pub struct Settings {
     pub budget: Budget,
     /// The network every configuration starts from (its switches are the variant's).
     pub model: JalMtpConfig,
+    /// LaneGCN's network and inputs (absent in folders made before LaneGCN, which a later call
+    /// extends with it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lanegcn: Option<LaneGcnSettings>,
     /// Scenarios per batch.
     pub batch_size: usize,
     /// Final rate of the cosine schedule, as a fraction of the base rate.
@@ -127,6 +132,49 @@ impl Settings {
     /// so three different sets of procedural maps (the test maps are never seen in training).
     pub fn split_seeds(&self) -> [u64; 3] {
         [0, 1, 2].map(|offset| self.seed.wrapping_add(offset))
+    }
+}
+
+/// The LaneGCN configuration of an experiment: the network and its inputs (the training part
+/// is every configuration's).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct LaneGcnSettings {
+    /// The network.
+    pub model: LaneGcnConfig,
+    /// Its actor and lane-node inputs.
+    pub features: ActorMapConfig,
+}
+
+impl LaneGcnSettings {
+    /// The full experiment's: the CPU preset ([`LaneGcnRunConfig::cpu`]).
+    pub fn cpu() -> Self {
+        let c = LaneGcnRunConfig::cpu(TrainConfig::default());
+        LaneGcnSettings {
+            model: c.model,
+            features: c.features,
+        }
+    }
+
+    /// `--quick`'s: 8 channels, one lane convolution and one attention block of each kind, two
+    /// dilations, lanes within 30 m, 8 actors.
+    pub fn quick() -> Self {
+        let model = LaneGcnConfig {
+            actor_channels: 8,
+            map_channels: 8,
+            pyramid: vec![4, 4, 8],
+            num_scales: 2,
+            map_layers: 1,
+            fusion_layers: 1,
+            ..LaneGcnConfig::default()
+        };
+        let features = ActorMapConfig {
+            num_scales: 2,
+            map_range: 30.0,
+            max_nodes: 256,
+            max_actors: 8,
+            ..ActorMapConfig::default()
+        };
+        LaneGcnSettings { model, features }
     }
 }
 
@@ -198,6 +246,11 @@ pub fn settings(opts: &Options) -> Result<Settings> {
         test: opts.test.clone(),
         budget,
         model,
+        lanegcn: Some(if opts.quick {
+            LaneGcnSettings::quick()
+        } else {
+            LaneGcnSettings::cpu()
+        }),
         batch_size: if opts.quick { 8 } else { 32 },
         lr_min_factor: 0.1,
     })
@@ -589,7 +642,7 @@ fn resolve_steps(
 }
 
 /// Trains (or resumes) `variant` into `dir` with `tc`, through the library's training
-/// entry (the one `jalmtp train` and `jalmtp demo` call).
+/// entry of its network (the one `jalmtp train` and `jalmtp demo` call).
 fn fit(
     dir: &Path,
     variant: &Variant,
@@ -599,15 +652,41 @@ fn fit(
     resume: bool,
     observer: &mut dyn TrainObserver,
 ) -> Result<TrainOutcome> {
+    match variant.network {
+        Network::JalMtp => {
+            let run = JalMtpRunConfig::for_model(variant.apply(&s.model), tc);
+            fit_run(dir, variant, run, sp, resume, observer)
+        }
+        Network::LaneGcn => {
+            let l = s.lanegcn.clone().ok_or_else(|| {
+                ExperimentError::Config("the experiment's settings have no LaneGCN part".into())
+            })?;
+            let run = LaneGcnRunConfig {
+                model: l.model,
+                features: l.features,
+                training: tc,
+            };
+            fit_run(dir, variant, run, sp, resume, observer)
+        }
+    }
+}
+
+/// [`fit`] with the run config built.
+fn fit_run<C: NetworkRunConfig>(
+    dir: &Path,
+    variant: &Variant,
+    run: C,
+    sp: &Splits,
+    resume: bool,
+    observer: &mut dyn TrainObserver,
+) -> Result<TrainOutcome> {
     let what = || format!("training {} into {}", variant.id, dir.display());
-    let run = JalMtpRunConfig::for_model(variant.apply(&s.model), tc);
     if resume {
         let saved_path = RunDir::new(dir).config_path();
-        let saved =
-            JalMtpRunConfig::read_saved(&saved_path).map_err(|source| ExperimentError::Train {
-                what: what(),
-                source,
-            })?;
+        let saved = C::read_saved(&saved_path).map_err(|source| ExperimentError::Train {
+            what: what(),
+            source,
+        })?;
         if saved != run {
             return Err(ExperimentError::Folder {
                 path: dir.to_path_buf(),
@@ -619,19 +698,12 @@ fn fit(
         resume,
         ..TrainOptions::default()
     };
-    train_jalmtp(
-        &run,
-        sp.train.clone(),
-        sp.val.clone(),
-        dir,
-        &options,
-        observer,
-    )
-    .map(|r| r.outcome)
-    .map_err(|source| ExperimentError::Train {
-        what: what(),
-        source,
-    })
+    run.train(sp.train.clone(), sp.val.clone(), dir, &options, observer)
+        .map(|r| r.outcome)
+        .map_err(|source| ExperimentError::Train {
+            what: what(),
+            source,
+        })
 }
 
 /// Trains, scores and records one configuration and seed; a finished one is read back.

@@ -387,6 +387,21 @@ fn header_md(out: &Path, plan: &Plan) -> String {
         plan.seeds,
         seconds(s.model.fut_len),
     ));
+    if let Some(l) = &s.lanegcn {
+        md.push_str(&format!(
+            "LaneGCN (Table I): {} actor / {} lane-node channels, pyramid {:?}, {} dilations, \
+             lanes whose centerline comes within {:.0} m of the agent along both axes (at most \
+             {} nodes), the {} nearest actors, trained on every actor with a future; the same \
+             data, steps, batch, schedule and seeds as JAL-MTP, its six modes ranked by score.\n\n",
+            l.model.actor_channels,
+            l.model.map_channels,
+            l.model.pyramid,
+            l.model.num_scales,
+            l.features.map_range,
+            l.features.max_nodes,
+            l.features.max_actors,
+        ));
+    }
     md
 }
 
@@ -455,6 +470,7 @@ fn configs_json(
                     "lane_attention": v.lane_attention,
                     "social": v.social,
                     "selectors": v.selectors,
+                    "network": v.network,
                     "summary": agg.get(v.id),
                     "seeds": done.get(v.id),
                 }),

@@ -34,12 +34,27 @@ fn track(
 /// Lane 1 along +x from -20 to 20 (two segments), its successor lane 2 to x = 40, lane 3
 /// parallel 3.5 m to the left of lane 1 (its left neighbour; lane 1 is lane 3's right one).
 fn lanes() -> Arc<VectorMap> {
-    let mut l1 = lane(1, vec![[-20.0, 0.0], [0.0, 0.0], [20.0, 0.0]], vec![2], vec![]);
+    let mut l1 = lane(
+        1,
+        vec![[-20.0, 0.0], [0.0, 0.0], [20.0, 0.0]],
+        vec![2],
+        vec![],
+    );
     l1.left_neighbor = Some(3);
-    let mut l3 = lane(3, vec![[-20.0, 3.5], [0.0, 3.5], [20.0, 3.5]], vec![], vec![]);
+    let mut l3 = lane(
+        3,
+        vec![[-20.0, 3.5], [0.0, 3.5], [20.0, 3.5]],
+        vec![],
+        vec![],
+    );
     l3.right_neighbor = Some(1);
     l3.is_intersection = true;
-    let l2 = lane(2, vec![[20.0, 0.0], [30.0, 0.0], [40.0, 0.0]], vec![], vec![1]);
+    let l2 = lane(
+        2,
+        vec![[20.0, 0.0], [30.0, 0.0], [40.0, 0.0]],
+        vec![],
+        vec![1],
+    );
     map(vec![l1, l2, l3])
 }
 
@@ -51,11 +66,15 @@ fn scene() -> Scenario {
         id: "s".into(),
         city: "test".into(),
         tracks: vec![
-            track("focal", ObjectType::Vehicle, 0..50, |t| [t as f64 - 19.0, 0.0]),
+            track("focal", ObjectType::Vehicle, 0..50, |t| {
+                [t as f64 - 19.0, 0.0]
+            }),
             track("gap", ObjectType::Vehicle, (0..=10).chain(16..50), |t| {
                 [-10.0 + 0.5 * t as f64, 3.5]
             }),
-            track("ahead", ObjectType::Vehicle, 15..40, |t| [t as f64 - 14.0, 0.0]),
+            track("ahead", ObjectType::Vehicle, 15..40, |t| {
+                [t as f64 - 14.0, 0.0]
+            }),
             track("cone", ObjectType::Static, 0..50, |_| [1.0, 1.0]),
             track("far", ObjectType::Vehicle, 0..50, |_| [150.0, 0.0]),
         ],
@@ -115,12 +134,18 @@ fn nodes_and_relations_by_hand() {
     // Lanes in map order 1, 2, 3: nodes 0-1, 2-3, 4-5.
     assert_eq!(
         f.node_ctrs,
-        vec![-10.0, 0.0, 10.0, 0.0, 25.0, 0.0, 35.0, 0.0, -10.0, 3.5, 10.0, 3.5]
+        vec![
+            -10.0, 0.0, 10.0, 0.0, 25.0, 0.0, 35.0, 0.0, -10.0, 3.5, 10.0, 3.5
+        ]
     );
     assert_eq!(&f.node_feats[..4], [20.0, 0.0, 20.0, 0.0]);
     assert_eq!(&f.node_feats[4..6], [10.0, 0.0]);
     assert_eq!(&f.node_meta[..4], [0.0, 0.0, 0.0, 0.0]);
-    assert_eq!(&f.node_meta[16..20], [0.0, 0.0, 0.0, 1.0], "lane 3 is in an intersection");
+    assert_eq!(
+        &f.node_meta[16..20],
+        [0.0, 0.0, 0.0, 1.0],
+        "lane 3 is in an intersection"
+    );
     assert_eq!(f.suc[0], vec![[0, 1], [1, 2], [2, 3], [4, 5]]);
     assert_eq!(f.pre[0], vec![[1, 0], [2, 1], [3, 2], [5, 4]]);
     // Two hops: 0 -> 2 and 1 -> 3 (lane 3 has only one hop inside it).
@@ -186,7 +211,12 @@ fn no_future_no_lane_and_bad_configs() {
     for t in &mut s.tracks {
         t.states.retain(|st| st.timestep < 20);
     }
-    s.map = map(vec![lane(9, vec![[500.0, 0.0], [600.0, 0.0]], vec![], vec![])]);
+    s.map = map(vec![lane(
+        9,
+        vec![[500.0, 0.0], [600.0, 0.0]],
+        vec![],
+        vec![],
+    )]);
     let f = extract(&s, &cfg());
     assert!(f.actor_future.is_none());
     assert_eq!(f.num_nodes(), 0);

@@ -167,11 +167,15 @@ pub(super) fn predict_jalmtp(
 ) -> anyhow::Result<(Vec<Prediction>, NamedFiles)> {
     let model = ModelPredictor::load(&dirs.run)
         .with_context(|| format!("loading the trained model from {}", dirs.run.display()))?;
+    let features = &model
+        .jalmtp_config()
+        .with_context(|| format!("{}: not a JAL-MTP run", dirs.run.display()))?
+        .features;
     let pb = bar(val.len() as u64, "featurising for jalmtp");
     let feats = val
         .par_iter()
         .map(|s| {
-            let f = featurize(s, &model.config().features)
+            let f = featurize(s, features)
                 .with_context(|| format!("scenario {}: features for JAL-MTP", s.id));
             pb.inc(1);
             f

@@ -1,0 +1,384 @@
+//! LaneGCN as a training [`Task`]: its run config (`model` = [`LaneGcnConfig`], `features` =
+//! [`ActorMapConfig`]), scenario loading and featurisation as an [`ItemSource`], batching, the
+//! loss and the focal agent's top-K for validation, and [`train_lanegcn`], its one training
+//! entry (the generic [`TrainLoop`], as JAL-MTP's).
+
+use std::path::{Path, PathBuf};
+
+use burn::module::Module;
+use burn::tensor::Device;
+use jalmtp_data::features::{
+    ActorMapBatch, ActorMapConfig, ActorMapFeatures, extract_actor_map, stack_actor_maps,
+};
+use jalmtp_data::map::LaneGraph;
+use jalmtp_data::{Dataset, Scenario};
+
+use super::config::{RunConfig, TrainConfig};
+use super::entry::{TrainOptions, TrainReport, check_fits, fit_best_temperature};
+use super::error::{Result, TrainError};
+use super::loader::{BatchLoader, ItemError, ItemSource};
+use super::network::{Network, NetworkRunConfig};
+use super::run::RunDir;
+use super::trainer::{LossParts, Task, TrainLoop, TrainObserver};
+use super::val::ValPredictions;
+use crate::lanegcn::{LaneGcn, LaneGcnConfig, LaneGcnInputs, lanegcn_loss};
+
+/// The run config of a LaneGCN training run (`RUN_DIR/config.json`, `model.network` =
+/// `"lanegcn"`).
+pub type LaneGcnRunConfig = RunConfig<LaneGcnConfig, ActorMapConfig>;
+
+impl LaneGcnRunConfig {
+    /// A run config whose feature sizes (`T_p`, `T_f`, dilations) follow `model`, the other
+    /// feature settings LaneGCN's (100 m boxes, 6 m left / right relations).
+    pub fn for_model(model: LaneGcnConfig, training: TrainConfig) -> Self {
+        let features = ActorMapConfig {
+            obs_len: model.obs_len,
+            fut_len: model.fut_len,
+            num_scales: model.num_scales,
+            ..ActorMapConfig::default()
+        };
+        RunConfig {
+            model,
+            features,
+            training,
+        }
+    }
+
+    /// The CPU preset ([`LaneGcnConfig::cpu`]) with its inputs: lanes within a 50 m box
+    /// instead of 100 m (at most 1,024 nodes) and the 32 actors nearest the focal agent
+    /// (within 100 m), which is where a 3 s forecast's map and neighbours are; about a quarter
+    /// of the paper-sized inputs' nodes on Argoverse 2 logs and the simulator's maps.
+    pub fn cpu(training: TrainConfig) -> Self {
+        let mut c = Self::for_model(LaneGcnConfig::cpu(), training);
+        c.features.map_range = 50.0;
+        c.features.max_nodes = 1024;
+        c.features.max_actors = 32;
+        c
+    }
+
+    fn check(&self) -> Result<()> {
+        self.model.validate()?;
+        self.features.validate()?;
+        self.training.validate()?;
+        let (m, f) = (&self.model, &self.features);
+        let bad: Vec<String> = [
+            ("obs_len", m.obs_len, f.obs_len),
+            ("fut_len", m.fut_len, f.fut_len),
+            ("num_scales", m.num_scales, f.num_scales),
+        ]
+        .iter()
+        .filter(|(_, a, b)| a != b)
+        .map(|(n, a, b)| format!("{n}: model {a} vs features {b}"))
+        .collect();
+        if !bad.is_empty() {
+            return Err(TrainError::ConfigMismatch { fields: bad });
+        }
+        Ok(())
+    }
+
+    fn parse(value: serde_json::Value, path: &Path) -> Result<Self> {
+        let network = Network::of_config(&value, path)?;
+        if network != Network::LaneGcn {
+            return Err(TrainError::WrongNetwork {
+                what: "a LaneGCN run config",
+                needed: Network::LaneGcn.name(),
+                found: network.name(),
+            });
+        }
+        serde_json::from_value(value).map_err(|source| TrainError::Json {
+            path: path.to_path_buf(),
+            source,
+        })
+    }
+}
+
+impl NetworkRunConfig for LaneGcnRunConfig {
+    const NETWORK: Network = Network::LaneGcn;
+
+    fn defaults() -> Self {
+        Self::for_model(LaneGcnConfig::default(), TrainConfig::default())
+    }
+
+    fn read_value(mut value: serde_json::Value, path: &Path) -> Result<Self> {
+        // `jalmtp train --model lanegcn --config ft.json` with a config that only sets the
+        // training part: the model part is LaneGCN's.
+        if let Some(obj) = value.as_object_mut() {
+            let model = obj.entry("model").or_insert_with(|| serde_json::json!({}));
+            if let Some(m) = model.as_object_mut() {
+                m.entry("network").or_insert_with(|| "lanegcn".into());
+            }
+        }
+        Self::parse(value, path)
+    }
+
+    fn read_saved(path: &Path) -> Result<Self> {
+        Self::parse(super::jalmtp::read_json(path)?, path)
+    }
+
+    fn validate(&self) -> Result<()> {
+        self.check()
+    }
+
+    fn training(&self) -> &TrainConfig {
+        &self.training
+    }
+
+    fn training_mut(&mut self) -> &mut TrainConfig {
+        &mut self.training
+    }
+
+    fn same_model_and_features(&self, other: &Self) -> bool {
+        self.model == other.model && self.features == other.features
+    }
+
+    fn weight_shape_differences(&self, other: &Self) -> Vec<String> {
+        self.model.weight_shape_differences(&other.model)
+    }
+
+    fn init_from(path: &Path) -> Result<(Self, PathBuf)> {
+        let p = super::predictor::ModelPredictor::load(path)?;
+        let mut cfg = p
+            .lanegcn_config()
+            .cloned()
+            .ok_or(TrainError::WrongNetwork {
+                what: "--init with a LaneGCN config",
+                needed: Network::LaneGcn.name(),
+                found: p.network().name(),
+            })?;
+        cfg.model.score_temperature = 1.0;
+        Ok((cfg, p.weights().to_path_buf()))
+    }
+
+    fn train(
+        &self,
+        train: Dataset,
+        val: Dataset,
+        out: &Path,
+        options: &TrainOptions,
+        observer: &mut dyn TrainObserver,
+    ) -> Result<TrainReport> {
+        train_lanegcn(self, train, val, out, options, observer)
+    }
+}
+
+/// LaneGCN's inputs of `scenario`'s focal agent (lane graph built on its map).
+pub fn featurize_actor_map(
+    scenario: &Scenario,
+    cfg: &ActorMapConfig,
+) -> jalmtp_data::Result<ActorMapFeatures> {
+    let graph = LaneGraph::new(scenario.map.clone());
+    extract_actor_map(scenario, &graph, cfg)
+}
+
+/// Scenarios of a [`Dataset`] on disk, loaded and turned into LaneGCN's inputs one at a time.
+pub struct ActorMapSource {
+    dataset: Dataset,
+    features: ActorMapConfig,
+}
+
+impl ActorMapSource {
+    /// A source over `dataset` with feature config `features`.
+    pub fn new(dataset: Dataset, features: ActorMapConfig) -> Self {
+        ActorMapSource { dataset, features }
+    }
+}
+
+impl ItemSource for ActorMapSource {
+    type Item = ActorMapFeatures;
+    fn len(&self) -> usize {
+        self.dataset.len()
+    }
+    fn get(&self, index: usize) -> std::result::Result<ActorMapFeatures, ItemError> {
+        let id = self
+            .dataset
+            .entries
+            .get(index)
+            .map_or("?", |e| e.id.as_str());
+        let scenario_error = |source| ItemError::Scenario {
+            id: id.to_string(),
+            source,
+        };
+        let scenario = self.dataset.load(index).map_err(scenario_error)?;
+        featurize_actor_map(&scenario, &self.features).map_err(scenario_error)
+    }
+    fn id(&self, index: usize) -> String {
+        self.dataset
+            .entries
+            .get(index)
+            .map_or_else(|| format!("#{index}"), |e| e.id.clone())
+    }
+}
+
+/// In-memory scenarios, turned into LaneGCN's inputs on demand.
+pub struct InMemoryActorMapSource {
+    scenarios: Vec<Scenario>,
+    features: ActorMapConfig,
+}
+
+impl InMemoryActorMapSource {
+    /// A source over `scenarios`.
+    pub fn new(scenarios: Vec<Scenario>, features: ActorMapConfig) -> Self {
+        InMemoryActorMapSource {
+            scenarios,
+            features,
+        }
+    }
+}
+
+impl ItemSource for InMemoryActorMapSource {
+    type Item = ActorMapFeatures;
+    fn len(&self) -> usize {
+        self.scenarios.len()
+    }
+    fn get(&self, index: usize) -> std::result::Result<ActorMapFeatures, ItemError> {
+        let s = self.scenarios.get(index).ok_or(ItemError::OutOfRange {
+            index,
+            len: self.scenarios.len(),
+        })?;
+        featurize_actor_map(s, &self.features).map_err(|source| ItemError::Scenario {
+            id: s.id.clone(),
+            source,
+        })
+    }
+    fn id(&self, index: usize) -> String {
+        self.scenarios
+            .get(index)
+            .map_or_else(|| format!("#{index}"), |s| s.id.clone())
+    }
+}
+
+/// Batch collation for [`BatchLoader`]: [`stack_actor_maps`].
+pub fn collate_actor_maps(
+    cfg: ActorMapConfig,
+) -> impl Fn(Vec<ActorMapFeatures>) -> std::result::Result<ActorMapBatch, String> + Send + Sync + 'static
+{
+    move |items| stack_actor_maps(&items, &cfg).map_err(|e| e.to_string())
+}
+
+/// LaneGCN trained with its max-margin and smooth-L1 loss on every actor with a future,
+/// validated on the focal agents' top K.
+pub struct LaneGcnTask {
+    /// Network config.
+    pub config: LaneGcnConfig,
+    /// Forecasts validated per focal agent (Argoverse K = 6, or fewer modes).
+    pub k: usize,
+}
+
+impl LaneGcnTask {
+    /// The task for `config`, validated on the top 6 (or all modes when fewer).
+    pub fn new(config: LaneGcnConfig) -> Self {
+        let k = 6.min(config.modes);
+        LaneGcnTask { config, k }
+    }
+}
+
+fn model_device(model: &LaneGcn) -> Result<Device> {
+    model
+        .devices()
+        .into_iter()
+        .next()
+        .ok_or(TrainError::NoParameters)
+}
+
+impl Task for LaneGcnTask {
+    type Model = LaneGcn;
+    type Batch = ActorMapBatch;
+
+    fn init_model(&self, device: &Device) -> Result<LaneGcn> {
+        Ok(LaneGcn::new(&self.config, device)?)
+    }
+
+    fn loss(&self, model: &LaneGcn, batch: &ActorMapBatch) -> Result<LossParts> {
+        let device = model_device(model)?;
+        let x = LaneGcnInputs::from_batch(batch, &self.config, &device)?;
+        let out = model.forward(&x);
+        let l = lanegcn_loss(&out.reg, &out.cls, &x, &self.config)?;
+        Ok(LossParts {
+            total: l.total,
+            reg: Some(l.reg),
+            lane: None,
+            traj: Some(l.cls),
+            wp: None,
+        })
+    }
+
+    fn predict(&self, model: &LaneGcn, batch: &ActorMapBatch) -> Result<ValPredictions> {
+        let device = model_device(model)?;
+        let x = LaneGcnInputs::from_batch(batch, &self.config, &device)?;
+        let out = model.forward(&x);
+        let top = model.focal_top_k(&out, &x, self.k)?;
+        let (future, future_mask) = batch.focal_future(self.config.fut_len);
+        Ok(ValPredictions {
+            batch_size: batch.batch_size,
+            k: self.k,
+            horizon: self.config.fut_len,
+            trajectories: top.trajectories,
+            probabilities: top.probabilities,
+            future,
+            future_mask,
+        })
+    }
+}
+
+/// Trains LaneGCN with `config` on `train`, validating on `val` each epoch, into the run
+/// folder `out`, exactly as [`super::train_jalmtp`] does for JAL-MTP (same loop, checkpoints,
+/// resume, metrics log and temperature fit).
+pub fn train_lanegcn(
+    config: &LaneGcnRunConfig,
+    train: Dataset,
+    val: Dataset,
+    out: &Path,
+    options: &TrainOptions,
+    observer: &mut dyn TrainObserver,
+) -> Result<TrainReport> {
+    config.check()?;
+    let steps = (config.model.obs_len, config.model.fut_len);
+    check_fits(&train, "training", steps)?;
+    check_fits(&val, "validation", steps)?;
+    let t = &config.training;
+    let feats = &config.features;
+    let train_loader = BatchLoader::new(
+        ActorMapSource::new(train, feats.clone()),
+        t.batch_size,
+        collate_actor_maps(feats.clone()),
+    )
+    .drop_last(t.drop_last)
+    .limit(t.max_train_scenarios);
+    let val_loader = BatchLoader::new(
+        ActorMapSource::new(val.clone(), feats.clone()),
+        t.batch_size,
+        collate_actor_maps(feats.clone()),
+    )
+    .limit(t.max_val_scenarios);
+    tracing::info!(
+        train = train_loader.len(),
+        val = val_loader.len(),
+        batches_per_epoch = train_loader.batches_per_epoch(),
+        out = %out.display(),
+        "training LaneGCN"
+    );
+    let json = serde_json::to_string_pretty(config).map_err(|source| TrainError::Json {
+        path: RunDir::new(out).config_path(),
+        source,
+    })?;
+    let mut trainer = TrainLoop::new(
+        LaneGcnTask::new(config.model.clone()),
+        t.clone(),
+        RunDir::new(out),
+        json,
+        Device::flex(),
+    );
+    if let Some(w) = &options.init_weights {
+        trainer = trainer.with_init(w.clone());
+    }
+    let outcome = trainer.fit(&train_loader, &val_loader, options.resume, observer)?;
+    let temperature = if options.fit_temperature {
+        fit_best_temperature(out, &val, t.max_val_scenarios)?
+    } else {
+        None
+    };
+    Ok(TrainReport {
+        outcome,
+        temperature,
+    })
+}

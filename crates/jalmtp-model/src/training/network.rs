@@ -1,0 +1,120 @@
+//! Which network a run config describes, and what every command needs of a run config, so one
+//! code path serves JAL-MTP and LaneGCN.
+//!
+//! A run config's network is its `model.network` key: absent (every run folder written before
+//! LaneGCN existed, and every JAL-MTP run since) or `"jalmtp"` is JAL-MTP, `"lanegcn"` is
+//! LaneGCN. JAL-MTP's config is written exactly as before, so old run folders load and resume
+//! unchanged.
+
+use std::path::{Path, PathBuf};
+
+use jalmtp_data::Dataset;
+
+use super::config::TrainConfig;
+use super::entry::{TrainOptions, TrainReport};
+use super::error::{Result, TrainError};
+use super::trainer::TrainObserver;
+
+/// The networks jalmtp trains.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Network {
+    /// JAL-MTP (MODEL.md), the default.
+    #[serde(rename = "jalmtp")]
+    JalMtp,
+    /// LaneGCN (Liang et al., ECCV 2020).
+    #[serde(rename = "lanegcn")]
+    LaneGcn,
+}
+
+impl Network {
+    /// `"jalmtp"` or `"lanegcn"`, as configs and flags spell it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Network::JalMtp => "jalmtp",
+            Network::LaneGcn => "lanegcn",
+        }
+    }
+
+    /// The network of a run config's JSON (`model.network`; absent: JAL-MTP); `path` names the
+    /// file in the error for any other value.
+    pub fn of_config(value: &serde_json::Value, path: &Path) -> Result<Network> {
+        match value.get("model").and_then(|m| m.get("network")) {
+            None => Ok(Network::JalMtp),
+            Some(serde_json::Value::String(s)) if s == "jalmtp" => Ok(Network::JalMtp),
+            Some(serde_json::Value::String(s)) if s == "lanegcn" => Ok(Network::LaneGcn),
+            Some(other) => Err(TrainError::UnknownNetwork {
+                path: path.to_path_buf(),
+                value: other.to_string(),
+            }),
+        }
+    }
+
+    /// The network of the run config file at `path`.
+    pub fn of_config_file(path: &Path) -> Result<Network> {
+        Self::of_config(&super::jalmtp::read_json(path)?, path)
+    }
+}
+
+/// What `jalmtp train`, the demo and the experiment need of a network's run config.
+pub trait NetworkRunConfig: Clone + PartialEq + serde::Serialize + Sized {
+    /// The network.
+    const NETWORK: Network;
+    /// The defaults of `jalmtp train` without `--config`.
+    fn defaults() -> Self;
+    /// A hand-written `--config` file (what it leaves out takes today's defaults).
+    fn read(path: &Path) -> Result<Self> {
+        Self::read_value(super::jalmtp::read_json(path)?, path)
+    }
+    /// [`Self::read`] of JSON already parsed from `path` (named in errors).
+    fn read_value(value: serde_json::Value, path: &Path) -> Result<Self>;
+    /// A config jalmtp saved (a run folder's or a checkpoint's `config.json`).
+    fn read_saved(path: &Path) -> Result<Self>;
+    /// Each part's checks and the model-features agreement.
+    fn validate(&self) -> Result<()>;
+    /// The training part.
+    fn training(&self) -> &TrainConfig;
+    /// The training part, to change.
+    fn training_mut(&mut self) -> &mut TrainConfig;
+    /// Whether `other` has the same network and features settings (a resumed run keeps them).
+    fn same_model_and_features(&self, other: &Self) -> bool;
+    /// The weight-shaping fields in which `other` differs (empty: the weights fit).
+    fn weight_shape_differences(&self, other: &Self) -> Vec<String>;
+    /// The run config and weights file of a run folder or checkpoint to start a new run from
+    /// (`--init`), the score temperature reset to 1.
+    fn init_from(path: &Path) -> Result<(Self, PathBuf)>;
+    /// Trains with this config (the one entry per network: loaders, loop, temperature fit).
+    fn train(
+        &self,
+        train: Dataset,
+        val: Dataset,
+        out: &Path,
+        options: &TrainOptions,
+        observer: &mut dyn TrainObserver,
+    ) -> Result<TrainReport>;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_network_is_read_from_the_model_part() {
+        let p = Path::new("config.json");
+        let of = |s: &str| Network::of_config(&serde_json::from_str(s).unwrap(), p);
+        assert_eq!(of("{}").unwrap(), Network::JalMtp);
+        assert_eq!(of(r#"{"model": {"hidden": 8}}"#).unwrap(), Network::JalMtp);
+        assert_eq!(
+            of(r#"{"model": {"network": "jalmtp"}}"#).unwrap(),
+            Network::JalMtp
+        );
+        assert_eq!(
+            of(r#"{"model": {"network": "lanegcn"}}"#).unwrap(),
+            Network::LaneGcn
+        );
+        let e = of(r#"{"model": {"network": "tpcn"}}"#)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("config.json") && e.contains("tpcn"), "{e}");
+    }
+}

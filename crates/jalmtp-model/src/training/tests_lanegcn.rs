@@ -1,0 +1,248 @@
+//! The loop driving LaneGCN at a tiny size on synthetic inputs (built directly, so these tests
+//! do not depend on the feature extraction): exact resume, the run folder as a predictor, the
+//! temperature fit, typed option and config errors, and the network tag of run configs.
+
+use std::fs;
+use std::path::Path;
+
+use burn::tensor::Device;
+use jalmtp_data::features::{ActorMapConfig, ActorMapFeatures, AgentFrame};
+
+use super::*;
+use crate::lanegcn::LaneGcnConfig;
+
+fn tiny() -> LaneGcnConfig {
+    LaneGcnConfig {
+        fut_len: 4,
+        obs_len: 5,
+        ..LaneGcnConfig::tiny()
+    }
+}
+
+fn features(c: &LaneGcnConfig) -> ActorMapConfig {
+    ActorMapConfig {
+        obs_len: c.obs_len,
+        fut_len: c.fut_len,
+        num_scales: c.num_scales,
+        ..ActorMapConfig::default()
+    }
+}
+
+/// A focal agent driving +x at one of four speeds beside a second actor, on a lane of three
+/// nodes along x with a parallel neighbour.
+fn item(i: usize, c: &LaneGcnConfig) -> ActorMapFeatures {
+    let v = 0.5 + (i % 4) as f32 * 0.25;
+    let (tp, tf) = (c.obs_len, c.fut_len);
+    let mut actors = Vec::new();
+    for a in 0..2 {
+        for t in 0..tp {
+            actors.extend([if t == 0 { 0.0 } else { v * (1 + a) as f32 }, 0.0, 1.0]);
+        }
+    }
+    let ctrs = vec![0.0, 0.0, -6.0, 3.0];
+    let mut future = Vec::new();
+    for a in 0..2 {
+        for t in 1..=tf {
+            future.extend([ctrs[2 * a] + v * (1 + a) as f32 * t as f32, ctrs[2 * a + 1]]);
+        }
+    }
+    let mut suc = vec![Vec::new(); c.num_scales];
+    let mut pre = vec![Vec::new(); c.num_scales];
+    suc[0] = vec![[0, 1], [1, 2]];
+    pre[0] = vec![[1, 0], [2, 1]];
+    ActorMapFeatures {
+        scenario_id: format!("s{i}"),
+        track_id: "focal".into(),
+        frame: AgentFrame {
+            origin: [10.0, 20.0],
+            heading: 0.5,
+        },
+        actor_ids: vec!["focal".into(), "other".into()],
+        actors,
+        actor_ctrs: ctrs,
+        actor_future: Some(future),
+        actor_future_mask: Some(vec![1.0; 2 * tf]),
+        node_ctrs: vec![-4.0, 0.0, 0.0, 0.0, 4.0, 0.0, 0.0, 3.5],
+        node_feats: vec![4.0, 0.0, 4.0, 0.0, 4.0, 0.0, 4.0, 0.0],
+        node_meta: vec![0.0; 16],
+        pre,
+        suc,
+        left: vec![[1, 3]],
+        right: vec![[3, 1]],
+    }
+}
+
+struct Synthetic(usize, LaneGcnConfig);
+
+impl ItemSource for Synthetic {
+    type Item = ActorMapFeatures;
+    fn len(&self) -> usize {
+        self.0
+    }
+    fn get(&self, i: usize) -> std::result::Result<ActorMapFeatures, ItemError> {
+        Ok(item(i, &self.1))
+    }
+}
+
+fn run_cfg(epochs: usize) -> LaneGcnRunConfig {
+    let training = TrainConfig {
+        epochs: Some(epochs),
+        batch_size: 4,
+        seed: 13,
+        ..TrainConfig::default()
+    };
+    LaneGcnRunConfig::for_model(tiny(), training)
+}
+
+fn train(dir: &Path, epochs: usize, resume: bool) -> TrainOutcome {
+    let cfg = run_cfg(epochs);
+    NetworkRunConfig::validate(&cfg).unwrap();
+    let json = serde_json::to_string_pretty(&cfg).unwrap();
+    let t = TrainLoop::new(
+        LaneGcnTask::new(cfg.model.clone()),
+        cfg.training.clone(),
+        RunDir::new(dir),
+        json,
+        Device::flex(),
+    );
+    let feats = features(&tiny());
+    let tr = BatchLoader::new(Synthetic(8, tiny()), 4, collate_actor_maps(feats.clone()));
+    let va = BatchLoader::new(Synthetic(4, tiny()), 4, collate_actor_maps(feats));
+    t.fit(&tr, &va, resume, &mut ()).unwrap()
+}
+
+#[test]
+fn lanegcn_trains_and_resumes_exactly() {
+    let _rng = crate::rng_lock();
+    super::tests::on_own_pool(trains_and_resumes_exactly)
+}
+
+fn trains_and_resumes_exactly() {
+    let straight = tempfile::tempdir().unwrap();
+    let out = train(straight.path(), 2, false);
+    assert_eq!(out.state.step, 4);
+    let r = &out.records[0];
+    assert!(r.train_loss.is_finite());
+    assert!(r.train_loss_reg.is_some() && r.train_loss_traj.is_some());
+    assert!(r.train_loss_lane.is_none() && r.train_loss_wp.is_none());
+    assert!(r.val_min_fde6.is_some_and(f64::is_finite));
+    // The loss falls on this easy data.
+    assert!(
+        out.records[1].train_loss < out.records[0].train_loss,
+        "{:?}",
+        out.records
+    );
+
+    let split = tempfile::tempdir().unwrap();
+    train(split.path(), 1, false);
+    train(split.path(), 2, true);
+    let w = |d: &Path| fs::read(RunDir::new(d).last().model_path()).unwrap();
+    assert_eq!(w(split.path()), w(straight.path()));
+
+    // The run folder loads as a LaneGCN predictor; the temperature fit rewrites best/.
+    let p = ModelPredictor::load(straight.path()).unwrap();
+    assert_eq!(p.network(), Network::LaneGcn);
+    assert_eq!(p.lanegcn_config(), Some(&run_cfg(2)));
+    assert!(p.jalmtp_config().is_none());
+    assert_eq!((p.k(), p.max_k()), (3, 3));
+    let feats: Vec<ActorMapFeatures> = (0..4).map(|i| item(i, &tiny())).collect();
+    let preds = p.predict_actor_maps(&feats).unwrap();
+    assert_eq!(preds.len(), 4);
+    assert_eq!(preds[0].trajectories.len(), 3);
+    assert_eq!(preds[0].trajectories[0].len(), 4);
+    let s: f64 = preds[0].probabilities.iter().sum();
+    assert!((s - 1.0).abs() < 1e-9);
+    // Map frame: origin (10, 20), so no forecast starts at the local origin.
+    assert!(preds[0].trajectories[0][0][0] > 5.0);
+    let best = RunDir::new(straight.path()).best().dir;
+    store_temperature(&best, 0.5).unwrap();
+    let p = ModelPredictor::load(straight.path()).unwrap();
+    assert_eq!(p.lanegcn_config().unwrap().model.score_temperature, 0.5);
+    verify_manifest(&best.join(CHECKPOINT_MODEL)).unwrap();
+}
+
+#[test]
+fn options_and_features_of_the_other_network_are_typed_errors() {
+    let _rng = crate::rng_lock();
+    let dir = tempfile::tempdir().unwrap();
+    train(dir.path(), 1, false);
+    let p = || ModelPredictor::load(dir.path()).unwrap();
+    let option = |e: TrainError| match e {
+        TrainError::InvalidOption { option, .. } => option,
+        other => panic!("expected InvalidOption, got {other:?}"),
+    };
+    assert_eq!(option(p().with_k(4).err().unwrap()), "k", "3 modes");
+    assert!(p().with_k(2).is_ok());
+    let nms = crate::selection::Selection::Nms { radius: 2.0 };
+    assert_eq!(option(p().with_selection(nms).err().unwrap()), "selection");
+    assert!(
+        p().with_selection(crate::selection::Selection::TopK)
+            .is_ok()
+    );
+    assert!(matches!(
+        p().predict_features(&[]),
+        Err(TrainError::WrongNetwork { .. })
+    ));
+    assert!(matches!(
+        p().fit_temperature(&[]),
+        Err(TrainError::WrongNetwork { .. })
+    ));
+    // A JAL-MTP reader refuses the LaneGCN config instead of reading defaults.
+    let e = JalMtpRunConfig::read_saved(&RunDir::new(dir.path()).config_path()).unwrap_err();
+    assert!(matches!(e, TrainError::WrongNetwork { .. }), "{e:?}");
+    assert!(init_from(dir.path()).is_err());
+    let (c, w) = <LaneGcnRunConfig as NetworkRunConfig>::init_from(dir.path()).unwrap();
+    assert_eq!(c.model, tiny());
+    assert!(w.ends_with("model.safetensors"));
+}
+
+#[test]
+fn run_configs_name_their_network_and_old_ones_are_jalmtp() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("config.json");
+    // LaneGCN's config always says so; JAL-MTP's is written as before the tag existed.
+    let lane = run_cfg(1);
+    let text = serde_json::to_string_pretty(&lane).unwrap();
+    assert!(text.contains("\"network\": \"lanegcn\""), "{text}");
+    fs::write(&p, &text).unwrap();
+    assert_eq!(Network::of_config_file(&p).unwrap(), Network::LaneGcn);
+    assert_eq!(
+        <LaneGcnRunConfig as NetworkRunConfig>::read_saved(&p).unwrap(),
+        lane
+    );
+    let jal = JalMtpRunConfig::for_model(Default::default(), TrainConfig::default());
+    let text = serde_json::to_string_pretty(&jal).unwrap();
+    assert!(!text.contains("network"), "{text}");
+    fs::write(&p, &text).unwrap();
+    assert_eq!(Network::of_config_file(&p).unwrap(), Network::JalMtp);
+    assert_eq!(JalMtpRunConfig::read_saved(&p).unwrap(), jal);
+    // A hand-written LaneGCN config of only a training part (`--model lanegcn --config`).
+    fs::write(&p, r#"{"training": {"batch_size": 3}}"#).unwrap();
+    let c = <LaneGcnRunConfig as NetworkRunConfig>::read(&p).unwrap();
+    assert_eq!((c.model.actor_channels, c.training.batch_size), (128, 3));
+    // Sizes that disagree are named.
+    let mut bad = run_cfg(1);
+    bad.features.num_scales = 3;
+    bad.features.obs_len = 9;
+    let e = NetworkRunConfig::validate(&bad).unwrap_err().to_string();
+    assert!(e.contains("num_scales: model 2 vs features 3"), "{e}");
+    assert!(e.contains("obs_len: model 5 vs features 9"), "{e}");
+    // Unknown keys are refused in every part.
+    fs::write(&p, r#"{"model": {"network": "lanegcn", "chanels": 8}}"#).unwrap();
+    let e = <LaneGcnRunConfig as NetworkRunConfig>::read(&p)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("chanels"), "{e}");
+    fs::write(
+        &p,
+        r#"{"model": {"network": "lanegcn"}, "features": {"map_rang": 8}}"#,
+    )
+    .unwrap();
+    let e = <LaneGcnRunConfig as NetworkRunConfig>::read(&p)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("map_rang"), "{e}");
+    let cpu = LaneGcnRunConfig::cpu(TrainConfig::default());
+    NetworkRunConfig::validate(&cpu).unwrap();
+    assert_eq!(cpu.model.map_channels, 32);
+}
