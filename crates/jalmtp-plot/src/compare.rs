@@ -58,8 +58,9 @@ impl<'a> ComparePlot<'a> {
         })
     }
 
-    /// The three panels of row `r`, sharing the view of everything any of them shows.
-    fn panels(&self, r: &CompareRow<'a>) -> [ScenePlot<'a>; 3] {
+    /// The three panels of row `r`, sharing the view of everything any of them shows; the
+    /// legends on the first row only (`legend`).
+    fn panels(&self, r: &CompareRow<'a>, legend: bool) -> [ScenePlot<'a>; 3] {
         let config = SceneConfig {
             width: self.panel.0,
             height: self.panel.1,
@@ -87,25 +88,28 @@ impl<'a> ComparePlot<'a> {
             view.extend(scene(p).focus_points());
         }
         let n = r.candidates.trajectories.len();
-        let title = |what: String| Some(format!("{} ({}): {what}", r.kind, r.scenario.id));
+        let base = Panel {
+            view_points: Some(view),
+            title_px: Some(14),
+            no_legend: !legend,
+            ..Panel::default()
+        };
         [
             scene(r.lanegcn).panel(Panel {
-                title: title(format!("LaneGCN, {}", fde(r.lanegcn))),
-                view_points: Some(view.clone()),
-                ..Panel::default()
+                title: Some(format!("{}: LaneGCN, {}", r.kind, fde(r.lanegcn))),
+                ..base.clone()
             }),
             scene(r.candidates)
                 .proposals(r.proposals.clone())
                 .panel(Panel {
-                    title: title(format!("Ours_all, {n} candidates")),
+                    title: Some(format!("{}: Ours_all, {n} candidates", r.scenario.id)),
                     faint: true,
                     dotted: true,
-                    view_points: Some(view.clone()),
+                    ..base.clone()
                 }),
             scene(r.ours).panel(Panel {
-                title: title(format!("Ours, {}", fde(r.ours))),
-                view_points: Some(view),
-                ..Panel::default()
+                title: Some(format!("{}: Ours, {}", r.kind, fde(r.ours))),
+                ..base
             }),
         ]
     }
@@ -122,7 +126,7 @@ impl Figure for ComparePlot<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()> {
         let cells = root.split_evenly((self.rows.len(), 3));
         for (i, r) in self.rows.iter().enumerate() {
-            for (j, p) in self.panels(r).iter().enumerate() {
+            for (j, p) in self.panels(r, i == 0).iter().enumerate() {
                 p.draw(&cells[i * 3 + j])?;
             }
         }

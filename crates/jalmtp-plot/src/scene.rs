@@ -125,6 +125,10 @@ pub(crate) struct Panel {
     pub dotted: bool,
     /// Frame these points instead of the scene's own (panels of a row share one view).
     pub view_points: Option<Vec<[f64; 2]>>,
+    /// Title font size instead of 20 px (small panels).
+    pub title_px: Option<u32>,
+    /// No legend (every panel but the first row's).
+    pub no_legend: bool,
 }
 
 /// Colours of the figure's elements.
@@ -291,6 +295,15 @@ fn pts(poly: &[[f64; 2]]) -> impl Iterator<Item = (f64, f64)> + Clone + '_ {
     poly.iter().map(|p| (p[0], p[1]))
 }
 
+/// A thick polyline as separate two-point paths: plotters joins the segments of one wide
+/// path with mitres, which spike far out of the chart where a track turns back on itself (a
+/// jittery forecast, a standing vehicle's noisy track).
+fn segments(poly: &[[f64; 2]], style: ShapeStyle) -> Vec<PathElement<(f64, f64)>> {
+    poly.windows(2)
+        .map(|w| PathElement::new(vec![(w[0][0], w[0][1]), (w[1][0], w[1][1])], style))
+        .collect()
+}
+
 impl Figure for ScenePlot<'_> {
     fn size(&self) -> (u32, u32) {
         (self.config.width, self.config.height)
@@ -307,7 +320,7 @@ impl Figure for ScenePlot<'_> {
         let history = self.history();
         let future = self.future();
         let area = root
-            .titled(&self.title(), (FONT, 20))
+            .titled(&self.title(), (FONT, self.panel.title_px.unwrap_or(20)))
             .map_err(PlotError::draw)?;
         let build = |r: Rect| {
             ChartBuilder::on(&area)
@@ -357,7 +370,9 @@ impl Figure for ScenePlot<'_> {
 
         draw_target(&mut chart, view, &history)?;
 
-        draw_legend(&mut chart, SeriesLabelPosition::UpperLeft, 14)?;
+        if !self.panel.no_legend {
+            draw_legend(&mut chart, SeriesLabelPosition::UpperLeft, 14)?;
+        }
         Ok(())
     }
 }
@@ -497,7 +512,7 @@ impl ScenePlot<'_> {
             let mut labelled = false;
             for piece in clip_polyline(&joined(future), &view) {
                 let series = chart
-                    .draw_series(LineSeries::new(pts(&piece), TRUTH.stroke_width(3)))
+                    .draw_series(segments(&piece, TRUTH.stroke_width(3)))
                     .map_err(PlotError::draw)?;
                 if !labelled {
                     labelled = true;
@@ -545,7 +560,7 @@ impl ScenePlot<'_> {
                     .filter(|p| p.len() > 1)
                 {
                     let series = chart
-                        .draw_series(LineSeries::new(pts(&piece), style))
+                        .draw_series(segments(&piece, style))
                         .map_err(PlotError::draw)?;
                     if !labelled {
                         labelled = true;
@@ -593,7 +608,7 @@ fn draw_target<'a, DB: DrawingBackend + 'a>(
     let mut labelled = false;
     for piece in clip_polyline(history, &view) {
         let series = chart
-            .draw_series(LineSeries::new(pts(&piece), TARGET.stroke_width(3)))
+            .draw_series(segments(&piece, TARGET.stroke_width(3)))
             .map_err(PlotError::draw)?;
         if !labelled {
             labelled = true;

@@ -90,30 +90,47 @@ pub struct Args {
     pub strict: bool,
 }
 
-/// `--config` read as a `C`; the `model` and `features` parts it leaves out are `preset`'s
-/// when `--model` named one.
-fn read_config<C: NetworkRunConfig>(path: &Path, preset: Option<&C>) -> anyhow::Result<C> {
-    let context = || format!("reading run config {}", path.display());
-    let text = std::fs::read_to_string(path).with_context(context)?;
-    let mut value: serde_json::Value =
-        serde_json::from_str(&text).with_context(|| format!("{}: invalid JSON", path.display()))?;
-    if let (Some(preset), Some(obj)) = (preset, value.as_object_mut()) {
-        let preset = serde_json::to_value(preset).context("the preset as JSON")?;
-        for part in ["model", "features"] {
-            if !obj.contains_key(part)
-                && let Some(v) = preset.get(part)
-            {
-                obj.insert(part.to_string(), v.clone());
+/// The `--config` file, read once (it may be a pipe).
+struct GivenConfig {
+    path: PathBuf,
+    value: serde_json::Value,
+}
+
+impl GivenConfig {
+    fn read(path: &Path) -> anyhow::Result<Self> {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("reading run config {}", path.display()))?;
+        let value = serde_json::from_str(&text)
+            .with_context(|| format!("reading run config {}: invalid JSON", path.display()))?;
+        Ok(GivenConfig {
+            path: path.to_path_buf(),
+            value,
+        })
+    }
+
+    /// The config as a `C`; the `model` and `features` parts it leaves out are `preset`'s
+    /// when there is one (`--model`'s preset, the `--init` or resumed run's config).
+    fn parse<C: NetworkRunConfig>(&self, preset: Option<&C>) -> anyhow::Result<C> {
+        let mut value = self.value.clone();
+        if let (Some(preset), Some(obj)) = (preset, value.as_object_mut()) {
+            let preset = serde_json::to_value(preset).context("the preset as JSON")?;
+            for part in ["model", "features"] {
+                if !obj.contains_key(part)
+                    && let Some(v) = preset.get(part)
+                {
+                    obj.insert(part.to_string(), v.clone());
+                }
             }
         }
+        C::read_value(value, &self.path)
+            .with_context(|| format!("reading run config {}", self.path.display()))
     }
-    C::read_value(value, path).with_context(context)
 }
 
 /// The network `args` train: the run's on `--resume` and `--init`, else `--config`'s
 /// `model.network`, else `--model`'s (JAL-MTP without either); a `--model` that disagrees is an
 /// error.
-fn network_of(args: &Args) -> anyhow::Result<Network> {
+fn network_of(args: &Args, given: Option<&GivenConfig>) -> anyhow::Result<Network> {
     let (found, source) = if args.resume {
         let path = RunDir::new(&args.out).config_path();
         if !path.is_file() {
@@ -135,14 +152,17 @@ fn network_of(args: &Args) -> anyhow::Result<Network> {
             })?
             .network();
         (Some(n), format!("--init {}", init.display()))
-    } else if let Some(p) = &args.config {
-        let text = std::fs::read_to_string(p)
-            .with_context(|| format!("reading run config {}", p.display()))?;
-        let value: serde_json::Value = serde_json::from_str(&text)
-            .with_context(|| format!("{}: invalid JSON", p.display()))?;
-        let declared = value.get("model").and_then(|m| m.get("network")).is_some();
-        let n = Network::of_config(&value, p)?;
-        (declared.then_some(n), format!("--config {}", p.display()))
+    } else if let Some(g) = given {
+        let declared = g
+            .value
+            .get("model")
+            .and_then(|m| m.get("network"))
+            .is_some();
+        let n = Network::of_config(&g.value, &g.path)?;
+        (
+            declared.then_some(n),
+            format!("--config {}", g.path.display()),
+        )
     } else {
         (None, String::new())
     };
@@ -161,18 +181,22 @@ fn network_of(args: &Args) -> anyhow::Result<Network> {
 /// The run config for `args`: the saved one on `--resume` (a `--config` must agree with it on
 /// the model and the features), else `--config` or the defaults (`preset`: `--model`'s);
 /// budget and seed overrides.
-fn effective_config<C: NetworkRunConfig>(args: &Args, preset: Option<C>) -> anyhow::Result<C> {
+fn effective_config<C: NetworkRunConfig>(
+    args: &Args,
+    given: Option<&GivenConfig>,
+    preset: Option<C>,
+) -> anyhow::Result<C> {
     let run = RunDir::new(&args.out);
     let mut cfg = if args.resume {
         let saved_path = run.config_path();
         let saved = C::read_saved(&saved_path)
             .with_context(|| format!("reading the run's config {}", saved_path.display()))?;
-        if let Some(p) = &args.config {
-            let given: C = read_config(p, Some(&saved))?;
+        if let Some(g) = given {
+            let given: C = g.parse(Some(&saved))?;
             if !given.same_model_and_features(&saved) {
                 bail!(
                     "--config {}: its model/features settings differ from the run's {}; a resumed run keeps them",
-                    p.display(),
+                    g.path.display(),
                     saved_path.display()
                 );
             }
@@ -188,14 +212,14 @@ fn effective_config<C: NetworkRunConfig>(args: &Args, preset: Option<C>) -> anyh
         saved
     } else if let Some(init) = &args.init {
         let (from, _) = load_init::<C>(init)?;
-        match &args.config {
-            Some(p) => {
-                let given: C = read_config(p, Some(&from))?;
+        match given {
+            Some(g) => {
+                let given: C = g.parse(Some(&from))?;
                 let diff = given.weight_shape_differences(&from);
                 if !diff.is_empty() {
                     bail!(
                         "--config {} and --init {}: the weights do not fit the network ({}; --config vs --init)",
-                        p.display(),
+                        g.path.display(),
                         init.display(),
                         diff.join(", ")
                     );
@@ -209,8 +233,8 @@ fn effective_config<C: NetworkRunConfig>(args: &Args, preset: Option<C>) -> anyh
             }
         }
     } else {
-        match &args.config {
-            Some(p) => read_config(p, preset.as_ref())?,
+        match given {
+            Some(g) => g.parse(preset.as_ref())?,
             None => preset.unwrap_or_else(C::defaults),
         }
     };
@@ -347,12 +371,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .build_global()
             .context("--threads: setting up the thread pool")?;
     }
-    match network_of(&args)? {
+    let given = args.config.as_deref().map(GivenConfig::read).transpose()?;
+    let given = given.as_ref();
+    match network_of(&args, given)? {
         Network::JalMtp => {
             let preset = args
                 .model
                 .map(|_| <JalMtpRunConfig as NetworkRunConfig>::defaults());
-            train_with(&args, preset)
+            train_with(&args, given, preset)
         }
         Network::LaneGcn => {
             let preset = match args.model {
@@ -360,14 +386,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 Some(_) => Some(<LaneGcnRunConfig as NetworkRunConfig>::defaults()),
                 None => None,
             };
-            train_with(&args, preset)
+            train_with(&args, given, preset)
         }
     }
 }
 
 /// Trains the network of run config type `C` (`preset`: the `--model` preset, if any).
-fn train_with<C: NetworkRunConfig>(args: &Args, preset: Option<C>) -> anyhow::Result<()> {
-    let cfg: C = effective_config(args, preset)?;
+fn train_with<C: NetworkRunConfig>(
+    args: &Args,
+    given: Option<&GivenConfig>,
+    preset: Option<C>,
+) -> anyhow::Result<()> {
+    let cfg: C = effective_config(args, given, preset)?;
     let train_ds = open_training_data(&args.data, args.strict)?;
     let val_ds = open_dataset(&args.val, "val", args.strict)?;
     let options = TrainOptions {

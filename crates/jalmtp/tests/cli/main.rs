@@ -3,6 +3,7 @@
 
 mod common;
 
+mod bench;
 mod crash;
 mod demo;
 mod eval;

@@ -291,3 +291,128 @@ fn init_from_a_run_and_train_on_several_folders() {
         stderr(&o)
     );
 }
+
+/// A tiny LaneGCN (`model.network` = "lanegcn"): 8 channels, 2 dilations, lanes within 30 m.
+const TINY_LANEGCN: &str = r#"{
+  "model": {"network": "lanegcn", "actor_channels": 8, "map_channels": 8, "pyramid": [4, 4, 8],
+            "num_scales": 2, "map_layers": 1, "fusion_layers": 1, "modes": 3},
+  "features": {"num_scales": 2, "map_range": 30.0, "max_actors": 6, "max_nodes": 256},
+  "training": {"batch_size": 4, "seed": 3}
+}"#;
+
+/// LaneGCN through the commands JAL-MTP has: trained (its config says so; JAL-MTP's does
+/// not), resumed bit for bit in another process, refused under the other network's flag,
+/// predicted and scored, and drawn beside a JAL-MTP by `plot --compare`.
+#[test]
+fn lanegcn_trains_resumes_predicts_and_compares() {
+    let d = tempfile::tempdir().unwrap();
+    let data = d.path().join("sim");
+    simulate(&data, "8", "4");
+    let cfg = d.path().join("lanegcn.json");
+    fs::write(&cfg, TINY_LANEGCN).unwrap();
+    let (straight, split) = (d.path().join("straight"), d.path().join("split"));
+    let steps = |run: &Path, n: &str, extra: &[&str]| {
+        let mut a = vec!["--epochs", "1", "--max-steps", n];
+        a.extend_from_slice(extra);
+        train(&[&data], run, &cfg, &a)
+    };
+    ok(&steps(&straight, "2", &[]));
+    let saved = fs::read_to_string(straight.join("config.json")).unwrap();
+    assert!(saved.contains("\"network\": \"lanegcn\""), "{saved}");
+    ok(&steps(&split, "1", &[]));
+    ok(&steps(&split, "2", &["--resume"]));
+    let w = |r: &Path| fs::read(r.join("last/model.safetensors")).unwrap();
+    assert_eq!(w(&split), w(&straight), "resumed weights differ");
+    let e = err(&steps(&split, "3", &["--resume", "--model", "jalmtp"]));
+    assert!(e.contains("is a lanegcn run"), "{e}");
+    let e = err(&train(
+        &[&data],
+        &d.path().join("wrong"),
+        &tiny_config(d.path()),
+        &["--model", "lanegcn", "--max-steps", "1"],
+    ));
+    // A JAL-MTP config read as LaneGCN's: its JAL-MTP keys are named.
+    assert!(e.contains("unknown field `agent_radius`"), "{e}");
+
+    let preds = d.path().join("lanegcn.jsonl");
+    let mut a = predict_args(s(&straight), &data, &preds);
+    a.extend(["--k", "3"]);
+    ok(&jalmtp(&a));
+    let text = fs::read_to_string(&preds).unwrap();
+    assert_eq!(text.lines().count(), 8);
+    let first: serde_json::Value = serde_json::from_str(text.lines().next().unwrap()).unwrap();
+    assert_eq!(
+        first["trajectories"].as_array().unwrap().len(),
+        3,
+        "3 modes"
+    );
+    let report = ok(&jalmtp(&[
+        "eval",
+        "--data",
+        s(&data),
+        "--predictions",
+        s(&preds),
+    ]));
+    assert!(report.contains("minFDE"), "{report}");
+    let e = err(&jalmtp(&[
+        "predict",
+        "--model",
+        s(&straight),
+        "--data",
+        s(&data),
+        "--out",
+        s(&d.path().join("x.jsonl")),
+        "--k",
+        "3",
+        "--selection",
+        "nms",
+    ]));
+    assert!(e.contains("LaneGCN ranks its K modes"), "{e}");
+
+    let jal = d.path().join("jal");
+    ok(&train(
+        &[&data],
+        &jal,
+        &tiny_config(d.path()),
+        &["--epochs", "1", "--max-steps", "1"],
+    ));
+    assert!(
+        !fs::read_to_string(jal.join("config.json"))
+            .unwrap()
+            .contains("network")
+    );
+    let plots = d.path().join("plots");
+    let o = ok(&jalmtp(&[
+        "plot",
+        "--compare",
+        "--lanegcn",
+        s(&straight),
+        "--jalmtp",
+        s(&jal),
+        "--data",
+        s(&data),
+        "--out",
+        s(&plots),
+        "--width",
+        "600",
+        "--height",
+        "500",
+    ]));
+    let png = fs::read(plots.join("compare.png")).unwrap();
+    let rows = o.lines().filter(|l| l.contains(": sim-")).count() as u32;
+    assert!(rows >= 1, "{o}");
+    assert_eq!(png_size(&png), (3 * 300, rows * 250), "{o}");
+    let e = err(&jalmtp(&[
+        "plot",
+        "--compare",
+        "--lanegcn",
+        s(&jal),
+        "--jalmtp",
+        s(&jal),
+        "--data",
+        s(&data),
+        "--out",
+        s(&plots),
+    ]));
+    assert!(e.contains("a jalmtp run, not lanegcn"), "{e}");
+}
