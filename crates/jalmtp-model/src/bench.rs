@@ -122,9 +122,10 @@ pub fn measure(
 }
 
 /// Times LaneGCN (`cfg`: its run config) on `items` (real or simulated scenarios' inputs, at
-/// least `batch`; LaneGCN's cost depends on the lane graph, so no synthetic stand-in): forward
-/// + top-6 of the first scenario and of the first `batch`, and training steps (forward, loss,
-/// backward, clipping, Adam, with `cfg.training`'s optimiser) on the first `batch`; medians.
+/// least `batch`; LaneGCN's cost depends on the lane graph, so no synthetic stand-in): the
+/// forward pass and top-6 of the first scenario and of the first `batch`, and training steps
+/// (forward, loss, backward, clipping, Adam, with `cfg.training`'s optimiser) on the first
+/// `batch`; medians.
 pub fn measure_lanegcn(
     cfg: &crate::training::LaneGcnRunConfig,
     items: &[jalmtp_data::features::ActorMapFeatures],

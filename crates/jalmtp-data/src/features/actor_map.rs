@@ -126,7 +126,7 @@ impl ActorMapConfig {
             ("map_range", self.map_range),
             ("cross_dist", self.cross_dist),
         ] {
-            if !(v.is_finite() && v >= 0.0 && v <= crate::limits::MAX_COORD) {
+            if !(v.is_finite() && (0.0..=crate::limits::MAX_COORD).contains(&v)) {
                 return bad(format!("{name} must be finite and in [0, 1e7], got {v}"));
             }
         }
@@ -423,8 +423,8 @@ fn relations(
     let mut next: Vec<Vec<u32>> = vec![Vec::new(); v];
     for (j, &lane) in nodes.lanes.iter().enumerate() {
         let (s, e) = (nodes.starts[j], nodes.starts[j + 1]);
-        for u in s..e.saturating_sub(1) {
-            next[u].push((u + 1) as u32);
+        for (u, n) in next.iter_mut().enumerate().take(e.saturating_sub(1)).skip(s) {
+            n.push((u + 1) as u32);
         }
         for &succ in graph.successors(lane) {
             if let Some(k) = slot(succ) {

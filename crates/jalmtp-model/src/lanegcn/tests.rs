@@ -57,7 +57,7 @@ pub(crate) fn batch(cfg: &LaneGcnConfig) -> ActorMapBatch {
         node_offsets: vec![0, 4, 4],
         node_ctrs: vec![-2.0, 0.0, 2.0, 0.0, 6.0, 0.0, 2.0, 3.5],
         node_feats: vec![4.0, 0.0, 4.0, 0.0, 4.0, 0.0, 4.0, 0.0],
-        node_meta: vec![0.0, 0.0, 0.0, 1.0].repeat(4),
+        node_meta: [0.0, 0.0, 0.0, 1.0].repeat(4),
         pre,
         suc,
         left: vec![[1, 3]],

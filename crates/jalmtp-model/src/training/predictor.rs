@@ -34,15 +34,16 @@ pub struct ModelPredictor {
     k: usize,
 }
 
-/// The network and the run config it was trained with.
+/// The network (boxed: the two differ in size by kilobytes) and the run config it was
+/// trained with.
 #[derive(Clone)]
 enum Net {
     JalMtp {
-        model: JalMtp,
+        model: Box<JalMtp>,
         config: JalMtpRunConfig,
     },
     LaneGcn {
-        model: LaneGcn,
+        model: Box<LaneGcn>,
         config: LaneGcnRunConfig,
     },
 }
@@ -139,17 +140,17 @@ impl ModelPredictor {
         };
         let net = match read_config(&config_path)? {
             RunConfigOf::JalMtp(config) => Net::JalMtp {
-                model: load_model_weights(
+                model: Box::new(load_model_weights(
                     JalMtp::new(&config.model, device).map_err(bad_config)?,
                     &weights,
-                )?,
+                )?),
                 config,
             },
             RunConfigOf::LaneGcn(config) => Net::LaneGcn {
-                model: load_model_weights(
+                model: Box::new(load_model_weights(
                     LaneGcn::new(&config.model, device).map_err(bad_config)?,
                     &weights,
-                )?,
+                )?),
                 config,
             },
         };
@@ -169,11 +170,13 @@ impl ModelPredictor {
 
     /// Wraps an already built JAL-MTP (`weights`: where it came from, for messages).
     pub fn from_parts(model: JalMtp, config: JalMtpRunConfig, weights: PathBuf) -> Self {
+        let model = Box::new(model);
         Self::with_net(Net::JalMtp { model, config }, weights)
     }
 
     /// Wraps an already built LaneGCN (`weights`: where it came from, for messages).
     pub fn from_lanegcn(model: LaneGcn, config: LaneGcnRunConfig, weights: PathBuf) -> Self {
+        let model = Box::new(model);
         Self::with_net(Net::LaneGcn { model, config }, weights)
     }
 
@@ -223,7 +226,7 @@ impl ModelPredictor {
         match &mut self.net {
             Net::JalMtp { model, config } => {
                 config.model.selection = rule;
-                *model = model
+                **model = (**model)
                     .clone()
                     .with_selection(rule, config.model.score_temperature);
             }
@@ -251,13 +254,13 @@ impl ModelPredictor {
         match &mut self.net {
             Net::JalMtp { model, config } => {
                 config.model.score_temperature = temperature;
-                *model = model
+                **model = (**model)
                     .clone()
                     .with_selection(config.model.selection, temperature);
             }
             Net::LaneGcn { model, config } => {
                 config.model.score_temperature = temperature;
-                *model = model.clone().with_temperature(temperature);
+                **model = (**model).clone().with_temperature(temperature);
             }
         }
         Ok(self)
@@ -471,7 +474,7 @@ impl ModelPredictor {
     pub fn fit_temperature(&self, feats: &[ScenarioFeatures]) -> Result<f32> {
         let (model, config) = self.jalmtp("fitting on lane-proposal features")?;
         let (k, t) = (self.k, config.model.fut_len);
-        let model = model.clone().with_selection(config.model.selection, 1.0);
+        let model = (*model).clone().with_selection(config.model.selection, 1.0);
         let mut samples = Vec::new();
         for chunk in feats.chunks(PREDICT_BATCH) {
             let (batch, tr, pr) = Self::forward_top_k(&model, config, k, chunk)?;
@@ -505,7 +508,7 @@ impl ModelPredictor {
                     .filter_map(|s| featurize_actor_map(s, &config.features).ok())
                     .collect();
                 let (k, t) = (self.k, config.model.fut_len);
-                let model = model.clone().with_temperature(1.0);
+                let model = (**model).clone().with_temperature(1.0);
                 let mut samples = Vec::new();
                 for chunk in feats.chunks(PREDICT_BATCH) {
                     let f = Self::lanegcn_top_k(&model, config, k, chunk)?;

@@ -105,6 +105,13 @@ fn load(path: &Path, want: Network, flag: &str) -> anyhow::Result<ModelPredictor
     Ok(m)
 }
 
+/// A scene chosen for the figure: its kind, the scenario, JAL-MTP's lane proposals.
+struct Picked {
+    kind: &'static str,
+    scenario: Scenario,
+    proposals: Vec<Vec<[f64; 2]>>,
+}
+
 /// What `jalmtp plot --compare` draws with.
 pub struct CompareArgs<'a> {
     /// The dataset.
@@ -145,11 +152,11 @@ pub fn run(a: &CompareArgs<'_>) -> anyhow::Result<()> {
     let six = jal.with_k(6.min(most)).context("--jalmtp: six forecasts")?;
     let ds =
         Dataset::open(a.data).with_context(|| format!("opening dataset {}", a.data.display()))?;
-    let mut picked: Vec<(&'static str, Scenario, Vec<Vec<[f64; 2]>>)> = Vec::new();
+    let mut picked: Vec<Picked> = Vec::new();
     for i in 0..ds.len() {
         if KINDS
             .iter()
-            .all(|k| picked.iter().filter(|p| p.0 == *k).count() >= a.per_kind)
+            .all(|k| picked.iter().filter(|p| p.kind == *k).count() >= a.per_kind)
         {
             break;
         }
@@ -158,11 +165,15 @@ pub fn run(a: &CompareArgs<'_>) -> anyhow::Result<()> {
         let Some(kind) = scene_kind(&s, &proposals) else {
             continue;
         };
-        if picked.iter().filter(|p| p.0 == kind).count() < a.per_kind {
-            picked.push((kind, s, proposals));
+        if picked.iter().filter(|p| p.kind == kind).count() < a.per_kind {
+            picked.push(Picked {
+                kind,
+                scenario: s,
+                proposals,
+            });
         }
     }
-    picked.sort_by_key(|p| KINDS.iter().position(|k| *k == p.0));
+    picked.sort_by_key(|p| KINDS.iter().position(|k| *k == p.kind));
     if picked.is_empty() {
         bail!(
             "{}: no scene of any kind ({}) to draw",
@@ -170,7 +181,7 @@ pub fn run(a: &CompareArgs<'_>) -> anyhow::Result<()> {
             KINDS.join(", ")
         );
     }
-    let scenes: Vec<Scenario> = picked.iter().map(|p| p.1.clone()).collect();
+    let scenes: Vec<Scenario> = picked.iter().map(|p| p.scenario.clone()).collect();
     let predict = |m: &ModelPredictor, what: &str| -> anyhow::Result<Vec<PredictionSet>> {
         m.predict_many(&scenes)
             .into_iter()
@@ -201,22 +212,22 @@ pub fn run(a: &CompareArgs<'_>) -> anyhow::Result<()> {
         .zip(&scenes)
         .enumerate()
         .map(|(i, (p, s))| CompareRow {
-            kind: p.0.to_string(),
+            kind: p.kind.to_string(),
             scenario: s,
             lanegcn: &lane_sets[i],
             candidates: &all_sets[i],
             ours: &six_sets[i],
-            proposals: p.2.clone(),
+            proposals: p.proposals.clone(),
         })
         .collect();
     let plot = ComparePlot::new(rows, a.panel)?;
     let file = a.out.join(format!("compare.{}", a.format.extension()));
     save(&plot, &file, a.format).with_context(|| format!("writing {}", file.display()))?;
-    for (kind, s, _) in &picked {
-        println!("{kind}: {}", s.id);
+    for p in &picked {
+        println!("{}: {}", p.kind, p.scenario.id);
     }
     for k in KINDS {
-        if !picked.iter().any(|p| p.0 == k) {
+        if !picked.iter().any(|p| p.kind == k) {
             println!("{k}: no scene of this kind in {}", a.data.display());
         }
     }
