@@ -60,6 +60,40 @@ def test_round_trip_scenario_features_forecast_evaluate(tmp_path, tiny_run, smal
         jalmtp.Forecaster.load(tiny_run, selection="best-guess")
 
 
+def test_lanegcn_forecasts_as_the_cli(tmp_path, small_dev, jalmtp_bin):
+    """A tiny LaneGCN trained with `jalmtp train --model lanegcn` loads as a Forecaster and
+    forecasts what `jalmtp predict` does; JAL-MTP's selection rules are refused."""
+    cfg = {
+        "model": {"network": "lanegcn", "actor_channels": 8, "map_channels": 8,
+                  "pyramid": [4, 4, 8], "num_scales": 2, "map_layers": 1, "fusion_layers": 1,
+                  "modes": 3},
+        "features": {"num_scales": 2, "map_range": 20.0, "max_actors": 6},
+        "training": {"batch_size": 4, "seed": 2},
+    }
+    (tmp_path / "lanegcn.json").write_text(json.dumps(cfg))
+    run_dir = tmp_path / "run"
+    run([jalmtp_bin, "train", "--data", small_dev, "--val", small_dev, "--out", run_dir,
+         "--config", tmp_path / "lanegcn.json", "--epochs", "1", "--max-steps", "2"])
+    fc = jalmtp.Forecaster.load(run_dir)
+    assert (fc.network, fc.max_k, fc.horizon) == ("lanegcn", 3, 30)
+    assert fc.config["model"]["network"] == "lanegcn" and "map_range" in fc.feature_config
+    ds = jalmtp.Dataset(small_dev)
+    preds = fc.predict(ds, k=3)
+    assert preds["trajectories"].shape == (8, 3, 30, 2)
+    assert np.allclose(preds["probabilities"].sum(axis=1), 1.0, atol=1e-12)
+    cli_path = tmp_path / "cli.jsonl"
+    run([jalmtp_bin, "predict", "--model", run_dir, "--data", small_dev, "--out", cli_path,
+         "--k", "3"])
+    cli = {c["scenario_id"]: c for c in
+           (json.loads(line) for line in cli_path.read_text().splitlines() if line)}
+    for i, sid in enumerate(preds["scenario_ids"]):
+        assert np.allclose(cli[sid]["trajectories"], preds["trajectories"][i], atol=1e-4)
+    with pytest.raises(jalmtp.JalmtpError, match="LaneGCN ranks its K modes"):
+        jalmtp.Forecaster.load(run_dir, selection="nms:1.5")
+    with pytest.raises(jalmtp.JalmtpError, match=r"1..=3"):
+        fc.predict(ds, k=6)
+
+
 def test_loading_a_missing_model_is_a_clear_error(tmp_path):
     with pytest.raises(jalmtp.JalmtpError, match="not found"):
         jalmtp.Forecaster.load(tmp_path / "nothing-here")

@@ -66,7 +66,7 @@ class Dataset:
     def load_many(self, indices: Optional[Sequence[int]] = None) -> List[Scenario]: ...
 
 class Forecaster:
-    """A trained JAL-MTP model."""
+    """A trained JAL-MTP or LaneGCN model."""
 
     @staticmethod
     def load(path: PathLike) -> "Forecaster": ...
@@ -74,6 +74,9 @@ class Forecaster:
     def max_k(self) -> int: ...
     @property
     def horizon(self) -> int: ...
+    @property
+    def network(self) -> str:
+        """``"jalmtp"`` or ``"lanegcn"``."""
     @property
     def feature_config(self) -> Dict[str, Any]: ...
     @property
