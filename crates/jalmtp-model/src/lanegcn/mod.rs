@@ -23,6 +23,14 @@
 //!   temperature (LaneGCN reports raw scores), so the probability metrics mean something.
 //! - Lanes past `max_nodes` (farthest first) and actors past `max_actors` are dropped, so no
 //!   map can make one scenario allocate without bound.
+//! - The loss is taken in the agent frame; LaneGCN rotates its outputs back to the map frame
+//!   first. The regression's smooth L1 acts per coordinate, so the two differ slightly: here
+//!   x is along the agent's heading whatever the map's orientation.
+//! - The node-level left / right relations are not in LaneGCN's released code (only in its
+//!   preprocessed data, named `crs_dist6_angle90`); they follow the rule its forks
+//!   reconstruct: the nearest node within 6 m on the neighbour lane or its predecessors and
+//!   successors, the two directions within 45 degrees
+//!   (`jalmtp_data::features::actor_map`).
 
 pub mod actor;
 pub mod config;
