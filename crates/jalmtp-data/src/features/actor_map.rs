@@ -423,7 +423,12 @@ fn relations(
     let mut next: Vec<Vec<u32>> = vec![Vec::new(); v];
     for (j, &lane) in nodes.lanes.iter().enumerate() {
         let (s, e) = (nodes.starts[j], nodes.starts[j + 1]);
-        for (u, n) in next.iter_mut().enumerate().take(e.saturating_sub(1)).skip(s) {
+        for (u, n) in next
+            .iter_mut()
+            .enumerate()
+            .take(e.saturating_sub(1))
+            .skip(s)
+        {
             n.push((u + 1) as u32);
         }
         for &succ in graph.successors(lane) {

@@ -1,12 +1,13 @@
 // End-to-end `jalmtp experiment paper --quick`: every configuration is trained and scored, the
-// three tables and the five claims are written with the paper's numbers beside ours, the
+// three tables and the six claims are written with the paper's numbers beside ours, the
 // figures exist; a second call trains nothing, a removed score is redone from its checkpoint
-// with the same numbers, and a folder of other settings or of someone else is refused.
+// with the same numbers, a folder made before LaneGCN is extended with it, and a folder of
+// other settings or of someone else is refused.
 
 use crate::common::*;
 
 /// Configurations of the three tables (the quick run trains each twice).
-const CONFIGS: [&str; 10] = [
+const CONFIGS: [&str; 11] = [
     "full",
     "gru-ed",
     "la-window",
@@ -17,6 +18,7 @@ const CONFIGS: [&str; 10] = [
     "la-overall",
     "la-wimp",
     "social-gat",
+    "lanegcn",
 ];
 
 #[test]
@@ -26,7 +28,7 @@ fn quick_paper_experiment_writes_tables_claims_and_resumes() {
     let args = ["experiment", "paper", "--quick", "--out", s(&out)];
     let first = ok(&jalmtp(&args));
     assert!(
-        first.contains("20 run(s) trained, 0 found finished"),
+        first.contains("22 run(s) trained, 0 found finished"),
         "{first}"
     );
 
@@ -77,7 +79,10 @@ fn quick_paper_experiment_writes_tables_claims_and_resumes() {
     assert_eq!(gru.matches(" ± ").count(), 5, "{gru}");
     assert!(gru.contains("(1.71)") && gru.contains("(2.40)"), "{gru}");
     assert!(md.lines().any(|l| l.starts_with("| LA-WIMP (WIMP-style")));
-    assert!(md.contains("| TPCN (not implemented here) | not implemented (2.95)"));
+    assert!(md.contains("| TPCN (not implemented here: its voxel branch needs sparse convolutions, which burn lacks) | not implemented (2.95)"));
+    let lanegcn = md.lines().find(|l| l.starts_with("| LaneGCN (")).unwrap();
+    assert_eq!(lanegcn.matches(" ± ").count(), 5, "{lanegcn}");
+    assert!(lanegcn.contains("(1.08)"), "{lanegcn}");
     assert!(
         md.lines()
             .any(|l| l.starts_with("| nn (non-learned baseline"))
@@ -85,7 +90,13 @@ fn quick_paper_experiment_writes_tables_claims_and_resumes() {
     assert!(md.contains("NMS 2 m scored by cluster mass (`nms-clusters`, jalmtp's default)"));
     // Every claim is decided from two seeds: none is left "not run".
     let claims: Vec<&str> = md.lines().filter(|l| l.starts_with("- **")).collect();
-    assert_eq!(claims.len(), 5, "{md}");
+    assert_eq!(claims.len(), 6, "{md}");
+    assert!(
+        claims
+            .iter()
+            .any(|c| c.contains("similar performance to the GNN-based models")),
+        "{md}"
+    );
     for c in &claims {
         assert!(
             c.starts_with("- **holds**")
@@ -96,7 +107,7 @@ fn quick_paper_experiment_writes_tables_claims_and_resumes() {
     }
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
-    assert_eq!(json["claims"].as_array().unwrap().len(), 5);
+    assert_eq!(json["claims"].as_array().unwrap().len(), 6);
     let full = &json["configs"]["full"]["summary"]["min_fde6"];
     assert!(
         full["mean"].as_f64().unwrap().is_finite() && full["n"] == 2,
@@ -106,7 +117,7 @@ fn quick_paper_experiment_writes_tables_claims_and_resumes() {
     // A second call finds everything finished and writes the same tables.
     let again = ok(&jalmtp(&args));
     assert!(
-        again.contains("0 run(s) trained, 20 found finished"),
+        again.contains("0 run(s) trained, 22 found finished"),
         "{again}"
     );
     assert_eq!(std::fs::read_to_string(out.join("results.md")).unwrap(), md);
@@ -119,13 +130,33 @@ fn quick_paper_experiment_writes_tables_claims_and_resumes() {
     std::fs::remove_file(&scores).unwrap();
     let third = ok(&jalmtp(&args));
     assert!(
-        third.contains("1 run(s) trained, 19 found finished"),
+        third.contains("1 run(s) trained, 21 found finished"),
         "{third}"
     );
     let after: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&scores).unwrap()).unwrap();
     assert_eq!(before["top_k"], after["top_k"]);
     assert_eq!(before["steps"], after["steps"]);
+
+    // A folder made before LaneGCN (its settings have no `lanegcn` part) is extended with it:
+    // the other runs are kept, LaneGCN's are trained.
+    let marker = out.join("experiment.json");
+    let mut plan: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&marker).unwrap()).unwrap();
+    plan["settings"].as_object_mut().unwrap().remove("lanegcn");
+    std::fs::write(&marker, plan.to_string()).unwrap();
+    std::fs::remove_dir_all(out.join("runs/lanegcn")).unwrap();
+    let fourth = ok(&jalmtp(&args));
+    assert!(
+        fourth.contains("2 run(s) trained, 20 found finished"),
+        "{fourth}"
+    );
+    let plan: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&marker).unwrap()).unwrap();
+    assert!(
+        plan["settings"]["lanegcn"]["model"]["network"] == "lanegcn",
+        "{plan}"
+    );
 
     // Other settings on the same folder are refused, naming the difference.
     let e = err(&jalmtp(&[
