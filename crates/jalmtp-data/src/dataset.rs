@@ -57,6 +57,8 @@ pub struct Dataset {
     av1_map: Option<Arc<VectorMap>>,
     /// Reader for AV2 log maps.
     map_reader: MapReader,
+    /// Entries of each dataset [`Dataset::concat`] combined, in order (empty: one part).
+    parts: Vec<usize>,
 }
 
 impl fmt::Debug for Dataset {
@@ -222,6 +224,7 @@ impl Dataset {
             skipped: Vec::new(),
             av1_map,
             map_reader: av2_map::read_log_map,
+            parts: Vec::new(),
         })
     }
 
@@ -235,10 +238,12 @@ impl Dataset {
                 .next()
                 .ok_or_else(|| DataError::invalid("dataset", "no dataset to combine"));
         }
+        let parts: Vec<usize> = sets.iter().flat_map(Dataset::part_lengths).collect();
         let mut it = sets.into_iter();
         let Some(mut first) = it.next() else {
             return Err(DataError::invalid("dataset", "no dataset to combine"));
         };
+        first.parts = parts;
         let mut seen: std::collections::HashSet<String> =
             first.entries.iter().map(|e| e.id.clone()).collect();
         for d in it {
@@ -264,6 +269,17 @@ impl Dataset {
             first.skipped.extend(d.skipped);
         }
         Ok(first)
+    }
+
+    /// How many entries each dataset combined by [`Dataset::concat`] gave, in entry order
+    /// (one part, the whole dataset, otherwise), so training can draw from each at its own
+    /// share. Entries changed by hand after combining make it one part again.
+    pub fn part_lengths(&self) -> Vec<usize> {
+        if self.parts.iter().sum::<usize>() == self.entries.len() && !self.parts.is_empty() {
+            self.parts.clone()
+        } else {
+            vec![self.entries.len()]
+        }
     }
 
     /// Replaces the AV2 log-map reader (for maps in another format, a cache, or tests).
@@ -436,6 +452,7 @@ mod tests {
             skipped: Vec::new(),
             av1_map: None,
             map_reader: av2_map::read_log_map,
+            parts: Vec::new(),
         }
     }
 
@@ -444,6 +461,10 @@ mod tests {
         let d = Dataset::concat(vec![memory_set(&["a", "b"]), memory_set(&["c"])]).unwrap();
         let ids: Vec<&str> = d.entries.iter().map(|e| e.id.as_str()).collect();
         assert_eq!(ids, ["a", "b", "c"]);
+        assert_eq!(d.part_lengths(), [2, 1]);
+        let nested = Dataset::concat(vec![d, memory_set(&["d", "e", "f"])]).unwrap();
+        assert_eq!(nested.part_lengths(), [2, 1, 3]);
+        assert_eq!(memory_set(&["x", "y"]).part_lengths(), [2]);
         let err = Dataset::concat(vec![memory_set(&["a"]), memory_set(&["a"])]).unwrap_err();
         assert!(err.to_string().contains("scenario id a"), "{err}");
         assert!(Dataset::concat(vec![]).is_err());

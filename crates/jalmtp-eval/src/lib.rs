@@ -10,6 +10,7 @@ pub mod baselines;
 pub mod error;
 pub mod evaluate;
 pub mod ground_truth;
+pub mod groups;
 pub mod io;
 pub mod metrics;
 pub mod prediction;
@@ -19,6 +20,7 @@ pub mod stats;
 pub use error::{EvalError, Result};
 pub use evaluate::{EvalConfig, Evaluator, evaluate};
 pub use ground_truth::{GroundTruth, ground_truth};
+pub use groups::{GroupBy, GroupReport, evaluate_groups, group_of};
 pub use metrics::{
     CalibrationReport, MetricSpec, MetricsAccumulator, MetricsReport, MetricsRow, ScenarioMetrics,
 };

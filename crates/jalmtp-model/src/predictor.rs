@@ -396,12 +396,7 @@ impl JalMtp {
                 endpoints: &ends_v[i * n * m * 2..(i + 1) * n * m * 2],
             };
             let kept = c.select(rule, k);
-            let own: Vec<f32> = kept.iter().map(|&j| c.scores[j]).collect();
-            let score = if rule.scores_clusters() {
-                c.cluster_masses(&kept)
-            } else {
-                own
-            };
+            let score = c.kept_scores(rule, &kept);
             // Most probable first; ties in candidate order.
             let mut order: Vec<usize> = (0..kept.len()).collect();
             order.sort_by(|&x, &y| score[y].total_cmp(&score[x]).then(kept[x].cmp(&kept[y])));

@@ -11,8 +11,11 @@
 //! - [`Selection::Nms`]: by score, skipping a candidate whose endpoint lies within `radius`
 //!   metres of a kept one's (non-maximum suppression on endpoints, as MTR and DenseTNT do),
 //!   then the skipped ones by score if fewer than `k` passed;
-//! - [`Selection::NmsClusters`] (the default): NMS's forecasts, each scored by the mass of its
-//!   cluster ([`Candidates::cluster_masses`]) instead of its own score.
+//! - [`Selection::NmsClusters`]: NMS's forecasts, each scored by the mass of its cluster
+//!   ([`Candidates::cluster_masses`]) instead of its own score;
+//! - [`Selection::KMedians`] (the default): the forecasts that minimise the expected endpoint
+//!   error under the scores, chosen greedily, so the first is the weighted medoid (the best
+//!   single forecast for FDE, where the scores are right), scored by cluster mass.
 //!
 //! Probabilities are the kept scores raised to `1 / temperature` and renormalised over the `k`
 //! kept (temperature 1: the scores as they are; fitted on validation data, see
@@ -41,6 +44,13 @@ pub enum Selection {
         /// Suppression radius, metres.
         radius: f32,
     },
+    /// Greedy weighted k-medians on the endpoints ([`Candidates::k_medians`]): the first
+    /// forecast is the candidate with the least expected endpoint error under the scores (the
+    /// weighted medoid, the best single forecast for FDE), each next one the candidate that
+    /// lowers the expected error of the nearest kept forecast most. Scored by cluster mass like
+    /// [`Selection::NmsClusters`], the first raised just above the largest so that it stays
+    /// the first forecast.
+    KMedians,
     /// [`Selection::LaneFirst`] among lanes with `P(lane) >= min_lane_prob`, then
     /// [`Selection::Nms`] with `radius` over every candidate left.
     LaneFirstNms {
@@ -59,17 +69,16 @@ impl Default for Selection {
 }
 
 impl Selection {
-    /// The default rule: [`Selection::NmsClusters`] at 2 m (the miss threshold). NMS was
-    /// measured against the other rules on one trained model (BENCHMARKS.md, "selection"): the
-    /// best minFDE6, MR6, p-minFDE6 and brier-minFDE6 on real data, and on simulated data all
-    /// but MR6 (where lane-first + NMS is 0.007 lower). Scoring NMS's forecasts by their
-    /// clusters' mass keeps the same six (same minFDE6 and MR6) and lowers minFDE1 by about
-    /// 0.5 m on simulated and on real data (BENCHMARKS.md, "cluster scores").
+    /// The default rule: [`Selection::KMedians`]. On simulated and real data (BENCHMARKS.md,
+    /// "Real roads") it lowers minFDE1 (its first forecast is the weighted medoid, not the
+    /// heaviest cluster's best) and minFDE6 against [`Selection::NmsClusters`] at 2 m, the
+    /// earlier default, at about the same MR6 and brier-minFDE6. Runs trained before keep the
+    /// rule their `config.json` names.
     pub fn default_rule() -> Self {
-        Selection::NmsClusters { radius: 2.0 }
+        Selection::KMedians
     }
 
-    /// Parses `top-k`, `lane-first`, `nms[:RADIUS]`, `nms-clusters[:RADIUS]` or
+    /// Parses `top-k`, `lane-first`, `nms[:RADIUS]`, `nms-clusters[:RADIUS]`, `k-medians` or
     /// `lane-first-nms[:MIN_LANE_PROB:RADIUS]`
     /// (the CLI's `--selection`; defaults 2 m and 0.05), checking the parameters.
     pub fn parse(text: &str) -> Result<Self, String> {
@@ -91,6 +100,7 @@ impl Selection {
             ("nms-clusters", [r]) => Selection::NmsClusters {
                 radius: num(r, "radius")?,
             },
+            ("k-medians", []) => Selection::KMedians,
             ("lane-first-nms", []) => Selection::LaneFirstNms {
                 min_lane_prob: 0.05,
                 radius: 2.0,
@@ -102,7 +112,7 @@ impl Selection {
             _ => {
                 return Err(format!(
                     "selection {text:?}: expected top-k, lane-first, nms[:RADIUS], \
-                     nms-clusters[:RADIUS] or lane-first-nms[:MIN_LANE_PROB:RADIUS]"
+                     nms-clusters[:RADIUS], k-medians or lane-first-nms[:MIN_LANE_PROB:RADIUS]"
                 ));
             }
         };
@@ -111,16 +121,16 @@ impl Selection {
     }
 
     /// Whether the kept forecasts are scored by their clusters' mass
-    /// ([`Selection::NmsClusters`]) rather than by their own scores.
+    /// ([`Selection::NmsClusters`], [`Selection::KMedians`]) rather than by their own scores.
     pub fn scores_clusters(&self) -> bool {
-        matches!(self, Selection::NmsClusters { .. })
+        matches!(self, Selection::NmsClusters { .. } | Selection::KMedians)
     }
 
     /// Checks the parameters (finite, radius >= 0, probability in [0, 1]).
     pub fn validate(&self) -> Result<(), String> {
         let radius_ok = |r: f32| r.is_finite() && r >= 0.0;
         match *self {
-            Selection::TopK | Selection::LaneFirst => Ok(()),
+            Selection::TopK | Selection::LaneFirst | Selection::KMedians => Ok(()),
             Selection::Nms { radius } | Selection::NmsClusters { radius } if radius_ok(radius) => {
                 Ok(())
             }
@@ -230,6 +240,67 @@ impl Candidates<'_> {
         mass
     }
 
+    /// Greedy weighted k-medians over the endpoints: adds to `kept`, until it holds `k`, the
+    /// candidate that most lowers `sum_i score_i * min_{j kept} |end_i - end_j|` (the expected
+    /// endpoint error of the nearest kept forecast under the scores). The first pick is the
+    /// weighted medoid; ties go to the higher score, then the lower index. `O(k C^2)` for `C`
+    /// candidates (36 by default: a few thousand distances).
+    pub fn k_medians(&self, kept: &mut Vec<usize>, k: usize) {
+        let c = self.lanes * self.modes;
+        let dist = |a: usize, b: usize| {
+            let (dx, dy) = (
+                self.endpoints[2 * a] - self.endpoints[2 * b],
+                self.endpoints[2 * a + 1] - self.endpoints[2 * b + 1],
+            );
+            dx.hypot(dy)
+        };
+        let mut nearest = vec![f32::INFINITY; c];
+        for &j in kept.iter() {
+            for (i, n) in nearest.iter_mut().enumerate() {
+                *n = n.min(dist(i, j));
+            }
+        }
+        while kept.len() < k.min(c) {
+            let mut best: Option<(f32, usize)> = None;
+            for j in (0..c).filter(|j| !kept.contains(j)) {
+                let cost: f32 = (0..c)
+                    .map(|i| self.scores[i] * nearest[i].min(dist(i, j)))
+                    .sum();
+                let better = match best {
+                    None => true,
+                    Some((bc, bj)) => cost < bc || (cost == bc && self.scores[j] > self.scores[bj]),
+                };
+                if better {
+                    best = Some((cost, j));
+                }
+            }
+            let Some((_, j)) = best else { break };
+            kept.push(j);
+            for (i, n) in nearest.iter_mut().enumerate() {
+                *n = n.min(dist(i, j));
+            }
+        }
+    }
+
+    /// The scores the probabilities of the `kept` forecasts (in the order kept) come from under
+    /// `rule`: their own scores, their clusters' masses ([`Selection::scores_clusters`]), and
+    /// for [`Selection::KMedians`] the first one's mass raised just above the largest, so the
+    /// weighted medoid is the most probable forecast.
+    pub fn kept_scores(&self, rule: Selection, kept: &[usize]) -> Vec<f32> {
+        if !rule.scores_clusters() {
+            return kept.iter().map(|&j| self.scores[j]).collect();
+        }
+        let mut mass = self.cluster_masses(kept);
+        if rule == Selection::KMedians
+            && let Some(max) = mass.iter().copied().reduce(f32::max)
+            && !mass.is_empty()
+        {
+            // The next float above the largest mass (masses are >= 0).
+            mass[0] = f32::from_bits(max.max(0.0).to_bits() + 1);
+        }
+        mass
+    }
+
     /// The `k` candidates `rule` keeps, in the order kept (not yet sorted by probability).
     pub fn select(&self, rule: Selection, k: usize) -> Vec<usize> {
         let k = k.min(self.lanes * self.modes);
@@ -243,6 +314,7 @@ impl Candidates<'_> {
             Selection::Nms { radius } | Selection::NmsClusters { radius } => {
                 self.fill(&mut kept, k, Some(radius))
             }
+            Selection::KMedians => self.k_medians(&mut kept, k),
             Selection::LaneFirstNms {
                 min_lane_prob,
                 radius,
@@ -372,6 +444,32 @@ mod tests {
     }
 
     #[test]
+    fn k_medians_starts_at_the_weighted_medoid() {
+        let (l, s, e) = scene();
+        let c = cands(&l, &s, &e);
+        // Expected endpoint errors (hand-computed): candidate 1 at (1, 0) costs 2.619 against
+        // 2.627 for the top score at (0, 0): the medoid is not the mode. Then (0, 10) lowers
+        // the cost most (to 0.78), then (0, 0) (to 0.38).
+        assert_eq!(c.select(Selection::KMedians, 3), vec![1, 3, 0]);
+        assert_eq!(c.select(Selection::KMedians, 10).len(), 6);
+        // Probabilities from cluster masses: lane 0's three (0.8) to (1, 0), lane 1's (0.2)
+        // to (0, 10); the first stays above the largest, here its own.
+        let kept = c.select(Selection::KMedians, 2);
+        let m = c.kept_scores(Selection::KMedians, &kept);
+        assert!(
+            m[0] > 0.8 && m[0] - 0.8 < 1e-6 && (m[1] - 0.2).abs() < 1e-6,
+            "{m:?}"
+        );
+        // A first forecast whose cluster is lighter is still raised above the heaviest.
+        let m = c.kept_scores(Selection::KMedians, &[3, 1]);
+        assert!(m[0] > m[1] && (m[1] - 0.8).abs() < 1e-6, "{m:?}");
+        // Other rules: own scores, or plain masses.
+        assert_eq!(c.kept_scores(Selection::TopK, &[3, 1]), vec![0.1, 0.25]);
+        let plain = c.kept_scores(Selection::NmsClusters { radius: 2.0 }, &[3, 1]);
+        assert!((plain[0] - 0.2).abs() < 1e-6 && (plain[1] - 0.8).abs() < 1e-6);
+    }
+
+    #[test]
     fn padded_lanes_get_no_slot() {
         let l = vec![1.0, 0.0];
         let s = vec![0.5, 0.3, 0.2, 0.0, 0.0, 0.0];
@@ -429,12 +527,13 @@ mod tests {
                 radius: 2.0
             })
         );
-        assert_eq!(Selection::default(), Selection::NmsClusters { radius: 2.0 });
+        assert_eq!(Selection::default(), Selection::KMedians);
         assert_eq!(
             Selection::parse("nms-clusters:3"),
             Ok(Selection::NmsClusters { radius: 3.0 })
         );
         assert!(Selection::parse("nms-clusters").is_ok_and(|s| s.scores_clusters()));
+        assert_eq!(Selection::parse("k-medians"), Ok(Selection::KMedians));
         for bad in [
             "",
             "topk",

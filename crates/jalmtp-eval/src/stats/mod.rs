@@ -327,6 +327,17 @@ fn share(b: bool) -> Option<f64> {
 /// statistic that cannot be measured is `None` (e.g. proposals when the focal has no usable
 /// heading).
 pub fn measure(scenario: &Scenario, graph: &LaneGraph) -> ScenarioStats {
+    measure_with(scenario, Some(graph))
+}
+
+/// [`measure`] without the map statistics (`lane_distance`, `lane_change`, `proposals` stay
+/// `None`), so no lane graph is built: what grouping scenarios by motion needs
+/// ([`crate::groups`]).
+pub fn measure_motion(scenario: &Scenario) -> ScenarioStats {
+    measure_with(scenario, None)
+}
+
+fn measure_with(scenario: &Scenario, graph: Option<&LaneGraph>) -> ScenarioStats {
     let mut v = Values(vec![None; STATS.len()]);
     let n_obs = scenario.num_observed;
     let n_fut = scenario.num_timesteps.saturating_sub(n_obs);
@@ -338,7 +349,9 @@ pub fn measure(scenario: &Scenario, graph: &LaneGraph) -> ScenarioStats {
         n_obs.checked_sub(1),
     ) {
         let motion = measure_focal_motion(&mut v, focal, t0, n_fut);
-        measure_map(&mut v, scenario, graph, focal, t0, motion);
+        if let Some(graph) = graph {
+            measure_map(&mut v, scenario, graph, focal, t0, motion);
+        }
     }
     ScenarioStats { values: v.0 }
 }
@@ -672,6 +685,33 @@ mod tests {
             source: SourceFormat::Memory,
             map: empty_map(),
         }
+    }
+
+    #[test]
+    fn groups_of_the_hand_built_scenario() {
+        use crate::groups::{GroupBy, group_of};
+        let s = scenario();
+        assert_eq!(group_of(&s, GroupBy::Speed), "speed >= 10 m/s");
+        assert_eq!(group_of(&s, GroupBy::Manoeuvre), "braking");
+        assert_eq!(group_of(&s, GroupBy::City), "c");
+        // Slower history: 10 m/s scaled to 1.5 m/s puts it in the slowest group.
+        let mut slow = scenario();
+        for st in &mut slow.tracks[0].states {
+            st.position[0] *= 0.15;
+        }
+        assert_eq!(group_of(&slow, GroupBy::Speed), "speed < 2 m/s");
+        // A constant-speed focal that turns by 90 degrees over the future is a turn.
+        let mut turn = scenario();
+        for st in &mut turn.tracks[0].states {
+            let t = st.timestep;
+            st.position = if t < 20 {
+                [t as f64, 0.0]
+            } else {
+                let a = (t - 19) as f64 / 30.0 * std::f64::consts::FRAC_PI_2;
+                [19.0 + 10.0 * a.sin(), 10.0 - 10.0 * a.cos()]
+            };
+        }
+        assert_eq!(group_of(&turn, GroupBy::Manoeuvre), "turn");
     }
 
     #[test]

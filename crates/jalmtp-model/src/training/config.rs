@@ -46,6 +46,11 @@ pub struct TrainConfig {
     /// of the machine: the same config gives the same weights on any number of threads. A batch
     /// smaller than `parts` is split into one part per scenario.
     pub parts: usize,
+    /// Shares of each epoch drawn from each training folder, one per `--data` folder in order
+    /// (`[1, 1]`: half from each, whatever their sizes; `None`: in proportion to their sizes).
+    /// Fine-tuning on a few real scenes keeps what pre-training learned when simulated scenes
+    /// stay in every batch (BENCHMARKS.md, "Real roads").
+    pub data_shares: Option<Vec<f64>>,
 }
 
 impl Default for TrainConfig {
@@ -68,6 +73,7 @@ impl Default for TrainConfig {
             max_train_scenarios: None,
             prefetch: true,
             parts: crate::train::DEFAULT_PARTS,
+            data_shares: None,
         }
     }
 }
@@ -135,6 +141,11 @@ impl TrainConfig {
         }
         if self.parts == 0 {
             return bad("parts", "parts must be >= 1".into());
+        }
+        if let Some(shares) = &self.data_shares
+            && let Err(message) = super::loader::Mix::new(&vec![1; shares.len()], shares)
+        {
+            return bad("data_shares", message);
         }
         if self.val_every_epochs == 0 {
             return bad("val_every_epochs", "val_every_epochs must be >= 1".into());

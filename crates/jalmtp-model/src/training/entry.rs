@@ -9,7 +9,7 @@ use rayon::prelude::*;
 
 use super::error::{Result, TrainError};
 use super::jalmtp::{JalMtpRunConfig, JalMtpTask, ScenarioFeatureSource, featurize};
-use super::loader::BatchLoader;
+use super::loader::{BatchLoader, Mix};
 use super::predictor::{ModelPredictor, store_temperature};
 use super::run::RunDir;
 use super::trainer::{TrainLoop, TrainObserver, TrainOutcome};
@@ -67,13 +67,15 @@ pub fn train_jalmtp(
     let t = &config.training;
     let feats = &config.features;
     let collate = super::jalmtp::collate_features;
+    let mix = training_mix(&train, t)?;
     let train_loader = BatchLoader::new(
         ScenarioFeatureSource::new(train, feats.clone()),
         t.batch_size,
         collate(feats.clone()),
     )
     .drop_last(t.drop_last)
-    .limit(t.max_train_scenarios);
+    .limit(t.max_train_scenarios)
+    .mix(mix);
     let val_loader = BatchLoader::new(
         ScenarioFeatureSource::new(val.clone(), feats.clone()),
         t.batch_size,
@@ -121,6 +123,25 @@ pub fn init_from(path: &Path) -> Result<(JalMtpRunConfig, PathBuf)> {
     let mut cfg = p.config().clone();
     cfg.model.score_temperature = 1.0;
     Ok((cfg, p.weights().to_path_buf()))
+}
+
+/// The [`Mix`] of `config.data_shares` over the folders `train` combines.
+fn training_mix(train: &Dataset, config: &super::TrainConfig) -> Result<Option<Mix>> {
+    let Some(shares) = &config.data_shares else {
+        return Ok(None);
+    };
+    if config.max_train_scenarios.is_some() {
+        return Err(TrainError::InvalidOption {
+            option: "data_shares",
+            message: "cannot be combined with max_train_scenarios".into(),
+        });
+    }
+    Mix::new(&train.part_lengths(), shares)
+        .map(Some)
+        .map_err(|message| TrainError::InvalidOption {
+            option: "data_shares",
+            message,
+        })
 }
 
 /// Errors unless the first scenario of `ds` has the observed and future steps `cfg` needs.

@@ -70,10 +70,10 @@ pub enum TrainError {
         /// The run folder.
         path: PathBuf,
     },
-    /// A prediction option is out of range.
+    /// A prediction or training option is out of range.
     #[error("{option}: {message}")]
     InvalidOption {
-        /// `k`, `selection` or `temperature`.
+        /// `k`, `selection`, `temperature` or `data_shares`.
         option: &'static str,
         /// The allowed range and the value given.
         message: String,

@@ -77,6 +77,101 @@ pub fn epoch_permutation(seed: u64, epoch: usize, n: usize) -> Vec<usize> {
     idx
 }
 
+/// How each epoch draws from the parts of a combined training set (simulated and real
+/// folders, say) when they should not count in proportion to their sizes: part `i` gives
+/// `share_i / sum(shares)` of the epoch's items. An epoch has as many items as the parts
+/// together; a part draws its items as successive seeded permutations of itself (each of its
+/// items once before any twice), and the epoch's items are then shuffled together. Like
+/// [`epoch_permutation`], the order is a pure function of `(seed, epoch)`, so resume stays
+/// exact.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Mix {
+    lens: Vec<usize>,
+    counts: Vec<usize>,
+}
+
+impl Mix {
+    /// The mix of parts of `lens` items at `shares`: one share per part, finite and >= 0, not
+    /// all 0; a part with share 0 is left out of training. Errors say what is wrong.
+    pub fn new(lens: &[usize], shares: &[f64]) -> Result<Mix, String> {
+        if lens.len() != shares.len() {
+            return Err(format!(
+                "{} share(s) for {} training part(s) (one per --data folder)",
+                shares.len(),
+                lens.len()
+            ));
+        }
+        if let Some(s) = shares.iter().find(|s| !(s.is_finite() && **s >= 0.0)) {
+            return Err(format!("shares must be finite and >= 0, got {s}"));
+        }
+        let sum: f64 = shares.iter().sum();
+        if sum <= 0.0 {
+            return Err("shares must not all be 0".into());
+        }
+        if let Some(i) = (0..lens.len()).find(|&i| lens[i] == 0 && shares[i] > 0.0) {
+            return Err(format!("part {i} has a share but no items"));
+        }
+        let total: usize = lens.iter().sum();
+        // Largest-remainder rounding: the counts sum to `total` exactly.
+        let exact: Vec<f64> = shares.iter().map(|s| s / sum * total as f64).collect();
+        let mut counts: Vec<usize> = exact.iter().map(|e| e.floor() as usize).collect();
+        let mut rest: Vec<usize> = (0..lens.len()).collect();
+        rest.sort_by(|&a, &b| {
+            let fa = exact[a] - exact[a].floor();
+            let fb = exact[b] - exact[b].floor();
+            fb.total_cmp(&fa).then(a.cmp(&b))
+        });
+        let short = total - counts.iter().sum::<usize>();
+        for &i in rest.iter().take(short) {
+            counts[i] += 1;
+        }
+        Ok(Mix {
+            lens: lens.to_vec(),
+            counts,
+        })
+    }
+
+    /// Items drawn from each part per epoch.
+    pub fn counts(&self) -> &[usize] {
+        &self.counts
+    }
+
+    /// Items per epoch (the parts' total).
+    pub fn len(&self) -> usize {
+        self.lens.iter().sum()
+    }
+
+    /// Whether an epoch has no item.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The order of epoch `epoch`: indices into the combined set (part `i` holds the indices
+    /// after the parts before it).
+    pub fn epoch_order(&self, seed: u64, epoch: usize) -> Vec<usize> {
+        let mut drawn = Vec::with_capacity(self.len());
+        let mut offset = 0;
+        for (part, (&len, &count)) in self.lens.iter().zip(&self.counts).enumerate() {
+            let mut left = count;
+            let mut round = 0u64;
+            while left > 0 && len > 0 {
+                // A stream per (part, round), unrelated to the plain epoch permutation.
+                let s = seed
+                    ^ ((part as u64 + 1) << 48)
+                    ^ (round + 1).wrapping_mul(0xD1B5_4A32_D192_ED03);
+                let take = left.min(len);
+                let perm = epoch_permutation(s, epoch, len);
+                drawn.extend(perm.into_iter().take(take).map(|i| offset + i));
+                left -= take;
+                round += 1;
+            }
+            offset += len;
+        }
+        let shuffle = epoch_permutation(seed, epoch, drawn.len());
+        shuffle.into_iter().map(|j| drawn[j]).collect()
+    }
+}
+
 /// A batch with the indices it was made of and the items that could not be loaded.
 #[derive(Debug)]
 pub struct LoadedBatch<B> {
@@ -105,6 +200,7 @@ pub struct BatchLoader<S: ItemSource, B> {
     batch_size: usize,
     drop_last: bool,
     limit: Option<usize>,
+    mix: Option<Mix>,
 }
 
 impl<S: ItemSource, B: Send + 'static> BatchLoader<S, B> {
@@ -120,7 +216,19 @@ impl<S: ItemSource, B: Send + 'static> BatchLoader<S, B> {
             batch_size: batch_size.max(1),
             drop_last: false,
             limit: None,
+            mix: None,
         }
+    }
+
+    /// Draws each epoch from the source's parts at the [`Mix`]'s shares (ignored by
+    /// [`BatchLoader::sequential`]); the mix must cover the whole source, so it replaces any
+    /// [`BatchLoader::limit`].
+    pub fn mix(mut self, mix: Option<Mix>) -> Self {
+        if mix.is_some() {
+            self.limit = None;
+        }
+        self.mix = mix;
+        self
     }
 
     /// Drops the last incomplete batch of each epoch.
@@ -246,9 +354,12 @@ impl<S: ItemSource, B: Send + 'static> BatchLoader<S, B> {
         skip: usize,
         prefetch: bool,
     ) -> Box<dyn Iterator<Item = LoadedBatch<B>> + Send> {
-        let n = self.len();
-        // The permutation is over the used prefix 0..n; indices map to source indices as is.
-        self.batches(epoch_permutation(seed, epoch, n), skip, prefetch)
+        let order = match &self.mix {
+            Some(m) if m.len() == self.source.len() => m.epoch_order(seed, epoch),
+            // The permutation is over the used prefix 0..n; indices map to source indices.
+            _ => epoch_permutation(seed, epoch, self.len()),
+        };
+        self.batches(order, skip, prefetch)
     }
 }
 
@@ -412,5 +523,71 @@ mod tests {
         let b: Vec<_> = l.sequential(true).collect();
         assert!(b[0].batch.is_none());
         assert!(b[0].skipped.iter().any(|s| s.1.contains("shapes differ")));
+    }
+}
+
+#[cfg(test)]
+mod mix_tests {
+    use super::*;
+
+    #[test]
+    fn epochs_draw_each_part_at_its_share() {
+        // 100 simulated + 10 real items, half of each epoch real.
+        let mix = Mix::new(&[100, 10], &[1.0, 1.0]).unwrap();
+        assert_eq!(mix.counts(), [55, 55]);
+        let order = mix.epoch_order(7, 0);
+        assert_eq!(order.len(), 110);
+        let real = order.iter().filter(|&&i| i >= 100).count();
+        assert_eq!(real, 55);
+        // Every real item appears 5 or 6 times (whole rounds first), every index is in range.
+        let mut seen = [0usize; 110];
+        for &i in &order {
+            seen[i] += 1;
+        }
+        assert!(
+            seen[100..].iter().all(|&c| c == 5 || c == 6),
+            "{:?}",
+            &seen[100..]
+        );
+        assert!(seen[..100].iter().all(|&c| c <= 1));
+        // A pure function of (seed, epoch); other epochs and seeds differ.
+        assert_eq!(order, mix.epoch_order(7, 0));
+        assert_ne!(order, mix.epoch_order(7, 1));
+        assert_ne!(order, mix.epoch_order(8, 0));
+        // Items of the two parts are shuffled together, not one part after the other.
+        let first_half_real = order[..55].iter().filter(|&&i| i >= 100).count();
+        assert!((10..45).contains(&first_half_real), "{first_half_real}");
+    }
+
+    #[test]
+    fn shares_round_to_the_epoch_size_and_zero_leaves_a_part_out() {
+        let mix = Mix::new(&[3, 3, 3], &[1.0, 1.0, 1.0]).unwrap();
+        assert_eq!(mix.counts().iter().sum::<usize>(), 9);
+        let mix = Mix::new(&[5, 5], &[0.0, 2.0]).unwrap();
+        assert_eq!(mix.counts(), [0, 10]);
+        assert!(mix.epoch_order(1, 0).iter().all(|&i| i >= 5));
+        let mix = Mix::new(&[7, 2, 1], &[0.2, 0.3, 0.5]).unwrap();
+        assert_eq!(mix.counts(), [2, 3, 5]);
+    }
+
+    #[test]
+    fn bad_shares_are_named() {
+        assert!(
+            Mix::new(&[3, 3], &[1.0])
+                .unwrap_err()
+                .contains("1 share(s) for 2")
+        );
+        assert!(Mix::new(&[3], &[f64::NAN]).unwrap_err().contains("finite"));
+        assert!(Mix::new(&[3], &[-1.0]).unwrap_err().contains(">= 0"));
+        assert!(
+            Mix::new(&[3, 3], &[0.0, 0.0])
+                .unwrap_err()
+                .contains("all be 0")
+        );
+        assert!(
+            Mix::new(&[0, 3], &[1.0, 1.0])
+                .unwrap_err()
+                .contains("no items")
+        );
     }
 }

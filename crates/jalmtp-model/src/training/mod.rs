@@ -33,7 +33,7 @@ pub use clip::clip_global_norm;
 pub use config::{RunConfig, TrainConfig, TrainConfigError};
 pub use entry::{FittedTemperature, TrainOptions, TrainReport, init_from, train_jalmtp};
 pub use error::{Result, TrainError};
-pub use loader::{BatchLoader, ItemError, ItemSource, LoadedBatch, epoch_permutation};
+pub use loader::{BatchLoader, ItemError, ItemSource, LoadedBatch, Mix, epoch_permutation};
 pub use metrics::{EpochRecord, METRICS_CSV_HEADER, MetricsLog};
 pub use run::RunDir;
 pub use schedule::LrSchedule;

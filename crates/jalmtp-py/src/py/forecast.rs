@@ -54,7 +54,8 @@ impl PyForecaster {
     /// Loads a training run folder (its ``best/`` checkpoint, else ``last/``), a checkpoint
     /// folder, or a ``.safetensors`` file with its ``config.json`` beside it, as
     /// ``jalmtp predict --model`` does. ``selection`` (``top-k``, ``lane-first``,
-    /// ``nms[:RADIUS]``, ``lane-first-nms[:MIN_LANE_PROB:RADIUS]``) and ``temperature``
+    /// ``nms[:RADIUS]``, ``nms-clusters[:RADIUS]``, ``k-medians``,
+    /// ``lane-first-nms[:MIN_LANE_PROB:RADIUS]``) and ``temperature``
     /// replace the checkpoint's rule for choosing the final forecasts and its score
     /// temperature, like ``--selection`` and ``--temperature``.
     #[staticmethod]

@@ -9,7 +9,8 @@ use indicatif::{ProgressBar, ProgressStyle};
 use jalmtp_data::Dataset;
 use jalmtp_eval::io::read_predictions;
 use jalmtp_eval::{
-    CalibrationReport, EvalConfig, GroundTruth, MetricsReport, evaluate, ground_truth,
+    CalibrationReport, EvalConfig, GroundTruth, GroupBy, GroupReport, MetricsReport, evaluate,
+    evaluate_groups, ground_truth, group_of,
 };
 use rayon::prelude::*;
 
@@ -40,6 +41,11 @@ pub struct Args {
     /// Refuse a dataset with a member that holds no scenario (default: warn and skip it).
     #[arg(long)]
     pub strict: bool,
+    /// Also score each group of scenarios apart: `speed` (focal speed at the last observed
+    /// step: < 2, 2-5, 5-10, >= 10 m/s), `manoeuvre` (turn, braking, straight over the future)
+    /// or `city`; may be given several times. JSON output then holds `groups`.
+    #[arg(long)]
+    pub by: Vec<GroupBy>,
 }
 
 /// Formats a report as an aligned text table.
@@ -99,9 +105,56 @@ pub fn format_calibration(c: &CalibrationReport) -> String {
     )
 }
 
+/// The short table of per-group rows: the columns that tell where a model loses.
+pub fn format_groups(by: GroupBy, groups: &[GroupReport], k: usize) -> String {
+    let mut s = format!(
+        "\nby {}:\n{:>18} {:>5} {:>8} {:>8} {:>6} {:>8} {:>8} {:>6} {:>13}\n",
+        by.name(),
+        "group",
+        "n",
+        "minADE1",
+        "minFDE1",
+        "MR1",
+        format!("minADE{k}"),
+        format!("minFDE{k}"),
+        format!("MR{k}"),
+        format!("brier-minFDE{k}")
+    );
+    let cell =
+        |v: Option<f64>, w: usize| v.map_or(format!("{:>w$}", "-"), |v| format!("{v:>w$.3}"));
+    for g in groups {
+        let r = &g.report;
+        let full = r.rows.first().map_or(0, |row| row.horizon_steps);
+        let (one, many) = (r.row(1, full), r.row(k, full));
+        s.push_str(&format!(
+            "{:>18} {:>5} {} {} {} {} {} {} {}\n",
+            g.group,
+            r.num_scenarios,
+            cell(one.map(|x| x.min_ade), 8),
+            cell(one.map(|x| x.min_fde), 8),
+            cell(one.map(|x| x.mr), 6),
+            cell(many.map(|x| x.min_ade), 8),
+            cell(many.map(|x| x.min_fde), 8),
+            cell(many.map(|x| x.mr), 6),
+            cell(many.map(|x| x.brier_min_fde), 13),
+        ));
+    }
+    s
+}
+
 /// Reads the focal tracks' futures of every scenario under `data`, in parallel, with a
 /// progress bar; errors name the scenario file.
 pub fn load_ground_truth(data: &Path, strict: bool) -> anyhow::Result<Vec<GroundTruth>> {
+    Ok(load_ground_truth_grouped(data, strict, &[])?.0)
+}
+
+/// [`load_ground_truth`], plus each scenario's group under every grouping of `by` (outer:
+/// one list per grouping, in `by` order; inner: one name per ground truth).
+pub fn load_ground_truth_grouped(
+    data: &Path,
+    strict: bool,
+    by: &[GroupBy],
+) -> anyhow::Result<(Vec<GroundTruth>, Vec<Vec<String>>)> {
     let ds = Dataset::open(data).with_context(|| format!("{}", data.display()))?;
     let ds = super::safety::check_members(ds, data, strict)?;
     if ds.is_empty() {
@@ -118,13 +171,25 @@ pub fn load_ground_truth(data: &Path, strict: bool) -> anyhow::Result<Vec<Ground
         .map(|i| {
             let path = &ds.entries[i].scenario_path;
             let s = ds.load(i).with_context(|| format!("{}", path.display()))?;
-            let g = ground_truth(&s).with_context(|| format!("{}: ground truth", path.display()));
+            let g =
+                ground_truth(&s).with_context(|| format!("{}: ground truth", path.display()))?;
+            let groups: Vec<String> = by.iter().map(|&b| group_of(&s, b)).collect();
             pb.inc(1);
-            g
+            Ok((g, groups))
         })
         .collect::<anyhow::Result<Vec<_>>>()?;
     pb.finish_and_clear();
-    Ok(gts)
+    let mut per_by: Vec<Vec<String>> = vec![Vec::with_capacity(gts.len()); by.len()];
+    let gts = gts
+        .into_iter()
+        .map(|(g, groups)| {
+            for (list, name) in per_by.iter_mut().zip(groups) {
+                list.push(name);
+            }
+            g
+        })
+        .collect();
+    Ok((gts, per_by))
 }
 
 /// Runs `jalmtp eval`.
@@ -146,7 +211,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             jalmtp_data::limits::MAX_TIMESTEPS
         );
     }
-    let gts = load_ground_truth(&args.data, args.strict)?;
+    let mut by = args.by.clone();
+    by.dedup();
+    let (gts, groups) = load_ground_truth_grouped(&args.data, args.strict, &by)?;
     let mut ks = vec![1, args.k];
     ks.dedup();
     let cfg = EvalConfig {
@@ -157,14 +224,36 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         horizon_step: args.horizon_step,
         miss_threshold: args.miss_threshold,
     };
-    let preds = read_predictions(&args.predictions)
-        .with_context(|| format!("{}", args.predictions.display()))?;
-    let report = evaluate(gts, preds, &cfg, &args.predictions)
-        .with_context(|| format!("{}: evaluating", args.predictions.display()))?;
+    let read = || {
+        read_predictions(&args.predictions)
+            .with_context(|| format!("{}", args.predictions.display()))
+    };
+    let context = || format!("{}: evaluating", args.predictions.display());
+    let per_group = by
+        .iter()
+        .zip(&groups)
+        .map(|(&b, names)| {
+            let r = evaluate_groups(gts.clone(), names, read()?, &cfg, &args.predictions)
+                .with_context(context)?;
+            Ok((b, r))
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let report = evaluate(gts, read()?, &cfg, &args.predictions).with_context(context)?;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        let mut v = serde_json::to_value(&report)?;
+        if let (Some(obj), false) = (v.as_object_mut(), per_group.is_empty()) {
+            let groups: serde_json::Map<String, serde_json::Value> = per_group
+                .iter()
+                .map(|(b, r)| Ok((b.name().to_string(), serde_json::to_value(r)?)))
+                .collect::<anyhow::Result<_>>()?;
+            obj.insert("groups".into(), groups.into());
+        }
+        println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         print!("{}", format_table(&report));
+        for (b, r) in &per_group {
+            print!("{}", format_groups(*b, r, args.k));
+        }
     }
     Ok(())
 }

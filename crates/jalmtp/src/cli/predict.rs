@@ -41,7 +41,8 @@ pub struct Args {
     pub k: usize,
     /// Learned models: how the final forecasts are chosen among the lane x mode candidates,
     /// instead of the checkpoint's rule: `top-k` (the paper's), `lane-first`, `nms[:RADIUS]`,
-    /// `lane-first-nms[:MIN_LANE_PROB:RADIUS]`.
+    /// `nms-clusters[:RADIUS]`, `k-medians`, `lane-first-nms[:MIN_LANE_PROB:RADIUS]` (README,
+    /// "The six forecasts").
     #[arg(long)]
     pub selection: Option<String>,
     /// Learned models: temperature of the final probabilities instead of the checkpoint's

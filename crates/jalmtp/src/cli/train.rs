@@ -19,6 +19,12 @@ pub struct Args {
     /// to train on the union of several folders (e.g. simulated and real), shuffled together.
     #[arg(long, required = true)]
     pub data: Vec<PathBuf>,
+    /// Share of each epoch drawn from each `--data` folder, one per folder in order
+    /// (`--data sim --data real --data-shares 1,1`: half of every epoch real, whatever the
+    /// folders' sizes; default: in proportion to their sizes). Recorded in the run config as
+    /// `training.data_shares`.
+    #[arg(long, value_delimiter = ',')]
+    pub data_shares: Option<Vec<f64>>,
     /// Validation dataset folder.
     #[arg(long)]
     pub val: PathBuf,
@@ -91,6 +97,14 @@ fn effective_config(args: &Args) -> anyhow::Result<JalMtpRunConfig> {
                 );
             }
         }
+        if let Some(shares) = &args.data_shares
+            && Some(shares) != saved.training.data_shares.as_ref()
+        {
+            bail!(
+                "--data-shares {shares:?}: the run was started with {:?} and a resumed run keeps them",
+                saved.training.data_shares
+            );
+        }
         if let Some(s) = args.seed
             && s != saved.training.seed
         {
@@ -136,6 +150,16 @@ fn effective_config(args: &Args) -> anyhow::Result<JalMtpRunConfig> {
     }
     if let Some(s) = args.seed {
         cfg.training.seed = s;
+    }
+    if let Some(shares) = &args.data_shares {
+        if shares.len() != args.data.len() {
+            bail!(
+                "--data-shares: {} share(s) for {} --data folder(s); give one per folder",
+                shares.len(),
+                args.data.len()
+            );
+        }
+        cfg.training.data_shares = Some(shares.clone());
     }
     let source = if args.resume {
         run.config_path().display().to_string()

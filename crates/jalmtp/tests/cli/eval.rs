@@ -226,3 +226,48 @@ fn calibration_fields_of_cv_and_lane_cv() {
         / 4.0;
     assert!((mean_from_bins - lane.mean_top1_probability).abs() < 1e-12);
 }
+
+#[test]
+fn groups_split_the_scenarios_and_score_each() {
+    let data = small_dataset(6);
+    let out = tempfile::tempdir().unwrap();
+    let f = out.path().join("p.jsonl");
+    write(&f, &perfect(data.path()));
+    let v: serde_json::Value = serde_json::from_str(&ok(&eval(
+        data.path(),
+        &f,
+        &[
+            "--json",
+            "--by",
+            "speed",
+            "--by",
+            "manoeuvre",
+            "--by",
+            "city",
+        ],
+    )))
+    .unwrap();
+    assert_eq!(v["num_scenarios"], 6);
+    for by in ["speed", "manoeuvre", "city"] {
+        let groups = v["groups"][by].as_array().unwrap();
+        let n: u64 = groups
+            .iter()
+            .map(|g| g["report"]["num_scenarios"].as_u64().unwrap())
+            .sum();
+        assert_eq!(n, 6, "{by}: every scenario in one group");
+        // Perfect second guess: minFDE6 0 in every group, the 3 m first guess minFDE1 3.
+        for g in groups {
+            let rows = g["report"]["rows"].as_array().unwrap();
+            let k1 = rows
+                .iter()
+                .find(|r| r["k"] == 1 && r["horizon_steps"] == 30)
+                .unwrap();
+            assert!((k1["minFDE"].as_f64().unwrap() - 3.0).abs() < 1e-9, "{g}");
+        }
+    }
+    assert_eq!(v["groups"]["city"][0]["group"], "pittsburgh");
+    let text = ok(&eval(data.path(), &f, &["--by", "speed"]));
+    assert!(text.contains("by speed") && text.contains("m/s"), "{text}");
+    let e = err(&eval(data.path(), &f, &["--by", "colour"]));
+    assert!(e.contains("expected speed, manoeuvre or city"), "{e}");
+}

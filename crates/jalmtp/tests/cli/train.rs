@@ -264,6 +264,37 @@ fn init_from_a_run_and_train_on_several_folders() {
         "training settings start anew"
     );
 
+    // Shares per folder are recorded in the run config; a count that does not match the
+    // folders, or shares that are all zero, are refused before training.
+    let shared = d.path().join("shared");
+    let o = train(
+        &[&a, &b],
+        &shared,
+        &cfg,
+        &["--data-shares", "1,3", "--max-steps", "1", "--epochs", "1"],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let saved: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(shared.join("config.json")).unwrap()).unwrap();
+    assert_eq!(
+        saved["training"]["data_shares"],
+        serde_json::json!([1.0, 3.0])
+    );
+    for (shares, want) in [
+        ("1", "1 share(s) for 2"),
+        ("0,0", "all be 0"),
+        ("1,-2", ">= 0"),
+    ] {
+        let o = train(
+            &[&a, &b],
+            &d.path().join(format!("bad-shares-{shares}")),
+            &cfg,
+            &["--data-shares", shares, "--max-steps", "1", "--epochs", "1"],
+        );
+        assert!(!o.status.success(), "{shares}");
+        assert!(stderr(&o).contains(want), "{shares}: {}", stderr(&o));
+    }
+
     let wide = d.path().join("wide.json");
     let text = fs::read_to_string(&cfg)
         .unwrap()
