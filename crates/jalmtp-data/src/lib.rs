@@ -14,10 +14,13 @@ pub mod formats;
 pub mod geometry;
 pub mod limits;
 pub mod map;
+pub mod overlay;
+pub mod protocol;
 pub mod scenario;
 pub mod time;
 
 pub use dataset::Dataset;
 pub use error::{DataError, Result};
 pub use map::{LaneId, LaneSegment, LaneType, Point3, VectorMap};
+pub use protocol::Protocol;
 pub use scenario::{ObjectState, ObjectType, Scenario, Track, TrackCategory};

@@ -2,15 +2,15 @@
 //! `jalmtp-model`), so `jalmtp predict` drives them all the same way.
 
 use jalmtp_data::scenario::SourceFormat;
-use jalmtp_data::{Scenario, Track};
+use jalmtp_data::{Protocol, Scenario, Track};
 
 use crate::error::{EvalError, Result};
 use crate::prediction::Prediction;
 
-/// Future steps of Argoverse 1 (3 s at 10 Hz).
-pub const AV1_FUTURE_STEPS: usize = 30;
-/// Future steps of Argoverse 2 (6 s at 10 Hz).
-pub const AV2_FUTURE_STEPS: usize = 60;
+/// Future steps of Argoverse 1 (3 s at 10 Hz; [`Protocol::Av1`]).
+pub const AV1_FUTURE_STEPS: usize = Protocol::Av1.fut_len();
+/// Future steps of Argoverse 2 (6 s at 10 Hz; [`Protocol::Av2`]).
+pub const AV2_FUTURE_STEPS: usize = Protocol::Av2.fut_len();
 
 /// A forecaster for the focal agent of a scenario.
 pub trait Predictor: Send + Sync {

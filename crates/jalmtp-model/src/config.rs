@@ -209,6 +209,34 @@ impl JalMtpConfig {
         }
     }
 
+    /// This network at `protocol`'s lengths (`T_p`, `T_f`): the one place a run's lengths are
+    /// set from the protocol.
+    pub fn with_protocol(self, protocol: jalmtp_data::Protocol) -> Self {
+        JalMtpConfig {
+            obs_len: protocol.obs_len(),
+            fut_len: protocol.fut_len(),
+            ..self
+        }
+    }
+
+    /// The protocol of this network's lengths, if any.
+    pub fn protocol(&self) -> Option<jalmtp_data::Protocol> {
+        jalmtp_data::Protocol::of_lengths(self.obs_len, self.fut_len)
+    }
+
+    /// The feature sizes this network reads: its lengths, agents, lanes, nodes per lane and
+    /// relation radius, the one source the features derive from.
+    pub fn feature_sizes(&self) -> jalmtp_data::features::FeatureSizes {
+        jalmtp_data::features::FeatureSizes {
+            obs_len: self.obs_len,
+            fut_len: self.fut_len,
+            max_agents: self.max_agents,
+            max_lanes: self.max_lanes,
+            lane_nodes: self.lane_nodes,
+            relation_radius: f64::from(self.relation_radius),
+        }
+    }
+
     /// The input tensors' sizes `(T_p, T_f, M, N, H)`: observed and future steps, agents,
     /// lanes and nodes per lane, in the order the feature batch lays its axes out.
     pub fn input_dims(&self) -> (usize, usize, usize, usize, usize) {

@@ -56,23 +56,6 @@ pub enum Error {
 /// Result alias of the bindings.
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 
-/// `overlay` merged into `base`: objects key by key (recursively), anything else replaced.
-fn merge(base: &mut serde_json::Value, overlay: serde_json::Value) {
-    match (base, overlay) {
-        (serde_json::Value::Object(b), serde_json::Value::Object(o)) => {
-            for (k, v) in o {
-                match b.get_mut(&k) {
-                    Some(slot) => merge(slot, v),
-                    None => {
-                        b.insert(k, v);
-                    }
-                }
-            }
-        }
-        (slot, v) => *slot = v,
-    }
-}
-
 /// `default` with the fields of the JSON object `json` replaced; unknown fields are kept, so
 /// the type's own deserializer names them where it rejects unknown fields.
 fn overlay<T>(default: &T, json: Option<&str>, what: &'static str) -> Result<T>
@@ -88,7 +71,7 @@ where
                 "{what}: expected a dict of fields, got {o}"
             )));
         }
-        merge(&mut value, o);
+        jalmtp_data::overlay::overlay(&mut value, &o);
     }
     serde_json::from_value(value).map_err(config)
 }

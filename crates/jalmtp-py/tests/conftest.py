@@ -73,14 +73,8 @@ TINY_MODEL = {"hidden": 8, "max_agents": 4, "max_lanes": 2, "modes": 2, "lane_no
 def tiny_run(tmp_path_factory, jalmtp_bin, small_dev) -> Path:
     """A tiny JAL-MTP trained for 2 steps on 8 real scenarios with `jalmtp train`."""
     d = tmp_path_factory.mktemp("tiny-run")
-    features = jalmtp.default_feature_config()
-    features.update(max_agents=4)
-    features["proposals"].update(max_proposals=2, nodes=20)
-    cfg = {
-        "model": TINY_MODEL,
-        "features": features,
-        "training": {"batch_size": 4, "seed": 5},
-    }
+    # The features' sizes follow the model; the lengths the protocol (av1 by default).
+    cfg = {"model": TINY_MODEL, "training": {"batch_size": 4, "seed": 5}}
     (d / "tiny.json").write_text(json.dumps(cfg))
     run_dir = d / "run"
     run(

@@ -3,6 +3,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use jalmtp_data::Protocol;
+
 use crate::error::{SimError, SimResult};
 
 /// Closed range `[min, max]` from which a value is drawn uniformly.
@@ -357,17 +359,37 @@ fn check_weights(field: &str, weights: &[(&str, f64)]) -> SimResult<()> {
 }
 
 impl SimConfig {
-    /// The Argoverse 2 horizon: 50 observed + 60 future steps.
+    /// The default traffic at the Argoverse 2 protocol (50 observed + 60 future steps, longer
+    /// arms): `SimConfig::default().with_protocol(Protocol::Av2)`.
     pub fn argoverse2() -> Self {
-        SimConfig {
-            num_observed: 50,
-            num_future: 60,
-            map: MapConfig {
-                arm_length: [150.0, 220.0],
-                ..MapConfig::default()
-            },
-            ..SimConfig::default()
+        SimConfig::default().with_protocol(Protocol::Av2)
+    }
+
+    /// Shortest arms, metres, of a map for an Argoverse 2 window: 11 s after the warm-up, so
+    /// that a car of the presets' speeds (up to ~15 m/s) stays on the map for the whole window
+    /// instead of leaving it before its future ends (with 90-140 m arms most 11 s focal
+    /// tracks were cut).
+    const AV2_ARM_LENGTH: Range = [150.0, 220.0];
+
+    /// This configuration at `protocol`'s window: its observed and future steps, and for
+    /// Argoverse 2 arms at least [`Self::AV2_ARM_LENGTH`] long. The traffic is left as it is,
+    /// so any preset can be simulated at either protocol.
+    pub fn with_protocol(mut self, protocol: Protocol) -> Self {
+        self.num_observed = protocol.obs_len();
+        self.num_future = protocol.fut_len();
+        if protocol == Protocol::Av2 {
+            let [lo, hi] = self.map.arm_length;
+            self.map.arm_length = [
+                lo.max(Self::AV2_ARM_LENGTH[0]),
+                hi.max(Self::AV2_ARM_LENGTH[1]),
+            ];
         }
+        self
+    }
+
+    /// The protocol of this window's lengths, if any.
+    pub fn protocol(&self) -> Option<Protocol> {
+        Protocol::of_lengths(self.num_observed, self.num_future)
     }
 
     /// Names accepted by [`SimConfig::preset`].
@@ -448,24 +470,9 @@ impl SimConfig {
     /// objects merge field by field), e.g. a `--config` file over a preset. Unknown fields and
     /// wrong types are errors naming the field, as when parsing a whole config.
     pub fn with_overrides(&self, overrides: &serde_json::Value) -> SimResult<SimConfig> {
-        fn merge(base: &mut serde_json::Value, over: &serde_json::Value) {
-            match (base, over) {
-                (serde_json::Value::Object(b), serde_json::Value::Object(o)) => {
-                    for (k, v) in o {
-                        match b.get_mut(k) {
-                            Some(slot) => merge(slot, v),
-                            None => {
-                                b.insert(k.clone(), v.clone());
-                            }
-                        }
-                    }
-                }
-                (b, o) => *b = o.clone(),
-            }
-        }
         let mut base =
             serde_json::to_value(self).map_err(|e| SimError::config("config", e.to_string()))?;
-        merge(&mut base, overrides);
+        jalmtp_data::overlay::overlay(&mut base, overrides);
         serde_json::from_value(base).map_err(|e| SimError::config("config", e.to_string()))
     }
 
@@ -717,6 +724,35 @@ mod tests {
         let mut c = SimConfig::default();
         c.traffic.min_parked = 5;
         assert!(c.validate().unwrap_err().to_string().contains("min_parked"));
+    }
+
+    #[test]
+    fn protocols_set_the_window_and_keep_the_traffic() {
+        let a = SimConfig::preset("av2")
+            .unwrap()
+            .with_protocol(Protocol::Av2);
+        a.validate().unwrap();
+        assert_eq!(
+            (a.num_observed, a.num_future, a.window_len()),
+            (50, 60, 110)
+        );
+        assert_eq!(a.protocol(), Some(Protocol::Av2));
+        assert_eq!(a.map.arm_length, [150.0, 220.0]);
+        let av2 = SimConfig::av2();
+        assert_eq!(
+            (a.traffic.clone(), a.driver.clone()),
+            (av2.traffic, av2.driver)
+        );
+        // Longer arms than the floor are kept; av1 changes only the lengths.
+        let mut long = SimConfig::default();
+        long.map.arm_length = [300.0, 400.0];
+        assert_eq!(
+            long.clone().with_protocol(Protocol::Av2).map.arm_length,
+            [300.0, 400.0]
+        );
+        let back = SimConfig::argoverse2().with_protocol(Protocol::Av1);
+        assert_eq!((back.num_observed, back.num_future), (20, 30));
+        assert_eq!(SimConfig::default().protocol(), Some(Protocol::Av1));
     }
 
     #[test]

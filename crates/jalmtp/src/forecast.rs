@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use jalmtp_data::{DataError, Dataset, Scenario};
 use jalmtp_eval::baselines::{ConstantVelocity, LaneCv, NearestNeighbor, NnConfig, NnIndex};
 use jalmtp_eval::{EvalError, Prediction, Predictor};
-use jalmtp_model::training::{ModelPredictor, TrainError, featurize};
+use jalmtp_model::training::{ModelPredictor, TrainError};
 use rayon::prelude::*;
 
 /// Errors of [`Forecaster`]; each names what it is about and keeps its cause as `source`.
@@ -340,13 +340,20 @@ impl Forecaster {
                 })
                 .collect();
         };
-        let cfg = &model.config().features;
+        let cfg = model.feature_config();
+        // A scenario of the other protocol is refused by the model, naming both.
         let feats = scenarios
             .par_iter()
             .map(|s| {
-                featurize(s, cfg).map_err(|source| ForecastError::Features {
-                    scenario: s.id.clone(),
-                    source,
+                model.featurize(s).map_err(|e| match e {
+                    TrainError::Features(source) => ForecastError::Features {
+                        scenario: s.id.clone(),
+                        source,
+                    },
+                    source => ForecastError::Model {
+                        model: model.weights().display().to_string(),
+                        source,
+                    },
                 })
             })
             .collect::<Result<Vec<_>>>()?;

@@ -53,6 +53,113 @@ impl Default for FeatureConfig {
     }
 }
 
+/// The sizes of the feature tensors a network reads (`T_p`, `T_f`, `M`, `N`, `H`) and the
+/// S2L relation radius: a network's config is their one source, and [`FeatureConfig::new`]
+/// lays them over the [`FeatureSettings`] (the proposals' horizon follows from `fut_len`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FeatureSizes {
+    /// Observed steps `T_p`.
+    pub obs_len: usize,
+    /// Predicted steps `T_f`.
+    pub fut_len: usize,
+    /// Social agents kept `M`.
+    pub max_agents: usize,
+    /// Lane proposals `N`.
+    pub max_lanes: usize,
+    /// Nodes per proposal `H`.
+    pub lane_nodes: usize,
+    /// S2L relation radius, metres.
+    pub relation_radius: f64,
+}
+
+/// What a run config's `features` section holds: the feature extraction's own choices, none
+/// of them a size of the network (those are [`FeatureSizes`], taken from the model). Every
+/// field may be left out.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FeatureSettings {
+    /// Social agents must be within this distance of the target at t = 0, metres.
+    pub agent_radius: f64,
+    /// Observed displacements averaged for the heading.
+    pub heading_steps: usize,
+    /// The lane proposal search's own settings.
+    pub proposals: ProposalSettings,
+}
+
+/// The proposal search's settings that are not sizes or the horizon (see [`ProposalConfig`]).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ProposalSettings {
+    /// Spacing of resampled nodes, metres.
+    pub node_spacing: f64,
+    /// Resampled proposals start this far behind the agent's projection, metres.
+    pub start_behind: f64,
+    /// Seed search box doubles up to this half-size, metres.
+    pub max_seed_distance: f64,
+}
+
+impl Default for FeatureSettings {
+    fn default() -> Self {
+        FeatureConfig::default().settings()
+    }
+}
+
+impl Default for ProposalSettings {
+    fn default() -> Self {
+        FeatureConfig::default().settings().proposals
+    }
+}
+
+impl FeatureConfig {
+    /// The features of a network of `sizes` with `settings`; the proposals cover the
+    /// future's horizon (`fut_len` steps at 10 Hz).
+    pub fn new(sizes: &FeatureSizes, settings: &FeatureSettings) -> Self {
+        let p = &settings.proposals;
+        FeatureConfig {
+            obs_len: sizes.obs_len,
+            fut_len: sizes.fut_len,
+            max_agents: sizes.max_agents,
+            agent_radius: settings.agent_radius,
+            relation_radius: sizes.relation_radius,
+            heading_steps: settings.heading_steps,
+            proposals: ProposalConfig {
+                max_proposals: sizes.max_lanes,
+                nodes: sizes.lane_nodes,
+                node_spacing: p.node_spacing,
+                start_behind: p.start_behind,
+                max_seed_distance: p.max_seed_distance,
+                horizon_s: crate::time::seconds(sizes.fut_len),
+            },
+        }
+    }
+
+    /// The sizes in this config.
+    pub fn sizes(&self) -> FeatureSizes {
+        FeatureSizes {
+            obs_len: self.obs_len,
+            fut_len: self.fut_len,
+            max_agents: self.max_agents,
+            max_lanes: self.proposals.max_proposals,
+            lane_nodes: self.proposals.nodes,
+            relation_radius: self.relation_radius,
+        }
+    }
+
+    /// The settings in this config (everything but the sizes and the horizon).
+    pub fn settings(&self) -> FeatureSettings {
+        let p = &self.proposals;
+        FeatureSettings {
+            agent_radius: self.agent_radius,
+            heading_steps: self.heading_steps,
+            proposals: ProposalSettings {
+                node_spacing: p.node_spacing,
+                start_behind: p.start_behind,
+                max_seed_distance: p.max_seed_distance,
+            },
+        }
+    }
+}
+
 /// Rigid transform between the map frame and an agent-centric frame.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct AgentFrame {

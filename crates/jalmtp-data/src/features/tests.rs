@@ -281,3 +281,24 @@ fn bad_input_is_an_error_not_a_panic() {
             .contains("non-finite")
     );
 }
+
+#[test]
+fn sizes_and_settings_rebuild_the_config_and_the_horizon_follows_the_future() {
+    let d = FeatureConfig::default();
+    assert_eq!(FeatureConfig::new(&d.sizes(), &d.settings()), d);
+    let sizes = FeatureSizes {
+        obs_len: 50,
+        fut_len: 60,
+        ..d.sizes()
+    };
+    let c = FeatureConfig::new(&sizes, &FeatureSettings::default());
+    assert_eq!((c.obs_len, c.fut_len, c.proposals.horizon_s), (50, 60, 6.0));
+    // A partial settings object keeps the other defaults.
+    let s: FeatureSettings =
+        serde_json::from_str(r#"{"proposals": {"node_spacing": 1.5}}"#).unwrap();
+    assert_eq!(s.proposals.node_spacing, 1.5);
+    assert_eq!(s.proposals.start_behind, d.proposals.start_behind);
+    assert_eq!(s.agent_radius, d.agent_radius);
+    let e = serde_json::from_str::<FeatureSettings>(r#"{"obs_len": 20}"#).unwrap_err();
+    assert!(e.to_string().contains("obs_len"), "{e}");
+}

@@ -41,8 +41,9 @@ use crate::error::{EvalError, Result};
 /// argoverse-api): `-ln p` is capped at `-ln 0.05`.
 pub const LOW_PROB_THRESHOLD: f64 = 0.05;
 
-/// Default miss threshold of MR, metres (both Argoverse leaderboards).
-pub const DEFAULT_MISS_THRESHOLD: f64 = 2.0;
+/// Default miss threshold of MR, metres (both Argoverse leaderboards: the protocols' own,
+/// [`jalmtp_data::Protocol::miss_threshold_m`]).
+pub const DEFAULT_MISS_THRESHOLD: f64 = jalmtp_data::Protocol::Av1.miss_threshold_m();
 
 /// Average displacement error `1/T * sum_t ||pred_t - gt_t||` over the common length `T` of
 /// the two `[T, 2]` trajectories (0 for empty input).

@@ -148,20 +148,28 @@ impl TrainConfig {
     }
 }
 
-/// Everything that made a run, saved as `config.json` beside the weights: the model config,
-/// the feature config and the training config (one serde struct, so a checkpoint can always
-/// be reloaded with the config that produced it).
+/// Everything that made a run, saved as `config.json` beside the weights: the protocol, the
+/// model config, the feature settings and the training config (one serde struct, so a
+/// checkpoint can always be reloaded with the config that produced it).
 ///
-/// Each of the three parts may be left out of a `--config` file and then takes its defaults.
-#[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+/// Each part may be left out of a `--config` file, and each part merges field by field over
+/// the run's base (today's defaults at the protocol, or the `--init` run's config). The
+/// lengths come from `protocol` alone; the features' sizes and the proposals' horizon are not
+/// stored at all but derived from the model (`JalMtpRunConfig::feature_config`).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RunConfig<M> {
-    /// Network configuration.
+    /// The benchmark protocol whose lengths the network has; `None` only for networks built
+    /// in code with lengths of no protocol (tests with a few steps). A config saved before the
+    /// field existed gets the protocol of its lengths on load.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub protocol: Option<jalmtp_data::Protocol>,
+    /// Network configuration (the one source of every size).
     #[serde(default)]
     pub model: M,
-    /// Feature extraction configuration.
+    /// The feature extraction's own settings (radii, heading steps, proposal spacing).
     #[serde(default)]
-    pub features: jalmtp_data::features::FeatureConfig,
+    pub features: jalmtp_data::features::FeatureSettings,
     /// Training hyper-parameters.
     #[serde(default)]
     pub training: TrainConfig,

@@ -50,8 +50,8 @@ pub struct TrainReport {
 /// Trains JAL-MTP with `config` on `train`, validating on `val` each epoch, into the run
 /// folder `out` (`config.json`, `metrics.csv`/`.jsonl`, `best/`, `last/`).
 ///
-/// The config is validated and both datasets' first scenario must have the observed and
-/// future steps it needs before step 0 (a run whose every batch fails would otherwise report
+/// The config is validated and both datasets' first scenario must be of its protocol and have
+/// the observed and future steps it needs before step 0 (a run whose every batch fails would otherwise report
 /// a NaN loss instead of the reason). `observer` receives progress (`&mut ()` for none).
 pub fn train_jalmtp(
     config: &JalMtpRunConfig,
@@ -65,7 +65,7 @@ pub fn train_jalmtp(
     check_fits(&train, "training", config)?;
     check_fits(&val, "validation", config)?;
     let t = &config.training;
-    let feats = &config.features;
+    let feats = &config.feature_config();
     let collate = super::jalmtp::collate_features;
     let train_loader = BatchLoader::new(
         ScenarioFeatureSource::new(train, feats.clone()),
@@ -123,7 +123,8 @@ pub fn init_from(path: &Path) -> Result<(JalMtpRunConfig, PathBuf)> {
     Ok((cfg, p.weights().to_path_buf()))
 }
 
-/// Errors unless the first scenario of `ds` has the observed and future steps `cfg` needs.
+/// Errors unless the first scenario of `ds` is of `cfg`'s protocol and has the observed and
+/// future steps `cfg` needs.
 fn check_fits(ds: &Dataset, role: &'static str, cfg: &JalMtpRunConfig) -> Result<()> {
     let Some(entry) = ds.entries.first() else {
         return Err(TrainError::EmptyDataset { role });
@@ -133,6 +134,7 @@ fn check_fits(ds: &Dataset, role: &'static str, cfg: &JalMtpRunConfig) -> Result
         path: path.clone(),
         source,
     })?;
+    cfg.check_protocol(&s)?;
     let checks = [
         (
             "observed",
@@ -174,12 +176,13 @@ fn fit_best_temperature(
         .max_val_scenarios
         .unwrap_or(val.len())
         .min(val.len());
+    let features = cfg.feature_config();
     // A scenario that cannot be read or featurised is skipped here as the loader skips it.
     let feats: Vec<_> = (0..n)
         .into_par_iter()
         .filter_map(|i| {
             let s = val.load(i).ok()?;
-            featurize(&s, &cfg.features).ok()
+            featurize(&s, &features).ok()
         })
         .collect();
     let predictor = ModelPredictor::load(&best.dir)?;

@@ -46,13 +46,42 @@ pub enum TrainError {
     /// A training config value is out of range (the error names the field).
     #[error(transparent)]
     TrainConfig(#[from] super::config::TrainConfigError),
-    /// The model's and the features' sizes differ: each entry names the field and both
-    /// values (`max_lanes: model 6 vs features 4`).
-    #[error("model and features configs disagree: {}", fields.join("; "))]
+    /// Sizes of a run config disagree: the model's lengths and its protocol's, or (in a
+    /// config saved before the features derived from the model) the features' sizes and the
+    /// model's. Each entry names the field and both values (`max_lanes: model 6 vs
+    /// features 4`).
+    #[error("the run config's sizes disagree: {}", fields.join("; "))]
     ConfigMismatch {
         /// One entry per field that differs.
         fields: Vec<String>,
     },
+    /// A hand-written run config sets a key that follows from another setting (a length the
+    /// protocol sets, a feature size the model sets).
+    #[error("{}: {key} is not set by hand: it follows from {from}", path.display())]
+    DerivedKey {
+        /// The config file.
+        path: PathBuf,
+        /// The key, with its section (`features.obs_len`).
+        key: &'static str,
+        /// Where its value comes from.
+        from: &'static str,
+    },
+    /// The command's `--protocol` and the config file's `protocol` differ.
+    #[error(
+        "--protocol {flag}, but {} sets \"protocol\": \"{file}\": give one of them",
+        path.display()
+    )]
+    ProtocolConflict {
+        /// The config file.
+        path: PathBuf,
+        /// The flag's protocol.
+        flag: jalmtp_data::Protocol,
+        /// The file's protocol.
+        file: jalmtp_data::Protocol,
+    },
+    /// Data of one protocol given to a model of the other (names both).
+    #[error(transparent)]
+    ProtocolMismatch(#[from] jalmtp_data::protocol::ProtocolMismatch),
     /// A run config file sets a key that has moved; the source names where it lives now.
     #[error("{}: {source}", path.display())]
     MovedKey {

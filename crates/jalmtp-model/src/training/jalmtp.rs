@@ -20,106 +20,265 @@ use crate::predictor::{Inputs, JalMtp};
 /// The run config of a JAL-MTP training run (`RUN_DIR/config.json`).
 pub type JalMtpRunConfig = RunConfig<JalMtpConfig>;
 
+/// Keys a hand-written run config may not set, with where their value comes from: the lengths
+/// are the protocol's, the features' sizes the model's, the proposals' horizon the future's.
+/// Configs saved before the features derived from the model hold the `features.` ones; they
+/// are checked against the model and dropped on load ([`JalMtpRunConfig::read_saved`]).
+pub const DERIVED_KEYS: [(&str, &str); 9] = [
+    ("model.obs_len", "protocol (--protocol av1|av2)"),
+    ("model.fut_len", "protocol (--protocol av1|av2)"),
+    ("features.obs_len", "protocol (--protocol av1|av2)"),
+    ("features.fut_len", "protocol (--protocol av1|av2)"),
+    ("features.max_agents", "model.max_agents"),
+    ("features.relation_radius", "model.relation_radius"),
+    ("features.proposals.max_proposals", "model.max_lanes"),
+    ("features.proposals.nodes", "model.lane_nodes"),
+    (
+        "features.proposals.horizon_s",
+        "protocol (the future's length at 10 Hz)",
+    ),
+];
+
+/// The value at a dotted `key` of a JSON object, if any.
+fn get_path<'a>(value: &'a serde_json::Value, key: &str) -> Option<&'a serde_json::Value> {
+    key.split('.').try_fold(value, |v, k| v.get(k))
+}
+
+impl Default for JalMtpRunConfig {
+    fn default() -> Self {
+        Self::for_protocol(jalmtp_data::Protocol::default())
+    }
+}
+
 impl JalMtpRunConfig {
-    /// Checks each part and that the model's sizes match the features it will be fed
-    /// (`T_p`, `T_f`, `M`, `N`, `H`, relation radius) and the proposals' horizon the future's
-    /// length, naming the fields that disagree.
+    /// Checks each part, and that the network's lengths are its protocol's (naming both).
     pub fn validate(&self) -> Result<()> {
         self.model.validate()?;
         self.training.validate()?;
-        let f = &self.features;
-        let m = &self.model;
-        let pairs = [
-            ("obs_len", m.obs_len, f.obs_len),
-            ("fut_len", m.fut_len, f.fut_len),
-            ("max_agents", m.max_agents, f.max_agents),
-            (
-                "max_lanes / proposals.max_proposals",
-                m.max_lanes,
-                f.proposals.max_proposals,
-            ),
-            (
-                "lane_nodes / proposals.nodes",
-                m.lane_nodes,
-                f.proposals.nodes,
-            ),
-        ];
-        let mut bad: Vec<String> = pairs
+        if let Some(p) = self.protocol {
+            let m = &self.model;
+            let bad: Vec<String> = [
+                ("model.obs_len", m.obs_len, p.obs_len()),
+                ("model.fut_len", m.fut_len, p.fut_len()),
+            ]
             .iter()
             .filter(|(_, a, b)| a != b)
-            .map(|(n, a, b)| format!("{n}: model {a} vs features {b}"))
+            .map(|(n, a, b)| format!("{n} {a}, but protocol {p} has {b}"))
             .collect();
-        let horizon_s = jalmtp_data::time::seconds(f.fut_len);
-        if (f.proposals.horizon_s - horizon_s).abs() > 1e-9 {
-            bad.push(format!(
-                "proposals.horizon_s: {} s, but fut_len {} steps is {horizon_s} s",
-                f.proposals.horizon_s, f.fut_len
-            ));
-        }
-        if (f64::from(m.relation_radius) - f.relation_radius).abs() > 1e-6 {
-            bad.push(format!(
-                "relation_radius: model {} vs features {}",
-                m.relation_radius, f.relation_radius
-            ));
-        }
-        if !bad.is_empty() {
-            return Err(TrainError::ConfigMismatch { fields: bad });
+            if !bad.is_empty() {
+                return Err(TrainError::ConfigMismatch { fields: bad });
+            }
         }
         Ok(())
     }
 
-    /// A run config whose feature sizes and proposal horizon follow `model` (other feature
-    /// settings default).
-    pub fn for_model(model: JalMtpConfig, training: super::TrainConfig) -> Self {
-        let mut features = FeatureConfig {
-            obs_len: model.obs_len,
-            fut_len: model.fut_len,
-            max_agents: model.max_agents,
-            relation_radius: f64::from(model.relation_radius),
-            ..FeatureConfig::default()
-        };
-        features.proposals.max_proposals = model.max_lanes;
-        features.proposals.nodes = model.lane_nodes;
-        features.proposals.horizon_s = jalmtp_data::time::seconds(model.fut_len);
+    /// Today's defaults at `protocol`: MODEL.md's network at the protocol's lengths, the
+    /// default feature settings and training.
+    pub fn for_protocol(protocol: jalmtp_data::Protocol) -> Self {
         RunConfig {
+            protocol: Some(protocol),
+            model: JalMtpConfig::default().with_protocol(protocol),
+            features: Default::default(),
+            training: Default::default(),
+        }
+    }
+
+    /// A run config of `model` (its protocol the one of its lengths, if any) with the default
+    /// feature settings.
+    pub fn for_model(model: JalMtpConfig, training: super::TrainConfig) -> Self {
+        RunConfig {
+            protocol: model.protocol(),
             model,
-            features,
+            features: Default::default(),
             training,
+        }
+    }
+
+    /// This config at `protocol`: the network's lengths set from it.
+    pub fn with_protocol(self, protocol: jalmtp_data::Protocol) -> Self {
+        RunConfig {
+            protocol: Some(protocol),
+            model: self.model.with_protocol(protocol),
+            ..self
+        }
+    }
+
+    /// The feature extraction the network reads: its sizes from the model (the proposals'
+    /// horizon from `fut_len`), the rest from the `features` settings.
+    pub fn feature_config(&self) -> FeatureConfig {
+        FeatureConfig::new(&self.model.feature_sizes(), &self.features)
+    }
+
+    /// Errors unless `scenario` is of this run's protocol, naming both (a run of no protocol
+    /// passes: its lengths are checked where the features are read).
+    pub fn check_protocol(&self, scenario: &Scenario) -> Result<()> {
+        match self.protocol {
+            Some(p) => Ok(p.check_scenario(scenario)?),
+            None => Ok(()),
         }
     }
 
     /// Reads a run config that jalmtp saved (a run folder's or a checkpoint's `config.json`):
     /// model keys it lacks predate them and take the values of the network it describes
-    /// ([`crate::config::fill_saved_defaults`]).
+    /// ([`crate::config::fill_saved_defaults`]); a `features` section of the old layout (with
+    /// the sizes and the proposals' horizon) must agree with the model and is then dropped;
+    /// a config without `protocol` gets the one of its lengths.
     pub fn read_saved(path: &Path) -> Result<Self> {
         Self::from_saved_json(read_json(path)?, path)
     }
 
     /// [`Self::read_saved`] of JSON already parsed from `path` (named in errors).
     pub(crate) fn from_saved_json(mut value: serde_json::Value, path: &Path) -> Result<Self> {
+        let json_error = |source| TrainError::Json {
+            path: path.to_path_buf(),
+            source,
+        };
         if let Some(m) = value.get_mut("model") {
             crate::config::fill_saved_defaults(m);
         }
-        serde_json::from_value(value).map_err(|source| TrainError::Json {
+        let old_features = value.as_object_mut().and_then(|o| o.remove("features"));
+        let mut cfg: Self = serde_json::from_value(value).map_err(json_error)?;
+        if let Some(mut f) = old_features {
+            cfg.features = cfg.settings_of_saved_features(&mut f, path)?;
+        }
+        if cfg.protocol.is_none() {
+            cfg.protocol = cfg.model.protocol();
+        }
+        Ok(cfg)
+    }
+
+    /// The settings of a saved `features` section; the old layout's sizes are checked
+    /// against the model (they were kept equal by a check then) and dropped.
+    fn settings_of_saved_features(
+        &self,
+        features: &mut serde_json::Value,
+        path: &Path,
+    ) -> Result<jalmtp_data::features::FeatureSettings> {
+        let derived =
+            serde_json::to_value(self.feature_config()).map_err(|source| TrainError::Json {
+                path: path.to_path_buf(),
+                source,
+            })?;
+        let mut bad = Vec::new();
+        for (key, from) in DERIVED_KEYS {
+            let Some(rel) = key.strip_prefix("features.") else {
+                continue;
+            };
+            let (Some(saved), Some(want)) = (get_path(features, rel), get_path(&derived, rel))
+            else {
+                continue;
+            };
+            let same = match (saved.as_f64(), want.as_f64()) {
+                (Some(a), Some(b)) => (a - b).abs() <= 1e-6 * b.abs().max(1.0),
+                _ => saved == want,
+            };
+            if !same {
+                bad.push(format!("{key}: saved {saved} vs {from} {want}"));
+            }
+            remove_path(features, rel);
+        }
+        if !bad.is_empty() {
+            return Err(TrainError::CheckpointConfig {
+                path: path.to_path_buf(),
+                source: Box::new(TrainError::ConfigMismatch { fields: bad }),
+            });
+        }
+        serde_json::from_value(std::mem::take(features)).map_err(|source| TrainError::Json {
             path: path.to_path_buf(),
             source,
         })
     }
 
-    /// Reads a run config JSON file (a hand-written `--config`: what it leaves out takes
-    /// today's defaults).
-    pub fn read(path: &Path) -> Result<Self> {
-        let value = read_json(path)?;
+    /// Reads a hand-written run config file (`--config`) over `base`: every section merges
+    /// field by field over `base`'s (what the file leaves out keeps `base`'s value). The
+    /// protocol is `protocol` (the command's flag), else the file's `protocol`, else
+    /// `base`'s, and sets the lengths; a flag and a file that disagree are refused, and so
+    /// are keys that follow from another setting ([`DERIVED_KEYS`]) and moved model keys.
+    pub fn read_over(
+        path: &Path,
+        base: &Self,
+        protocol: Option<jalmtp_data::Protocol>,
+    ) -> Result<Self> {
+        Self::overlay_json(read_json(path)?, path, base, protocol)
+    }
+
+    /// [`Self::read_over`] of JSON already parsed from `path` (named in errors).
+    pub fn overlay_json(
+        mut value: serde_json::Value,
+        path: &Path,
+        base: &Self,
+        protocol: Option<jalmtp_data::Protocol>,
+    ) -> Result<Self> {
+        let json_error = |source| TrainError::Json {
+            path: path.to_path_buf(),
+            source,
+        };
+        if !value.is_object() {
+            return Err(json_error(serde::de::Error::custom(format!(
+                "expected an object with any of protocol, model, features, training; got {value}"
+            ))));
+        }
         if let Some(m) = value.get("model") {
             crate::config::refuse_moved_keys(m).map_err(|source| TrainError::MovedKey {
                 path: path.to_path_buf(),
                 source,
             })?;
         }
-        serde_json::from_value(value).map_err(|source| TrainError::Json {
-            path: path.to_path_buf(),
-            source,
-        })
+        if let Some((key, from)) = DERIVED_KEYS
+            .into_iter()
+            .find(|(key, _)| get_path(&value, key).is_some())
+        {
+            return Err(TrainError::DerivedKey {
+                path: path.to_path_buf(),
+                key,
+                from,
+            });
+        }
+        let file: Option<jalmtp_data::Protocol> =
+            match value.as_object_mut().and_then(|o| o.remove("protocol")) {
+                Some(v) => Some(serde_json::from_value(v).map_err(json_error)?),
+                None => None,
+            };
+        let chosen = match (protocol, file) {
+            (Some(flag), Some(file)) if flag != file => {
+                return Err(TrainError::ProtocolConflict {
+                    path: path.to_path_buf(),
+                    flag,
+                    file,
+                });
+            }
+            (Some(p), _) | (None, Some(p)) => Some(p),
+            (None, None) => base.protocol,
+        };
+        let base = match chosen {
+            Some(p) => base.clone().with_protocol(p),
+            None => base.clone(),
+        };
+        let mut merged = serde_json::to_value(&base).map_err(json_error)?;
+        jalmtp_data::overlay::overlay(&mut merged, &value);
+        let mut cfg: Self = serde_json::from_value(merged).map_err(json_error)?;
+        cfg.protocol = chosen;
+        Ok(cfg)
+    }
+
+    /// Reads a hand-written run config file over today's defaults at `protocol` (the flag),
+    /// else at the file's `protocol`, else at Argoverse 1 ([`Self::read_over`]).
+    pub fn read(path: &Path, protocol: Option<jalmtp_data::Protocol>) -> Result<Self> {
+        let base = Self::for_protocol(protocol.unwrap_or_default());
+        // The file's own protocol is resolved in `read_over`; the default's lengths are then
+        // replaced by it.
+        Self::read_over(path, &base, protocol)
+    }
+}
+
+/// Removes the value at a dotted `key` of a JSON object (nothing when absent).
+fn remove_path(value: &mut serde_json::Value, key: &str) {
+    let (parent, last) = match key.rsplit_once('.') {
+        Some((p, l)) => (p.split('.').try_fold(&mut *value, |v, k| v.get_mut(k)), l),
+        None => (Some(value), key),
+    };
+    if let Some(o) = parent.and_then(|p| p.as_object_mut()) {
+        o.remove(last);
     }
 }
 

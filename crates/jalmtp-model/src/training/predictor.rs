@@ -26,6 +26,8 @@ pub struct ModelPredictor {
     name: String,
     model: JalMtp,
     config: JalMtpRunConfig,
+    /// The feature extraction the network reads (derived from `config` once).
+    features: features::FeatureConfig,
     weights: PathBuf,
     k: usize,
 }
@@ -117,6 +119,7 @@ impl ModelPredictor {
         ModelPredictor {
             name: weights.display().to_string(),
             model,
+            features: config.feature_config(),
             config,
             weights,
             k,
@@ -186,11 +189,24 @@ impl ModelPredictor {
         &self.weights
     }
 
+    /// The feature extraction the network reads ([`JalMtpRunConfig::feature_config`]).
+    pub fn feature_config(&self) -> &features::FeatureConfig {
+        &self.features
+    }
+
+    /// The features of `scenario` for this network; a scenario of the other protocol is
+    /// refused, naming both.
+    pub fn featurize(&self, scenario: &Scenario) -> Result<ScenarioFeatures> {
+        self.config.check_protocol(scenario)?;
+        Ok(featurize(scenario, &self.features)?)
+    }
+
     /// One forward pass of `model` on `chunk` and its top `k`: the stacked batch, the
     /// trajectories `[B, k, T_f, 2]` (agent frame) and the probabilities `[B, k]`.
     fn forward_top_k(
         model: &JalMtp,
         config: &JalMtpRunConfig,
+        features: &features::FeatureConfig,
         k: usize,
         chunk: &[ScenarioFeatures],
     ) -> Result<(features::FeatureBatch, Vec<f32>, Vec<f32>)> {
@@ -199,7 +215,7 @@ impl ModelPredictor {
             .into_iter()
             .next()
             .unwrap_or_else(Device::flex);
-        let batch = features::stack(chunk, &config.features)?;
+        let batch = features::stack(chunk, features)?;
         let x = Inputs::from_batch(&batch, &config.model, &device)?;
         let o = model.forward(&x);
         let top = model.top_k(&o, k)?;
@@ -213,7 +229,8 @@ impl ModelPredictor {
     pub fn predict_features(&self, feats: &[ScenarioFeatures]) -> Result<Vec<Prediction>> {
         let mut out = Vec::with_capacity(feats.len());
         for chunk in feats.chunks(PREDICT_BATCH) {
-            let (_, tr, pr) = Self::forward_top_k(&self.model, &self.config, self.k, chunk)?;
+            let (_, tr, pr) =
+                Self::forward_top_k(&self.model, &self.config, &self.features, self.k, chunk)?;
             let (k, t) = (self.k, self.config.model.fut_len);
             for (b, f) in chunk.iter().enumerate() {
                 let trajectories = (0..k)
@@ -257,7 +274,8 @@ impl ModelPredictor {
             .with_selection(self.config.model.selection, 1.0);
         let mut samples = Vec::new();
         for chunk in feats.chunks(PREDICT_BATCH) {
-            let (batch, tr, pr) = Self::forward_top_k(&model, &self.config, k, chunk)?;
+            let (batch, tr, pr) =
+                Self::forward_top_k(&model, &self.config, &self.features, k, chunk)?;
             for b in 0..batch.batch_size {
                 if batch.future_mask[b * t + t - 1] <= 0.0 {
                     continue;
@@ -279,10 +297,8 @@ impl ModelPredictor {
     /// Forecasts many scenarios: features in parallel, batched forward passes. A scenario
     /// whose features fail gets its own error; the others are still predicted.
     pub fn predict_many(&self, scenarios: &[Scenario]) -> Vec<jalmtp_eval::Result<Prediction>> {
-        let feats: Vec<jalmtp_data::Result<ScenarioFeatures>> = scenarios
-            .par_iter()
-            .map(|s| featurize(s, &self.config.features))
-            .collect();
+        let feats: Vec<Result<ScenarioFeatures>> =
+            scenarios.par_iter().map(|s| self.featurize(s)).collect();
         let ok: Vec<ScenarioFeatures> = feats
             .iter()
             .filter_map(|f| f.as_ref().ok().cloned())
@@ -299,7 +315,8 @@ impl ModelPredictor {
             .into_iter()
             .zip(scenarios)
             .map(|(f, s)| match f {
-                Err(e) => Err(EvalError::from(e)),
+                Err(TrainError::Features(e)) => Err(EvalError::from(e)),
+                Err(e) => Err(self.error(&s.id, Arc::new(e))),
                 Ok(_) => match preds.next() {
                     Some(Ok(p)) => Ok(p),
                     Some(Err(e)) => Err(self.error(&s.id, e)),
@@ -342,7 +359,11 @@ impl Predictor for ModelPredictor {
     }
 
     fn predict(&self, scenario: &Scenario) -> jalmtp_eval::Result<Prediction> {
-        let f = featurize(scenario, &self.config.features)?;
+        let f = match self.featurize(scenario) {
+            Ok(f) => f,
+            Err(TrainError::Features(e)) => return Err(e.into()),
+            Err(e) => return Err(self.error(&scenario.id, Arc::new(e))),
+        };
         let mut p = self
             .predict_features(std::slice::from_ref(&f))
             .map_err(|e| self.error(&scenario.id, Arc::new(e)))?;

@@ -167,20 +167,27 @@ fn trains_and_resumes_exactly() {
 }
 
 #[test]
-fn config_mismatch_between_model_and_features_is_named() {
-    let _rng = crate::rng_lock();
+fn a_protocol_that_is_not_the_models_lengths_is_named() {
     let mut cfg = run_cfg(1);
-    cfg.features.obs_len = 7;
-    cfg.features.proposals.nodes = 9;
+    assert_eq!(cfg.protocol, None, "4 + 3 steps are no protocol");
+    cfg.validate().unwrap();
+    cfg.protocol = Some(jalmtp_data::Protocol::Av2);
     let e = cfg.validate().unwrap_err();
-    // A typed variant with one entry per field, so a caller can tell which sizes differ.
+    // A typed variant with one entry per field, so a caller can tell which lengths differ.
     let TrainError::ConfigMismatch { fields } = &e else {
         panic!("expected ConfigMismatch, got {e:?}");
     };
     assert_eq!(fields.len(), 2, "{fields:?}");
     let e = e.to_string();
-    assert!(e.contains("obs_len: model 4 vs features 7"), "{e}");
-    assert!(e.contains("lane_nodes"), "{e}");
+    assert!(
+        e.contains("model.obs_len 4, but protocol av2 has 50"),
+        "{e}"
+    );
+    assert!(
+        cfg.with_protocol(jalmtp_data::Protocol::Av2)
+            .validate()
+            .is_ok()
+    );
 }
 
 #[test]
@@ -220,7 +227,7 @@ fn errors_are_typed_and_keep_their_source() {
     // typed mismatch, not a string.
     let ck = RunDir::new(dir.path()).best().dir;
     let mut bad = run_cfg(1);
-    bad.features.obs_len = 9;
+    bad.protocol = Some(jalmtp_data::Protocol::Av1);
     fs::write(ck.join("config.json"), serde_json::to_string(&bad).unwrap()).unwrap();
     let e = ModelPredictor::load(&ck).err().unwrap();
     match &e {
@@ -237,23 +244,157 @@ fn errors_are_typed_and_keep_their_source() {
 }
 
 #[test]
-fn proposal_horizon_follows_the_future_length() {
-    let cfg = JalMtpRunConfig::for_model(
-        JalMtpConfig {
-            fut_len: 60,
-            ..tiny()
-        },
-        TrainConfig::default(),
+fn feature_sizes_and_the_proposal_horizon_follow_the_model() {
+    let model = JalMtpConfig {
+        fut_len: 60,
+        ..tiny()
+    };
+    let cfg = JalMtpRunConfig::for_model(model.clone(), TrainConfig::default());
+    let f = cfg.feature_config();
+    assert_eq!(f.proposals.horizon_s, 6.0);
+    assert_eq!((f.obs_len, f.fut_len, f.max_agents), (4, 60, 2));
+    assert_eq!((f.proposals.max_proposals, f.proposals.nodes), (2, 6));
+    assert_eq!(f.relation_radius, f64::from(model.relation_radius));
+    // The saved config holds no size of the features, only their own settings.
+    let v = serde_json::to_value(&cfg).unwrap();
+    for key in ["obs_len", "fut_len", "max_agents", "relation_radius"] {
+        assert!(
+            v["features"].get(key).is_none(),
+            "{key} saved in features: {v}"
+        );
+    }
+    assert!(v["features"]["proposals"].get("horizon_s").is_none());
+    let av2 = JalMtpRunConfig::for_protocol(jalmtp_data::Protocol::Av2);
+    assert_eq!(av2.feature_config().proposals.horizon_s, 6.0);
+    assert_eq!((av2.model.obs_len, av2.model.fut_len), (50, 60));
+    av2.validate().unwrap();
+}
+
+#[test]
+fn hand_written_configs_merge_every_section_and_take_the_protocol() {
+    use jalmtp_data::Protocol;
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("run.json");
+    let write = |text: &str| fs::write(&p, text).unwrap();
+    // A partial features object, nested one level deeper too.
+    write(r#"{"features": {"proposals": {"node_spacing": 1.5}}, "model": {"hidden": 16}}"#);
+    let c = JalMtpRunConfig::read(&p, None).unwrap();
+    let d = JalMtpRunConfig::default();
+    assert_eq!(c.features.proposals.node_spacing, 1.5);
+    assert_eq!(
+        c.features.proposals.start_behind,
+        d.features.proposals.start_behind
     );
-    assert_eq!(cfg.features.proposals.horizon_s, 6.0);
-    cfg.validate().unwrap();
-    let mut bad = cfg.clone();
-    bad.features.proposals.horizon_s = 3.0;
-    let e = bad.validate().unwrap_err().to_string();
+    assert_eq!(c.features.agent_radius, d.features.agent_radius);
+    assert_eq!((c.model.hidden, c.model.max_lanes), (16, d.model.max_lanes));
+    assert_eq!(c.protocol, Some(Protocol::Av1));
+    // The protocol from the flag or from the file sets the lengths.
+    let c = JalMtpRunConfig::read(&p, Some(Protocol::Av2)).unwrap();
+    assert_eq!(
+        (c.protocol, c.model.obs_len, c.model.fut_len),
+        (Some(Protocol::Av2), 50, 60)
+    );
+    write(r#"{"protocol": "av2", "training": {"lr": 0.0003}}"#);
+    let c = JalMtpRunConfig::read(&p, None).unwrap();
+    assert_eq!(
+        (c.model.fut_len, c.training.lr, c.training.batch_size),
+        (60, 3e-4, 32)
+    );
+    assert_eq!(c, JalMtpRunConfig::read(&p, Some(Protocol::Av2)).unwrap());
+    let e = JalMtpRunConfig::read(&p, Some(Protocol::Av1)).unwrap_err();
+    assert!(matches!(e, TrainError::ProtocolConflict { .. }), "{e:?}");
+    let e = e.to_string();
+    assert!(e.contains("--protocol av1") && e.contains("\"av2\""), "{e}");
+    write(r#"{"protocol": "av3"}"#);
+    let e = JalMtpRunConfig::read(&p, None).unwrap_err().to_string();
+    assert!(e.contains("av3") && e.contains("run.json"), "{e}");
+    // Over another run's config (fine-tuning): what the file leaves out is that run's.
+    let mut init = JalMtpRunConfig::for_protocol(Protocol::Av2);
+    init.model.hidden = 32;
+    init.features.agent_radius = 40.0;
+    write(r#"{"training": {"batch_size": 16}}"#);
+    let c = JalMtpRunConfig::read_over(&p, &init, None).unwrap();
+    assert_eq!((c.model.hidden, c.features.agent_radius), (32, 40.0));
+    assert_eq!(
+        (c.protocol, c.training.batch_size),
+        (Some(Protocol::Av2), 16)
+    );
+    // Lengths and feature sizes are not set by hand: each refusal names where they come from.
+    for (text, key, from) in [
+        (r#"{"model": {"obs_len": 50}}"#, "model.obs_len", "protocol"),
+        (
+            r#"{"features": {"fut_len": 60}}"#,
+            "features.fut_len",
+            "protocol",
+        ),
+        (
+            r#"{"features": {"max_agents": 4}}"#,
+            "features.max_agents",
+            "model.max_agents",
+        ),
+        (
+            r#"{"features": {"proposals": {"nodes": 20}}}"#,
+            "features.proposals.nodes",
+            "model.lane_nodes",
+        ),
+    ] {
+        write(text);
+        let e = JalMtpRunConfig::read(&p, None).unwrap_err();
+        assert!(matches!(e, TrainError::DerivedKey { .. }), "{e:?}");
+        let e = e.to_string();
+        assert!(
+            e.contains(key) && e.contains(from) && e.contains("run.json"),
+            "{e}"
+        );
+    }
+    write(r#"{"features": {"agent_radus": 4}}"#);
+    let e = JalMtpRunConfig::read(&p, None).unwrap_err().to_string();
+    assert!(e.contains("agent_radus"), "{e}");
+    write("[1, 2]");
+    let e = JalMtpRunConfig::read(&p, None).unwrap_err().to_string();
+    assert!(e.contains("expected an object"), "{e}");
+}
+
+#[test]
+fn a_config_saved_before_the_protocol_loads_as_the_same_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("config.json");
+    // The old layout: the features' sizes and horizon saved beside the model's, no protocol.
+    let old = |fut_len: usize, nodes: usize| {
+        serde_json::json!({
+            "model": {"hidden": 8, "obs_len": 50, "fut_len": fut_len, "lane_nodes": 20},
+            "features": {"obs_len": 50, "fut_len": fut_len, "max_agents": 16,
+                "agent_radius": 40.0, "relation_radius": 7.5, "heading_steps": 5,
+                "proposals": {"max_proposals": 6, "nodes": nodes, "node_spacing": 2.0,
+                    "start_behind": 10.0, "max_seed_distance": 50.0,
+                    "horizon_s": jalmtp_data::time::seconds(fut_len)}},
+            "training": {}
+        })
+    };
+    fs::write(&p, old(60, 20).to_string()).unwrap();
+    let c = JalMtpRunConfig::read_saved(&p).unwrap();
+    assert_eq!(
+        c.protocol,
+        Some(jalmtp_data::Protocol::Av2),
+        "from its lengths"
+    );
+    assert_eq!(c.features.agent_radius, 40.0);
+    assert_eq!(c.feature_config().proposals.nodes, 20);
+    c.validate().unwrap();
+    // Lengths of no protocol load with none.
+    fs::write(&p, old(30, 20).to_string()).unwrap();
+    assert_eq!(JalMtpRunConfig::read_saved(&p).unwrap().protocol, None);
+    // An old features section that disagrees with the model is refused, naming the field.
+    fs::write(&p, old(60, 25).to_string()).unwrap();
+    let e = JalMtpRunConfig::read_saved(&p).unwrap_err().to_string();
     assert!(
-        e.contains("proposals.horizon_s: 3 s, but fut_len 60 steps is 6 s"),
+        e.contains("features.proposals.nodes: saved 25 vs model.lane_nodes 20"),
         "{e}"
     );
+    // Today's layout round-trips.
+    let now = JalMtpRunConfig::for_protocol(jalmtp_data::Protocol::Av2);
+    fs::write(&p, serde_json::to_string(&now).unwrap()).unwrap();
+    assert_eq!(JalMtpRunConfig::read_saved(&p).unwrap(), now);
 }
 
 #[test]
@@ -262,13 +403,13 @@ fn optimiser_settings_live_in_the_training_config_only() {
     // A hand-written config that sets them on the model is refused, naming the new place.
     let p = dir.path().join("config.json");
     fs::write(&p, r#"{"model": {"learning_rate": 0.01}}"#).unwrap();
-    let e = JalMtpRunConfig::read(&p).unwrap_err().to_string();
+    let e = JalMtpRunConfig::read(&p, None).unwrap_err().to_string();
     assert!(
         e.contains("model.learning_rate") && e.contains("training.lr"),
         "{e}"
     );
     fs::write(&p, r#"{"model": {"grad_clip": 1.0}}"#).unwrap();
-    let e = JalMtpRunConfig::read(&p).unwrap_err().to_string();
+    let e = JalMtpRunConfig::read(&p, None).unwrap_err().to_string();
     assert!(e.contains("training.grad_clip_norm"), "{e}");
     // A config saved before the move still loads (the saved copy was never read).
     let saved = JalMtpRunConfig::for_model(tiny(), TrainConfig::default());

@@ -99,7 +99,7 @@ impl PyForecaster {
     /// ``jalmtp.features(..., config=forecaster.feature_config)`` to get its inputs.
     #[getter]
     fn feature_config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        to_python(py, &self.inner.config().features)
+        to_python(py, self.inner.feature_config())
     }
 
     /// The whole run config (model, features, training), as a dict.

@@ -51,9 +51,13 @@ pub struct ModelArgs {
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
     /// Print one JSON object (`forward_b1_ms`, `forward_b32_ms`, `train_step_b32_ms`,
-    /// `train_scenarios_per_s`, ...; `b32` is the `--batch` given) instead of a table.
+    /// `train_scenarios_per_s`, `protocol`, ...; `b32` is the `--batch` given) instead of a
+    /// table.
     #[arg(long)]
     pub json: bool,
+    // The network's lengths: av1 (20 + 30 steps, default) or av2 (50 + 60).
+    #[command(flatten)]
+    pub protocol: super::ProtocolArg,
 }
 
 /// Arguments of `jalmtp bench preprocess`.
@@ -205,10 +209,12 @@ fn run_model(a: ModelArgs) -> anyhow::Result<()> {
     if a.batch == 0 || a.hidden == 0 {
         bail!("--batch and --hidden must be >= 1");
     }
+    let protocol = a.protocol.protocol.unwrap_or_default();
     let cfg = jalmtp_model::JalMtpConfig {
         hidden: a.hidden,
         ..Default::default()
-    };
+    }
+    .with_protocol(protocol);
     if a.threads > 0 {
         // The global pool: the network splits its work only outside the rayon pool, by the
         // global pool's thread count.
@@ -220,7 +226,9 @@ fn run_model(a: ModelArgs) -> anyhow::Result<()> {
     let t = jalmtp_model::bench::measure(&cfg, a.batch, a.reps, a.train_steps)
         .context("benchmarking the network")?;
     if a.json {
-        println!("{}", serde_json::to_string(&t)?);
+        let mut v = serde_json::to_value(t)?;
+        v["protocol"] = protocol.name().into();
+        println!("{v}");
         return Ok(());
     }
     let threads = if a.threads > 0 {
@@ -229,8 +237,10 @@ fn run_model(a: ModelArgs) -> anyhow::Result<()> {
         rayon::current_num_threads()
     };
     println!(
-        "network d = {}, {} parameters, {threads} threads (medians)",
-        a.hidden, t.params
+        "network d = {}, {} parameters, protocol {}, {threads} threads (medians)",
+        a.hidden,
+        t.params,
+        protocol.describe()
     );
     println!("| measurement | value |");
     println!("| --- | --: |");

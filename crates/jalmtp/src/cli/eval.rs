@@ -6,10 +6,10 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
-use jalmtp_data::Dataset;
+use jalmtp_data::{Dataset, Protocol};
 use jalmtp_eval::io::read_predictions;
 use jalmtp_eval::{
-    CalibrationReport, EvalConfig, GroundTruth, MetricsReport, evaluate, ground_truth,
+    CalibrationReport, EvalConfig, GroundTruth, MetricsReport, Prediction, evaluate, ground_truth,
 };
 use rayon::prelude::*;
 
@@ -22,12 +22,18 @@ pub struct Args {
     /// Predictions: `.jsonl` (JSON lines) or `.parquet` (AV2 submission).
     #[arg(long)]
     pub predictions: PathBuf,
-    /// Largest K scored (rows for K = 1 and K = this); predictions may hold at most K.
-    #[arg(long, default_value_t = 6)]
-    pub k: usize,
-    /// Miss threshold of MR, metres.
-    #[arg(long, default_value_t = 2.0)]
-    pub miss_threshold: f64,
+    /// Largest K scored (rows for K = 1 and K = this); predictions may hold at most K
+    /// (default: the protocol's, 6).
+    #[arg(long)]
+    pub k: Option<usize>,
+    /// Miss threshold of MR, metres (default: the protocol's, 2).
+    #[arg(long)]
+    pub miss_threshold: Option<f64>,
+    // Every scenario must be of this protocol, and the predictions of its length (a clear
+    // error names both otherwise). Default: the data's. `av2` prints its ranking metric,
+    // brier-minFDE6, first.
+    #[command(flatten)]
+    pub protocol: super::ProtocolArg,
     /// Steps scored (default: the whole future).
     #[arg(long)]
     pub horizon: Option<usize>,
@@ -42,24 +48,55 @@ pub struct Args {
     pub strict: bool,
 }
 
-/// Formats a report as an aligned text table.
-pub fn format_table(r: &MetricsReport) -> String {
-    let mut s = format!(
-        "{:>3} {:>6} {:>8} {:>8} {:>6} {:>9} {:>9} {:>6} {:>13} {:>13}\n",
-        "K",
-        "t(s)",
-        "minADE",
-        "minFDE",
-        "MR",
-        "p-minADE",
-        "p-minFDE",
-        "p-MR",
-        "brier-minADE",
-        "brier-minFDE"
-    );
-    for row in &r.rows {
+/// brier-minFDE at the largest K scored and the whole horizon (Argoverse 2's ranking
+/// metric at K = 6), if such a row was scored.
+pub fn brier_min_fde(r: &MetricsReport) -> Option<f64> {
+    let k = r.rows.iter().map(|row| row.k).max()?;
+    r.rows
+        .iter()
+        .filter(|row| row.k == k)
+        .max_by_key(|row| row.horizon_steps)
+        .map(|row| row.brier_min_fde)
+}
+
+/// Formats a report as an aligned text table. For Argoverse 2 its ranking metric
+/// (brier-minFDE6) is the first line and the first metric column; Argoverse 1 and no protocol
+/// keep argoverse-api's layout.
+pub fn format_table(r: &MetricsReport, protocol: Option<Protocol>) -> String {
+    let brier_first = protocol.is_some_and(Protocol::ranks_by_brier_min_fde);
+    let mut s = String::new();
+    if let Some(p) = protocol.filter(|p| p.ranks_by_brier_min_fde())
+        && let Some(v) = brier_min_fde(r)
+    {
+        let k = r.rows.iter().map(|row| row.k).max().unwrap_or(p.k());
         s.push_str(&format!(
-            "{:>3} {:>6.1} {:>8.3} {:>8.3} {:>6.3} {:>9.3} {:>9.3} {:>6.3} {:>13.3} {:>13.3}\n",
+            "protocol {}: brier-minFDE{k} {v:.3} (the leaderboard's ranking metric)\n",
+            p.describe()
+        ));
+    }
+    let first = if brier_first {
+        format!(" {:>13}", "brier-minFDE")
+    } else {
+        String::new()
+    };
+    let last = if brier_first {
+        String::new()
+    } else {
+        format!(" {:>13}", "brier-minFDE")
+    };
+    s.push_str(&format!(
+        "{:>3} {:>6}{first} {:>8} {:>8} {:>6} {:>9} {:>9} {:>6} {:>13}{last}\n",
+        "K", "t(s)", "minADE", "minFDE", "MR", "p-minADE", "p-minFDE", "p-MR", "brier-minADE",
+    ));
+    for row in &r.rows {
+        let brier = format!(" {:>13.3}", row.brier_min_fde);
+        let (first, last) = if brier_first {
+            (brier.as_str(), "")
+        } else {
+            ("", brier.as_str())
+        };
+        s.push_str(&format!(
+            "{:>3} {:>6.1}{first} {:>8.3} {:>8.3} {:>6.3} {:>9.3} {:>9.3} {:>6.3} {:>13.3}{last}\n",
             row.k,
             row.horizon_s,
             row.min_ade,
@@ -69,7 +106,6 @@ pub fn format_table(r: &MetricsReport) -> String {
             row.p_min_fde,
             row.p_mr,
             row.brier_min_ade,
-            row.brier_min_fde
         ));
     }
     s.push_str(&format!(
@@ -102,6 +138,16 @@ pub fn format_calibration(c: &CalibrationReport) -> String {
 /// Reads the focal tracks' futures of every scenario under `data`, in parallel, with a
 /// progress bar; errors name the scenario file.
 pub fn load_ground_truth(data: &Path, strict: bool) -> anyhow::Result<Vec<GroundTruth>> {
+    Ok(load_truth(data, strict, None)?.0)
+}
+
+/// [`load_ground_truth`] and the data's protocol: every scenario must be of `protocol` when
+/// one is given; otherwise the protocol of the first scenario, kept when all are of it.
+fn load_truth(
+    data: &Path,
+    strict: bool,
+    protocol: Option<Protocol>,
+) -> anyhow::Result<(Vec<GroundTruth>, Option<Protocol>)> {
     let ds = Dataset::open(data).with_context(|| format!("{}", data.display()))?;
     let ds = super::safety::check_members(ds, data, strict)?;
     if ds.is_empty() {
@@ -113,30 +159,85 @@ pub fn load_ground_truth(data: &Path, strict: bool) -> anyhow::Result<Vec<Ground
         pb.set_style(style);
     }
     pb.set_message("reading ground truth");
-    let gts = (0..ds.len())
+    let read = (0..ds.len())
         .into_par_iter()
         .map(|i| {
             let path = &ds.entries[i].scenario_path;
             let s = ds.load(i).with_context(|| format!("{}", path.display()))?;
+            if let Some(p) = protocol {
+                p.check_scenario(&s)
+                    .with_context(|| format!("{}: --protocol", path.display()))?;
+            }
             let g = ground_truth(&s).with_context(|| format!("{}: ground truth", path.display()));
             pb.inc(1);
-            g
+            Ok((g?, Protocol::of_scenario(&s)))
         })
         .collect::<anyhow::Result<Vec<_>>>()?;
     pb.finish_and_clear();
-    Ok(gts)
+    let first = read.first().and_then(|r| r.1);
+    let all = read.iter().all(|r| r.1 == first);
+    let found = protocol.or(if all { first } else { None });
+    Ok((read.into_iter().map(|r| r.0).collect(), found))
+}
+
+/// Predictions of `path` that must be `protocol`'s length: the first of another length
+/// is an error naming both, before the evaluator's own check would report the bare lengths.
+fn of_length(
+    preds: Box<dyn Iterator<Item = jalmtp_eval::Result<Prediction>>>,
+    protocol: Option<Protocol>,
+    path: &Path,
+) -> impl Iterator<Item = jalmtp_eval::Result<Prediction>> {
+    let path = path.to_path_buf();
+    preds.map(move |r| {
+        let p = r?;
+        if let Some(proto) = protocol
+            && p.horizon() != proto.fut_len()
+        {
+            return Err(jalmtp_eval::EvalError::Mismatch {
+                path: path.clone(),
+                message: format!(
+                    "scenario {}: forecasts of {} steps ({} s), but the data is {} ({} s)",
+                    p.scenario_id,
+                    p.horizon(),
+                    jalmtp_data::time::seconds(p.horizon()),
+                    proto.describe(),
+                    proto.horizon_s()
+                ),
+            });
+        }
+        Ok(p)
+    })
+}
+
+/// `jalmtp eval --json`: for Argoverse 2 the protocol and its ranking metric first, then the
+/// report.
+#[derive(serde::Serialize)]
+struct JsonReport<'a> {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    protocol: Option<Protocol>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    ranking: Option<Ranking>,
+    #[serde(flatten)]
+    report: &'a MetricsReport,
+}
+
+/// A protocol's ranking metric, its K and its value.
+#[derive(serde::Serialize)]
+struct Ranking {
+    metric: &'static str,
+    k: usize,
+    value: f64,
 }
 
 /// Runs `jalmtp eval`.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    if args.k == 0 {
+    if args.k == Some(0) {
         bail!("--k must be at least 1");
     }
-    if !(args.miss_threshold.is_finite() && args.miss_threshold > 0.0) {
-        bail!(
-            "--miss-threshold {}: must be a positive number of metres",
-            args.miss_threshold
-        );
+    if let Some(m) = args.miss_threshold
+        && !(m.is_finite() && m > 0.0)
+    {
+        bail!("--miss-threshold {m}: must be a positive number of metres");
     }
     if let Some(h) = args.horizon
         && (h == 0 || h > jalmtp_data::limits::MAX_TIMESTEPS)
@@ -146,25 +247,41 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             jalmtp_data::limits::MAX_TIMESTEPS
         );
     }
-    let gts = load_ground_truth(&args.data, args.strict)?;
-    let mut ks = vec![1, args.k];
+    let (gts, protocol) = load_truth(&args.data, args.strict, args.protocol.protocol)?;
+    let defaults = protocol.unwrap_or_default();
+    let k = args.k.unwrap_or(defaults.k());
+    let mut ks = vec![1, k];
     ks.dedup();
     let cfg = EvalConfig {
         ks,
-        max_k: args.k,
+        max_k: k,
         exact_k: None,
         horizon: args.horizon,
         horizon_step: args.horizon_step,
-        miss_threshold: args.miss_threshold,
+        miss_threshold: args.miss_threshold.unwrap_or(defaults.miss_threshold_m()),
     };
     let preds = read_predictions(&args.predictions)
         .with_context(|| format!("{}", args.predictions.display()))?;
+    let preds = of_length(preds, protocol, &args.predictions);
     let report = evaluate(gts, preds, &cfg, &args.predictions)
         .with_context(|| format!("{}: evaluating", args.predictions.display()))?;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        // Argoverse 2's ranking metric leads its report; av1 keeps the report as it was.
+        let ranked = protocol.filter(|p| p.ranks_by_brier_min_fde());
+        let out = JsonReport {
+            protocol: ranked,
+            ranking: ranked.and_then(|_| {
+                brier_min_fde(&report).map(|value| Ranking {
+                    metric: "brier-minFDE",
+                    k: report.rows.iter().map(|row| row.k).max().unwrap_or(6),
+                    value,
+                })
+            }),
+            report: &report,
+        };
+        println!("{}", serde_json::to_string_pretty(&out)?);
     } else {
-        print!("{}", format_table(&report));
+        print!("{}", format_table(&report, protocol));
     }
     Ok(())
 }

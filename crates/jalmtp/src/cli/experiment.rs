@@ -66,6 +66,10 @@ pub struct PaperArgs {
     /// Seed of the training set (validation: + 1, test: + 2) and of the first network.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    // The simulated splits' window and every network's lengths (default av1; a folder is
+    // bound to its protocol like to its other settings).
+    #[command(flatten)]
+    pub protocol: crate::cli::ProtocolArg,
 }
 
 /// Stage lines on stderr and the training progress bar of `jalmtp train`.
@@ -120,6 +124,7 @@ fn options(a: &PaperArgs) -> anyhow::Result<experiment::Options> {
         val: a.val.clone(),
         test: a.test.clone(),
         seed: a.seed,
+        protocol: a.protocol.protocol.unwrap_or_default(),
     })
 }
 

@@ -5,8 +5,9 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
-use jalmtp_data::Dataset;
 use jalmtp_data::limits;
+use jalmtp_data::protocol::describe_lengths;
+use jalmtp_data::{Dataset, Protocol};
 use jalmtp_eval::Predictor;
 use jalmtp_eval::baselines::{
     ConstantVelocity, CvConfig, LaneCv, LaneCvConfig, NearestNeighbor, NnConfig, NnIndex,
@@ -48,9 +49,14 @@ pub struct Args {
     /// (fitted by `jalmtp train`; 1 = the raw scores).
     #[arg(long)]
     pub temperature: Option<f32>,
-    /// Steps to forecast (default: the scenario's future length, else 30 for AV1 / 60 for AV2).
+    /// Steps to forecast (default: the protocol's future; without --protocol the scenario's
+    /// future length, else 30 for AV1 / 60 for AV2 files).
     #[arg(long)]
     pub horizon: Option<usize>,
+    // Every scenario must be of this protocol (a clear error names both otherwise); a learned
+    // model must have been trained at it. Default: the model's own (baselines: none).
+    #[command(flatten)]
+    pub protocol: super::ProtocolArg,
     /// Refuse a dataset with a member that holds no scenario (default: warn and skip it).
     #[arg(long)]
     pub strict: bool,
@@ -71,6 +77,9 @@ pub struct PredictorOptions {
     pub selection: Option<String>,
     /// Learned models: score temperature.
     pub temperature: Option<f32>,
+    /// The protocol asked for: a learned model must be of it; the baselines forecast its
+    /// future (unless `horizon`), and `nn` compares its observed steps.
+    pub protocol: Option<Protocol>,
 }
 
 /// Most trajectories per scenario a predictor may be asked for.
@@ -79,6 +88,15 @@ const MAX_K: usize = 1000;
 /// Builds the predictor named by `spec`. Adding a learned model is one match arm: its crate
 /// provides a loader returning `Box<dyn Predictor>` for a run dir / checkpoint path.
 pub fn load_predictor(spec: &str, opts: &PredictorOptions) -> anyhow::Result<Box<dyn Predictor>> {
+    Ok(load_predictor_and_protocol(spec, opts)?.0)
+}
+
+/// [`load_predictor`] and the protocol every scenario must be of: `opts.protocol`, else a
+/// learned model's own (baselines without a flag: none).
+pub fn load_predictor_and_protocol(
+    spec: &str,
+    opts: &PredictorOptions,
+) -> anyhow::Result<(Box<dyn Predictor>, Option<Protocol>)> {
     if opts.k == 0 {
         bail!("--k must be at least 1");
     }
@@ -96,17 +114,19 @@ pub fn load_predictor(spec: &str, opts: &PredictorOptions) -> anyhow::Result<Box
     if opts.k > MAX_K {
         bail!("--k {} exceeds the limit of {MAX_K}", opts.k);
     }
-    Ok(match spec {
+    let horizon = opts.horizon.or(opts.protocol.map(Protocol::fut_len));
+    let mut protocol = opts.protocol;
+    let predictor: Box<dyn Predictor> = match spec {
         "cv" => Box::new(ConstantVelocity {
             config: CvConfig {
-                horizon: opts.horizon,
+                horizon,
                 ..CvConfig::default()
             },
         }),
         "lane-cv" => Box::new(LaneCv {
             config: LaneCvConfig {
                 k: opts.k,
-                horizon: opts.horizon,
+                horizon,
                 ..LaneCvConfig::default()
             },
         }),
@@ -114,11 +134,13 @@ pub fn load_predictor(spec: &str, opts: &PredictorOptions) -> anyhow::Result<Box
             let Some(train) = &opts.train else {
                 bail!("--model nn needs --train DIR (the training dataset to search)");
             };
+            let d = NnConfig::default();
             let cfg = NnConfig {
                 k: opts.k,
-                horizon: opts.horizon,
+                horizon,
+                obs_steps: opts.protocol.map_or(d.obs_steps, Protocol::obs_len),
                 exclude_same_track: opts.nn_exclude_same_track,
-                ..NnConfig::default()
+                ..d
             };
             let index = build_nn_index(train, &cfg)?;
             Box::new(
@@ -145,15 +167,28 @@ pub fn load_predictor(spec: &str, opts: &PredictorOptions) -> anyhow::Result<Box
             if let Some(t) = opts.temperature {
                 model = model.with_temperature(t).context("--temperature")?;
             }
+            let trained = model.config().protocol;
+            if let Some(p) = opts.protocol
+                && trained != Some(p)
+            {
+                let m = &model.config().model;
+                bail!(
+                    "--model {path} was trained at {}, not --protocol {}",
+                    describe_lengths(m.obs_len, m.fut_len),
+                    p.describe()
+                );
+            }
             let fut_len = model.config().model.fut_len;
             if let Some(h) = opts.horizon
                 && h != fut_len
             {
                 bail!("--model {path}: the model predicts {fut_len} steps, not --horizon {h}");
             }
+            protocol = trained;
             Box::new(model)
         }
-    })
+    };
+    Ok((predictor, protocol))
 }
 
 fn progress(len: usize, what: &str) -> ProgressBar {
@@ -217,6 +252,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         nn_exclude_same_track: args.nn_exclude_same_track,
         selection: args.selection.clone(),
         temperature: args.temperature,
+        protocol: args.protocol.protocol,
     };
     let ds = Dataset::open(&args.data).with_context(|| format!("{}", args.data.display()))?;
     let ds = safety::check_members(ds, &args.data, args.strict)?;
@@ -231,7 +267,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         safety::refuse_dataset_file_as_output(&args.out, "--out", &train_ds)?;
     }
     safety::refuse_input_as_output(&args.out, "--out", [Path::new(&args.model)])?;
-    let predictor = load_predictor(&args.model, &opts)?;
+    let (predictor, protocol) = load_predictor_and_protocol(&args.model, &opts)?;
     let mut writer = PredictionWriter::create(&args.out)
         .with_context(|| format!("{}: creating the prediction file", args.out.display()))?;
     let pb = progress(ds.len(), "predicting");
@@ -242,6 +278,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .map(|&i| {
                 let path = &ds.entries[i].scenario_path;
                 let s = ds.load(i).with_context(|| format!("{}", path.display()))?;
+                if let Some(proto) = protocol {
+                    proto
+                        .check_scenario(&s)
+                        .with_context(|| format!("{}: --model {}", path.display(), args.model))?;
+                }
                 let p = predictor.predict(&s).with_context(|| {
                     format!("{}: predicting with {}", path.display(), predictor.name())
                 })?;

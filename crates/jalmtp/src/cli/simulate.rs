@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Instant;
 
-use anyhow::Context;
+use anyhow::{Context, bail};
 use jalmtp_sim::{SimConfig, SimMap, write_dataset};
 
 /// Arguments of `jalmtp simulate`.
@@ -22,17 +22,21 @@ pub struct Args {
     /// Simulate on this AV2 log-map JSON instead of procedural maps.
     #[arg(long)]
     pub map: Option<PathBuf>,
-    /// Observed steps (overrides the config file).
-    #[arg(long)]
+    /// Observed steps of no protocol (overrides the config file; instead of --protocol).
+    #[arg(long, conflicts_with = "protocol")]
     pub obs: Option<usize>,
-    /// Future steps (overrides the config file).
-    #[arg(long)]
+    /// Future steps of no protocol (overrides the config file; instead of --protocol).
+    #[arg(long, conflicts_with = "protocol")]
     pub fut: Option<usize>,
+    // The scenarios' window: `av2` writes 110 steps (50 observed + 60 future) on maps with
+    // longer arms; default: the preset's (20 + 30, av1).
+    #[command(flatten)]
+    pub protocol: super::ProtocolArg,
     /// JSON file with any `SimConfig` fields (the rest keep the preset's values).
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Starting configuration: `default`, or `av2` (traffic fitted to the real Argoverse 2
-    /// logs; 20 observed + 30 future steps).
+    /// Starting configuration of the traffic: `default`, or `av2` (traffic fitted to the real
+    /// Argoverse 2 logs). Either is simulated at --protocol's window.
     #[arg(long, default_value = "default", value_parser = clap::builder::PossibleValuesParser::new(SimConfig::PRESETS))]
     pub preset: String,
     /// Hide the progress bar.
@@ -51,12 +55,27 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     super::safety::check_scenario_count(args.scenarios)?;
     super::safety::refuse_non_empty_dir(&args.out, "--out", args.force)?;
     let base = SimConfig::preset(&args.preset).context("--preset")?;
+    let protocol = args.protocol.protocol;
+    let base = match protocol {
+        Some(p) => base.with_protocol(p),
+        None => base,
+    };
     let mut cfg = match &args.config {
         Some(p) => {
             let text = std::fs::read_to_string(p)
                 .with_context(|| format!("reading config {}", p.display()))?;
             let over: serde_json::Value = serde_json::from_str(&text)
                 .with_context(|| format!("parsing config {}", p.display()))?;
+            if let Some(proto) = protocol
+                && let Some(key) = ["num_observed", "num_future"]
+                    .into_iter()
+                    .find(|k| over.get(k).is_some())
+            {
+                bail!(
+                    "--config {}: sets {key}, and so does --protocol {proto}: give one of them",
+                    p.display()
+                );
+            }
             base.with_overrides(&over)
                 .with_context(|| format!("parsing config {}", p.display()))?
         }

@@ -6,7 +6,8 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
-use jalmtp_data::Dataset;
+use jalmtp_data::protocol::describe_lengths;
+use jalmtp_data::{Dataset, Protocol};
 use jalmtp_model::training::{
     EpochRecord, JalMtpRunConfig, RunDir, StepInfo, TrainObserver, TrainOptions, init_from,
     train_jalmtp,
@@ -25,10 +26,16 @@ pub struct Args {
     /// Run folder to write (config, metrics log, checkpoints).
     #[arg(long)]
     pub out: PathBuf,
-    /// Run config JSON (`{"model": {...}, "features": {...}, "training": {...}}`, every part
-    /// optional); defaults to MODEL.md's network and training settings.
+    /// Run config JSON (`{"protocol": "av1|av2", "model": {...}, "features": {...},
+    /// "training": {...}}`): every part optional, and each merges field by field over
+    /// MODEL.md's network and training settings (with --init: over that run's). Lengths come
+    /// from the protocol only: `model.obs_len`, `features.fut_len` and the like are refused.
     #[arg(long)]
     pub config: Option<PathBuf>,
+    // The run's lengths: a new run's (default av1, or the config's `protocol`); a resumed or
+    // fine-tuned run keeps its own, and a different --protocol is refused.
+    #[command(flatten)]
+    pub protocol: super::ProtocolArg,
     /// Train this many epochs in total (a resumed run counts the epochs already done).
     #[arg(long)]
     pub epochs: Option<usize>,
@@ -49,10 +56,10 @@ pub struct Args {
     #[arg(long)]
     pub seed: Option<u64>,
     /// Start a new run from the weights of this run folder (its best checkpoint) or
-    /// checkpoint, e.g. to fine-tune a simulator-trained model on real data. The model and
-    /// features settings are that run's unless `--config` gives them (the weights' shapes
-    /// must then match: a clear error names the fields that differ); the optimizer, schedule
-    /// and step counter start anew.
+    /// checkpoint, e.g. to fine-tune a simulator-trained model on real data. The protocol,
+    /// model and features settings are that run's, with `--config` merged over them (the
+    /// weights' shapes must still match: a clear error names the fields that differ); the
+    /// optimizer, schedule and step counter start anew.
     #[arg(long, conflicts_with = "resume")]
     pub init: Option<PathBuf>,
     /// Worker threads for data loading and the network (default: all cores).
@@ -63,14 +70,27 @@ pub struct Args {
     pub strict: bool,
 }
 
-fn read_config(path: &Path) -> anyhow::Result<JalMtpRunConfig> {
-    JalMtpRunConfig::read(path).with_context(|| format!("reading run config {}", path.display()))
+fn read_config(
+    path: &Path,
+    base: &JalMtpRunConfig,
+    protocol: Option<Protocol>,
+) -> anyhow::Result<JalMtpRunConfig> {
+    JalMtpRunConfig::read_over(path, base, protocol)
+        .with_context(|| format!("reading run config {}", path.display()))
 }
 
-/// The run config for `args`: the saved one on `--resume` (a `--config` must agree with it on
-/// the model and the features), else `--config` or the defaults; budget and seed overrides.
+/// `cfg`'s protocol in words (`av2 (50 observed + 60 future steps)`).
+fn protocol_of(cfg: &JalMtpRunConfig) -> String {
+    describe_lengths(cfg.model.obs_len, cfg.model.fut_len)
+}
+
+/// The run config for `args`: the saved one on `--resume` (a `--config` and a `--protocol`
+/// must agree with it on the protocol, the model and the features); with `--init`, that run's
+/// settings with `--config` merged over them (fine-tuning keeps the protocol); else today's
+/// defaults at `--protocol` with `--config` merged over them; then the budget and seed flags.
 fn effective_config(args: &Args) -> anyhow::Result<JalMtpRunConfig> {
     let run = RunDir::new(&args.out);
+    let flag = args.protocol.protocol;
     let mut cfg = if args.resume {
         let saved_path = run.config_path();
         if !saved_path.is_file() {
@@ -81,11 +101,23 @@ fn effective_config(args: &Args) -> anyhow::Result<JalMtpRunConfig> {
         }
         let saved = JalMtpRunConfig::read_saved(&saved_path)
             .with_context(|| format!("reading the run's config {}", saved_path.display()))?;
+        if let Some(p) = flag
+            && saved.protocol != Some(p)
+        {
+            bail!(
+                "--protocol {p}: the run in {} is {}, and a resumed run keeps its protocol",
+                args.out.display(),
+                protocol_of(&saved)
+            );
+        }
         if let Some(p) = &args.config {
-            let given = read_config(p)?;
-            if given.model != saved.model || given.features != saved.features {
+            let given = read_config(p, &saved, flag)?;
+            if given.model != saved.model
+                || given.features != saved.features
+                || given.protocol != saved.protocol
+            {
                 bail!(
-                    "--config {}: its model/features settings differ from the run's {}; a resumed run keeps them",
+                    "--config {}: its protocol/model/features settings differ from the run's {}; a resumed run keeps them",
                     p.display(),
                     saved_path.display()
                 );
@@ -102,29 +134,40 @@ fn effective_config(args: &Args) -> anyhow::Result<JalMtpRunConfig> {
         saved
     } else if let Some(init) = &args.init {
         let (from, _) = load_init(init)?;
-        match &args.config {
-            Some(p) => {
-                let given = read_config(p)?;
-                let diff = given.model.weight_shape_differences(&from.model);
-                if !diff.is_empty() {
-                    bail!(
-                        "--config {} and --init {}: the weights do not fit the network ({}; --config vs --init)",
-                        p.display(),
-                        init.display(),
-                        diff.join(", ")
-                    );
-                }
-                given
-            }
-            None => JalMtpRunConfig {
-                training: Default::default(),
-                ..from
-            },
+        let base = JalMtpRunConfig {
+            training: Default::default(),
+            ..from.clone()
+        };
+        let given = match (&args.config, flag) {
+            (Some(p), _) => read_config(p, &base, flag)?,
+            (None, Some(p)) => base.with_protocol(p),
+            (None, None) => base,
+        };
+        if given.protocol != from.protocol {
+            bail!(
+                "--init {}: that run is {}, this one would be {}: fine-tuning keeps the protocol",
+                init.display(),
+                protocol_of(&from),
+                protocol_of(&given)
+            );
         }
+        let diff = given.model.weight_shape_differences(&from.model);
+        if !diff.is_empty() {
+            bail!(
+                "--config {} and --init {}: the weights do not fit the network ({}; --config vs --init)",
+                args.config
+                    .as_deref()
+                    .map_or("(none)".into(), |p| p.display().to_string()),
+                init.display(),
+                diff.join(", ")
+            );
+        }
+        given
     } else {
+        let base = JalMtpRunConfig::for_protocol(flag.unwrap_or_default());
         match &args.config {
-            Some(p) => read_config(p)?,
-            None => JalMtpRunConfig::for_model(Default::default(), Default::default()),
+            Some(p) => read_config(p, &base, flag)?,
+            None => base,
         }
     };
     if args.epochs.is_some() || args.minutes.is_some() {

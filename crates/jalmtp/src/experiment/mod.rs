@@ -28,7 +28,7 @@ mod stats;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use jalmtp_data::{Dataset, Scenario};
+use jalmtp_data::{Dataset, Protocol, Scenario};
 use jalmtp_eval::baselines::{ConstantVelocity, LaneCv, NearestNeighbor, NnConfig, NnIndex};
 use jalmtp_eval::{EvalConfig, Evaluator, GroundTruth, MetricsReport, Prediction, Predictor};
 use jalmtp_model::training::{
@@ -83,6 +83,8 @@ pub struct Options {
     /// Seed of the training set; the validation and test sets use seed + 1 and + 2 (other
     /// maps), the networks seed, seed + 1, ... (one per seed index).
     pub seed: u64,
+    /// The protocol: the simulated splits' window and every network's lengths.
+    pub protocol: Protocol,
 }
 
 /// Default optimizer steps per configuration.
@@ -96,6 +98,9 @@ pub const MAX_SEEDS: usize = 100;
 /// on all of them (it may ask for other tables or more seeds).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Settings {
+    /// The protocol (folders written before it existed are Argoverse 1's).
+    #[serde(default)]
+    pub protocol: Protocol,
     /// Tiny sizes.
     pub quick: bool,
     /// Base seed.
@@ -186,8 +191,10 @@ pub fn settings(opts: &Options) -> Result<Settings> {
     let model = JalMtpConfig {
         selection: Selection::TopK,
         ..model
-    };
+    }
+    .with_protocol(opts.protocol);
     Ok(Settings {
+        protocol: opts.protocol,
         quick: opts.quick,
         seed: opts.seed,
         train_scenarios: pick(opts.train_scenarios, train, "train scenarios")?,
@@ -403,9 +410,8 @@ fn open_dataset(path: &Path, what: &str) -> Result<Dataset> {
 fn split(
     out: &Path,
     given: &Option<PathBuf>,
-    name: &str,
-    seed: u64,
-    count: u64,
+    (name, seed, count): (&str, u64, u64),
+    sim: &SimConfig,
     observer: &mut dyn Observer,
 ) -> Result<Dataset> {
     if let Some(p) = given {
@@ -420,12 +426,12 @@ fn split(
         observer.stage(&format!(
             "simulating the {name} set: {count} scenarios, seed {seed}"
         ));
-        write_dataset(&SimConfig::default(), &dir, seed, count, None, &|| {}).map_err(
-            |source| ExperimentError::Sim {
+        write_dataset(sim, &dir, seed, count, None, &|| {}).map_err(|source| {
+            ExperimentError::Sim {
                 path: dir.clone(),
                 source,
-            },
-        )?;
+            }
+        })?;
         write_text(&done, &format!("{count} scenarios, seed {seed}\n"))?;
     }
     open_dataset(&dir, name)
@@ -445,16 +451,28 @@ fn load_all(ds: &Dataset, what: &str) -> Result<Vec<Scenario>> {
 
 fn splits(out: &Path, s: &Settings, observer: &mut dyn Observer) -> Result<Splits> {
     let [train_seed, val_seed, test_seed] = s.split_seeds();
+    let sim = SimConfig::default().with_protocol(s.protocol);
     let train = split(
         out,
         &s.data,
-        "train",
-        train_seed,
-        s.train_scenarios,
+        ("train", train_seed, s.train_scenarios),
+        &sim,
         observer,
     )?;
-    let val = split(out, &s.val, "val", val_seed, s.val_scenarios, observer)?;
-    let test_ds = split(out, &s.test, "test", test_seed, s.test_scenarios, observer)?;
+    let val = split(
+        out,
+        &s.val,
+        ("val", val_seed, s.val_scenarios),
+        &sim,
+        observer,
+    )?;
+    let test_ds = split(
+        out,
+        &s.test,
+        ("test", test_seed, s.test_scenarios),
+        &sim,
+        observer,
+    )?;
     let test = load_all(&test_ds, "test")?;
     let test_gt = test
         .iter()
@@ -509,6 +527,7 @@ fn predict_all(p: &dyn Predictor, test: &[Scenario], name: &str) -> Result<Vec<P
 /// The baselines' test-set reports, computed once per folder.
 fn baselines(
     out: &Path,
+    s: &Settings,
     sp: &Splits,
     observer: &mut dyn Observer,
 ) -> Result<Vec<(String, MetricsReport)>> {
@@ -527,6 +546,7 @@ fn baselines(
                 let cfg = NnConfig {
                     // Train and test are separate simulations: a shared track id is chance.
                     exclude_same_track: false,
+                    obs_steps: s.protocol.obs_len(),
                     ..NnConfig::default()
                 };
                 let train = load_all(&sp.train, "train")?;
@@ -746,7 +766,7 @@ pub fn run_paper(opts: &Options, observer: &mut dyn Observer) -> Result<Outcome>
         tables: tables.clone(),
     };
     write_json(&out.join(MARKER), &plan)?;
-    let base = baselines(out, &sp, observer)?;
+    let base = baselines(out, &plan.settings, &sp, observer)?;
 
     let variants = variants_for(&tables);
     let mut done: BTreeMap<String, Vec<SeedResult>> = BTreeMap::new();
@@ -802,6 +822,7 @@ mod tests {
             val: None,
             test: None,
             seed: 0,
+            protocol: Protocol::Av1,
         }
     }
 

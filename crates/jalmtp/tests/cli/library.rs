@@ -15,7 +15,7 @@ use crate::train::tiny_config;
 /// `run`, fitting the score temperature at the end.
 fn train_tiny(data: &Dataset, run: &Path) {
     let dir = tempfile::tempdir().unwrap();
-    let mut cfg = JalMtpRunConfig::read(&tiny_config(dir.path())).unwrap();
+    let mut cfg = JalMtpRunConfig::read(&tiny_config(dir.path()), None).unwrap();
     cfg.training.epochs = Some(1);
     cfg.training.max_steps = Some(2);
     let options = TrainOptions {

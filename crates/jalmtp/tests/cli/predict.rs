@@ -82,3 +82,226 @@ fn bad_models_and_outputs_are_clear_errors() {
     assert!(err(&predict("cv", data.path(), &csv, &[])).contains("unknown extension"));
     assert!(err(&predict("cv", data.path(), &j, &["--k", "0"])).contains("--k"));
 }
+
+/// The fixture run folder written before the protocol setting (old `features` section with
+/// the sizes and the proposals' horizon, no `protocol`): `jalmtp-model/tests/fixtures`.
+fn run_before_protocol() -> std::path::PathBuf {
+    std::path::PathBuf::from(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../jalmtp-model/tests/fixtures/run_before_protocol"
+    ))
+}
+
+/// A run written by jalmtp before the protocol setting loads and forecasts what it forecast
+/// then (`predictions_dev4.jsonl`, written by that version): within 1e-4 m and 1e-6, the float
+/// noise of another CPU's kernels (on the machine that wrote it they agree to the bit).
+#[test]
+fn a_run_saved_before_the_protocol_predicts_as_before() {
+    let fixture = run_before_protocol();
+    let data = small_dataset(4);
+    let out = tempfile::tempdir().unwrap();
+    let j = out.path().join("now.jsonl");
+    ok(&predict(s(&fixture), data.path(), &j, &["--k", "4"]));
+    let now = read_all(&j);
+    let then = read_all(&fixture.join("predictions_dev4.jsonl"));
+    assert_eq!(now.len(), 4);
+    assert_eq!(now.len(), then.len());
+    for (a, b) in now.iter().zip(&then) {
+        assert_eq!((&a.scenario_id, &a.track_id), (&b.scenario_id, &b.track_id));
+        assert_eq!((a.k(), a.horizon()), (b.k(), b.horizon()));
+        for (ta, tb) in a.trajectories.iter().zip(&b.trajectories) {
+            for (p, q) in ta.iter().zip(tb) {
+                let d = (p[0] - q[0]).abs().max((p[1] - q[1]).abs());
+                assert!(d < 1e-4, "{}: {p:?} vs {q:?}", a.scenario_id);
+            }
+        }
+        for (p, q) in a.probabilities.iter().zip(&b.probabilities) {
+            assert!((p - q).abs() < 1e-6, "{}: {p} vs {q}", a.scenario_id);
+        }
+    }
+    // It is an Argoverse 1 run: 110-step data is refused, naming both protocols.
+    let sim = out.path().join("sim-av2");
+    ok(&jalmtp(&[
+        "simulate",
+        "--protocol",
+        "av2",
+        "--out",
+        s(&sim),
+        "--scenarios",
+        "1",
+        "--quiet",
+    ]));
+    let e = err(&predict(
+        s(&fixture),
+        &sim,
+        &out.path().join("x.jsonl"),
+        &["--k", "4"],
+    ));
+    assert!(
+        e.contains("is av2 (50 observed + 60 future steps), but this is set up for av1"),
+        "{e}"
+    );
+}
+
+/// The Argoverse 2 protocol end to end at a tiny size: `simulate --protocol av2` writes
+/// 110-step scenarios, `train --protocol av2` records the protocol, `predict --out X.parquet`
+/// writes a 60-step submission (the official loader reads it in the Python tests), `eval`
+/// leads with brier-minFDE6; each mix of protocols is a clear error naming both.
+#[test]
+fn the_av2_protocol_trains_predicts_and_refuses_av1_data() {
+    let d = tempfile::tempdir().unwrap();
+    let sim = d.path().join("sim");
+    ok(&jalmtp(&[
+        "simulate",
+        "--protocol",
+        "av2",
+        "--out",
+        s(&sim),
+        "--scenarios",
+        "4",
+        "--seed",
+        "3",
+        "--quiet",
+    ]));
+    let ds = jalmtp::data::Dataset::open(&sim).unwrap();
+    let sc = ds.load(0).unwrap();
+    assert_eq!((sc.num_timesteps, sc.num_observed), (110, 50));
+    let cfg = crate::train::tiny_config(d.path());
+    let run = d.path().join("run");
+    let steps = [
+        "--protocol",
+        "av2",
+        "--epochs",
+        "1",
+        "--max-steps",
+        "2",
+        "--threads",
+        "2",
+    ];
+    ok(&crate::train::train(&[&sim], &run, &cfg, &steps));
+    let saved: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("best/config.json")).unwrap())
+            .unwrap();
+    assert_eq!(saved["protocol"], "av2");
+    assert_eq!(
+        (
+            saved["model"]["obs_len"].as_u64(),
+            saved["model"]["fut_len"].as_u64()
+        ),
+        (Some(50), Some(60))
+    );
+    assert!(saved["features"].get("fut_len").is_none(), "{saved}");
+
+    let sub = d.path().join("sub.parquet");
+    ok(&predict(s(&run), &sim, &sub, &["--k", "4"]));
+    let preds = read_submission(&sub).unwrap();
+    assert_eq!(preds.len(), 4);
+    assert!(preds.iter().all(|p| (p.k(), p.horizon()) == (4, 60)));
+    let table = ok(&jalmtp(&[
+        "eval",
+        "--data",
+        s(&sim),
+        "--predictions",
+        s(&sub),
+    ]));
+    let first = table.lines().next().unwrap_or("");
+    assert!(
+        first.starts_with("protocol av2 (50 observed + 60 future steps): brier-minFDE6 "),
+        "{table}"
+    );
+    assert!(
+        table
+            .lines()
+            .nth(1)
+            .unwrap_or("")
+            .contains("t(s)  brier-minFDE"),
+        "{table}"
+    );
+    let json: serde_json::Value = serde_json::from_str(&ok(&jalmtp(&[
+        "eval",
+        "--data",
+        s(&sim),
+        "--predictions",
+        s(&sub),
+        "--json",
+    ])))
+    .unwrap();
+    assert_eq!(
+        (json["protocol"].as_str(), json["ranking"]["k"].as_u64()),
+        (Some("av2"), Some(6))
+    );
+    let six = json["rows"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["k"] == 6 && r["horizon_steps"] == 60);
+    assert_eq!(json["ranking"]["value"], six.unwrap()["brier-minFDE"]);
+
+    // The other protocol's data, flags and predictions, each named.
+    let av1 = small_dataset(2);
+    let x = d.path().join("x.jsonl");
+    let e = err(&predict(s(&run), av1.path(), &x, &["--k", "4"]));
+    assert!(
+        e.contains("is av1 (20 observed + 30 future steps), but this is set up for av2"),
+        "{e}"
+    );
+    let e = err(&predict(
+        s(&run),
+        &sim,
+        &x,
+        &["--k", "4", "--protocol", "av1"],
+    ));
+    assert!(
+        e.contains("was trained at av2 (50 observed + 60 future steps), not --protocol av1"),
+        "{e}"
+    );
+    let e = err(&predict("cv", av1.path(), &x, &["--protocol", "av2"]));
+    assert!(
+        e.contains("--protocol") && e.contains("is av1 (20 observed"),
+        "{e}"
+    );
+    let e = err(&jalmtp(&[
+        "eval",
+        "--data",
+        s(&sim),
+        "--predictions",
+        s(&sub),
+        "--protocol",
+        "av1",
+    ]));
+    assert!(
+        e.contains("is av2 (50 observed + 60 future steps), but this is set up for av1"),
+        "{e}"
+    );
+    let short = d.path().join("cv30.jsonl");
+    ok(&predict("cv", &sim, &short, &["--horizon", "30"]));
+    let e = err(&jalmtp(&[
+        "eval",
+        "--data",
+        s(&sim),
+        "--predictions",
+        s(&short),
+    ]));
+    assert!(
+        e.contains("forecasts of 30 steps (3 s), but the data is av2"),
+        "{e}"
+    );
+    let e = err(&crate::train::train(
+        &[av1.path()],
+        &d.path().join("r2"),
+        &cfg,
+        &steps,
+    ));
+    assert!(
+        e.contains("is av1 (20 observed + 30 future steps), but this is set up for av2"),
+        "{e}"
+    );
+    let init = ["--init", s(&run), "--protocol", "av1", "--max-steps", "1"];
+    let e = err(&crate::train::train(
+        &[av1.path()],
+        &d.path().join("r3"),
+        &cfg,
+        &init,
+    ));
+    assert!(e.contains("fine-tuning keeps the protocol"), "{e}");
+}

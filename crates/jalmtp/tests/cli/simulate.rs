@@ -67,3 +67,42 @@ fn simulate_rejects_bad_config() {
         assert!(e.contains(want), "{text}: {e}");
     }
 }
+
+/// `--protocol` sets the window; lengths by hand and a config file's lengths conflict with it.
+#[test]
+fn the_protocol_and_hand_set_lengths_exclude_each_other() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("o");
+    let (good, _, e) = outcome(&[
+        "simulate",
+        "--out",
+        s(&out),
+        "--protocol",
+        "av2",
+        "--obs",
+        "20",
+        "--quiet",
+    ]);
+    assert!(
+        !good && e.contains("--protocol") && e.contains("--obs"),
+        "{e}"
+    );
+    let cfg = dir.path().join("c.json");
+    std::fs::write(&cfg, r#"{"num_future": 30}"#).unwrap();
+    let (good, _, e) = outcome(&[
+        "simulate",
+        "--out",
+        s(&out),
+        "--protocol",
+        "av2",
+        "--config",
+        s(&cfg),
+        "--quiet",
+    ]);
+    assert!(
+        !good && e.contains("num_future") && e.contains("--protocol av2"),
+        "{e}"
+    );
+    let (good, _, e) = outcome(&["simulate", "--out", s(&out), "--protocol", "av3"]);
+    assert!(!good && e.contains("av3"), "{e}");
+}

@@ -6,23 +6,16 @@ use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-/// A tiny network and batch so a few steps take well under a second.
+/// A tiny network and batch so a few steps take well under a second (the lengths are the
+/// default protocol's, av1; every section is partial).
 const TINY: &str = r#"{
   "model": {"hidden": 8, "max_agents": 4, "max_lanes": 2, "modes": 2, "lane_nodes": 20},
-  "features": {"obs_len": 20, "fut_len": 30, "max_agents": 4, "agent_radius": 50.0,
-               "relation_radius": 7.5, "heading_steps": 5,
-               "proposals": PROPOSALS},
   "training": {"batch_size": 4, "seed": 5, "prefetch": true}
 }"#;
 
 pub(crate) fn tiny_config(dir: &Path) -> PathBuf {
-    // The proposal config's other fields keep their defaults (written out by serde).
-    let mut prop = serde_json::to_value(jalmtp_data::map::ProposalConfig::default()).unwrap();
-    prop["max_proposals"] = 2.into();
-    prop["nodes"] = 20.into();
-    let text = TINY.replace("PROPOSALS", &prop.to_string());
     let path = dir.join("tiny.json");
-    fs::write(&path, text).unwrap();
+    fs::write(&path, TINY).unwrap();
     path
 }
 
@@ -65,8 +58,13 @@ fn malformed_and_inconsistent_configs_are_named() {
         ("{\"training\": {\"batch_size\": }", "bad.json"),
         (
             r#"{"model": {"obs_len": 10}}"#,
-            "obs_len: model 10 vs features 20",
+            "model.obs_len is not set by hand: it follows from protocol",
         ),
+        (
+            r#"{"features": {"max_agents": 3}}"#,
+            "features.max_agents is not set by hand: it follows from model.max_agents",
+        ),
+        (r#"{"protocol": "av9"}"#, "av9"),
         (r#"{"training": {"batch_sise": 3}}"#, "batch_sise"),
     ] {
         fs::write(&bad, text).unwrap();

@@ -12,7 +12,7 @@ use std::time::Instant;
 
 use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
-use jalmtp_data::Dataset;
+use jalmtp_data::{Dataset, Protocol};
 use jalmtp_eval::{GroundTruth, ground_truth};
 use jalmtp_model::JalMtpConfig;
 use jalmtp_model::training::{JalMtpRunConfig, LrSchedule, TrainConfig};
@@ -46,6 +46,9 @@ pub struct Args {
     /// Scene images written (default 6; 2 with --quick).
     #[arg(long)]
     pub scenes: Option<usize>,
+    // The simulated scenarios' window and the network's lengths (default av1).
+    #[command(flatten)]
+    pub protocol: crate::cli::ProtocolArg,
 }
 
 /// Sizes and budgets after applying `--quick` and the overrides.
@@ -74,6 +77,19 @@ const DEFAULT_MINUTES: f64 = 12.0;
 /// overestimate would stop before the decay ends.
 const DEMO_SCENARIOS_PER_S: f64 = 130.0;
 
+/// [`DEMO_SCENARIOS_PER_S`] at `protocol`: Argoverse 2's 50 + 60 steps run the encoder and the
+/// decoder 2.3x as many steps, and `bench model --protocol av2` trains at 0.45x the av1 rate
+/// (BENCHMARKS.md, "The Argoverse 2 protocol").
+fn demo_scenarios_per_s(protocol: Protocol) -> f64 {
+    match protocol {
+        Protocol::Av1 => DEMO_SCENARIOS_PER_S,
+        Protocol::Av2 => DEMO_SCENARIOS_PER_S * AV2_TRAIN_SPEED,
+    }
+}
+
+/// Training throughput at av2 over av1 (`jalmtp bench model`, d = 32, B = 32).
+const AV2_TRAIN_SPEED: f64 = 0.45;
+
 fn plan(args: &Args) -> anyhow::Result<Plan> {
     let (train_n, val_n, scenes) = if args.quick {
         (40, 10, 2)
@@ -90,6 +106,7 @@ fn plan(args: &Args) -> anyhow::Result<Plan> {
     {
         bail!("--minutes must be > 0, got {m}");
     }
+    let protocol = args.protocol.protocol.unwrap_or_default();
     let (model, training) = if args.quick {
         // A tiny network and three steps: the pipeline is exercised, not the accuracy.
         let model = JalMtpConfig::quick();
@@ -112,7 +129,7 @@ fn plan(args: &Args) -> anyhow::Result<Plan> {
         // budget is expected to hold, so the last checkpoints are the settled ones.
         let minutes = args.minutes.unwrap_or(DEFAULT_MINUTES);
         let expected_epochs =
-            (minutes * 60.0 * DEMO_SCENARIOS_PER_S / train_scenarios as f64).max(1.0);
+            (minutes * 60.0 * demo_scenarios_per_s(protocol) / train_scenarios as f64).max(1.0);
         let training = TrainConfig {
             epochs: None,
             minutes: Some(minutes),
@@ -125,7 +142,7 @@ fn plan(args: &Args) -> anyhow::Result<Plan> {
         };
         (JalMtpConfig::demo(), training)
     };
-    let run = JalMtpRunConfig::for_model(model, training);
+    let run = JalMtpRunConfig::for_model(model.with_protocol(protocol), training);
     run.validate().context("demo run config")?;
     Ok(Plan {
         out: args.out.clone(),
@@ -243,7 +260,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .collect::<anyhow::Result<_>>()?;
 
     let t = stage(2, "baselines on the validation set (cv, lane-cv, nn)");
-    let mut models = stages::run_baselines(&dirs, &val)?;
+    let mut models = stages::run_baselines(&plan, &dirs, &val)?;
     timings.push(("baselines", t.elapsed().as_secs_f64()));
 
     let t = stage(3, &stages::training_title(&plan));
@@ -286,6 +303,7 @@ mod tests {
             seed: 3,
             quick,
             scenes: None,
+            protocol: Default::default(),
         }
     }
 
@@ -306,7 +324,13 @@ mod tests {
         let q = plan(&args(true)).unwrap();
         assert_eq!((q.train_scenarios, q.val_scenarios), (40, 10));
         assert_eq!(q.run.training.max_steps, Some(3));
-        assert_eq!(q.run.features.proposals.max_proposals, 2);
+        assert_eq!(q.run.feature_config().proposals.max_proposals, 2);
+        assert_eq!(q.run.protocol, Some(Protocol::Av1));
+        let mut a = args(true);
+        a.protocol.protocol = Some(Protocol::Av2);
+        let p = plan(&a).unwrap();
+        assert_eq!((p.run.model.obs_len, p.run.model.fut_len), (50, 60));
+        assert_eq!(p.run.protocol, Some(Protocol::Av2));
         let mut a = args(false);
         a.minutes = Some(0.0);
         assert!(plan(&a).is_err());

@@ -152,7 +152,7 @@ pub(super) fn draw_plots(
             };
             let plot = ScenePlot::new(s)
                 .config(scene_cfg.clone())
-                .proposals(target_proposals(s, &plan.run.features))
+                .proposals(target_proposals(s, &plan.run.feature_config()))
                 .predictions(&set)
                 .with_context(|| format!("scenario {}: predictions to plot", s.id))?;
             let file = plot_dir.join(format!("scene_{}.png", s.id));

@@ -7,7 +7,7 @@ use jalmtp_data::{Dataset, Scenario};
 use jalmtp_eval::Prediction;
 use jalmtp_eval::io::PredictionWriter;
 use jalmtp_model::selection::Selection;
-use jalmtp_model::training::{ModelPredictor, TrainOptions, TrainOutcome, featurize, train_jalmtp};
+use jalmtp_model::training::{ModelPredictor, TrainOptions, TrainOutcome, train_jalmtp};
 use jalmtp_sim::{SimConfig, write_dataset};
 use rayon::prelude::*;
 
@@ -45,10 +45,10 @@ fn write_predictions(path: &Path, preds: &[Prediction]) -> anyhow::Result<()> {
 /// Stage 1: simulates the training set (seed S) and the validation set (seed S + 1, other maps);
 /// returns the simulator config used.
 pub(super) fn simulate_sets(plan: &Plan, dirs: &Dirs) -> anyhow::Result<SimConfig> {
-    let sim = SimConfig::default();
+    let sim = SimConfig::default().with_protocol(plan.run.protocol.unwrap_or_default());
     let model_cfg = &plan.run.model;
     if sim.num_observed != model_cfg.obs_len || sim.num_future != model_cfg.fut_len {
-        // Invariant of the defaults (20 + 30 steps, AV1 style), checked rather than assumed.
+        // Both follow the plan's protocol: checked rather than assumed.
         bail!(
             "simulator window {}+{} differs from the network's {}+{}",
             sim.num_observed,
@@ -76,7 +76,11 @@ pub(super) fn simulate_sets(plan: &Plan, dirs: &Dirs) -> anyhow::Result<SimConfi
 }
 
 /// Stage 2: the baselines (cv, lane-cv, nn on the training set) on `val`: (name, predictions file).
-pub(super) fn run_baselines(dirs: &Dirs, val: &[Scenario]) -> anyhow::Result<NamedFiles> {
+pub(super) fn run_baselines(
+    plan: &Plan,
+    dirs: &Dirs,
+    val: &[Scenario],
+) -> anyhow::Result<NamedFiles> {
     std::fs::create_dir_all(&dirs.pred)
         .with_context(|| format!("creating {}", dirs.pred.display()))?;
     let opts = PredictorOptions {
@@ -85,6 +89,7 @@ pub(super) fn run_baselines(dirs: &Dirs, val: &[Scenario]) -> anyhow::Result<Nam
         horizon: None,
         // Train and val are separate simulations: a shared track id is a coincidence.
         nn_exclude_same_track: false,
+        protocol: plan.run.protocol,
         ..PredictorOptions::default()
     };
     let mut models: NamedFiles = Vec::new();
@@ -171,7 +176,8 @@ pub(super) fn predict_jalmtp(
     let feats = val
         .par_iter()
         .map(|s| {
-            let f = featurize(s, &model.config().features)
+            let f = model
+                .featurize(s)
                 .with_context(|| format!("scenario {}: features for JAL-MTP", s.id));
             pb.inc(1);
             f

@@ -27,21 +27,15 @@ pub(super) struct Base {
     pub(super) tiny_config: PathBuf,
 }
 
-/// The tiny training config (`PROPOSALS` is filled in by `tiny_config_text`).
+/// The tiny training config: every section partial, the lengths the protocol's (av1).
 const TINY: &str = r#"{
   "model": {"hidden": 8, "max_agents": 4, "max_lanes": 2, "modes": 2, "lane_nodes": 20},
-  "features": {"obs_len": 20, "fut_len": 30, "max_agents": 4, "agent_radius": 50.0,
-               "relation_radius": 7.5, "heading_steps": 5, "proposals": PROPOSALS},
   "training": {"batch_size": 2, "seed": 5, "prefetch": false}
 }"#;
 
 /// The tiny config with `edit` applied, as JSON text.
 pub(super) fn tiny_config_text(edit: &dyn Fn(&mut serde_json::Value)) -> String {
-    let mut prop = serde_json::to_value(jalmtp_data::map::ProposalConfig::default()).unwrap();
-    prop["max_proposals"] = 2.into();
-    prop["nodes"] = 20.into();
-    let mut v: serde_json::Value =
-        serde_json::from_str(&TINY.replace("PROPOSALS", &prop.to_string())).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(TINY).unwrap();
     edit(&mut v);
     v.to_string()
 }

@@ -360,7 +360,6 @@ fn known_checkpoints(b: &Base, t: &mut Tally) {
         ck_cases.push(("NaN weight", "model.safetensors", w));
         let mut c = cval.clone();
         c["model"]["obs_len"] = 10.into();
-        c["features"]["obs_len"] = 10.into();
         ck_cases.push((
             "config obs_len edited",
             "config.json",
@@ -408,20 +407,21 @@ fn known_train_configs(b: &Base, t: &mut Tally) {
                 as Box<dyn Fn(&mut serde_json::Value)>,
         ),
         (
-            "obs_len 60 on 50 observed steps",
-            "obs_len",
+            "a length set by hand (model.obs_len 50)",
+            "model.obs_len",
+            Box::new(|v: &mut serde_json::Value| v["model"]["obs_len"] = 50.into()),
+        ),
+        (
+            "a feature size set by hand (features.proposals.nodes 9)",
+            "features.proposals.nodes",
             Box::new(|v: &mut serde_json::Value| {
-                v["model"]["obs_len"] = 60.into();
-                v["features"]["obs_len"] = 60.into();
+                v["features"] = serde_json::json!({"proposals": {"nodes": 9}});
             }),
         ),
         (
-            "fut_len 90 on 60 future steps",
-            "fut_len",
-            Box::new(|v: &mut serde_json::Value| {
-                v["model"]["fut_len"] = 90.into();
-                v["features"]["fut_len"] = 90.into();
-            }),
+            "protocol av2 on 20 + 30 step data",
+            "av2 (50 observed + 60 future steps)",
+            Box::new(|v: &mut serde_json::Value| v["protocol"] = "av2".into()),
         ),
     ] {
         let p = b.root.join("known-train.json");
