@@ -196,12 +196,11 @@ fn of_length(
             return Err(jalmtp_eval::EvalError::Mismatch {
                 path: path.clone(),
                 message: format!(
-                    "scenario {}: forecasts of {} steps ({} s), but the data is {} ({} s)",
+                    "scenario {}: forecasts of {} steps ({} s), but the data is {}",
                     p.scenario_id,
                     p.horizon(),
                     jalmtp_data::time::seconds(p.horizon()),
-                    proto.describe(),
-                    proto.horizon_s()
+                    proto.describe()
                 ),
             });
         }
