@@ -71,12 +71,13 @@ train() { # RUN FLAGS...
   touch "$r.done"
 }
 pre="$out/run-$preset$sfx"
-echo "$pre_config" > "$out/pre.json"
-train "$pre" --config "$out/pre.json" --data "$out/sim-$preset-train" \
+# One config file per seed: seeds run side by side.
+echo "$pre_config" > "$out/pre$sfx.json"
+train "$pre" --config "$out/pre$sfx.json" --data "$out/sim-$preset-train" \
   --val "$out/sim-$preset-val" --max-steps "$steps" --minutes 600
-echo "$ft_config" > "$out/$tag.json"
+echo "$ft_config" > "$out/$tag$sfx.json"
 # shellcheck disable=SC2086 # FT_FLAGS is a list of flags
-train "$pre-$tag" --init "$pre" --config "$out/$tag.json" --data "$out/ft-train" \
+train "$pre-$tag" --init "$pre" --config "$out/$tag$sfx.json" --data "$out/ft-train" \
   --val "$out/ft-val" --max-steps "$ft_steps" --minutes 120 $ft_flags
 
 score() { # NAME MODEL [FLAGS...]
