@@ -78,8 +78,9 @@ const DEFAULT_MINUTES: f64 = 12.0;
 const DEMO_SCENARIOS_PER_S: f64 = 130.0;
 
 /// [`DEMO_SCENARIOS_PER_S`] at `protocol`: Argoverse 2's 50 + 60 steps run the encoder and the
-/// decoder 2.3x as many steps, and `bench model --protocol av2` trains at 0.45x the av1 rate
-/// (BENCHMARKS.md, "The Argoverse 2 protocol").
+/// decoder 2.2x as many steps, and `bench model --protocol av2 --hidden 32` trains at
+/// 0.53-0.61x the av1 rate (BENCHMARKS.md, "The Argoverse 2 protocol: cost"); the lower end,
+/// rounded down, as for the av1 rate.
 fn demo_scenarios_per_s(protocol: Protocol) -> f64 {
     match protocol {
         Protocol::Av1 => DEMO_SCENARIOS_PER_S,
@@ -88,7 +89,7 @@ fn demo_scenarios_per_s(protocol: Protocol) -> f64 {
 }
 
 /// Training throughput at av2 over av1 (`jalmtp bench model`, d = 32, B = 32).
-const AV2_TRAIN_SPEED: f64 = 0.45;
+const AV2_TRAIN_SPEED: f64 = 0.5;
 
 fn plan(args: &Args) -> anyhow::Result<Plan> {
     let (train_n, val_n, scenes) = if args.quick {
