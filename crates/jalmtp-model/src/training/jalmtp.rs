@@ -203,7 +203,7 @@ impl JalMtpRunConfig {
     }
 
     /// [`Self::read_over`] of JSON already parsed from `path` (named in errors).
-    pub fn overlay_json(
+    pub(crate) fn overlay_json(
         mut value: serde_json::Value,
         path: &Path,
         base: &Self,
