@@ -180,8 +180,9 @@ fn load_truth(
     Ok((read.into_iter().map(|r| r.0).collect(), found))
 }
 
-/// Predictions of `path` that must be `protocol`'s length: the first of another length
-/// is an error naming both, before the evaluator's own check would report the bare lengths.
+/// Predictions of `path` that must be `protocol`'s length: the first of the other
+/// protocol's length is an error naming both, before the evaluator's own check would report
+/// the bare lengths.
 fn of_length(
     preds: Box<dyn Iterator<Item = jalmtp_eval::Result<Prediction>>>,
     protocol: Option<Protocol>,
@@ -190,8 +191,10 @@ fn of_length(
     let path = path.to_path_buf();
     preds.map(move |r| {
         let p = r?;
+        // Only another protocol's length: any other length is the evaluator's to report.
         if let Some(proto) = protocol
             && p.horizon() != proto.fut_len()
+            && Protocol::ALL.iter().any(|q| q.fut_len() == p.horizon())
         {
             return Err(jalmtp_eval::EvalError::Mismatch {
                 path: path.clone(),
