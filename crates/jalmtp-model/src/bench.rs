@@ -68,7 +68,7 @@ pub fn median_ms(reps: usize, mut f: impl FnMut() -> Result<()>) -> Result<f64> 
 
 /// Medians of one benchmark run (`jalmtp bench model --json` prints these keys; `b32` means the
 /// batch size measured, 32 unless asked otherwise).
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ModelTimings {
     /// Forward + top-K at batch 1, ms.
     pub forward_b1_ms: f64,
@@ -82,21 +82,71 @@ pub struct ModelTimings {
     pub batch: usize,
     /// Parameters of the network.
     pub params: usize,
+    /// The device measured (`cpu`, `wgpu:0`, ...).
+    #[serde(default)]
+    pub device: String,
+    /// Threads of the rayon pool the network split its work across (1 on a GPU in effect).
+    #[serde(default)]
+    pub threads: usize,
+    /// Parts each training batch was split into.
+    #[serde(default)]
+    pub parts: usize,
 }
 
-/// Times `cfg`'s network: `reps_forward` forward passes at batch 1 (and a third as many at
-/// batch `batch`), `reps_train` training steps at batch `batch`; medians.
+/// What [`measure_on`] times: the batch size, the repetitions, the batch parts.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BenchSizes {
+    /// Batch size of the batched forward and of the training steps.
+    pub batch: usize,
+    /// Forward passes at batch 1 (a third as many, at least 3, at `batch`).
+    pub reps_forward: usize,
+    /// Training steps timed.
+    pub reps_train: usize,
+    /// Parts of each training batch (`None`: the machine's, `TrainConfig::machine_parts`).
+    pub parts: Option<usize>,
+}
+
+/// Times `cfg`'s network on the CPU: `reps_forward` forward passes at batch 1 (and a third as
+/// many at batch `batch`), `reps_train` training steps at batch `batch`; medians.
 pub fn measure(
     cfg: &JalMtpConfig,
     batch: usize,
     reps_forward: usize,
     reps_train: usize,
 ) -> Result<ModelTimings> {
-    let dev = Device::flex();
+    let sizes = BenchSizes {
+        batch,
+        reps_forward,
+        reps_train,
+        parts: None,
+    };
+    measure_on(&Device::flex(), "cpu", cfg, sizes)
+}
+
+/// As [`measure`], on `dev` (named `name` in the result), with the batch split into
+/// `sizes.parts` parts. On a GPU each timed call waits for the device to finish its queue.
+pub fn measure_on(
+    dev: &Device,
+    name: &str,
+    cfg: &JalMtpConfig,
+    sizes: BenchSizes,
+) -> Result<ModelTimings> {
+    let BenchSizes {
+        batch,
+        reps_forward,
+        reps_train,
+        parts,
+    } = sizes;
+    let sync = |d: &Device| {
+        d.sync().map_err(|e| crate::ModelError::Device {
+            spec: name.to_string(),
+            message: format!("the device failed to run the training step: {e:?}"),
+        })
+    };
     dev.seed(1);
-    let model = JalMtp::new(cfg, &dev)?;
+    let model = JalMtp::new(cfg, dev)?;
     let forward = |b: usize, reps: usize| -> Result<f64> {
-        let x = synthetic_inputs(cfg, b, &dev);
+        let x = synthetic_inputs(cfg, b, dev);
         median_ms(reps, || {
             let out = model.forward(&x);
             let top = model.top_k(&out, cfg.modes.min(6))?;
@@ -107,9 +157,17 @@ pub fn measure(
     let forward_b1_ms = forward(1, reps_forward)?;
     let forward_b32_ms = forward(batch, (reps_forward / 3).max(3))?;
     let ad = dev.clone().autodiff();
-    let mut tr = Trainer::new(JalMtp::new(cfg, &ad)?, &TrainConfig::default());
+    let tc = TrainConfig {
+        parts,
+        batch_size: batch,
+        ..TrainConfig::default()
+    };
+    let mut tr = Trainer::new(JalMtp::new(cfg, &ad)?, &tc);
     let x = synthetic_inputs(cfg, batch, &ad);
-    let train_step_b32_ms = median_ms(reps_train, || tr.step(&x).map(|_| ()))?;
+    let train_step_b32_ms = median_ms(reps_train, || {
+        tr.step(&x)?;
+        sync(&ad)
+    })?;
     Ok(ModelTimings {
         forward_b1_ms,
         forward_b32_ms,
@@ -117,5 +175,8 @@ pub fn measure(
         train_scenarios_per_s: batch as f64 * 1e3 / train_step_b32_ms,
         batch,
         params: crate::num_params(&model),
+        device: name.to_string(),
+        threads: rayon::current_num_threads(),
+        parts: tr.parts(),
     })
 }

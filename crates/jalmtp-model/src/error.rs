@@ -24,6 +24,15 @@ pub enum ModelError {
     /// The loss needs at least one scenario with ground truth.
     #[error("no scenario in the batch has a ground-truth future")]
     NoGroundTruth,
+    /// A device that cannot be used: an unknown name, a backend this build lacks, an adapter
+    /// or card that is not there.
+    #[error("device `{spec}`: {message}")]
+    Device {
+        /// The device as named (`wgpu:3`).
+        spec: String,
+        /// Why it cannot be used, and what to do.
+        message: String,
+    },
     /// Reading or writing a checkpoint failed.
     #[error("checkpoint {path}: {msg}")]
     Checkpoint {

@@ -21,6 +21,7 @@
 pub mod bench;
 pub mod checkpoint;
 pub mod config;
+pub mod device;
 pub mod error;
 pub mod layers;
 pub mod loss;
@@ -33,6 +34,7 @@ pub mod training;
 
 pub use burn;
 pub use config::{JalMtpConfig, LaneAttention, Social};
+pub use device::DeviceSpec;
 pub use error::{ModelError, Result};
 pub use loss::{LossOutput, loss};
 pub use predictor::{Inputs, JalMtp, Output, TopK};

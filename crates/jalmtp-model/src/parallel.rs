@@ -4,14 +4,19 @@
 //! network splits its work instead: consecutive ranges, one per rayon thread, each on a scoped
 //! thread. Scoped threads rather than rayon tasks: with rayon, about half the calls ran both
 //! halves on one worker (the ops inside use rayon themselves; BENCHMARKS.md).
+//!
+//! Only on the CPU backend: on a GPU (wgpu, cuda) the ops are queued to the device, and one
+//! batch in one piece keeps it busier than several threads queueing small pieces.
 
 use std::ops::Range;
 
-/// How many parts `n` independent items are split into: one per rayon thread, each of at
-/// least `min_len` items, and 1 when the caller already runs inside the rayon pool (it
-/// parallelises itself).
-pub(crate) fn parts(n: usize, min_len: usize) -> usize {
-    if rayon::current_thread_index().is_some() {
+use burn::tensor::Device;
+
+/// How many parts `n` independent items on `device` are split into: one per rayon thread,
+/// each of at least `min_len` items; 1 when the caller already runs inside the rayon pool (it
+/// parallelises itself) or the device is not the CPU.
+pub(crate) fn parts(device: &Device, n: usize, min_len: usize) -> usize {
+    if rayon::current_thread_index().is_some() || !crate::device::is_cpu(device) {
         return 1;
     }
     rayon::current_num_threads().min(n / min_len.max(1)).max(1)
@@ -41,10 +46,10 @@ pub(crate) fn in_parts<T: Send>(
     })
 }
 
-/// How many threads may run `parts` parts side by side: one per rayon thread, at most
-/// `parts`, and 1 inside the rayon pool.
-pub(crate) fn threads_for(parts: usize) -> usize {
-    if rayon::current_thread_index().is_some() {
+/// How many threads may run `parts` parts on `device` side by side: one per rayon thread, at
+/// most `parts`; 1 inside the rayon pool or on a device other than the CPU.
+pub(crate) fn threads_for(device: &Device, parts: usize) -> usize {
+    if rayon::current_thread_index().is_some() || !crate::device::is_cpu(device) {
         return 1;
     }
     rayon::current_num_threads().clamp(1, parts.max(1))
@@ -117,7 +122,9 @@ mod tests {
             .num_threads(2)
             .build()
             .unwrap();
-        assert_eq!(pool.install(|| parts(100, 1)), 1);
-        assert_eq!(parts(100, 200), 1);
+        let cpu = Device::flex();
+        assert_eq!(pool.install(|| parts(&cpu, 100, 1)), 1);
+        assert_eq!(parts(&cpu, 100, 200), 1);
+        assert_eq!(pool.install(|| threads_for(&cpu, 4)), 1);
     }
 }

@@ -54,6 +54,22 @@ impl Inputs {
             relation_offset: self.relation_offset.clone().narrow(0, start, len),
         }
     }
+
+    /// The same inputs on `device` (copied there; a GPU's own or the CPU's).
+    pub fn to_device(&self, device: &Device) -> Inputs {
+        Inputs {
+            history: self.history.clone().to_device(device),
+            history_mask: self.history_mask.clone().to_device(device),
+            future: self.future.clone().to_device(device),
+            future_mask: self.future_mask.clone().to_device(device),
+            agents: self.agents.clone().to_device(device),
+            agents_mask: self.agents_mask.clone().to_device(device),
+            lanes: self.lanes.clone().to_device(device),
+            lanes_mask: self.lanes_mask.clone().to_device(device),
+            relation_mask: self.relation_mask.clone().to_device(device),
+            relation_offset: self.relation_offset.clone().to_device(device),
+        }
+    }
 }
 
 fn tensor<const D: usize>(
@@ -229,7 +245,7 @@ impl JalMtp {
         let parts = if self.rla.mode_embedding.val().is_tracked() {
             1
         } else {
-            crate::parallel::parts(b, 1)
+            crate::parallel::parts(&x.history.device(), b, 1)
         };
         if parts == 1 {
             return self.forward_part(x, None, None);

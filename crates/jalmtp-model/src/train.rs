@@ -46,15 +46,25 @@ fn scalar(t: Tensor<1>) -> Result<f32> {
 }
 
 impl Trainer {
-    /// Wraps `model` (built on `device.autodiff()`) with the optimizer of `cfg`.
+    /// Wraps `model` (built on `device.autodiff()`) with the optimizer of `cfg`; the batch is
+    /// split into `cfg`'s parts, or the machine's ([`TrainConfig::parts_on`]).
     pub fn new(model: JalMtp, cfg: &TrainConfig) -> Self {
+        let parts = match model.devices().first() {
+            Some(d) => cfg.parts_on(d),
+            None => cfg.parts.unwrap_or(DEFAULT_PARTS),
+        };
         Trainer {
             model,
             optim: cfg.adam(),
             lr: cfg.lr,
             grad_clip_norm: cfg.grad_clip_norm,
-            parts: cfg.parts,
+            parts,
         }
+    }
+
+    /// The number of parts each batch is split into.
+    pub fn parts(&self) -> usize {
+        self.parts
     }
 
     /// One step on `x`; returns the loss before the update. Errors on a batch without ground
@@ -72,8 +82,8 @@ impl Trainer {
     }
 }
 
-/// How many parts a training batch is split into by default ([`gradients`]): a property of
-/// the run, not of the machine, so that a run gives the same weights on any number of threads.
+/// How many parts [`gradients`] splits a batch into (a fixed number, so that its results do
+/// not depend on the machine; a training run's own number is `TrainConfig::parts`).
 pub const DEFAULT_PARTS: usize = 2;
 
 /// Loss values and gradients of `model` (on an autodiff device) on the batch `x`, split into
@@ -104,7 +114,10 @@ pub fn gradients_in_parts(
     let parts = parts.clamp(1, b.max(1));
     let count = scenarios_with_ground_truth(x)?;
     let cfg = model.config();
-    let threads = crate::parallel::threads_for(parts);
+    let device = model.devices().into_iter().next();
+    let threads = device
+        .as_ref()
+        .map_or(1, |d| crate::parallel::threads_for(d, parts));
     let mut results = crate::parallel::in_parts_on(
         b,
         parts,
@@ -113,9 +126,8 @@ pub fn gradients_in_parts(
             let (m, xp) = if parts == 1 {
                 (model.clone(), x.clone())
             } else {
-                let device = model.devices().into_iter().next();
-                let m = match device {
-                    Some(d) => model.clone().fork(&d),
+                let m = match &device {
+                    Some(d) => model.clone().fork(d),
                     None => model.clone(),
                 };
                 (m, x.scenarios(r.start, r.len()))

@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 use jalmtp_data::{DataError, Dataset, Scenario};
 use jalmtp_eval::baselines::{ConstantVelocity, LaneCv, NearestNeighbor, NnConfig, NnIndex};
 use jalmtp_eval::{EvalError, Prediction, Predictor};
+use jalmtp_model::DeviceSpec;
 use jalmtp_model::training::{ModelPredictor, TrainError, featurize};
 use rayon::prelude::*;
 
@@ -167,8 +168,18 @@ impl Forecaster {
     /// last), a checkpoint folder, or a `model.safetensors` with the `config.json` beside it.
     /// K is the checkpoint's (6, or N x K when the network has fewer candidates).
     pub fn load(path: impl AsRef<Path>) -> Result<Self> {
+        Self::load_on(path, DeviceSpec::Cpu)
+    }
+
+    /// As [`Forecaster::load`], with the network on `device` (`"wgpu".parse()?`, ...; a GPU
+    /// backend needs its cargo feature). A checkpoint loads on any device, whichever it was
+    /// trained on; a device this build or machine lacks is a [`ForecastError::Load`] naming it.
+    pub fn load_on(path: impl AsRef<Path>, device: DeviceSpec) -> Result<Self> {
         let path = path.as_ref();
-        let model = ModelPredictor::load(path).map_err(|source| ForecastError::Load {
+        let load = || -> std::result::Result<ModelPredictor, TrainError> {
+            ModelPredictor::load_on(path, &device.device()?)
+        };
+        let model = load().map_err(|source| ForecastError::Load {
             path: path.to_path_buf(),
             source,
         })?;

@@ -65,11 +65,13 @@ pub struct Values {
 
 impl Values {
     /// Moves the values out of `t`, without a copy when nothing else holds its buffer (a
-    /// clone shares it, and then burn copies). `Err(t)` when autodiff tracks `t` or it does not
-    /// read as contiguous `f32`: the caller then takes burn's ops.
+    /// clone shares it, and then burn copies). `Err(t)` when autodiff tracks `t`, it lives on
+    /// a device other than the CPU (a GPU keeps burn's ops: reading its tensors back here would
+    /// cost a transfer each), or it does not read as contiguous `f32`: the caller then takes
+    /// burn's ops.
     #[allow(clippy::result_large_err)] // The tensor comes back as it went in; no allocation.
     pub fn of<const D: usize>(t: Tensor<D>) -> Result<Self, Tensor<D>> {
-        if t.is_tracked() {
+        if t.is_tracked() || !crate::device::is_cpu(&t.device()) {
             return Err(t);
         }
         let device = t.device();

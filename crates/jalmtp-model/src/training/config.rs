@@ -43,9 +43,13 @@ pub struct TrainConfig {
     pub prefetch: bool,
     /// Parts each batch is split into, each with its own autodiff graph, run side by side on
     /// up to one thread each (JAL-MTP: `train::gradients_in_parts`). A property of the run, not
-    /// of the machine: the same config gives the same weights on any number of threads. A batch
-    /// smaller than `parts` is split into one part per scenario.
-    pub parts: usize,
+    /// of the machine: the same number gives the same weights on any number of threads. A
+    /// batch smaller than `parts` is split into one part per scenario.
+    ///
+    /// `None` (the default): the machine's, [`TrainConfig::machine_parts`], fixed when the run
+    /// starts. [`super::train_jalmtp`] writes the number into the run's `config.json`, so a
+    /// resumed run, or the same config on a machine with more cores, keeps it.
+    pub parts: Option<usize>,
 }
 
 impl Default for TrainConfig {
@@ -67,7 +71,7 @@ impl Default for TrainConfig {
             max_val_scenarios: None,
             max_train_scenarios: None,
             prefetch: true,
-            parts: crate::train::DEFAULT_PARTS,
+            parts: None,
         }
     }
 }
@@ -91,6 +95,22 @@ impl TrainConfig {
             .with_beta_2(self.beta2)
             .with_epsilon(self.epsilon)
             .init()
+    }
+
+    /// How many parts a batch is split into on `device` when the config does not say: one per
+    /// rayon thread on the CPU (each part's graph runs on its own core; at most `batch_size`),
+    /// 1 on a GPU (one graph a batch keeps the device's queue full).
+    pub fn machine_parts(&self, device: &burn::tensor::Device) -> usize {
+        if crate::device::is_cpu(device) {
+            rayon::current_num_threads().clamp(1, self.batch_size.max(1))
+        } else {
+            1
+        }
+    }
+
+    /// The parts of this run on `device`: `parts` when set, else [`Self::machine_parts`].
+    pub fn parts_on(&self, device: &burn::tensor::Device) -> usize {
+        self.parts.unwrap_or_else(|| self.machine_parts(device))
     }
 
     /// Checks the values, naming the offending field.
@@ -133,7 +153,7 @@ impl TrainConfig {
                 format!("grad_clip_norm must be > 0, got {c}"),
             );
         }
-        if self.parts == 0 {
+        if self.parts == Some(0) {
             return bad("parts", "parts must be >= 1".into());
         }
         if self.val_every_epochs == 0 {

@@ -3,7 +3,6 @@
 
 use std::path::{Path, PathBuf};
 
-use burn::tensor::Device;
 use jalmtp_data::Dataset;
 use rayon::prelude::*;
 
@@ -13,6 +12,7 @@ use super::loader::BatchLoader;
 use super::predictor::{ModelPredictor, store_temperature};
 use super::run::RunDir;
 use super::trainer::{TrainLoop, TrainObserver, TrainOutcome};
+use crate::device::DeviceSpec;
 
 /// How a run starts and ends besides its config (all off by default: a fresh run).
 #[derive(Debug, Clone, Default)]
@@ -25,6 +25,9 @@ pub struct TrainOptions {
     /// At the end, fit the score temperature of the best checkpoint on the validation set
     /// into `best/config.json` (what `jalmtp train` does).
     pub fit_temperature: bool,
+    /// The device the network trains (and validates, and fits the temperature) on; the CPU by
+    /// default. Checkpoints do not depend on it: one trained here loads on any other.
+    pub device: DeviceSpec,
 }
 
 /// A score temperature fitted at the end of a run.
@@ -53,6 +56,10 @@ pub struct TrainReport {
 /// The config is validated and both datasets' first scenario must have the observed and
 /// future steps it needs before step 0 (a run whose every batch fails would otherwise report
 /// a NaN loss instead of the reason). `observer` receives progress (`&mut ()` for none).
+///
+/// A config without `training.parts` gets the machine's ([`super::TrainConfig::machine_parts`]
+/// on `options.device`), and the run's `config.json` records the number: the weights depend on
+/// it, never on the thread count, so a resume on another machine continues the same run.
 pub fn train_jalmtp(
     config: &JalMtpRunConfig,
     train: Dataset,
@@ -62,6 +69,10 @@ pub fn train_jalmtp(
     observer: &mut dyn TrainObserver,
 ) -> Result<TrainReport> {
     config.validate()?;
+    let device = options.device.device()?;
+    let mut config = config.clone();
+    config.training.parts = Some(config.training.parts_on(&device));
+    let config = &config;
     check_fits(&train, "training", config)?;
     check_fits(&val, "validation", config)?;
     let t = &config.training;
@@ -84,6 +95,8 @@ pub fn train_jalmtp(
         train = train_loader.len(),
         val = val_loader.len(),
         batches_per_epoch = train_loader.batches_per_epoch(),
+        device = %options.device,
+        parts = t.parts,
         out = %out.display(),
         "training JAL-MTP"
     );
@@ -96,14 +109,14 @@ pub fn train_jalmtp(
         t.clone(),
         RunDir::new(out),
         json,
-        Device::flex(),
+        device.clone(),
     );
     if let Some(w) = &options.init_weights {
         trainer = trainer.with_init(w.clone());
     }
     let outcome = trainer.fit(&train_loader, &val_loader, options.resume, observer)?;
     let temperature = if options.fit_temperature {
-        fit_best_temperature(out, &val, config)?
+        fit_best_temperature(out, &val, config, &device)?
     } else {
         None
     };
@@ -162,6 +175,7 @@ fn fit_best_temperature(
     run: &Path,
     val: &Dataset,
     cfg: &JalMtpRunConfig,
+    device: &burn::tensor::Device,
 ) -> Result<Option<FittedTemperature>> {
     let Some(best) = RunDir::new(run).best().resolve() else {
         return Ok(None);
@@ -182,7 +196,7 @@ fn fit_best_temperature(
             featurize(&s, &cfg.features).ok()
         })
         .collect();
-    let predictor = ModelPredictor::load(&best.dir)?;
+    let predictor = ModelPredictor::load_on(&best.dir, device)?;
     let value = predictor.fit_temperature(&feats)?;
     store_temperature(&best.dir, value)?;
     Ok(Some(FittedTemperature {

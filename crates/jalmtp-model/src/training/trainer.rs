@@ -270,7 +270,9 @@ impl<T: Task> TrainLoop<T> {
         lr: f64,
         at: (u64, usize, &[String]),
     ) -> Result<(T::Model, StepGrads, f64)> {
-        let mut parts = self.task.gradients(&model, batch, self.cfg.parts)?;
+        let mut parts = self
+            .task
+            .gradients(&model, batch, self.cfg.parts_on(&self.device))?;
         let (step, epoch, ids) = at;
         if !parts.loss.is_finite() {
             return Err(TrainError::NonFiniteLoss {

@@ -69,7 +69,12 @@ class Forecaster:
     """A trained JAL-MTP model."""
 
     @staticmethod
-    def load(path: PathLike) -> "Forecaster": ...
+    def load(
+        path: PathLike,
+        selection: Optional[str] = None,
+        temperature: Optional[float] = None,
+        device: str = "cpu",
+    ) -> "Forecaster": ...
     @property
     def max_k(self) -> int: ...
     @property

@@ -3,7 +3,8 @@
 use std::path::PathBuf;
 
 use jalmtp_eval::Prediction;
-use jalmtp_model::training::ModelPredictor;
+use jalmtp_model::DeviceSpec;
+use jalmtp_model::training::{ModelPredictor, TrainError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
@@ -56,18 +57,25 @@ impl PyForecaster {
     /// ``jalmtp predict --model`` does. ``selection`` (``top-k``, ``lane-first``,
     /// ``nms[:RADIUS]``, ``lane-first-nms[:MIN_LANE_PROB:RADIUS]``) and ``temperature``
     /// replace the checkpoint's rule for choosing the final forecasts and its score
-    /// temperature, like ``--selection`` and ``--temperature``.
+    /// temperature, like ``--selection`` and ``--temperature``. ``device`` (``cpu``, the
+    /// default; ``wgpu``, ``wgpu:N``, ``cuda:N`` in a build with that backend) is where the
+    /// network runs, like ``--device``; a checkpoint loads on any device.
     #[staticmethod]
-    #[pyo3(signature = (path, selection = None, temperature = None))]
+    #[pyo3(signature = (path, selection = None, temperature = None, device = "cpu"))]
     fn load(
         py: Python<'_>,
         path: PathBuf,
         selection: Option<String>,
         temperature: Option<f32>,
+        device: &str,
     ) -> PyResult<Self> {
+        let spec = device
+            .parse::<DeviceSpec>()
+            .map_err(|e| to_py(TrainError::from(e).into()))?;
         let inner = py
             .detach(move || -> Result<ModelPredictor, Error> {
-                let mut m = ModelPredictor::load(&path)?;
+                let device = spec.device().map_err(TrainError::from)?;
+                let mut m = ModelPredictor::load_on(&path, &device)?;
                 if let Some(text) = &selection {
                     let rule = jalmtp_model::selection::Selection::parse(text)
                         .map_err(|e| Error::Invalid(format!("selection: {e}")))?;

@@ -47,13 +47,23 @@ pub struct ModelArgs {
     /// Training steps timed.
     #[arg(long, default_value_t = 5)]
     pub train_steps: usize,
-    /// Threads (0: one per core).
+    /// Threads (0: one per core). Above 1, the table is followed by the scaling: the same
+    /// benchmark at 1, 2, 4, ... and this many threads, each in a process of its own (a
+    /// process has one thread pool), with the speed-up over one thread.
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
+    /// Parts each training batch is split into (default: one per thread on the CPU, 1 on a
+    /// GPU; in the scaling, the same number at every thread count when given).
+    #[arg(long)]
+    pub parts: Option<usize>,
     /// Print one JSON object (`forward_b1_ms`, `forward_b32_ms`, `train_step_b32_ms`,
-    /// `train_scenarios_per_s`, ...; `b32` is the `--batch` given) instead of a table.
+    /// `train_scenarios_per_s`, `device`, `threads`, `parts`, ...; `b32` is the `--batch`
+    /// given) for `--threads` alone (no scaling) instead of a table.
     #[arg(long)]
     pub json: bool,
+    /// The device.
+    #[command(flatten)]
+    pub device: super::device::DeviceArgs,
 }
 
 /// Arguments of `jalmtp bench preprocess`.
@@ -205,6 +215,9 @@ fn run_model(a: ModelArgs) -> anyhow::Result<()> {
     if a.batch == 0 || a.hidden == 0 {
         bail!("--batch and --hidden must be >= 1");
     }
+    if a.parts == Some(0) {
+        bail!("--parts must be >= 1");
+    }
     let cfg = jalmtp_model::JalMtpConfig {
         hidden: a.hidden,
         ..Default::default()
@@ -217,20 +230,23 @@ fn run_model(a: ModelArgs) -> anyhow::Result<()> {
             .build_global()
             .context("--threads: setting up the thread pool")?;
     }
-    let t = jalmtp_model::bench::measure(&cfg, a.batch, a.reps, a.train_steps)
-        .context("benchmarking the network")?;
+    let spec = a.device.device;
+    let device = spec.device().context("--device")?;
+    let sizes = jalmtp_model::bench::BenchSizes {
+        batch: a.batch,
+        reps_forward: a.reps,
+        reps_train: a.train_steps,
+        parts: a.parts,
+    };
+    let t = jalmtp_model::bench::measure_on(&device, &spec.to_string(), &cfg, sizes)
+        .with_context(|| format!("benchmarking the network on {spec}"))?;
     if a.json {
         println!("{}", serde_json::to_string(&t)?);
         return Ok(());
     }
-    let threads = if a.threads > 0 {
-        a.threads
-    } else {
-        rayon::current_num_threads()
-    };
     println!(
-        "network d = {}, {} parameters, {threads} threads (medians)",
-        a.hidden, t.params
+        "network d = {}, {} parameters, {}, {} threads, {} parts (medians)",
+        a.hidden, t.params, t.device, t.threads, t.parts
     );
     println!("| measurement | value |");
     println!("| --- | --: |");
@@ -245,5 +261,92 @@ fn run_model(a: ModelArgs) -> anyhow::Result<()> {
         "| training step, B = {} | {:.1} ms ({:.1} scenarios/s) |",
         t.batch, t.train_step_b32_ms, t.train_scenarios_per_s
     );
+    if a.threads > 1 {
+        println!();
+        print_scaling(&a, t)?;
+    }
     Ok(())
+}
+
+/// Thread counts of the scaling table: 1, 2, 4, ... below `n`, then `n`.
+fn thread_counts(n: usize) -> Vec<usize> {
+    let mut out: Vec<usize> = std::iter::successors(Some(1usize), |t| t.checked_mul(2))
+        .take_while(|&t| t < n)
+        .collect();
+    out.push(n);
+    out
+}
+
+/// The benchmark at each of [`thread_counts`], each in a child process of this binary (the
+/// `--threads n` run already measured is `at_n`), as a table with the speed-up of training
+/// over one thread and its efficiency (speed-up / threads).
+fn print_scaling(a: &ModelArgs, at_n: jalmtp_model::bench::ModelTimings) -> anyhow::Result<()> {
+    let exe =
+        std::env::current_exe().context("finding this binary to rerun it per thread count")?;
+    let mut rows = Vec::new();
+    for t in thread_counts(a.threads) {
+        if t == a.threads {
+            rows.push(at_n.clone());
+            continue;
+        }
+        let mut cmd = std::process::Command::new(&exe);
+        cmd.args(["bench", "model", "--json"])
+            .args(["--threads", &t.to_string()])
+            .args(["--hidden", &a.hidden.to_string()])
+            .args(["--batch", &a.batch.to_string()])
+            .args(["--reps", &a.reps.to_string()])
+            .args(["--train-steps", &a.train_steps.to_string()])
+            .args(["--device", &a.device.device.to_string()]);
+        if let Some(p) = a.parts {
+            cmd.args(["--parts", &p.to_string()]);
+        }
+        let out = cmd
+            .output()
+            .with_context(|| format!("running {} bench model --threads {t}", exe.display()))?;
+        if !out.status.success() {
+            bail!(
+                "bench model --threads {t} failed: {}",
+                String::from_utf8_lossy(&out.stderr).trim()
+            );
+        }
+        let row: jalmtp_model::bench::ModelTimings = serde_json::from_slice(&out.stdout)
+            .with_context(|| format!("reading the --threads {t} run's JSON"))?;
+        rows.push(row);
+    }
+    let base = rows
+        .first()
+        .map(|r| r.train_scenarios_per_s)
+        .context("no scaling row")?;
+    println!("scaling (training step, B = {}):", a.batch);
+    println!(
+        "| threads | parts | train step ms | scenarios/s | speed-up | efficiency | forward B = 1 ms |"
+    );
+    println!("| --: | --: | --: | --: | --: | --: | --: |");
+    for r in &rows {
+        let speedup = r.train_scenarios_per_s / base;
+        println!(
+            "| {} | {} | {:.1} | {:.1} | {:.2}x | {:.2} | {:.2} |",
+            r.threads,
+            r.parts,
+            r.train_step_b32_ms,
+            r.train_scenarios_per_s,
+            speedup,
+            speedup / r.threads.max(1) as f64,
+            r.forward_b1_ms
+        );
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::thread_counts;
+
+    #[test]
+    fn scaling_thread_counts() {
+        assert_eq!(thread_counts(1), vec![1]);
+        assert_eq!(thread_counts(2), vec![1, 2]);
+        assert_eq!(thread_counts(6), vec![1, 2, 4, 6]);
+        assert_eq!(thread_counts(16), vec![1, 2, 4, 8, 16]);
+    }
 }

@@ -66,6 +66,9 @@ pub struct PaperArgs {
     /// Seed of the training set (validation: + 1, test: + 2) and of the first network.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Device and batch parts of every configuration's training.
+    #[command(flatten)]
+    pub compute: super::device::TrainDeviceArgs,
 }
 
 /// Stage lines on stderr and the training progress bar of `jalmtp train`.
@@ -120,6 +123,8 @@ fn options(a: &PaperArgs) -> anyhow::Result<experiment::Options> {
         val: a.val.clone(),
         test: a.test.clone(),
         seed: a.seed,
+        device: a.compute.spec(),
+        parts: a.compute.parts()?,
     })
 }
 

@@ -54,6 +54,9 @@ pub struct Args {
     /// Refuse a dataset with a member that holds no scenario (default: warn and skip it).
     #[arg(long)]
     pub strict: bool,
+    /// Learned models: the device.
+    #[command(flatten)]
+    pub device: super::device::DeviceArgs,
 }
 
 /// Options a predictor may need besides its name.
@@ -71,6 +74,8 @@ pub struct PredictorOptions {
     pub selection: Option<String>,
     /// Learned models: score temperature.
     pub temperature: Option<f32>,
+    /// Learned models: the device the network runs on.
+    pub device: jalmtp_model::DeviceSpec,
 }
 
 /// Most trajectories per scenario a predictor may be asked for.
@@ -132,10 +137,15 @@ pub fn load_predictor(spec: &str, opts: &PredictorOptions) -> anyhow::Result<Box
                     "--model {path}: not a baseline (cv, lane-cv, nn) and no such file or folder"
                 );
             }
-            let mut model = jalmtp_model::training::ModelPredictor::load(Path::new(path))
-                .with_context(|| format!("--model {path}: loading the learned model"))?
-                .with_k(opts.k)
-                .with_context(|| format!("--model {path}: --k"))?;
+            let device = opts
+                .device
+                .device()
+                .with_context(|| format!("--model {path}: --device"))?;
+            let mut model =
+                jalmtp_model::training::ModelPredictor::load_on(Path::new(path), &device)
+                    .with_context(|| format!("--model {path}: loading the learned model"))?
+                    .with_k(opts.k)
+                    .with_context(|| format!("--model {path}: --k"))?;
             if let Some(sel) = &opts.selection {
                 let rule = jalmtp_model::Selection::parse(sel)
                     .map_err(anyhow::Error::msg)
@@ -217,6 +227,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         nn_exclude_same_track: args.nn_exclude_same_track,
         selection: args.selection.clone(),
         temperature: args.temperature,
+        device: args.device.device,
     };
     let ds = Dataset::open(&args.data).with_context(|| format!("{}", args.data.display()))?;
     let ds = safety::check_members(ds, &args.data, args.strict)?;

@@ -61,6 +61,9 @@ pub struct Args {
     /// Refuse a dataset with a member that holds no scenario (default: warn and skip it).
     #[arg(long)]
     pub strict: bool,
+    /// Device and batch parts.
+    #[command(flatten)]
+    pub compute: super::device::TrainDeviceArgs,
 }
 
 fn read_config(path: &Path) -> anyhow::Result<JalMtpRunConfig> {
@@ -97,6 +100,14 @@ fn effective_config(args: &Args) -> anyhow::Result<JalMtpRunConfig> {
             bail!(
                 "--seed {s}: the run was started with seed {} and a resumed run keeps it",
                 saved.training.seed
+            );
+        }
+        if let Some(p) = args.compute.parts()?
+            && saved.training.parts.is_some_and(|s| s != p)
+        {
+            bail!(
+                "--parts {p}: the run was started with {} parts and a resumed run keeps them (its weights depend on the number)",
+                saved.training.parts.unwrap_or_default()
             );
         }
         saved
@@ -136,6 +147,9 @@ fn effective_config(args: &Args) -> anyhow::Result<JalMtpRunConfig> {
     }
     if let Some(s) = args.seed {
         cfg.training.seed = s;
+    }
+    if let Some(p) = args.compute.parts()? {
+        cfg.training.parts = Some(p);
     }
     let source = if args.resume {
         run.config_path().display().to_string()
@@ -269,6 +283,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             None => None,
         },
         fit_temperature: true,
+        device: args.compute.spec(),
     };
     let mut progress = Progress::default();
     let report = train_jalmtp(&cfg, train_ds, val_ds, &args.out, &options, &mut progress)

@@ -32,10 +32,10 @@ use jalmtp_data::{Dataset, Scenario};
 use jalmtp_eval::baselines::{ConstantVelocity, LaneCv, NearestNeighbor, NnConfig, NnIndex};
 use jalmtp_eval::{EvalConfig, Evaluator, GroundTruth, MetricsReport, Prediction, Predictor};
 use jalmtp_model::training::{
-    JalMtpRunConfig, LrSchedule, ModelPredictor, RunDir, TrainConfig, TrainObserver, TrainOptions,
-    TrainOutcome, train_jalmtp,
+    JalMtpRunConfig, LrSchedule, ModelPredictor, RunDir, TrainConfig, TrainError, TrainObserver,
+    TrainOptions, TrainOutcome, train_jalmtp,
 };
-use jalmtp_model::{JalMtpConfig, Selection};
+use jalmtp_model::{DeviceSpec, JalMtpConfig, Selection};
 use jalmtp_sim::{SimConfig, write_dataset};
 use rayon::prelude::*;
 
@@ -83,6 +83,11 @@ pub struct Options {
     /// Seed of the training set; the validation and test sets use seed + 1 and + 2 (other
     /// maps), the networks seed, seed + 1, ... (one per seed index).
     pub seed: u64,
+    /// The device every configuration trains and predicts on (a call's own choice: the
+    /// folder is not bound to it, its runs' weights do not depend on it up to float rounding).
+    pub device: DeviceSpec,
+    /// Parts of each training batch (`None`: the machine's, recorded in each run's config).
+    pub parts: Option<usize>,
 }
 
 /// Default optimizer steps per configuration.
@@ -120,6 +125,10 @@ pub struct Settings {
     pub batch_size: usize,
     /// Final rate of the cosine schedule, as a fraction of the base rate.
     pub lr_min_factor: f64,
+    /// Parts of each training batch as asked (`None`: each run's machine's, which its
+    /// `config.json` records and a resumed run keeps).
+    #[serde(default)]
+    pub parts: Option<usize>,
 }
 
 impl Settings {
@@ -141,6 +150,9 @@ pub struct Plan {
     pub seeds: usize,
     /// Tables of the latest call.
     pub tables: Vec<Table>,
+    /// Device of the latest call.
+    #[serde(default)]
+    pub device: DeviceSpec,
 }
 
 /// The settings for `opts` (sizes after `--quick` and the overrides).
@@ -200,6 +212,10 @@ pub fn settings(opts: &Options) -> Result<Settings> {
         model,
         batch_size: if opts.quick { 8 } else { 32 },
         lr_min_factor: 0.1,
+        parts: match opts.parts {
+            Some(0) => return Err(ExperimentError::Config("parts must be >= 1".into())),
+            p => p,
+        },
     })
 }
 
@@ -231,6 +247,7 @@ pub fn train_config(s: &Settings, steps: u64, batches_per_epoch: usize, seed: u6
         prefetch: !s.quick,
         // Given data may hold more than asked for: the first `train_scenarios` are used.
         max_train_scenarios: s.data.as_ref().map(|_| s.train_scenarios as usize),
+        parts: s.parts,
         ..TrainConfig::default()
     }
 }
@@ -557,6 +574,7 @@ fn resolve_steps(
     out: &Path,
     s: &Settings,
     sp: &Splits,
+    device: DeviceSpec,
     observer: &mut dyn Observer,
 ) -> Result<u64> {
     let minutes = match s.budget {
@@ -575,7 +593,11 @@ fn resolve_steps(
         .ok_or_else(|| ExperimentError::Config("the full model is missing".into()))?;
     let tc = train_config(s, probe_steps, batches_per_epoch(s, sp), s.seed);
     let t = std::time::Instant::now();
-    let outcome = fit(&dir, full, s, tc, sp, false, &mut ())?;
+    let options = TrainOptions {
+        device,
+        ..TrainOptions::default()
+    };
+    let outcome = fit(&dir, full, s, tc, sp, &options, &mut ())?;
     let secs = t.elapsed().as_secs_f64();
     let rate = outcome
         .records
@@ -588,26 +610,31 @@ fn resolve_steps(
     Ok(((minutes * 60.0 * rate).floor() as u64).max(1))
 }
 
-/// Trains (or resumes) `variant` into `dir` with `tc`, through the library's training
-/// entry (the one `jalmtp train` and `jalmtp demo` call).
+/// Trains (or, with `options.resume`, resumes) `variant` into `dir` with `tc`, through the
+/// library's training entry (the one `jalmtp train` and `jalmtp demo` call).
 fn fit(
     dir: &Path,
     variant: &Variant,
     s: &Settings,
     tc: TrainConfig,
     sp: &Splits,
-    resume: bool,
+    options: &TrainOptions,
     observer: &mut dyn TrainObserver,
 ) -> Result<TrainOutcome> {
     let what = || format!("training {} into {}", variant.id, dir.display());
-    let run = JalMtpRunConfig::for_model(variant.apply(&s.model), tc);
-    if resume {
+    let mut run = JalMtpRunConfig::for_model(variant.apply(&s.model), tc);
+    if options.resume {
         let saved_path = RunDir::new(dir).config_path();
         let saved =
             JalMtpRunConfig::read_saved(&saved_path).map_err(|source| ExperimentError::Train {
                 what: what(),
                 source,
             })?;
+        // The parts the run started with (its machine's, when none were asked for): the
+        // resumed run must keep them to continue the same weights.
+        if run.training.parts.is_none() {
+            run.training.parts = saved.training.parts;
+        }
         if saved != run {
             return Err(ExperimentError::Folder {
                 path: dir.to_path_buf(),
@@ -615,16 +642,12 @@ fn fit(
             });
         }
     }
-    let options = TrainOptions {
-        resume,
-        ..TrainOptions::default()
-    };
     train_jalmtp(
         &run,
         sp.train.clone(),
         sp.val.clone(),
         dir,
-        &options,
+        options,
         observer,
     )
     .map(|r| r.outcome)
@@ -662,11 +685,19 @@ fn run_one(
         variant.id,
         plan.steps_per_model
     ));
-    let outcome = fit(&dir, variant, s, tc, sp, resume, observer.training())?;
+    let options = TrainOptions {
+        resume,
+        device: plan.device,
+        ..TrainOptions::default()
+    };
+    let outcome = fit(&dir, variant, s, tc, sp, &options, observer.training())?;
     // The best checkpoint (else the last), scored with the paper's top-k and, for the full
     // model, with jalmtp's default selection too.
     let load = |rule: Selection, what: &str| -> Result<ModelPredictor> {
-        ModelPredictor::load(&dir)
+        plan.device
+            .device()
+            .map_err(TrainError::from)
+            .and_then(|d| ModelPredictor::load_on(&dir, &d))
             .and_then(|m| m.with_selection(rule))
             .map_err(|source| ExperimentError::Train {
                 what: format!(
@@ -737,13 +768,14 @@ pub fn run_paper(opts: &Options, observer: &mut dyn Observer) -> Result<Outcome>
     let sp = splits(out, &s, observer)?;
     let steps_per_model = match &stored {
         Some(p) => p.steps_per_model,
-        None => resolve_steps(out, &s, &sp, observer)?,
+        None => resolve_steps(out, &s, &sp, opts.device, observer)?,
     };
     let plan = Plan {
         settings: s,
         steps_per_model,
         seeds,
         tables: tables.clone(),
+        device: opts.device,
     };
     write_json(&out.join(MARKER), &plan)?;
     let base = baselines(out, &sp, observer)?;
@@ -802,6 +834,8 @@ mod tests {
             val: None,
             test: None,
             seed: 0,
+            device: DeviceSpec::Cpu,
+            parts: None,
         }
     }
 
@@ -864,6 +898,7 @@ mod tests {
             steps_per_model: 7,
             seeds: 2,
             tables: vec![Table::Two],
+            device: DeviceSpec::Cpu,
         };
         write_json(&exp.join(MARKER), &plan).unwrap();
         assert_eq!(open_folder(&exp, &s).unwrap().unwrap().steps_per_model, 7);

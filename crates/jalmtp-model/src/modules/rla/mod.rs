@@ -179,9 +179,14 @@ pub struct RlaDecoder {
 /// How many blocks of rows the decoder runs side by side ([`parallel::parts`]): inference
 /// only (autodiff's graph stays on one thread), at least 8 rows a block. The rows are
 /// independent (each reads only its own state and the shared lane tables), so at batch 1 the
-/// two cores split the 36 lane x mode rows instead of one core running ~1,800 small ops.
-fn decoder_chunks(rows: usize, tracked: bool) -> usize {
-    if tracked { 1 } else { parallel::parts(rows, 8) }
+/// two cores split the 36 lane x mode rows instead of one core running ~1,800 small ops. On
+/// the CPU only (`parallel::parts`).
+fn decoder_chunks(rows: usize, h: &Tensor<2>) -> usize {
+    if h.is_tracked() {
+        1
+    } else {
+        parallel::parts(&h.device(), rows, 8)
+    }
 }
 
 fn unit_or_x(v: Tensor<2>) -> Tensor<2> {
@@ -374,7 +379,7 @@ impl RlaDecoder {
         let [b, _, _] = history.dims();
         let rows = b * t.n * self.modes;
         let top = state.h.len() - 1;
-        let blocks = decoder_chunks(rows, state.h[top].is_tracked());
+        let blocks = decoder_chunks(rows, &state.h[top]);
         self.decode_in_blocks(t, state, history, fut_len, blocks)
     }
 

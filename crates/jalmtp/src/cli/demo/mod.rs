@@ -46,6 +46,9 @@ pub struct Args {
     /// Scene images written (default 6; 2 with --quick).
     #[arg(long)]
     pub scenes: Option<usize>,
+    /// Device and batch parts of the training (and of the model's predictions).
+    #[command(flatten)]
+    pub compute: crate::cli::device::TrainDeviceArgs,
 }
 
 /// Sizes and budgets after applying `--quick` and the overrides.
@@ -58,6 +61,7 @@ struct Plan {
     val_seed: u64,
     quick: bool,
     scenes: usize,
+    device: jalmtp_model::DeviceSpec,
     run: JalMtpRunConfig,
 }
 
@@ -125,7 +129,8 @@ fn plan(args: &Args) -> anyhow::Result<Plan> {
         };
         (JalMtpConfig::demo(), training)
     };
-    let run = JalMtpRunConfig::for_model(model, training);
+    let mut run = JalMtpRunConfig::for_model(model, training);
+    run.training.parts = args.compute.parts()?;
     run.validate().context("demo run config")?;
     Ok(Plan {
         out: args.out.clone(),
@@ -136,6 +141,7 @@ fn plan(args: &Args) -> anyhow::Result<Plan> {
         val_seed: args.seed.wrapping_add(1),
         quick: args.quick,
         scenes: args.scenes.unwrap_or(scenes),
+        device: args.compute.spec(),
         run,
     })
 }
@@ -251,7 +257,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     timings.push(("train", t.elapsed().as_secs_f64()));
 
     let t = stage(4, "predicting the validation set with JAL-MTP");
-    let (preds, files) = stages::predict_jalmtp(&dirs, &val)?;
+    let (preds, files) = stages::predict_jalmtp(&dirs, &val, plan.device)?;
     models.extend(files);
     timings.push(("predict", t.elapsed().as_secs_f64()));
 

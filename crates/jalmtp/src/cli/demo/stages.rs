@@ -136,7 +136,10 @@ pub(super) fn train_model(
         train_ds,
         val_ds,
         &dirs.run,
-        &TrainOptions::default(),
+        &TrainOptions {
+            device: plan.device,
+            ..TrainOptions::default()
+        },
         &mut progress,
     )
     .with_context(|| format!("training into {}", dirs.run.display()))?
@@ -164,9 +167,18 @@ pub(super) type NamedFiles = Vec<(String, PathBuf)>;
 pub(super) fn predict_jalmtp(
     dirs: &Dirs,
     val: &[Scenario],
+    device: jalmtp_model::DeviceSpec,
 ) -> anyhow::Result<(Vec<Prediction>, NamedFiles)> {
-    let model = ModelPredictor::load(&dirs.run)
-        .with_context(|| format!("loading the trained model from {}", dirs.run.display()))?;
+    let model = device
+        .device()
+        .map_err(Into::into)
+        .and_then(|d| ModelPredictor::load_on(&dirs.run, &d))
+        .with_context(|| {
+            format!(
+                "loading the trained model from {} on {device}",
+                dirs.run.display()
+            )
+        })?;
     let pb = bar(val.len() as u64, "featurising for jalmtp");
     let feats = val
         .par_iter()
