@@ -3,6 +3,7 @@
 //! `metrics.jsonl` and the `best/` and `last/` checkpoints.
 
 use std::path::{Path, PathBuf};
+use std::time::Instant;
 
 use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -195,12 +196,35 @@ fn open_dataset(path: &Path, what: &str, strict: bool) -> anyhow::Result<Dataset
     Ok(ds)
 }
 
-/// Progress bar per epoch with loss, learning rate and throughput; one line per epoch.
-/// Shared with `jalmtp demo`.
-#[derive(Default)]
+/// Progress bar per epoch with loss, learning rate and throughput; one line per epoch, and
+/// one when the first step is done (how long the start took: listing the data, the first
+/// batch). Shared with `jalmtp demo`.
 pub(crate) struct Progress {
     bar: Option<ProgressBar>,
     epoch: usize,
+    started: Instant,
+    first_step: bool,
+}
+
+impl Default for Progress {
+    fn default() -> Self {
+        Progress {
+            bar: None,
+            epoch: 0,
+            started: Instant::now(),
+            first_step: true,
+        }
+    }
+}
+
+impl Progress {
+    /// Counts the start from `started` (the command's start) instead of now.
+    pub(crate) fn since(started: Instant) -> Self {
+        Progress {
+            started,
+            ..Progress::default()
+        }
+    }
 }
 
 impl Progress {
@@ -227,6 +251,17 @@ impl Progress {
 
 impl TrainObserver for Progress {
     fn on_step(&mut self, info: &StepInfo) {
+        if std::mem::take(&mut self.first_step) {
+            let secs = self.started.elapsed().as_secs_f64();
+            let line = format!(
+                "first step (batch {}) done {secs:.1} s after the start",
+                info.batch
+            );
+            match &self.bar {
+                Some(b) => b.println(line),
+                None => eprintln!("{line}"),
+            }
+        }
         let b = self.bar(info);
         b.set_position(info.batch as u64);
         b.set_message(format!(
@@ -273,9 +308,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .build_global()
             .context("--threads: setting up the thread pool")?;
     }
+    let started = Instant::now();
     let cfg = effective_config(&args)?;
+    // Resolved here too so that a device this build or machine lacks fails before the listing.
+    let spec = args.compute.spec();
+    let device = spec.device().context("--device")?;
     let train_ds = open_training_data(&args.data, args.strict)?;
     let val_ds = open_dataset(&args.val, "val", args.strict)?;
+    eprintln!(
+        "{} training and {} validation scenarios listed in {:.1} s; training on {spec}, {} parts per batch",
+        train_ds.len(),
+        val_ds.len(),
+        started.elapsed().as_secs_f64(),
+        cfg.training.parts_on(&device)
+    );
     let options = TrainOptions {
         resume: args.resume,
         init_weights: match &args.init {
@@ -283,9 +329,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             None => None,
         },
         fit_temperature: true,
-        device: args.compute.spec(),
+        device: spec,
     };
-    let mut progress = Progress::default();
+    let mut progress = Progress::since(started);
     let report = train_jalmtp(&cfg, train_ds, val_ds, &args.out, &options, &mut progress)
         .with_context(|| format!("training into {}", args.out.display()))?;
     if let Some(t) = &report.temperature {

@@ -3,8 +3,11 @@
 
 mod common;
 
+mod bench;
 mod crash;
 mod demo;
+#[cfg(feature = "wgpu")]
+mod device;
 mod eval;
 mod experiment;
 mod fuzz;

@@ -146,9 +146,10 @@ pub(crate) fn train(
         .unwrap()
 }
 
-/// The batch parts come from the run config, not from the machine: 1 and 2 threads give the
-/// same weights bit for bit, and a run resumed on another thread count ends where an
-/// uninterrupted one does.
+/// A given number of batch parts gives the same weights bit for bit on 1 and 2 threads; a run
+/// without `--parts` takes the machine's (one per thread), its `config.json` records the
+/// number, and a run resumed on another thread count keeps it and ends where an uninterrupted
+/// one does (a `--parts` that disagrees with the run's is refused).
 #[test]
 fn weights_do_not_depend_on_the_thread_count_and_resume_across_them() {
     let d = tempfile::tempdir().unwrap();
@@ -161,14 +162,28 @@ fn weights_do_not_depend_on_the_thread_count_and_resume_across_them() {
         d.path().join("two"),
         d.path().join("split"),
     );
+    let parts = |run: &Path| -> serde_json::Value {
+        let text = fs::read_to_string(run.join("config.json")).unwrap();
+        serde_json::from_str::<serde_json::Value>(&text).unwrap()["training"]["parts"].clone()
+    };
     for (run, threads) in [(&one, "1"), (&two, "2")] {
         let o = train(
             &[&data],
             run,
             &cfg,
-            &["--max-steps", "4", "--epochs", "2", "--threads", threads],
+            &[
+                "--max-steps",
+                "4",
+                "--epochs",
+                "2",
+                "--threads",
+                threads,
+                "--parts",
+                "2",
+            ],
         );
         assert!(o.status.success(), "{}", stderr(&o));
+        assert_eq!(parts(run), 2);
     }
     assert!(
         weights(&one) == weights(&two),
@@ -181,6 +196,25 @@ fn weights_do_not_depend_on_the_thread_count_and_resume_across_them() {
         &["--max-steps", "2", "--epochs", "2", "--threads", "2"],
     );
     assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(parts(&split), 2, "the machine's: one part per thread");
+    let e = err(&train(
+        &[&data],
+        &split,
+        &cfg,
+        &[
+            "--max-steps",
+            "4",
+            "--epochs",
+            "2",
+            "--resume",
+            "--parts",
+            "3",
+        ],
+    ));
+    assert!(
+        e.contains("--parts 3: the run was started with 2 parts"),
+        "{e}"
+    );
     let o = train(
         &[&data],
         &split,
@@ -200,6 +234,49 @@ fn weights_do_not_depend_on_the_thread_count_and_resume_across_them() {
         weights(&split) == weights(&one),
         "resumed on 1 thread after 2: weights differ"
     );
+    assert_eq!(parts(&split), 2, "the resumed run keeps its parts");
+    let single = d.path().join("single");
+    let o = train(
+        &[&data],
+        &single,
+        &cfg,
+        &["--max-steps", "1", "--epochs", "1", "--threads", "1"],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(parts(&single), 1, "one thread: one part");
+    assert!(
+        stderr(&o).contains("training on cpu, 1 parts per batch"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(
+        stderr(&o).contains("first step (batch 1) done"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+/// A device this build cannot run, an unknown one and zero parts fail before any data is read,
+/// saying why.
+#[test]
+fn device_and_parts_errors_are_clear() {
+    let d = tempfile::tempdir().unwrap();
+    let run = d.path().join("run");
+    for (flags, want) in [
+        (&["--device", "tpu"][..], "unknown device `tpu`"),
+        (&["--device", "cuda:0,cuda:1"][..], "one device at a time"),
+        (&["--parts", "0"][..], "--parts must be >= 1"),
+        #[cfg(not(feature = "wgpu"))]
+        (&["--device", "wgpu"][..], "build with `--features wgpu`"),
+        #[cfg(not(feature = "cuda"))]
+        (&["--device", "cuda:1"][..], "build with `--features cuda`"),
+    ] {
+        let mut a = vec!["--epochs", "1"];
+        a.extend_from_slice(flags);
+        let e = train_fails(d.path(), &run, &a);
+        assert!(e.contains(want), "{flags:?}: {e}");
+        assert!(!run.exists(), "{flags:?}: nothing written");
+    }
 }
 
 /// `--init` starts a new run from another run's weights (and its config); a `--config` whose

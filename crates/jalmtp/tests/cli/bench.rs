@@ -1,0 +1,42 @@
+// End-to-end tests of `jalmtp bench model`: the table and the thread scaling.
+
+use crate::common::*;
+
+/// `--threads 2` prints the benchmark and the scaling at 1 and 2 threads, each run in a process
+/// of its own with one part per thread; `--json` is one object for the threads asked.
+#[test]
+fn bench_model_prints_the_scaling() {
+    let tiny = [
+        "bench",
+        "model",
+        "--hidden",
+        "4",
+        "--batch",
+        "2",
+        "--reps",
+        "1",
+        "--train-steps",
+        "1",
+    ];
+    let mut a = tiny.to_vec();
+    a.extend(["--threads", "2"]);
+    let out = ok(&jalmtp(&a));
+    assert!(out.contains("cpu, 2 threads, 2 parts"), "{out}");
+    assert!(out.contains("| threads | parts | train step ms"), "{out}");
+    let rows: Vec<&str> = out
+        .lines()
+        .filter(|l| l.starts_with("| 1 | 1 |") || l.starts_with("| 2 | 2 |"))
+        .collect();
+    assert_eq!(rows.len(), 2, "{out}");
+    assert!(rows[0].contains("1.00x"), "{out}");
+
+    let mut a = tiny.to_vec();
+    a.extend(["--threads", "1", "--json", "--parts", "2"]);
+    let json: serde_json::Value = serde_json::from_str(ok(&jalmtp(&a)).trim()).unwrap();
+    assert_eq!(
+        (json["threads"].as_u64(), json["parts"].as_u64()),
+        (Some(1), Some(2))
+    );
+    assert_eq!(json["device"], "cpu");
+    assert!(json["train_scenarios_per_s"].as_f64().unwrap() > 0.0);
+}
