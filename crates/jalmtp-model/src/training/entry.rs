@@ -169,6 +169,9 @@ fn check_fits(ds: &Dataset, role: &'static str, cfg: &JalMtpRunConfig) -> Result
     Ok(())
 }
 
+/// Validation scenarios featurised at a time for the temperature fit.
+const TEMPERATURE_CHUNK: usize = 512;
+
 /// Fits the score temperature of the run's best checkpoint on `val` and stores it in that
 /// checkpoint's config; `None` when there is no best checkpoint or no selector to calibrate.
 fn fit_best_temperature(
@@ -188,20 +191,28 @@ fn fit_best_temperature(
         .max_val_scenarios
         .unwrap_or(val.len())
         .min(val.len());
-    // A scenario that cannot be read or featurised is skipped here as the loader skips it.
-    let feats: Vec<_> = (0..n)
-        .into_par_iter()
-        .filter_map(|i| {
-            let s = val.load(i).ok()?;
-            featurize(&s, &cfg.features).ok()
-        })
-        .collect();
     let predictor = ModelPredictor::load_on(&best.dir, device)?;
-    let value = predictor.fit_temperature(&feats)?;
+    // Chunk by chunk, so that memory does not grow with the validation set (the features of
+    // an Argoverse-sized one are gigabytes; the samples are a few numbers a scenario). A
+    // scenario that cannot be read or featurised is skipped here as the loader skips it.
+    let mut samples = Vec::new();
+    let mut scenarios = 0;
+    for start in (0..n).step_by(TEMPERATURE_CHUNK) {
+        let feats: Vec<_> = (start..(start + TEMPERATURE_CHUNK).min(n))
+            .into_par_iter()
+            .filter_map(|i| {
+                let s = val.load(i).ok()?;
+                featurize(&s, &cfg.features).ok()
+            })
+            .collect();
+        scenarios += feats.len();
+        samples.extend(predictor.temperature_samples(&feats)?);
+    }
+    let value = crate::selection::fit_temperature(&samples);
     store_temperature(&best.dir, value)?;
     Ok(Some(FittedTemperature {
         value,
-        scenarios: feats.len(),
+        scenarios,
         config_path: best.config_path(),
     }))
 }

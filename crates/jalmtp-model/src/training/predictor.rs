@@ -250,6 +250,18 @@ impl ModelPredictor {
     /// closest to the ground truth at the last step ([`crate::selection::fit_temperature`]),
     /// with the model's selection rule. 1 when no scenario has ground truth.
     pub fn fit_temperature(&self, feats: &[ScenarioFeatures]) -> Result<f32> {
+        let samples = self.temperature_samples(feats)?;
+        Ok(crate::selection::fit_temperature(&samples))
+    }
+
+    /// What [`Self::fit_temperature`] fits, per scenario of `feats` with ground truth at the
+    /// last step: the kept forecasts' raw scores (temperature 1) and which of them ends
+    /// closest to the ground truth. A few numbers a scenario, so a large validation set can be
+    /// featurised and reduced chunk by chunk, the samples collected, and fitted once.
+    pub fn temperature_samples(
+        &self,
+        feats: &[ScenarioFeatures],
+    ) -> Result<Vec<(Vec<f32>, usize)>> {
         let (k, t) = (self.k, self.config.model.fut_len);
         let model = self
             .model
@@ -273,7 +285,7 @@ impl ModelPredictor {
                 samples.push((pr[b * k..(b + 1) * k].to_vec(), best));
             }
         }
-        Ok(crate::selection::fit_temperature(&samples))
+        Ok(samples)
     }
 
     /// Forecasts many scenarios: features in parallel, batched forward passes. A scenario

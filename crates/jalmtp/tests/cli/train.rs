@@ -262,15 +262,18 @@ fn weights_do_not_depend_on_the_thread_count_and_resume_across_them() {
 fn device_and_parts_errors_are_clear() {
     let d = tempfile::tempdir().unwrap();
     let run = d.path().join("run");
-    for (flags, want) in [
+    let mut cases = vec![
         (&["--device", "tpu"][..], "unknown device `tpu`"),
         (&["--device", "cuda:0,cuda:1"][..], "one device at a time"),
         (&["--parts", "0"][..], "--parts must be >= 1"),
-        #[cfg(not(feature = "wgpu"))]
-        (&["--device", "wgpu"][..], "build with `--features wgpu`"),
-        #[cfg(not(feature = "cuda"))]
-        (&["--device", "cuda:1"][..], "build with `--features cuda`"),
-    ] {
+    ];
+    if cfg!(not(feature = "wgpu")) {
+        cases.push((&["--device", "wgpu"][..], "build with `--features wgpu`"));
+    }
+    if cfg!(not(feature = "cuda")) {
+        cases.push((&["--device", "cuda:1"][..], "build with `--features cuda`"));
+    }
+    for (flags, want) in cases {
         let mut a = vec!["--epochs", "1"];
         a.extend_from_slice(flags);
         let e = train_fails(d.path(), &run, &a);
