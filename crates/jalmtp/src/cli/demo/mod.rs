@@ -292,6 +292,12 @@ mod tests {
             seed: 3,
             quick,
             scenes: None,
+            compute: crate::cli::device::TrainDeviceArgs {
+                device: crate::cli::device::DeviceArgs {
+                    device: jalmtp_model::DeviceSpec::Cpu,
+                },
+                parts: None,
+            },
         }
     }
 
