@@ -71,7 +71,9 @@ fn killed_training_resumes_to_the_weights_of_an_uninterrupted_run() {
     simulate(&data, "8", "11");
     let cfg = tiny_config(d.path());
     // 8 scenarios in batches of 4: 2 steps per epoch, a checkpoint after each of 3 epochs.
-    let flags = ["--epochs", "3"];
+    // The parts are fixed (the machine's would be 1 on one thread, 2 on two): the runs below
+    // alternate between 1 and 2 threads and must still end on the same weights.
+    let flags = ["--epochs", "3", "--parts", "2"];
     let reference = d.path().join("reference");
     let started = Instant::now();
     let o = train(
