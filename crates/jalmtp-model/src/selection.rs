@@ -456,8 +456,9 @@ mod tests {
         // to (0, 10); the first stays above the largest, here its own.
         let kept = c.select(Selection::KMedians, 2);
         let m = c.kept_scores(Selection::KMedians, &kept);
+        let plain = c.cluster_masses(&kept);
         assert!(
-            m[0] > 0.8 && m[0] - 0.8 < 1e-6 && (m[1] - 0.2).abs() < 1e-6,
+            m[0] > plain[0] && (m[0] - 0.8).abs() < 1e-6 && (m[1] - 0.2).abs() < 1e-6,
             "{m:?}"
         );
         // A first forecast whose cluster is lighter is still raised above the heaviest.

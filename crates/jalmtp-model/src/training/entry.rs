@@ -3,7 +3,6 @@
 
 use std::path::{Path, PathBuf};
 
-use burn::tensor::Device;
 use jalmtp_data::Dataset;
 use rayon::prelude::*;
 
@@ -13,6 +12,7 @@ use super::loader::{BatchLoader, Mix};
 use super::predictor::{ModelPredictor, store_temperature};
 use super::run::RunDir;
 use super::trainer::{TrainLoop, TrainObserver, TrainOutcome};
+use crate::device::DeviceSpec;
 
 /// How a run starts and ends besides its config (all off by default: a fresh run).
 #[derive(Debug, Clone, Default)]
@@ -25,6 +25,9 @@ pub struct TrainOptions {
     /// At the end, fit the score temperature of the best checkpoint on the validation set
     /// into `best/config.json` (what `jalmtp train` does).
     pub fit_temperature: bool,
+    /// The device the network trains (and validates, and fits the temperature) on; the CPU by
+    /// default. Checkpoints do not depend on it: one trained here loads on any other.
+    pub device: DeviceSpec,
 }
 
 /// A score temperature fitted at the end of a run.
@@ -53,6 +56,10 @@ pub struct TrainReport {
 /// The config is validated and both datasets' first scenario must be of its protocol and have
 /// the observed and future steps it needs before step 0 (a run whose every batch fails would otherwise report
 /// a NaN loss instead of the reason). `observer` receives progress (`&mut ()` for none).
+///
+/// A config without `training.parts` gets the machine's ([`super::TrainConfig::machine_parts`]
+/// on `options.device`), and the run's `config.json` records the number: the weights depend on
+/// it, never on the thread count, so a resume on another machine continues the same run.
 pub fn train_jalmtp(
     config: &JalMtpRunConfig,
     train: Dataset,
@@ -62,6 +69,10 @@ pub fn train_jalmtp(
     observer: &mut dyn TrainObserver,
 ) -> Result<TrainReport> {
     config.validate()?;
+    let device = options.device.device()?;
+    let mut config = config.clone();
+    config.training.parts = Some(config.training.parts_on(&device));
+    let config = &config;
     check_fits(&train, "training", config)?;
     check_fits(&val, "validation", config)?;
     let t = &config.training;
@@ -86,6 +97,8 @@ pub fn train_jalmtp(
         train = train_loader.len(),
         val = val_loader.len(),
         batches_per_epoch = train_loader.batches_per_epoch(),
+        device = %options.device,
+        parts = t.parts,
         out = %out.display(),
         "training JAL-MTP"
     );
@@ -98,14 +111,14 @@ pub fn train_jalmtp(
         t.clone(),
         RunDir::new(out),
         json,
-        Device::flex(),
+        device.clone(),
     );
     if let Some(w) = &options.init_weights {
         trainer = trainer.with_init(w.clone());
     }
     let outcome = trainer.fit(&train_loader, &val_loader, options.resume, observer)?;
     let temperature = if options.fit_temperature {
-        fit_best_temperature(out, &val, config)?
+        fit_best_temperature(out, &val, config, &device)?
     } else {
         None
     };
@@ -179,12 +192,16 @@ fn check_fits(ds: &Dataset, role: &'static str, cfg: &JalMtpRunConfig) -> Result
     Ok(())
 }
 
+/// Validation scenarios featurised at a time for the temperature fit.
+const TEMPERATURE_CHUNK: usize = 512;
+
 /// Fits the score temperature of the run's best checkpoint on `val` and stores it in that
 /// checkpoint's config; `None` when there is no best checkpoint or no selector to calibrate.
 fn fit_best_temperature(
     run: &Path,
     val: &Dataset,
     cfg: &JalMtpRunConfig,
+    device: &burn::tensor::Device,
 ) -> Result<Option<FittedTemperature>> {
     let Some(best) = RunDir::new(run).best().resolve() else {
         return Ok(None);
@@ -198,20 +215,28 @@ fn fit_best_temperature(
         .unwrap_or(val.len())
         .min(val.len());
     let features = cfg.feature_config();
-    // A scenario that cannot be read or featurised is skipped here as the loader skips it.
-    let feats: Vec<_> = (0..n)
-        .into_par_iter()
-        .filter_map(|i| {
-            let s = val.load(i).ok()?;
-            featurize(&s, &features).ok()
-        })
-        .collect();
-    let predictor = ModelPredictor::load(&best.dir)?;
-    let value = predictor.fit_temperature(&feats)?;
+    let predictor = ModelPredictor::load_on(&best.dir, device)?;
+    // Chunk by chunk, so that memory does not grow with the validation set (the features of
+    // an Argoverse-sized one are gigabytes; the samples are a few numbers a scenario). A
+    // scenario that cannot be read or featurised is skipped here as the loader skips it.
+    let mut samples = Vec::new();
+    let mut scenarios = 0;
+    for start in (0..n).step_by(TEMPERATURE_CHUNK) {
+        let feats: Vec<_> = (start..(start + TEMPERATURE_CHUNK).min(n))
+            .into_par_iter()
+            .filter_map(|i| {
+                let s = val.load(i).ok()?;
+                featurize(&s, &features).ok()
+            })
+            .collect();
+        scenarios += feats.len();
+        samples.extend(predictor.temperature_samples(&feats)?);
+    }
+    let value = crate::selection::fit_temperature(&samples);
     store_temperature(&best.dir, value)?;
     Ok(Some(FittedTemperature {
         value,
-        scenarios: feats.len(),
+        scenarios,
         config_path: best.config_path(),
     }))
 }

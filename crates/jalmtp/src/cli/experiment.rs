@@ -70,6 +70,9 @@ pub struct PaperArgs {
     // bound to its protocol like to its other settings).
     #[command(flatten)]
     pub protocol: crate::cli::ProtocolArg,
+    /// Device and batch parts of every configuration's training.
+    #[command(flatten)]
+    pub compute: super::device::TrainDeviceArgs,
 }
 
 /// Stage lines on stderr and the training progress bar of `jalmtp train`.
@@ -125,6 +128,8 @@ fn options(a: &PaperArgs) -> anyhow::Result<experiment::Options> {
         test: a.test.clone(),
         seed: a.seed,
         protocol: a.protocol.protocol.unwrap_or_default(),
+        device: a.compute.spec(),
+        parts: a.compute.parts()?,
     })
 }
 

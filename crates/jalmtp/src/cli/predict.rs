@@ -61,6 +61,9 @@ pub struct Args {
     /// Refuse a dataset with a member that holds no scenario (default: warn and skip it).
     #[arg(long)]
     pub strict: bool,
+    /// Learned models: the device.
+    #[command(flatten)]
+    pub device: super::device::DeviceArgs,
 }
 
 /// Options a predictor may need besides its name.
@@ -81,6 +84,8 @@ pub struct PredictorOptions {
     /// The protocol asked for: a learned model must be of it; the baselines forecast its
     /// future (unless `horizon`), and `nn` compares its observed steps.
     pub protocol: Option<Protocol>,
+    /// Learned models: the device the network runs on.
+    pub device: jalmtp_model::DeviceSpec,
 }
 
 /// Most trajectories per scenario a predictor may be asked for.
@@ -155,10 +160,15 @@ pub fn load_predictor_and_protocol(
                     "--model {path}: not a baseline (cv, lane-cv, nn) and no such file or folder"
                 );
             }
-            let mut model = jalmtp_model::training::ModelPredictor::load(Path::new(path))
-                .with_context(|| format!("--model {path}: loading the learned model"))?
-                .with_k(opts.k)
-                .with_context(|| format!("--model {path}: --k"))?;
+            let device = opts
+                .device
+                .device()
+                .with_context(|| format!("--model {path}: --device"))?;
+            let mut model =
+                jalmtp_model::training::ModelPredictor::load_on(Path::new(path), &device)
+                    .with_context(|| format!("--model {path}: loading the learned model"))?
+                    .with_k(opts.k)
+                    .with_context(|| format!("--model {path}: --k"))?;
             if let Some(sel) = &opts.selection {
                 let rule = jalmtp_model::Selection::parse(sel)
                     .map_err(anyhow::Error::msg)
@@ -254,6 +264,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         selection: args.selection.clone(),
         temperature: args.temperature,
         protocol: args.protocol.protocol,
+        device: args.device.device,
     };
     let ds = Dataset::open(&args.data).with_context(|| format!("{}", args.data.display()))?;
     let ds = safety::check_members(ds, &args.data, args.strict)?;

@@ -3,6 +3,7 @@
 //! `metrics.jsonl` and the `best/` and `last/` checkpoints.
 
 use std::path::{Path, PathBuf};
+use std::time::Instant;
 
 use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -74,6 +75,9 @@ pub struct Args {
     /// Refuse a dataset with a member that holds no scenario (default: warn and skip it).
     #[arg(long)]
     pub strict: bool,
+    /// Device and batch parts.
+    #[command(flatten)]
+    pub compute: super::device::TrainDeviceArgs,
 }
 
 fn read_config(
@@ -145,6 +149,14 @@ fn effective_config(args: &Args) -> anyhow::Result<JalMtpRunConfig> {
                 saved.training.seed
             );
         }
+        if let Some(p) = args.compute.parts()?
+            && saved.training.parts.is_some_and(|s| s != p)
+        {
+            bail!(
+                "--parts {p}: the run was started with {} parts and a resumed run keeps them (its weights depend on the number)",
+                saved.training.parts.unwrap_or_default()
+            );
+        }
         saved
     } else if let Some(init) = &args.init {
         let (from, _) = load_init(init)?;
@@ -204,6 +216,9 @@ fn effective_config(args: &Args) -> anyhow::Result<JalMtpRunConfig> {
         }
         cfg.training.data_shares = Some(shares.clone());
     }
+    if let Some(p) = args.compute.parts()? {
+        cfg.training.parts = Some(p);
+    }
     let source = if args.resume {
         run.config_path().display().to_string()
     } else {
@@ -248,12 +263,35 @@ fn open_dataset(path: &Path, what: &str, strict: bool) -> anyhow::Result<Dataset
     Ok(ds)
 }
 
-/// Progress bar per epoch with loss, learning rate and throughput; one line per epoch.
-/// Shared with `jalmtp demo`.
-#[derive(Default)]
+/// Progress bar per epoch with loss, learning rate and throughput; one line per epoch, and
+/// one when the first step is done (how long the start took: listing the data, the first
+/// batch). Shared with `jalmtp demo`.
 pub(crate) struct Progress {
     bar: Option<ProgressBar>,
     epoch: usize,
+    started: Instant,
+    first_step: bool,
+}
+
+impl Default for Progress {
+    fn default() -> Self {
+        Progress {
+            bar: None,
+            epoch: 0,
+            started: Instant::now(),
+            first_step: true,
+        }
+    }
+}
+
+impl Progress {
+    /// Counts the start from `started` (the command's start) instead of now.
+    pub(crate) fn since(started: Instant) -> Self {
+        Progress {
+            started,
+            ..Progress::default()
+        }
+    }
 }
 
 impl Progress {
@@ -280,6 +318,17 @@ impl Progress {
 
 impl TrainObserver for Progress {
     fn on_step(&mut self, info: &StepInfo) {
+        if std::mem::take(&mut self.first_step) {
+            let secs = self.started.elapsed().as_secs_f64();
+            let line = format!(
+                "first step (batch {}) done {secs:.1} s after the start",
+                info.batch
+            );
+            match &self.bar {
+                Some(b) => b.println(line),
+                None => eprintln!("{line}"),
+            }
+        }
         let b = self.bar(info);
         b.set_position(info.batch as u64);
         b.set_message(format!(
@@ -326,9 +375,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .build_global()
             .context("--threads: setting up the thread pool")?;
     }
+    let started = Instant::now();
     let cfg = effective_config(&args)?;
+    // Resolved here too so that a device this build or machine lacks fails before the listing.
+    let spec = args.compute.spec();
+    let device = spec.device().context("--device")?;
     let train_ds = open_training_data(&args.data, args.strict)?;
     let val_ds = open_dataset(&args.val, "val", args.strict)?;
+    eprintln!(
+        "{} training and {} validation scenarios listed in {:.1} s; training on {spec}, {} parts per batch",
+        train_ds.len(),
+        val_ds.len(),
+        started.elapsed().as_secs_f64(),
+        cfg.training.parts_on(&device)
+    );
     let options = TrainOptions {
         resume: args.resume,
         init_weights: match &args.init {
@@ -336,8 +396,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             None => None,
         },
         fit_temperature: true,
+        device: spec,
     };
-    let mut progress = Progress::default();
+    let mut progress = Progress::since(started);
     let report = train_jalmtp(&cfg, train_ds, val_ds, &args.out, &options, &mut progress)
         .with_context(|| format!("training into {}", args.out.display()))?;
     if let Some(t) = &report.temperature {

@@ -49,6 +49,9 @@ pub struct Args {
     // The simulated scenarios' window and the network's lengths (default av1).
     #[command(flatten)]
     pub protocol: crate::cli::ProtocolArg,
+    /// Device and batch parts of the training (and of the model's predictions).
+    #[command(flatten)]
+    pub compute: crate::cli::device::TrainDeviceArgs,
 }
 
 /// Sizes and budgets after applying `--quick` and the overrides.
@@ -61,6 +64,7 @@ struct Plan {
     val_seed: u64,
     quick: bool,
     scenes: usize,
+    device: jalmtp_model::DeviceSpec,
     run: JalMtpRunConfig,
 }
 
@@ -143,7 +147,8 @@ fn plan(args: &Args) -> anyhow::Result<Plan> {
         };
         (JalMtpConfig::demo(), training)
     };
-    let run = JalMtpRunConfig::for_model(model.with_protocol(protocol), training);
+    let mut run = JalMtpRunConfig::for_model(model.with_protocol(protocol), training);
+    run.training.parts = args.compute.parts()?;
     run.validate().context("demo run config")?;
     Ok(Plan {
         out: args.out.clone(),
@@ -154,6 +159,7 @@ fn plan(args: &Args) -> anyhow::Result<Plan> {
         val_seed: args.seed.wrapping_add(1),
         quick: args.quick,
         scenes: args.scenes.unwrap_or(scenes),
+        device: args.compute.spec(),
         run,
     })
 }
@@ -269,7 +275,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     timings.push(("train", t.elapsed().as_secs_f64()));
 
     let t = stage(4, "predicting the validation set with JAL-MTP");
-    let (preds, files) = stages::predict_jalmtp(&dirs, &val)?;
+    let (preds, files) = stages::predict_jalmtp(&dirs, &val, plan.device)?;
     models.extend(files);
     timings.push(("predict", t.elapsed().as_secs_f64()));
 
@@ -305,6 +311,12 @@ mod tests {
             quick,
             scenes: None,
             protocol: Default::default(),
+            compute: crate::cli::device::TrainDeviceArgs {
+                device: crate::cli::device::DeviceArgs {
+                    device: jalmtp_model::DeviceSpec::Cpu,
+                },
+                parts: None,
+            },
         }
     }
 
