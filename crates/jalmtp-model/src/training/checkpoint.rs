@@ -405,6 +405,12 @@ impl Manifest {
 /// so that a corrupt file is never blessed. A folder without a manifest (written before
 /// manifests existed) gets its file rewritten on its own.
 pub fn rewrite_checkpoint_file(dir: &Path, name: &str, bytes: &[u8]) -> Result<()> {
+    rewrite_checkpoint_files(dir, &[(name, bytes)])
+}
+
+/// [`rewrite_checkpoint_file`] for several files at once: all of them change in one swap (a
+/// file not yet in the folder is added to it and to its manifest).
+pub fn rewrite_checkpoint_files(dir: &Path, edits: &[(&str, &[u8])]) -> Result<()> {
     let path = dir.join(CHECKPOINT_MANIFEST);
     let manifest = match fs::read_to_string(&path) {
         Ok(text) => serde_json::from_str::<Manifest>(&text).map_err(|source| TrainError::Json {
@@ -412,10 +418,14 @@ pub fn rewrite_checkpoint_file(dir: &Path, name: &str, bytes: &[u8]) -> Result<(
             source,
         })?,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-            return write_atomic(&dir.join(name), bytes);
+            for (name, bytes) in edits {
+                write_atomic(&dir.join(name), bytes)?;
+            }
+            return Ok(());
         }
         Err(e) => return Err(TrainError::io(&path, e)),
     };
+    let edited = |name: &str| edits.iter().find(|(n, _)| *n == name).map(|(_, b)| *b);
     let mut contents: Vec<(String, Vec<u8>)> = Vec::with_capacity(manifest.files.len() + 1);
     for (listed, want) in &manifest.files {
         let file = dir.join(listed);
@@ -426,17 +436,86 @@ pub fn rewrite_checkpoint_file(dir: &Path, name: &str, bytes: &[u8]) -> Result<(
                 format!("content differs from {CHECKPOINT_MANIFEST}: not rewriting the checkpoint"),
             ));
         }
-        let new = if listed == name { bytes.to_vec() } else { old };
+        let new = edited(listed).map_or(old, <[u8]>::to_vec);
         contents.push((listed.clone(), new));
     }
-    if !manifest.files.contains_key(name) {
-        contents.push((name.to_string(), bytes.to_vec()));
+    for (name, bytes) in edits {
+        if !manifest.files.contains_key(*name) {
+            contents.push((name.to_string(), bytes.to_vec()));
+        }
     }
     let files: Vec<(&str, &[u8])> = contents
         .iter()
         .map(|(n, b)| (n.as_str(), b.as_slice()))
         .collect();
     write_checkpoint_files(dir, &files)
+}
+
+/// `(1 - alpha) * init + alpha * model`, parameter by parameter (WiSE-FT's weight-space
+/// ensemble of a fine-tuned model and the weights it started from). The two must be the same
+/// network: a different parameter count or shape is an error naming the first mismatch and
+/// `init_path`, the file `init` was read from.
+pub fn interpolate_weights<M: Module>(
+    model: M,
+    init: &M,
+    init_path: &Path,
+    alpha: f64,
+) -> Result<M> {
+    struct Collect(Vec<burn::tensor::TensorData>);
+    impl burn::module::ModuleVisitor for Collect {
+        fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+            self.0.push(param.val().into_data());
+        }
+    }
+    let mut from = Collect(Vec::new());
+    init.visit(&mut from);
+    let mut to = Collect(Vec::new());
+    model.visit(&mut to);
+    if from.0.len() != to.0.len() {
+        return Err(TrainError::checkpoint(
+            init_path,
+            format!(
+                "interpolating weights: {} parameters here, {} in the init weights",
+                to.0.len(),
+                from.0.len()
+            ),
+        ));
+    }
+    for (i, (a, b)) in to.0.iter().zip(&from.0).enumerate() {
+        if a.shape() != b.shape() {
+            return Err(TrainError::checkpoint(
+                init_path,
+                format!(
+                    "interpolating weights: parameter {i} has shape {:?} here, {:?} in the init weights",
+                    a.shape(),
+                    b.shape()
+                ),
+            ));
+        }
+    }
+    struct Mix {
+        init: std::vec::IntoIter<burn::tensor::TensorData>,
+        alpha: f64,
+    }
+    impl ModuleMapper for Mix {
+        fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
+            let (id, tensor, mapper) = param.consume();
+            let mixed = match self.init.next() {
+                Some(data) => {
+                    let init = Tensor::<D>::from_data(data, &tensor.device());
+                    tensor
+                        .mul_scalar(self.alpha)
+                        .add(init.mul_scalar(1.0 - self.alpha))
+                }
+                None => tensor,
+            };
+            Param::from_mapped_value(id, mixed, mapper)
+        }
+    }
+    Ok(model.map(&mut Mix {
+        init: from.0.into_iter(),
+        alpha,
+    }))
 }
 
 /// Checks the files beside `weights` against the folder's [`CHECKPOINT_MANIFEST`], if there is
@@ -670,6 +749,61 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("nope"), "{e}");
+    }
+
+    #[test]
+    fn interpolation_mixes_each_parameter_and_refuses_another_network() {
+        let _rng = crate::rng_lock();
+        let device = Device::flex();
+        let (init, tuned) = (two(&device, 2), two(&device, 2));
+        let (wi, wt) = (weights(&init), weights(&tuned));
+        assert_ne!(wi, wt);
+        let mixed = interpolate_weights(tuned.clone(), &init, Path::new("init"), 0.25).unwrap();
+        let wm = weights(&mixed);
+        assert_eq!(wm.len(), wi.len());
+        for ((m, i), t) in wm.iter().zip(&wi).zip(&wt) {
+            // Hand-computed: a quarter of the way from the init to the fine-tuned weight.
+            assert!((m - (i + 0.25 * (t - i))).abs() < 1e-6, "{m} {i} {t}");
+        }
+        // The biases too (not in `weights`).
+        let b = |m: &Two| -> Vec<f32> {
+            let bias = m.a.bias.as_ref().unwrap().val();
+            bias.into_data().try_to_vec::<f32>().unwrap()
+        };
+        let (bi, bt, bm) = (b(&init), b(&tuned), b(&mixed));
+        for ((m, i), t) in bm.iter().zip(&bi).zip(&bt) {
+            assert!((m - (0.75 * i + 0.25 * t)).abs() < 1e-6);
+        }
+        // 1: the fine-tuned weights themselves.
+        let same = interpolate_weights(tuned.clone(), &init, Path::new("init"), 1.0).unwrap();
+        assert_eq!(weights(&same), wt);
+        let e = interpolate_weights(two(&device, 3), &init, Path::new("base.safetensors"), 0.5)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("base.safetensors") && e.contains("shape"), "{e}");
+    }
+
+    #[test]
+    fn rewriting_several_files_changes_them_and_the_manifest_in_one_swap() {
+        let dir = tempfile::tempdir().unwrap();
+        let ck = dir.path().join("best");
+        write_checkpoint_files(&ck, &[("a.bin", b"one"), ("b.bin", b"two")]).unwrap();
+        rewrite_checkpoint_files(&ck, &[("a.bin", b"uno"), ("c.bin", b"new")]).unwrap();
+        assert_eq!(fs::read(ck.join("a.bin")).unwrap(), b"uno");
+        assert_eq!(fs::read(ck.join("b.bin")).unwrap(), b"two");
+        assert_eq!(fs::read(ck.join("c.bin")).unwrap(), b"new");
+        let m: Manifest =
+            serde_json::from_str(&fs::read_to_string(ck.join(CHECKPOINT_MANIFEST)).unwrap())
+                .unwrap();
+        assert_eq!(m.files.len(), 3);
+        assert_eq!(m.files["c.bin"], FileHash::of(b"new"));
+        assert_eq!(m.files["a.bin"], FileHash::of(b"uno"));
+        // A file that no longer matches its manifest is never blessed.
+        fs::write(ck.join("b.bin"), b"tampered").unwrap();
+        let e = rewrite_checkpoint_files(&ck, &[("a.bin", b"x")])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("b.bin") && e.contains("differs"), "{e}");
     }
 
     #[test]

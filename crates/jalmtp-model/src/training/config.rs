@@ -55,6 +55,12 @@ pub struct TrainConfig {
     /// Fine-tuning on a few real scenes keeps what pre-training learned when simulated scenes
     /// stay in every batch (BENCHMARKS.md, "Real roads").
     pub data_shares: Option<Vec<f64>>,
+    /// WiSE-FT (Wortsman et al., CVPR 2022) for a run started from other weights (`--init`):
+    /// at the end the best checkpoint's weights become `(1 - a) * init + a * fine-tuned`,
+    /// parameter by parameter, with `a` this number in (0, 1] (1: the fine-tuned weights).
+    /// Fine-tuning on a few hundred scenes of one city learns the city; the interpolation keeps
+    /// most of the pre-trained model's skill elsewhere (BENCHMARKS.md, "Real roads").
+    pub init_interpolation: Option<f64>,
 }
 
 impl Default for TrainConfig {
@@ -78,6 +84,7 @@ impl Default for TrainConfig {
             prefetch: true,
             parts: None,
             data_shares: None,
+            init_interpolation: None,
         }
     }
 }
@@ -166,6 +173,14 @@ impl TrainConfig {
             && let Err(message) = super::loader::Mix::new(&vec![1; shares.len()], shares)
         {
             return bad("data_shares", message);
+        }
+        if let Some(a) = self.init_interpolation
+            && !(a > 0.0 && a <= 1.0)
+        {
+            return bad(
+                "init_interpolation",
+                format!("init_interpolation must be in (0, 1], got {a}"),
+            );
         }
         if self.val_every_epochs == 0 {
             return bad("val_every_epochs", "val_every_epochs must be >= 1".into());

@@ -6,12 +6,16 @@ use std::path::{Path, PathBuf};
 use jalmtp_data::Dataset;
 use rayon::prelude::*;
 
+use super::checkpoint::{
+    CHECKPOINT_MODEL, check_finite_weights, interpolate_weights, load_model_weights,
+    model_to_safetensors, rewrite_checkpoint_files, write_atomic,
+};
 use super::error::{Result, TrainError};
 use super::jalmtp::{JalMtpRunConfig, JalMtpTask, ScenarioFeatureSource, featurize};
 use super::loader::{BatchLoader, Mix};
 use super::predictor::{ModelPredictor, store_temperature};
 use super::run::RunDir;
-use super::trainer::{TrainLoop, TrainObserver, TrainOutcome};
+use super::trainer::{Task, TrainLoop, TrainObserver, TrainOutcome};
 use crate::device::DeviceSpec;
 
 /// How a run starts and ends besides its config (all off by default: a fresh run).
@@ -41,6 +45,14 @@ pub struct FittedTemperature {
     pub config_path: PathBuf,
 }
 
+/// The copy of the `--init` weights a run with `training.init_interpolation` keeps in its
+/// folder, so that a resumed run (and anyone checking it) interpolates with the same weights.
+pub const INIT_WEIGHTS: &str = "init.safetensors";
+
+/// The best checkpoint's own weights, kept beside the interpolated `model.safetensors` (and
+/// listed in its manifest): their presence says the interpolation is done.
+pub const FINETUNED_WEIGHTS: &str = "finetuned.safetensors";
+
 /// What [`train_jalmtp`] did.
 #[derive(Debug, Clone)]
 pub struct TrainReport {
@@ -48,6 +60,9 @@ pub struct TrainReport {
     pub outcome: TrainOutcome,
     /// The fitted temperature, when asked for and the model has selectors to calibrate.
     pub temperature: Option<FittedTemperature>,
+    /// `training.init_interpolation`'s weight, when the best checkpoint was interpolated in
+    /// this call (not when an earlier call already did).
+    pub interpolated: Option<f64>,
 }
 
 /// Trains JAL-MTP with `config` on `train`, validating on `val` each epoch, into the run
@@ -60,6 +75,11 @@ pub struct TrainReport {
 /// A config without `training.parts` gets the machine's ([`super::TrainConfig::machine_parts`]
 /// on `options.device`), and the run's `config.json` records the number: the weights depend on
 /// it, never on the thread count, so a resume on another machine continues the same run.
+///
+/// With `training.init_interpolation` (WiSE-FT; it needs `options.init_weights` on a fresh
+/// run) the init weights are copied into the run folder ([`INIT_WEIGHTS`]) before step 0,
+/// and at the end the best checkpoint's weights are interpolated with them (its own kept as
+/// [`FINETUNED_WEIGHTS`]) before the temperature is fitted on the result.
 pub fn train_jalmtp(
     config: &JalMtpRunConfig,
     train: Dataset,
@@ -116,7 +136,14 @@ pub fn train_jalmtp(
     if let Some(w) = &options.init_weights {
         trainer = trainer.with_init(w.clone());
     }
+    if t.init_interpolation.is_some() && !options.resume {
+        keep_init_weights(out, options.init_weights.as_deref())?;
+    }
     let outcome = trainer.fit(&train_loader, &val_loader, options.resume, observer)?;
+    let interpolated = match t.init_interpolation {
+        Some(alpha) => interpolate_best(out, config, &device, alpha)?.then_some(alpha),
+        None => None,
+    };
     let temperature = if options.fit_temperature {
         fit_best_temperature(out, &val, config, &device)?
     } else {
@@ -125,7 +152,73 @@ pub fn train_jalmtp(
     Ok(TrainReport {
         outcome,
         temperature,
+        interpolated,
     })
+}
+
+/// Copies the init weights into the run folder as [`INIT_WEIGHTS`] (an error without them:
+/// there is nothing to interpolate with).
+fn keep_init_weights(out: &Path, init: Option<&Path>) -> Result<()> {
+    let Some(init) = init else {
+        return Err(TrainError::InvalidOption {
+            option: "init_interpolation",
+            message: "interpolates with the weights the run starts from: give --init".into(),
+        });
+    };
+    if RunDir::is_run(out) {
+        // Checked here as well as by the loop: the copy must not replace an older run's.
+        return Err(TrainError::RunExists {
+            path: out.to_path_buf(),
+        });
+    }
+    let bytes = std::fs::read(init).map_err(|e| TrainError::io(init, e))?;
+    check_finite_weights(&bytes, init)?;
+    std::fs::create_dir_all(out).map_err(|e| TrainError::io(out, e))?;
+    write_atomic(&out.join(INIT_WEIGHTS), &bytes)
+}
+
+/// Replaces the weights of the run's best checkpoint by `(1 - alpha) * init + alpha * best`
+/// (the init weights from [`INIT_WEIGHTS`]), keeping the best's own as [`FINETUNED_WEIGHTS`]
+/// in the same swap. `false` when there is no best checkpoint or it is already interpolated
+/// (a resumed run that found no better checkpoint); a new best written by the loop is a new
+/// folder without [`FINETUNED_WEIGHTS`].
+fn interpolate_best(
+    out: &Path,
+    config: &JalMtpRunConfig,
+    device: &burn::tensor::Device,
+    alpha: f64,
+) -> Result<bool> {
+    let Some(best) = RunDir::new(out).best().resolve() else {
+        return Ok(false);
+    };
+    if best.dir.join(FINETUNED_WEIGHTS).exists() {
+        return Ok(false);
+    }
+    let init_path = out.join(INIT_WEIGHTS);
+    if !init_path.exists() {
+        return Err(TrainError::Missing {
+            path: init_path,
+            hint: "training.init_interpolation interpolates with the init weights the run \
+                   copied when it started; start the run again with --init"
+                .into(),
+        });
+    }
+    let task = JalMtpTask::new(config.model.clone());
+    let init = load_model_weights(task.init_model(device)?, &init_path)?;
+    let tuned_path = best.model_path();
+    let tuned_bytes = std::fs::read(&tuned_path).map_err(|e| TrainError::io(&tuned_path, e))?;
+    let tuned = load_model_weights(task.init_model(device)?, &tuned_path)?;
+    let mixed = interpolate_weights(tuned, &init, &init_path, alpha)?;
+    let bytes = model_to_safetensors(&mixed)?;
+    tracing::info!(alpha, checkpoint = %best.dir.display(), "interpolated the best weights with the init weights (WiSE-FT)");
+    rewrite_checkpoint_files(
+        &best.dir,
+        &[
+            (CHECKPOINT_MODEL, &bytes),
+            (FINETUNED_WEIGHTS, &tuned_bytes),
+        ],
+    )?;
+    Ok(true)
 }
 
 /// The run config and weights file of the run folder or checkpoint `path`, to start a new
@@ -135,6 +228,8 @@ pub fn init_from(path: &Path) -> Result<(JalMtpRunConfig, PathBuf)> {
     let p = ModelPredictor::load(path)?;
     let mut cfg = p.config().clone();
     cfg.model.score_temperature = 1.0;
+    // How the init run started (from other weights) is not how a run from it starts.
+    cfg.training.init_interpolation = None;
     Ok((cfg, p.weights().to_path_buf()))
 }
 

@@ -26,12 +26,15 @@ mod tests_jalmtp;
 pub use checkpoint::{
     CHECKPOINT_CONFIG, CHECKPOINT_MANIFEST, CHECKPOINT_MODEL, CHECKPOINT_OPTIMIZER,
     CHECKPOINT_PAUSE_ENV, CHECKPOINT_STATE, Checkpoint, FileHash, Manifest, TrainState,
-    check_finite_weights, load_checkpoint_state, load_model_weights, model_to_safetensors,
-    save_checkpoint, stable_param_ids, verify_manifest, write_atomic,
+    check_finite_weights, interpolate_weights, load_checkpoint_state, load_model_weights,
+    model_to_safetensors, save_checkpoint, stable_param_ids, verify_manifest, write_atomic,
 };
 pub use clip::clip_global_norm;
 pub use config::{RunConfig, TrainConfig, TrainConfigError};
-pub use entry::{FittedTemperature, TrainOptions, TrainReport, init_from, train_jalmtp};
+pub use entry::{
+    FINETUNED_WEIGHTS, FittedTemperature, INIT_WEIGHTS, TrainOptions, TrainReport, init_from,
+    train_jalmtp,
+};
 pub use error::{Result, TrainError};
 pub use loader::{BatchLoader, ItemError, ItemSource, LoadedBatch, Mix, epoch_permutation};
 pub use metrics::{EpochRecord, METRICS_CSV_HEADER, MetricsLog};

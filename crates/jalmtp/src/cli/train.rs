@@ -69,6 +69,12 @@ pub struct Args {
     /// optimizer, schedule and step counter start anew.
     #[arg(long, conflicts_with = "resume")]
     pub init: Option<PathBuf>,
+    /// With --init: at the end, the best checkpoint's weights become `(1 - A) * init + A *
+    /// fine-tuned` (WiSE-FT), A in (0, 1]; what keeps a model fine-tuned on one city good in
+    /// the next (README, "Training on real data"). Recorded as `training.init_interpolation`;
+    /// the best checkpoint keeps its own weights as `finetuned.safetensors`.
+    #[arg(long, value_name = "A", requires = "init")]
+    pub interpolate: Option<f64>,
     /// Worker threads for data loading and the network (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
@@ -205,6 +211,9 @@ fn effective_config(args: &Args) -> anyhow::Result<JalMtpRunConfig> {
     }
     if let Some(s) = args.seed {
         cfg.training.seed = s;
+    }
+    if args.interpolate.is_some() {
+        cfg.training.init_interpolation = args.interpolate;
     }
     if let Some(shares) = &args.data_shares {
         if shares.len() != args.data.len() {
@@ -401,6 +410,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut progress = Progress::since(started);
     let report = train_jalmtp(&cfg, train_ds, val_ds, &args.out, &options, &mut progress)
         .with_context(|| format!("training into {}", args.out.display()))?;
+    if let Some(a) = report.interpolated {
+        eprintln!(
+            "best weights interpolated with the init weights: {a} x fine-tuned + {} x init (its own kept as {})",
+            1.0 - a,
+            jalmtp_model::training::FINETUNED_WEIGHTS
+        );
+    }
     if let Some(t) = &report.temperature {
         eprintln!(
             "score temperature {:.3} fitted on {} validation scenarios, stored in {}",

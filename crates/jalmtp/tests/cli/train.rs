@@ -400,3 +400,115 @@ fn init_from_a_run_and_train_on_several_folders() {
         stderr(&o)
     );
 }
+
+/// The float tensors of a safetensors file by name (the format: an 8-byte little-endian header
+/// length, a JSON header of dtype, shape and byte offsets, then the data).
+fn safetensors_floats(path: &Path) -> std::collections::BTreeMap<String, Vec<f32>> {
+    let bytes = fs::read(path).unwrap();
+    let n = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
+    let header: serde_json::Value = serde_json::from_slice(&bytes[8..8 + n]).unwrap();
+    let data = &bytes[8 + n..];
+    let mut out = std::collections::BTreeMap::new();
+    for (name, t) in header.as_object().unwrap() {
+        if name == "__metadata__" || t["dtype"] != "F32" {
+            continue;
+        }
+        let (a, b) = (
+            t["data_offsets"][0].as_u64().unwrap() as usize,
+            t["data_offsets"][1].as_u64().unwrap() as usize,
+        );
+        let v = data[a..b]
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
+            .collect();
+        out.insert(name.clone(), v);
+    }
+    out
+}
+
+/// `--interpolate A` (WiSE-FT): the best checkpoint holds `(1 - A) * init + A * fine-tuned`
+/// for every tensor, keeps the fine-tuned weights beside them (in its manifest), the run keeps
+/// its copy of the init weights, a resumed run does not interpolate twice, and the model
+/// predicts; without --init, or out of (0, 1], it is refused.
+#[test]
+fn interpolate_mixes_the_best_weights_with_the_init_weights() {
+    let d = tempfile::tempdir().unwrap();
+    let data = d.path().join("sim");
+    simulate(&data, "4", "5");
+    let cfg = tiny_config(d.path());
+    let first = d.path().join("first");
+    let o = train(
+        &[&data],
+        &first,
+        &cfg,
+        &["--max-steps", "2", "--epochs", "1"],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+
+    let wise = d.path().join("wise");
+    let flags = [
+        "--init",
+        s(&first),
+        "--interpolate",
+        "0.25",
+        "--max-steps",
+        "3",
+    ];
+    let o = train(&[&data], &wise, &cfg, &flags);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("interpolated"), "{}", stderr(&o));
+    let saved: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(wise.join("config.json")).unwrap()).unwrap();
+    assert_eq!(saved["training"]["init_interpolation"], 0.25);
+    assert_eq!(
+        fs::read(wise.join("init.safetensors")).unwrap(),
+        fs::read(first.join("best/model.safetensors")).unwrap()
+    );
+    let best = wise.join("best");
+    let (init, tuned, mixed) = (
+        safetensors_floats(&wise.join("init.safetensors")),
+        safetensors_floats(&best.join("finetuned.safetensors")),
+        safetensors_floats(&best.join("model.safetensors")),
+    );
+    assert!(mixed.len() > 10 && mixed.len() == init.len() && tuned.len() == init.len());
+    let mut moved = 0;
+    for (name, m) in &mixed {
+        let (i, t) = (&init[name], &tuned[name]);
+        for ((m, i), t) in m.iter().zip(i).zip(t) {
+            assert!(
+                (m - (0.75 * i + 0.25 * t)).abs() <= 1e-6 * (1.0 + i.abs() + t.abs()),
+                "{name}: {m} vs 0.75 * {i} + 0.25 * {t}"
+            );
+            moved += usize::from(i != t);
+        }
+    }
+    assert!(moved > 0, "three steps of fine-tuning changed some weight");
+    let manifest = fs::read_to_string(best.join("manifest.json")).unwrap();
+    assert!(manifest.contains("finetuned.safetensors"), "{manifest}");
+
+    // A resume that finds the budget spent leaves the interpolated weights as they are.
+    let before = fs::read(best.join("model.safetensors")).unwrap();
+    let o = train(&[&data], &wise, &cfg, &["--resume"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!stderr(&o).contains("interpolated"), "{}", stderr(&o));
+    assert_eq!(fs::read(best.join("model.safetensors")).unwrap(), before);
+    let preds = predict_into(s(&wise), &data, d.path());
+    assert!(fs::read_to_string(preds).unwrap().lines().count() == 4);
+
+    let o = train(
+        &[&data],
+        &d.path().join("no-init"),
+        &cfg,
+        &["--interpolate", "0.5"],
+    );
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("--init"), "{}", stderr(&o));
+    let o = train(
+        &[&data],
+        &d.path().join("too-far"),
+        &cfg,
+        &["--init", s(&first), "--interpolate", "1.5"],
+    );
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("(0, 1]"), "{}", stderr(&o));
+}
