@@ -492,8 +492,11 @@ fn interpolate_mixes_the_best_weights_with_the_init_weights() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(!stderr(&o).contains("interpolated"), "{}", stderr(&o));
     assert_eq!(fs::read(best.join("model.safetensors")).unwrap(), before);
-    let preds = predict_into(s(&wise), &data, d.path());
-    assert!(fs::read_to_string(preds).unwrap().lines().count() == 4);
+    let preds = d.path().join("wise.jsonl");
+    let mut a = predict_args(s(&wise), &data, &preds);
+    a.extend(["--k", "2"]);
+    ok(&jalmtp(&a));
+    assert_eq!(fs::read_to_string(preds).unwrap().lines().count(), 4);
 
     let o = train(
         &[&data],
