@@ -28,6 +28,7 @@ pub mod loss;
 pub mod modules;
 mod parallel;
 pub mod predictor;
+pub mod pretrained;
 pub mod selection;
 pub mod train;
 pub mod training;

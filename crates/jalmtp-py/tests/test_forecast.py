@@ -74,3 +74,21 @@ def test_the_device_is_chosen_at_load(tiny_run, small_dev):
 def test_loading_a_missing_model_is_a_clear_error(tmp_path):
     with pytest.raises(jalmtp.JalmtpError, match="not found"):
         jalmtp.Forecaster.load(tmp_path / "nothing-here")
+
+
+def test_pretrained_weights_forecast_real_scenes_with_no_training(small_dev, jalmtp_bin, tmp_path):
+    fc = jalmtp.Forecaster.pretrained()
+    assert (fc.max_k, fc.horizon) == (36, 30)
+    ds = jalmtp.Dataset(small_dev)
+    preds = fc.predict(ds)
+    assert preds["trajectories"].shape == (8, 6, 30, 2)
+    assert np.allclose(preds["probabilities"].sum(axis=1), 1.0, atol=1e-12)
+    # The same weights as `jalmtp predict --model pretrained`.
+    cli_path = tmp_path / "pretrained.jsonl"
+    run([jalmtp_bin, "predict", "--model", "pretrained", "--data", small_dev, "--out", cli_path])
+    cli = {c["scenario_id"]: c for c in map(json.loads, cli_path.read_text().splitlines())}
+    for i, sid in enumerate(preds["scenario_ids"]):
+        assert np.allclose(cli[sid]["trajectories"], preds["trajectories"][i], atol=1e-4)
+    assert jalmtp.Forecaster.pretrained("pretrained:av1").horizon == 30
+    with pytest.raises(jalmtp.JalmtpError, match="Argoverse 2"):
+        jalmtp.Forecaster.pretrained("pretrained:av2")

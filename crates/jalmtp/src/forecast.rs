@@ -186,6 +186,24 @@ impl Forecaster {
         Ok(Self::new(Engine::Model(Box::new(model))))
     }
 
+    /// The pretrained weights compiled into the library, on the CPU: `"pretrained"` (or
+    /// `"pretrained:av1"`, Argoverse 1's protocol; see [`crate::pretrained`] and
+    /// docs/MODEL_CARD.md). No file is read; the weights are checked against their hash.
+    pub fn pretrained(name: &str) -> Result<Self> {
+        Self::pretrained_on(name, DeviceSpec::Cpu)
+    }
+
+    /// As [`Forecaster::pretrained`], with the network on `device`.
+    pub fn pretrained_on(name: &str, device: DeviceSpec) -> Result<Self> {
+        let model = jalmtp_model::pretrained::find(name)
+            .and_then(|p| p.load_on(device))
+            .map_err(|source| ForecastError::Load {
+                path: PathBuf::from(name),
+                source,
+            })?;
+        Ok(Self::new(Engine::Model(Box::new(model))))
+    }
+
     /// The constant-velocity baseline (one trajectory, the scenario's future length).
     pub fn constant_velocity() -> Self {
         Self::new(Engine::Cv(ConstantVelocity::default()))

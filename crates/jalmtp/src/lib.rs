@@ -31,6 +31,7 @@ pub use forecast::{Forecast, ForecastError, Forecaster};
 pub use jalmtp_data as data;
 pub use jalmtp_eval as eval;
 pub use jalmtp_model as model;
+pub use jalmtp_model::pretrained;
 pub use jalmtp_plot as plot;
 pub use jalmtp_sim as sim;
 

@@ -51,6 +51,8 @@ enum Command {
     Predict(cli::predict::Args),
     /// Train a JAL-MTP network.
     Train(cli::train::Args),
+    /// The pretrained weights in this binary: data, recipe, hash, scores.
+    Models(cli::models::Args),
     /// Plot scenes, predictions and training curves.
     Plot(cli::plot::Args),
     /// Run the built-in benchmarks and print a table.
@@ -113,6 +115,7 @@ fn run() -> anyhow::Result<()> {
         Command::Eval(a) => cli::eval::run(a),
         Command::Predict(a) => cli::predict::run(a),
         Command::Train(a) => cli::train::run(a),
+        Command::Models(a) => cli::models::run(a),
         Command::Plot(a) => cli::plot::run(a),
         Command::Bench(a) => cli::bench::run(a),
         Command::Demo(a) => cli::demo::run(a),

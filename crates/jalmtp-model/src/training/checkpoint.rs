@@ -207,9 +207,19 @@ pub fn model_to_safetensors<M: Module>(model: &M) -> Result<Vec<u8>> {
 /// Before anything is loaded, the checkpoint's [`CHECKPOINT_MANIFEST`] (when there is one:
 /// checkpoints written before it existed have none) must match every file it lists, so a
 /// flipped byte or an edited `config.json` is refused; and every float weight must be finite.
-pub fn load_model_weights<M: Module>(mut model: M, path: &Path) -> Result<M> {
+pub fn load_model_weights<M: Module>(model: M, path: &Path) -> Result<M> {
     let bytes = fs::read(path).map_err(|e| TrainError::io(path, e))?;
     verify_manifest(path)?;
+    load_model_weights_from_bytes(model, bytes, path)
+}
+
+/// [`load_model_weights`] from weights in memory (e.g. compiled into the binary); `path`
+/// names them in errors. There is no manifest to check here: the caller checks the bytes.
+pub fn load_model_weights_from_bytes<M: Module>(
+    mut model: M,
+    bytes: Vec<u8>,
+    path: &Path,
+) -> Result<M> {
     check_finite_weights(&bytes, path)?;
     let mut store = SafetensorsStore::from_bytes(Some(bytes))
         .validate(false)

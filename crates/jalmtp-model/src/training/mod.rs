@@ -27,7 +27,8 @@ pub use checkpoint::{
     CHECKPOINT_CONFIG, CHECKPOINT_MANIFEST, CHECKPOINT_MODEL, CHECKPOINT_OPTIMIZER,
     CHECKPOINT_PAUSE_ENV, CHECKPOINT_STATE, Checkpoint, FileHash, Manifest, TrainState,
     check_finite_weights, interpolate_weights, load_checkpoint_state, load_model_weights,
-    model_to_safetensors, save_checkpoint, stable_param_ids, verify_manifest, write_atomic,
+    load_model_weights_from_bytes, model_to_safetensors, save_checkpoint, stable_param_ids,
+    verify_manifest, write_atomic,
 };
 pub use clip::clip_global_norm;
 pub use config::{RunConfig, TrainConfig, TrainConfigError};

@@ -12,7 +12,9 @@ use jalmtp_data::features::{self, ScenarioFeatures};
 use jalmtp_eval::{EvalError, Prediction, Predictor};
 use rayon::prelude::*;
 
-use super::checkpoint::{CHECKPOINT_CONFIG, CHECKPOINT_MODEL, load_model_weights};
+use super::checkpoint::{
+    CHECKPOINT_CONFIG, CHECKPOINT_MODEL, load_model_weights, load_model_weights_from_bytes,
+};
 use super::error::{Result, TrainError};
 use super::jalmtp::{JalMtpRunConfig, featurize, tensor_values};
 use super::run::RunDir;
@@ -111,6 +113,32 @@ impl ModelPredictor {
             })?;
         let model = load_model_weights(model, &weights)?;
         Ok(Self::from_parts(model, config, weights))
+    }
+
+    /// A checkpoint held in memory (its `config.json` and `model.safetensors` bytes, e.g.
+    /// compiled into the binary), on `device`, with the checks [`ModelPredictor::load_on`]
+    /// makes; `origin` names it in errors and stands for its folder.
+    pub fn from_bytes(
+        config_json: &[u8],
+        weights: &[u8],
+        origin: &Path,
+        device: &Device,
+    ) -> Result<Self> {
+        let config_path = origin.join(CHECKPOINT_CONFIG);
+        let value = serde_json::from_slice(config_json).map_err(|source| TrainError::Json {
+            path: config_path.clone(),
+            source,
+        })?;
+        let config = JalMtpRunConfig::from_saved_json(value, &config_path)?;
+        validate_checkpoint_config(&config, &config_path)?;
+        let model =
+            JalMtp::new(&config.model, device).map_err(|e| TrainError::CheckpointConfig {
+                path: config_path.clone(),
+                source: Box::new(TrainError::Model(e)),
+            })?;
+        let weights_path = origin.join(CHECKPOINT_MODEL);
+        let model = load_model_weights_from_bytes(model, weights.to_vec(), &weights_path)?;
+        Ok(Self::from_parts(model, config, weights_path))
     }
 
     /// Wraps an already built model (`weights`: where it came from, for messages).

@@ -75,6 +75,14 @@ class Forecaster:
         temperature: Optional[float] = None,
         device: str = "cpu",
     ) -> "Forecaster": ...
+    @staticmethod
+    def pretrained(
+        name: str = "pretrained",
+        selection: Optional[str] = None,
+        temperature: Optional[float] = None,
+        device: str = "cpu",
+    ) -> "Forecaster":
+        """The weights compiled into the module (Argoverse 1 protocol; CC BY-NC-SA 4.0)."""
     @property
     def max_k(self) -> int: ...
     @property

@@ -50,6 +50,23 @@ fn predictions_dict<'py>(
     Ok(d)
 }
 
+/// `selection` and `temperature` over a loaded model's own.
+fn configure(
+    mut m: ModelPredictor,
+    selection: Option<&str>,
+    temperature: Option<f32>,
+) -> Result<ModelPredictor, Error> {
+    if let Some(text) = selection {
+        let rule = jalmtp_model::selection::Selection::parse(text)
+            .map_err(|e| Error::Invalid(format!("selection: {e}")))?;
+        m = m.with_selection(rule)?;
+    }
+    if let Some(t) = temperature {
+        m = m.with_temperature(t)?;
+    }
+    Ok(m)
+}
+
 #[pymethods]
 impl PyForecaster {
     /// Loads a training run folder (its ``best/`` checkpoint, else ``last/``), a checkpoint
@@ -76,16 +93,35 @@ impl PyForecaster {
         let inner = py
             .detach(move || -> Result<ModelPredictor, Error> {
                 let device = spec.device().map_err(TrainError::from)?;
-                let mut m = ModelPredictor::load_on(&path, &device)?;
-                if let Some(text) = &selection {
-                    let rule = jalmtp_model::selection::Selection::parse(text)
-                        .map_err(|e| Error::Invalid(format!("selection: {e}")))?;
-                    m = m.with_selection(rule)?;
-                }
-                if let Some(t) = temperature {
-                    m = m.with_temperature(t)?;
-                }
-                Ok(m)
+                let m = ModelPredictor::load_on(&path, &device)?;
+                configure(m, selection.as_deref(), temperature)
+            })
+            .map_err(to_py)?;
+        Ok(PyForecaster { inner })
+    }
+
+    /// The pretrained weights compiled into the module, as ``jalmtp predict --model
+    /// pretrained`` uses them (``"pretrained"`` or ``"pretrained:av1"``: Argoverse 1's
+    /// protocol, fine-tuned on real Argoverse 2 data, CC BY-NC-SA 4.0; ``jalmtp models`` and
+    /// docs/MODEL_CARD.md say what they are). No file is read; the weights are checked
+    /// against their SHA-256. ``selection``, ``temperature`` and ``device`` as in ``load``.
+    #[staticmethod]
+    #[pyo3(signature = (name = "pretrained", selection = None, temperature = None, device = "cpu"))]
+    fn pretrained(
+        py: Python<'_>,
+        name: &str,
+        selection: Option<String>,
+        temperature: Option<f32>,
+        device: &str,
+    ) -> PyResult<Self> {
+        let spec = device
+            .parse::<DeviceSpec>()
+            .map_err(|e| to_py(TrainError::from(e).into()))?;
+        let name = name.to_string();
+        let inner = py
+            .detach(move || -> Result<ModelPredictor, Error> {
+                let m = jalmtp_model::pretrained::find(&name)?.load_on(spec)?;
+                configure(m, selection.as_deref(), temperature)
             })
             .map_err(to_py)?;
         Ok(PyForecaster { inner })

@@ -6,6 +6,7 @@ pub mod device;
 pub mod eval;
 pub mod experiment;
 pub mod inspect;
+pub mod models;
 pub mod plot;
 pub mod predict;
 pub mod proposals;

@@ -21,7 +21,9 @@ use super::safety;
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// `cv` (constant velocity), `lane-cv` (lane-following constant velocity), `nn` (nearest
-    /// neighbour on `--train`), or the path of a trained model's run dir / checkpoint.
+    /// neighbour on `--train`), `pretrained` (= `pretrained:av1`: the weights compiled into
+    /// this binary, see `jalmtp models`), or the path of a trained model's run dir /
+    /// checkpoint (`./pretrained` for a folder of that name).
     #[arg(long)]
     pub model: String,
     /// Dataset folder (AV2 layout: one folder per scenario).
@@ -154,52 +156,72 @@ pub fn load_predictor_and_protocol(
                     .with_context(|| format!("{}: no usable training scenario", train.display()))?,
             )
         }
+        name if jalmtp::pretrained::is_pretrained(name) => {
+            let model = jalmtp::pretrained::find(name)
+                .and_then(|p| p.load_on(opts.device))
+                .with_context(|| format!("--model {name}"))?;
+            let (model, trained) = configure_learned(model, name, opts)?;
+            protocol = trained;
+            model
+        }
         path => {
             if !Path::new(path).exists() {
                 bail!(
-                    "--model {path}: not a baseline (cv, lane-cv, nn) and no such file or folder"
+                    "--model {path}: not a baseline (cv, lane-cv, nn), not pretrained weights \
+                     (pretrained, pretrained:av1) and no such file or folder"
                 );
             }
             let device = opts
                 .device
                 .device()
                 .with_context(|| format!("--model {path}: --device"))?;
-            let mut model =
-                jalmtp_model::training::ModelPredictor::load_on(Path::new(path), &device)
-                    .with_context(|| format!("--model {path}: loading the learned model"))?
-                    .with_k(opts.k)
-                    .with_context(|| format!("--model {path}: --k"))?;
-            if let Some(sel) = &opts.selection {
-                let rule = jalmtp_model::Selection::parse(sel)
-                    .map_err(anyhow::Error::msg)
-                    .context("--selection")?;
-                model = model.with_selection(rule).context("--selection")?;
-            }
-            if let Some(t) = opts.temperature {
-                model = model.with_temperature(t).context("--temperature")?;
-            }
-            let trained = model.config().protocol;
-            if let Some(p) = opts.protocol
-                && trained != Some(p)
-            {
-                let m = &model.config().model;
-                bail!(
-                    "--model {path} was trained at {}, not --protocol {}",
-                    describe_lengths(m.obs_len, m.fut_len),
-                    p.describe()
-                );
-            }
-            let fut_len = model.config().model.fut_len;
-            if let Some(h) = opts.horizon
-                && h != fut_len
-            {
-                bail!("--model {path}: the model predicts {fut_len} steps, not --horizon {h}");
-            }
+            let model = jalmtp_model::training::ModelPredictor::load_on(Path::new(path), &device)
+                .with_context(|| format!("--model {path}: loading the learned model"))?;
+            let (model, trained) = configure_learned(model, path, opts)?;
             protocol = trained;
-            Box::new(model)
+            model
         }
     };
     Ok((predictor, protocol))
+}
+
+/// A learned model with `opts`' k, selection and temperature, checked against `opts`'
+/// protocol and horizon; with the protocol it was trained at.
+fn configure_learned(
+    model: jalmtp_model::training::ModelPredictor,
+    name: &str,
+    opts: &PredictorOptions,
+) -> anyhow::Result<(Box<dyn Predictor>, Option<Protocol>)> {
+    let mut model = model
+        .with_k(opts.k)
+        .with_context(|| format!("--model {name}: --k"))?;
+    if let Some(sel) = &opts.selection {
+        let rule = jalmtp_model::Selection::parse(sel)
+            .map_err(anyhow::Error::msg)
+            .context("--selection")?;
+        model = model.with_selection(rule).context("--selection")?;
+    }
+    if let Some(t) = opts.temperature {
+        model = model.with_temperature(t).context("--temperature")?;
+    }
+    let trained = model.config().protocol;
+    if let Some(p) = opts.protocol
+        && trained != Some(p)
+    {
+        let m = &model.config().model;
+        bail!(
+            "--model {name} was trained at {}, not --protocol {}",
+            describe_lengths(m.obs_len, m.fut_len),
+            p.describe()
+        );
+    }
+    let fut_len = model.config().model.fut_len;
+    if let Some(h) = opts.horizon
+        && h != fut_len
+    {
+        bail!("--model {name}: the model predicts {fut_len} steps, not --horizon {h}");
+    }
+    Ok((Box::new(model), trained))
 }
 
 fn progress(len: usize, what: &str) -> ProgressBar {

@@ -17,6 +17,7 @@ mod library;
 mod plot;
 mod plot_scenes;
 mod predict;
+mod pretrained;
 mod proposals;
 mod simulate;
 mod stats;
