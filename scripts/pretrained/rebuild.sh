@@ -45,7 +45,7 @@ if [ ! -f "$out/ft.done" ]; then
 fi
 got=$(sha256sum "$ft/best/model.safetensors" | cut -d' ' -f1)
 echo "rebuilt: $ft/best/model.safetensors sha256 $got"
-want_file=crates/jalmtp/pretrained/av1/manifest.json
+want_file=crates/jalmtp-model/pretrained/av1/manifest.json
 if [ -f "$want_file" ] && [ "$steps" = 1200 ]; then
   want=$(python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['files']['model.safetensors']['sha256'])" "$want_file")
   if [ "$got" = "$want" ]; then echo "matches the committed weights ($want_file)"; else

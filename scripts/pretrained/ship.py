@@ -1,4 +1,4 @@
-"""Copies a checkpoint into crates/jalmtp/pretrained/<protocol>/ as the library embeds it:
+"""Copies a checkpoint into crates/jalmtp-model/pretrained/<protocol>/ as the library embeds it:
 config.json and model.safetensors, a manifest.json of the two (SHA-256 and size), and
 card.json (what docs/MODEL_CARD.md and `jalmtp models` show), with the scores given.
 usage: ship.py CHECKPOINT_DIR OUT_DIR SCORES_JSON [REBUILD_NOTE]
