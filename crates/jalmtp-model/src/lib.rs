@@ -21,6 +21,7 @@
 pub mod bench;
 pub mod checkpoint;
 pub mod config;
+pub mod device;
 pub mod error;
 pub mod lanegcn;
 pub mod layers;
@@ -28,12 +29,14 @@ pub mod loss;
 pub mod modules;
 mod parallel;
 pub mod predictor;
+pub mod pretrained;
 pub mod selection;
 pub mod train;
 pub mod training;
 
 pub use burn;
 pub use config::{JalMtpConfig, LaneAttention, Social};
+pub use device::DeviceSpec;
 pub use error::{ModelError, Result};
 pub use lanegcn::{LaneGcn, LaneGcnConfig};
 pub use loss::{LossOutput, loss};

@@ -54,6 +54,22 @@ impl Inputs {
             relation_offset: self.relation_offset.clone().narrow(0, start, len),
         }
     }
+
+    /// The same inputs on `device` (copied there; a GPU's own or the CPU's).
+    pub fn to_device(&self, device: &Device) -> Inputs {
+        Inputs {
+            history: self.history.clone().to_device(device),
+            history_mask: self.history_mask.clone().to_device(device),
+            future: self.future.clone().to_device(device),
+            future_mask: self.future_mask.clone().to_device(device),
+            agents: self.agents.clone().to_device(device),
+            agents_mask: self.agents_mask.clone().to_device(device),
+            lanes: self.lanes.clone().to_device(device),
+            lanes_mask: self.lanes_mask.clone().to_device(device),
+            relation_mask: self.relation_mask.clone().to_device(device),
+            relation_offset: self.relation_offset.clone().to_device(device),
+        }
+    }
 }
 
 fn tensor<const D: usize>(
@@ -229,7 +245,7 @@ impl JalMtp {
         let parts = if self.rla.mode_embedding.val().is_tracked() {
             1
         } else {
-            crate::parallel::parts(b, 1)
+            crate::parallel::parts(&x.history.device(), b, 1)
         };
         if parts == 1 {
             return self.forward_part(x, None, None);
@@ -396,12 +412,7 @@ impl JalMtp {
                 endpoints: &ends_v[i * n * m * 2..(i + 1) * n * m * 2],
             };
             let kept = c.select(rule, k);
-            let own: Vec<f32> = kept.iter().map(|&j| c.scores[j]).collect();
-            let score = if rule.scores_clusters() {
-                c.cluster_masses(&kept)
-            } else {
-                own
-            };
+            let score = c.kept_scores(rule, &kept);
             // Most probable first; ties in candidate order.
             let mut order: Vec<usize> = (0..kept.len()).collect();
             order.sort_by(|&x, &y| score[y].total_cmp(&score[x]).then(kept[x].cmp(&kept[y])));

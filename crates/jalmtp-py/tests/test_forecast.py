@@ -67,7 +67,7 @@ def test_lanegcn_forecasts_as_the_cli(tmp_path, small_dev, jalmtp_bin):
         "model": {"network": "lanegcn", "actor_channels": 8, "map_channels": 8,
                   "pyramid": [4, 4, 8], "num_scales": 2, "map_layers": 1, "fusion_layers": 1,
                   "modes": 3},
-        "features": {"num_scales": 2, "map_range": 20.0, "max_actors": 6},
+        "features": {"map_range": 20.0, "max_actors": 6},
         "training": {"batch_size": 4, "seed": 2},
     }
     (tmp_path / "lanegcn.json").write_text(json.dumps(cfg))
@@ -94,6 +94,35 @@ def test_lanegcn_forecasts_as_the_cli(tmp_path, small_dev, jalmtp_bin):
         fc.predict(ds, k=6)
 
 
+def test_the_device_is_chosen_at_load(tiny_run, small_dev):
+    ds = jalmtp.Dataset(small_dev)
+    cpu = jalmtp.Forecaster.load(tiny_run, device="cpu")
+    assert cpu.predict(ds, indices=[0])["trajectories"].shape[0] == 1
+    with pytest.raises(jalmtp.JalmtpError, match="unknown device `tpu`"):
+        jalmtp.Forecaster.load(tiny_run, device="tpu")
+    # The default build is CPU-only: a GPU backend names the cargo feature to build with.
+    with pytest.raises(jalmtp.JalmtpError, match="--features cuda"):
+        jalmtp.Forecaster.load(tiny_run, device="cuda:0")
+
+
 def test_loading_a_missing_model_is_a_clear_error(tmp_path):
     with pytest.raises(jalmtp.JalmtpError, match="not found"):
         jalmtp.Forecaster.load(tmp_path / "nothing-here")
+
+
+def test_pretrained_weights_forecast_real_scenes_with_no_training(small_dev, jalmtp_bin, tmp_path):
+    fc = jalmtp.Forecaster.pretrained()
+    assert (fc.max_k, fc.horizon) == (36, 30)
+    ds = jalmtp.Dataset(small_dev)
+    preds = fc.predict(ds)
+    assert preds["trajectories"].shape == (8, 6, 30, 2)
+    assert np.allclose(preds["probabilities"].sum(axis=1), 1.0, atol=1e-12)
+    # The same weights as `jalmtp predict --model pretrained`.
+    cli_path = tmp_path / "pretrained.jsonl"
+    run([jalmtp_bin, "predict", "--model", "pretrained", "--data", small_dev, "--out", cli_path])
+    cli = {c["scenario_id"]: c for c in map(json.loads, cli_path.read_text().splitlines())}
+    for i, sid in enumerate(preds["scenario_ids"]):
+        assert np.allclose(cli[sid]["trajectories"], preds["trajectories"][i], atol=1e-4)
+    assert jalmtp.Forecaster.pretrained("pretrained:av1").horizon == 30
+    with pytest.raises(jalmtp.JalmtpError, match="Argoverse 2"):
+        jalmtp.Forecaster.pretrained("pretrained:av2")

@@ -6,7 +6,8 @@ use std::path::{Path, PathBuf};
 use jalmtp_data::{DataError, Dataset, Scenario};
 use jalmtp_eval::baselines::{ConstantVelocity, LaneCv, NearestNeighbor, NnConfig, NnIndex};
 use jalmtp_eval::{EvalError, Prediction, Predictor};
-use jalmtp_model::training::{ModelPredictor, TrainError, featurize, featurize_actor_map};
+use jalmtp_model::DeviceSpec;
+use jalmtp_model::training::{ModelPredictor, TrainError};
 use rayon::prelude::*;
 
 /// Errors of [`Forecaster`]; each names what it is about and keeps its cause as `source`.
@@ -168,11 +169,39 @@ impl Forecaster {
     /// `config.json` beside it. K is 6, or fewer when the network has fewer candidates (JAL-MTP's
     /// N x K, LaneGCN's modes).
     pub fn load(path: impl AsRef<Path>) -> Result<Self> {
+        Self::load_on(path, DeviceSpec::Cpu)
+    }
+
+    /// As [`Forecaster::load`], with the network on `device` (`"wgpu".parse()?`, ...; a GPU
+    /// backend needs its cargo feature). A checkpoint loads on any device, whichever it was
+    /// trained on; a device this build or machine lacks is a [`ForecastError::Load`] naming it.
+    pub fn load_on(path: impl AsRef<Path>, device: DeviceSpec) -> Result<Self> {
         let path = path.as_ref();
-        let model = ModelPredictor::load(path).map_err(|source| ForecastError::Load {
+        let load = || -> std::result::Result<ModelPredictor, TrainError> {
+            ModelPredictor::load_on(path, &device.device()?)
+        };
+        let model = load().map_err(|source| ForecastError::Load {
             path: path.to_path_buf(),
             source,
         })?;
+        Ok(Self::new(Engine::Model(Box::new(model))))
+    }
+
+    /// The pretrained weights compiled into the library, on the CPU: `"pretrained"` (or
+    /// `"pretrained:av1"`, Argoverse 1's protocol; see [`crate::pretrained`] and
+    /// docs/MODEL_CARD.md). No file is read; the weights are checked against their hash.
+    pub fn pretrained(name: &str) -> Result<Self> {
+        Self::pretrained_on(name, DeviceSpec::Cpu)
+    }
+
+    /// As [`Forecaster::pretrained`], with the network on `device`.
+    pub fn pretrained_on(name: &str, device: DeviceSpec) -> Result<Self> {
+        let model = jalmtp_model::pretrained::find(name)
+            .and_then(|p| p.load_on(device))
+            .map_err(|source| ForecastError::Load {
+                path: PathBuf::from(name),
+                source,
+            })?;
         Ok(Self::new(Engine::Model(Box::new(model))))
     }
 
@@ -341,16 +370,22 @@ impl Forecaster {
                 })
                 .collect();
         };
-        let Some(run) = model.jalmtp_config() else {
+        let Some(cfg) = model.feature_config() else {
             return Self::predict_lanegcn(model, scenarios);
         };
-        let cfg = &run.features;
+        // A scenario of the other protocol is refused by the model, naming both.
         let feats = scenarios
             .par_iter()
             .map(|s| {
-                featurize(s, cfg).map_err(|source| ForecastError::Features {
-                    scenario: s.id.clone(),
-                    source,
+                model.featurize(s).map_err(|e| match e {
+                    TrainError::Features(source) => ForecastError::Features {
+                        scenario: s.id.clone(),
+                        source,
+                    },
+                    source => ForecastError::Model {
+                        model: model.weights().display().to_string(),
+                        source,
+                    },
                 })
             })
             .collect::<Result<Vec<_>>>()?;
@@ -380,15 +415,18 @@ impl Forecaster {
 
     /// LaneGCN's forecasts (it reads the whole local map, so there are no proposals).
     fn predict_lanegcn(model: &ModelPredictor, scenarios: &[Scenario]) -> Result<Vec<Forecast>> {
-        let Some(run) = model.lanegcn_config() else {
-            return Ok(Vec::new());
-        };
         let feats = scenarios
             .par_iter()
             .map(|s| {
-                featurize_actor_map(s, &run.features).map_err(|source| ForecastError::Features {
-                    scenario: s.id.clone(),
-                    source,
+                model.featurize_actor_map(s).map_err(|e| match e {
+                    TrainError::Features(source) => ForecastError::Features {
+                        scenario: s.id.clone(),
+                        source,
+                    },
+                    source => ForecastError::Model {
+                        model: model.weights().display().to_string(),
+                        source,
+                    },
                 })
             })
             .collect::<Result<Vec<_>>>()?;

@@ -43,9 +43,24 @@ pub struct TrainConfig {
     pub prefetch: bool,
     /// Parts each batch is split into, each with its own autodiff graph, run side by side on
     /// up to one thread each (JAL-MTP: `train::gradients_in_parts`). A property of the run, not
-    /// of the machine: the same config gives the same weights on any number of threads. A batch
-    /// smaller than `parts` is split into one part per scenario.
-    pub parts: usize,
+    /// of the machine: the same number gives the same weights on any number of threads. A
+    /// batch smaller than `parts` is split into one part per scenario.
+    ///
+    /// `None` (the default): the machine's, [`TrainConfig::machine_parts`], fixed when the run
+    /// starts. [`super::train_jalmtp`] writes the number into the run's `config.json`, so a
+    /// resumed run, or the same config on a machine with more cores, keeps it.
+    pub parts: Option<usize>,
+    /// Shares of each epoch drawn from each training folder, one per `--data` folder in order
+    /// (`[1, 1]`: half from each, whatever their sizes; `None`: in proportion to their sizes).
+    /// Fine-tuning on a few real scenes keeps what pre-training learned when simulated scenes
+    /// stay in every batch (BENCHMARKS.md, "Real roads").
+    pub data_shares: Option<Vec<f64>>,
+    /// WiSE-FT (Wortsman et al., CVPR 2022) for a run started from other weights (`--init`):
+    /// at the end the best checkpoint's weights become `(1 - a) * init + a * fine-tuned`,
+    /// parameter by parameter, with `a` this number in (0, 1] (1: the fine-tuned weights).
+    /// Fine-tuning on a few hundred scenes of one city learns the city; the interpolation keeps
+    /// most of the pre-trained model's skill elsewhere (BENCHMARKS.md, "Real roads").
+    pub init_interpolation: Option<f64>,
 }
 
 impl Default for TrainConfig {
@@ -67,7 +82,9 @@ impl Default for TrainConfig {
             max_val_scenarios: None,
             max_train_scenarios: None,
             prefetch: true,
-            parts: crate::train::DEFAULT_PARTS,
+            parts: None,
+            data_shares: None,
+            init_interpolation: None,
         }
     }
 }
@@ -91,6 +108,22 @@ impl TrainConfig {
             .with_beta_2(self.beta2)
             .with_epsilon(self.epsilon)
             .init()
+    }
+
+    /// How many parts a batch is split into on `device` when the config does not say: one per
+    /// rayon thread on the CPU (each part's graph runs on its own core; at most `batch_size`),
+    /// 1 on a GPU (one graph a batch keeps the device's queue full).
+    pub fn machine_parts(&self, device: &burn::tensor::Device) -> usize {
+        if crate::device::is_cpu(device) {
+            rayon::current_num_threads().clamp(1, self.batch_size.max(1))
+        } else {
+            1
+        }
+    }
+
+    /// The parts of this run on `device`: `parts` when set, else [`Self::machine_parts`].
+    pub fn parts_on(&self, device: &burn::tensor::Device) -> usize {
+        self.parts.unwrap_or_else(|| self.machine_parts(device))
     }
 
     /// Checks the values, naming the offending field.
@@ -133,8 +166,21 @@ impl TrainConfig {
                 format!("grad_clip_norm must be > 0, got {c}"),
             );
         }
-        if self.parts == 0 {
+        if self.parts == Some(0) {
             return bad("parts", "parts must be >= 1".into());
+        }
+        if let Some(shares) = &self.data_shares
+            && let Err(message) = super::loader::Mix::new(&vec![1; shares.len()], shares)
+        {
+            return bad("data_shares", message);
+        }
+        if let Some(a) = self.init_interpolation
+            && !(a > 0.0 && a <= 1.0)
+        {
+            return bad(
+                "init_interpolation",
+                format!("init_interpolation must be in (0, 1], got {a}"),
+            );
         }
         if self.val_every_epochs == 0 {
             return bad("val_every_epochs", "val_every_epochs must be >= 1".into());
@@ -148,20 +194,29 @@ impl TrainConfig {
     }
 }
 
-/// Everything that made a run, saved as `config.json` beside the weights: the model config,
-/// the feature config and the training config (one serde struct, so a checkpoint can always
-/// be reloaded with the config that produced it).
+/// Everything that made a run, saved as `config.json` beside the weights: the protocol, the
+/// model config, the feature settings and the training config (one serde struct, so a
+/// checkpoint can always be reloaded with the config that produced it).
 ///
-/// Each of the three parts may be left out of a `--config` file and then takes its defaults.
-/// `F` is the network's feature config: JAL-MTP's lane proposals (the default) or LaneGCN's
-/// actors and lane nodes.
-#[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+/// Each part may be left out of a `--config` file, and each part merges field by field over
+/// the run's base (today's defaults at the protocol, or the `--init` run's config). The
+/// lengths come from `protocol` alone. `F` is the network's features section: JAL-MTP's
+/// settings (the default; its sizes and the proposals' horizon are not stored but derived from
+/// the model, `JalMtpRunConfig::feature_config`) or LaneGCN's actor and lane-node config (its
+/// lengths and dilations kept equal to the model's, `LaneGcnRunConfig`).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct RunConfig<M, F = jalmtp_data::features::FeatureConfig> {
-    /// Network configuration.
+pub struct RunConfig<M, F = jalmtp_data::features::FeatureSettings> {
+    /// The benchmark protocol whose lengths the network has; `None` only for networks built
+    /// in code with lengths of no protocol (tests with a few steps). A config saved before the
+    /// field existed gets the protocol of its lengths on load.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub protocol: Option<jalmtp_data::Protocol>,
+    /// Network configuration (the one source of every size).
     #[serde(default)]
     pub model: M,
-    /// Feature extraction configuration.
+    /// The feature extraction's own settings (JAL-MTP: radii, heading steps, proposal
+    /// spacing; LaneGCN: its boxes, caps and relations).
     #[serde(default)]
     pub features: F,
     /// Training hyper-parameters.

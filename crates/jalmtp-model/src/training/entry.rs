@@ -3,16 +3,20 @@
 
 use std::path::{Path, PathBuf};
 
-use burn::tensor::Device;
 use jalmtp_data::Dataset;
 use rayon::prelude::*;
 
+use super::checkpoint::{
+    CHECKPOINT_MODEL, check_finite_weights, interpolate_weights, load_model_weights,
+    model_to_safetensors, rewrite_checkpoint_files, write_atomic,
+};
 use super::error::{Result, TrainError};
 use super::jalmtp::{JalMtpRunConfig, JalMtpTask, ScenarioFeatureSource};
-use super::loader::BatchLoader;
+use super::loader::{BatchLoader, Mix};
 use super::predictor::{ModelPredictor, store_temperature};
 use super::run::RunDir;
-use super::trainer::{TrainLoop, TrainObserver, TrainOutcome};
+use super::trainer::{Task, TrainLoop, TrainObserver, TrainOutcome};
+use crate::device::DeviceSpec;
 
 /// How a run starts and ends besides its config (all off by default: a fresh run).
 #[derive(Debug, Clone, Default)]
@@ -25,6 +29,9 @@ pub struct TrainOptions {
     /// At the end, fit the score temperature of the best checkpoint on the validation set
     /// into `best/config.json` (what `jalmtp train` does).
     pub fit_temperature: bool,
+    /// The device the network trains (and validates, and fits the temperature) on; the CPU by
+    /// default. Checkpoints do not depend on it: one trained here loads on any other.
+    pub device: DeviceSpec,
 }
 
 /// A score temperature fitted at the end of a run.
@@ -38,6 +45,14 @@ pub struct FittedTemperature {
     pub config_path: PathBuf,
 }
 
+/// The copy of the `--init` weights a run with `training.init_interpolation` keeps in its
+/// folder, so that a resumed run (and anyone checking it) interpolates with the same weights.
+pub const INIT_WEIGHTS: &str = "init.safetensors";
+
+/// The best checkpoint's own weights, kept beside the interpolated `model.safetensors` (and
+/// listed in its manifest): their presence says the interpolation is done.
+pub const FINETUNED_WEIGHTS: &str = "finetuned.safetensors";
+
 /// What [`train_jalmtp`] did.
 #[derive(Debug, Clone)]
 pub struct TrainReport {
@@ -45,14 +60,26 @@ pub struct TrainReport {
     pub outcome: TrainOutcome,
     /// The fitted temperature, when asked for and the model has selectors to calibrate.
     pub temperature: Option<FittedTemperature>,
+    /// `training.init_interpolation`'s weight, when the best checkpoint was interpolated in
+    /// this call (not when an earlier call already did).
+    pub interpolated: Option<f64>,
 }
 
 /// Trains JAL-MTP with `config` on `train`, validating on `val` each epoch, into the run
 /// folder `out` (`config.json`, `metrics.csv`/`.jsonl`, `best/`, `last/`).
 ///
-/// The config is validated and both datasets' first scenario must have the observed and
-/// future steps it needs before step 0 (a run whose every batch fails would otherwise report
+/// The config is validated and both datasets' first scenario must be of its protocol and have
+/// the observed and future steps it needs before step 0 (a run whose every batch fails would otherwise report
 /// a NaN loss instead of the reason). `observer` receives progress (`&mut ()` for none).
+///
+/// A config without `training.parts` gets the machine's ([`super::TrainConfig::machine_parts`]
+/// on `options.device`), and the run's `config.json` records the number: the weights depend on
+/// it, never on the thread count, so a resume on another machine continues the same run.
+///
+/// With `training.init_interpolation` (WiSE-FT; it needs `options.init_weights` on a fresh
+/// run) the init weights are copied into the run folder ([`INIT_WEIGHTS`]) before step 0,
+/// and at the end the best checkpoint's weights are interpolated with them (its own kept as
+/// [`FINETUNED_WEIGHTS`]) before the temperature is fitted on the result.
 pub fn train_jalmtp(
     config: &JalMtpRunConfig,
     train: Dataset,
@@ -62,19 +89,25 @@ pub fn train_jalmtp(
     observer: &mut dyn TrainObserver,
 ) -> Result<TrainReport> {
     config.validate()?;
+    let device = options.device.device()?;
+    let mut config = config.clone();
+    config.training.parts = Some(config.training.parts_on(&device));
+    let config = &config;
     let steps = (config.model.obs_len, config.model.fut_len);
-    check_fits(&train, "training", steps)?;
-    check_fits(&val, "validation", steps)?;
+    check_fits(&train, "training", steps, config.protocol)?;
+    check_fits(&val, "validation", steps, config.protocol)?;
     let t = &config.training;
-    let feats = &config.features;
+    let feats = &config.feature_config();
     let collate = super::jalmtp::collate_features;
+    let mix = training_mix(&train, t)?;
     let train_loader = BatchLoader::new(
         ScenarioFeatureSource::new(train, feats.clone()),
         t.batch_size,
         collate(feats.clone()),
     )
     .drop_last(t.drop_last)
-    .limit(t.max_train_scenarios);
+    .limit(t.max_train_scenarios)
+    .mix(mix);
     let val_loader = BatchLoader::new(
         ScenarioFeatureSource::new(val.clone(), feats.clone()),
         t.batch_size,
@@ -85,6 +118,8 @@ pub fn train_jalmtp(
         train = train_loader.len(),
         val = val_loader.len(),
         batches_per_epoch = train_loader.batches_per_epoch(),
+        device = %options.device,
+        parts = t.parts,
         out = %out.display(),
         "training JAL-MTP"
     );
@@ -97,21 +132,97 @@ pub fn train_jalmtp(
         t.clone(),
         RunDir::new(out),
         json,
-        Device::flex(),
+        device.clone(),
     );
     if let Some(w) = &options.init_weights {
         trainer = trainer.with_init(w.clone());
     }
+    if t.init_interpolation.is_some() && !options.resume {
+        keep_init_weights(out, options.init_weights.as_deref())?;
+    }
     let outcome = trainer.fit(&train_loader, &val_loader, options.resume, observer)?;
+    let interpolated = match t.init_interpolation {
+        Some(alpha) => {
+            interpolate_best(out, &JalMtpTask::new(config.model.clone()), &device, alpha)?
+                .then_some(alpha)
+        }
+        None => None,
+    };
     let temperature = if options.fit_temperature && config.model.selectors {
-        fit_best_temperature(out, &val, t.max_val_scenarios)?
+        fit_best_temperature(out, &val, t.max_val_scenarios, &device)?
     } else {
         None
     };
     Ok(TrainReport {
         outcome,
         temperature,
+        interpolated,
     })
+}
+
+/// Copies the init weights into the run folder as [`INIT_WEIGHTS`] (an error without them:
+/// there is nothing to interpolate with).
+pub(super) fn keep_init_weights(out: &Path, init: Option<&Path>) -> Result<()> {
+    let Some(init) = init else {
+        return Err(TrainError::InvalidOption {
+            option: "init_interpolation",
+            message: "interpolates with the weights the run starts from: give --init".into(),
+        });
+    };
+    if RunDir::is_run(out) {
+        // Checked here as well as by the loop: the copy must not replace an older run's.
+        return Err(TrainError::RunExists {
+            path: out.to_path_buf(),
+        });
+    }
+    let bytes = std::fs::read(init).map_err(|e| TrainError::io(init, e))?;
+    check_finite_weights(&bytes, init)?;
+    std::fs::create_dir_all(out).map_err(|e| TrainError::io(out, e))?;
+    write_atomic(&out.join(INIT_WEIGHTS), &bytes)
+}
+
+/// Replaces the weights of the run's best checkpoint by `(1 - alpha) * init + alpha * best`
+/// (the init weights from [`INIT_WEIGHTS`]), keeping the best's own as [`FINETUNED_WEIGHTS`]
+/// in the same swap; `task` builds the network (either: the interpolation is parameter by
+/// parameter). `false` when there is no best checkpoint or it is already interpolated (a
+/// resumed run that found no better checkpoint); a new best written by the loop is a new
+/// folder without [`FINETUNED_WEIGHTS`].
+pub(super) fn interpolate_best<T: Task>(
+    out: &Path,
+    task: &T,
+    device: &burn::tensor::Device,
+    alpha: f64,
+) -> Result<bool> {
+    let Some(best) = RunDir::new(out).best().resolve() else {
+        return Ok(false);
+    };
+    if best.dir.join(FINETUNED_WEIGHTS).exists() {
+        return Ok(false);
+    }
+    let init_path = out.join(INIT_WEIGHTS);
+    if !init_path.exists() {
+        return Err(TrainError::Missing {
+            path: init_path,
+            hint: "training.init_interpolation interpolates with the init weights the run \
+                   copied when it started; start the run again with --init"
+                .into(),
+        });
+    }
+    let init = load_model_weights(task.init_model(device)?, &init_path)?;
+    let tuned_path = best.model_path();
+    let tuned_bytes = std::fs::read(&tuned_path).map_err(|e| TrainError::io(&tuned_path, e))?;
+    let tuned = load_model_weights(task.init_model(device)?, &tuned_path)?;
+    let mixed = interpolate_weights(tuned, &init, &init_path, alpha)?;
+    let bytes = model_to_safetensors(&mixed)?;
+    tracing::info!(alpha, checkpoint = %best.dir.display(), "interpolated the best weights with the init weights (WiSE-FT)");
+    rewrite_checkpoint_files(
+        &best.dir,
+        &[
+            (CHECKPOINT_MODEL, &bytes),
+            (FINETUNED_WEIGHTS, &tuned_bytes),
+        ],
+    )?;
+    Ok(true)
 }
 
 /// The run config and weights file of the run folder or checkpoint `path`, to start a new
@@ -125,12 +236,38 @@ pub fn init_from(path: &Path) -> Result<(JalMtpRunConfig, PathBuf)> {
         found: p.network().name(),
     })?;
     cfg.model.score_temperature = 1.0;
+    // How the init run started (from other weights) is not how a run from it starts.
+    cfg.training.init_interpolation = None;
     Ok((cfg, p.weights().to_path_buf()))
 }
 
-/// Errors unless the first scenario of `ds` has the `(observed, future)` steps a run config
-/// needs.
-pub(super) fn check_fits(ds: &Dataset, role: &'static str, steps: (usize, usize)) -> Result<()> {
+/// The [`Mix`] of `config.data_shares` over the folders `train` combines.
+pub(super) fn training_mix(train: &Dataset, config: &super::TrainConfig) -> Result<Option<Mix>> {
+    let Some(shares) = &config.data_shares else {
+        return Ok(None);
+    };
+    if config.max_train_scenarios.is_some() {
+        return Err(TrainError::InvalidOption {
+            option: "data_shares",
+            message: "cannot be combined with max_train_scenarios".into(),
+        });
+    }
+    Mix::new(&train.part_lengths(), shares)
+        .map(Some)
+        .map_err(|message| TrainError::InvalidOption {
+            option: "data_shares",
+            message,
+        })
+}
+
+/// Errors unless the first scenario of `ds` is of `protocol` (when the run has one) and has
+/// the `(observed, future)` steps a run config needs.
+pub(super) fn check_fits(
+    ds: &Dataset,
+    role: &'static str,
+    steps: (usize, usize),
+    protocol: Option<jalmtp_data::Protocol>,
+) -> Result<()> {
     let Some(entry) = ds.entries.first() else {
         return Err(TrainError::EmptyDataset { role });
     };
@@ -139,6 +276,9 @@ pub(super) fn check_fits(ds: &Dataset, role: &'static str, steps: (usize, usize)
         path: path.clone(),
         source,
     })?;
+    if let Some(p) = protocol {
+        p.check_scenario(&s)?;
+    }
     let checks = [
         ("observed", "model.obs_len", s.num_observed, steps.0),
         ("future", "model.fut_len", s.num_future(), steps.1),
@@ -157,25 +297,38 @@ pub(super) fn check_fits(ds: &Dataset, role: &'static str, steps: (usize, usize)
     Ok(())
 }
 
+/// Validation scenarios featurised at a time for the temperature fit.
+const TEMPERATURE_CHUNK: usize = 512;
+
 /// Fits the score temperature of the run's best checkpoint (either network) on the first
-/// `max_val` scenarios of `val` (all when `None`) and stores it in that checkpoint's config;
-/// `None` when there is no best checkpoint.
+/// `max_val` scenarios of `val` (all when `None`), on `device`, and stores it in that
+/// checkpoint's config; `None` when there is no best checkpoint.
 pub(super) fn fit_best_temperature(
     run: &Path,
     val: &Dataset,
     max_val: Option<usize>,
+    device: &burn::tensor::Device,
 ) -> Result<Option<FittedTemperature>> {
     let Some(best) = RunDir::new(run).best().resolve() else {
         return Ok(None);
     };
     let n = max_val.unwrap_or(val.len()).min(val.len());
-    let predictor = ModelPredictor::load(&best.dir)?;
-    // A scenario that cannot be read or featurised is skipped here as the loader skips it.
-    let scenarios: Vec<_> = (0..n)
-        .into_par_iter()
-        .filter_map(|i| val.load(i).ok())
-        .collect();
-    let (value, scenarios) = predictor.fit_temperature_on(&scenarios)?;
+    let predictor = ModelPredictor::load_on(&best.dir, device)?;
+    // Chunk by chunk, so that memory does not grow with the validation set (the features of
+    // an Argoverse-sized one are gigabytes; the samples are a few numbers a scenario). A
+    // scenario that cannot be read or featurised is skipped here as the loader skips it.
+    let mut samples = Vec::new();
+    let mut scenarios = 0;
+    for start in (0..n).step_by(TEMPERATURE_CHUNK) {
+        let chunk: Vec<_> = (start..(start + TEMPERATURE_CHUNK).min(n))
+            .into_par_iter()
+            .filter_map(|i| val.load(i).ok())
+            .collect();
+        let (chunk_samples, featurised) = predictor.temperature_samples_of(&chunk)?;
+        scenarios += featurised;
+        samples.extend(chunk_samples);
+    }
+    let value = crate::selection::fit_temperature(&samples);
     store_temperature(&best.dir, value)?;
     Ok(Some(FittedTemperature {
         value,
@@ -187,12 +340,29 @@ pub(super) fn fit_best_temperature(
 impl super::network::NetworkRunConfig for JalMtpRunConfig {
     const NETWORK: super::network::Network = super::network::Network::JalMtp;
 
-    fn defaults() -> Self {
-        Self::for_model(Default::default(), Default::default())
+    fn for_protocol(protocol: jalmtp_data::Protocol) -> Self {
+        JalMtpRunConfig::for_protocol(protocol)
     }
 
-    fn read_value(value: serde_json::Value, path: &Path) -> Result<Self> {
-        JalMtpRunConfig::read_value(value, path)
+    fn with_protocol(self, protocol: jalmtp_data::Protocol) -> Self {
+        JalMtpRunConfig::with_protocol(self, protocol)
+    }
+
+    fn protocol(&self) -> Option<jalmtp_data::Protocol> {
+        self.protocol
+    }
+
+    fn lengths(&self) -> (usize, usize) {
+        (self.model.obs_len, self.model.fut_len)
+    }
+
+    fn read_over_value(
+        value: serde_json::Value,
+        path: &Path,
+        base: &Self,
+        protocol: Option<jalmtp_data::Protocol>,
+    ) -> Result<Self> {
+        JalMtpRunConfig::overlay_json(value, path, base, protocol)
     }
 
     fn read_saved(path: &Path) -> Result<Self> {
@@ -212,11 +382,17 @@ impl super::network::NetworkRunConfig for JalMtpRunConfig {
     }
 
     fn same_model_and_features(&self, other: &Self) -> bool {
-        self.model == other.model && self.features == other.features
+        self.protocol == other.protocol
+            && self.model == other.model
+            && self.features == other.features
     }
 
     fn weight_shape_differences(&self, other: &Self) -> Vec<String> {
         self.model.weight_shape_differences(&other.model)
+    }
+
+    fn batch_parts(&self, device: &burn::tensor::Device) -> Option<usize> {
+        Some(self.training.parts_on(device))
     }
 
     fn init_from(path: &Path) -> Result<(Self, PathBuf)> {

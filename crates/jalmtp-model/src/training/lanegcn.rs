@@ -11,10 +11,13 @@ use jalmtp_data::features::{
     ActorMapBatch, ActorMapConfig, ActorMapFeatures, extract_actor_map, stack_actor_maps,
 };
 use jalmtp_data::map::LaneGraph;
-use jalmtp_data::{Dataset, Scenario};
+use jalmtp_data::{Dataset, Protocol, Scenario};
 
 use super::config::{RunConfig, TrainConfig};
-use super::entry::{TrainOptions, TrainReport, check_fits, fit_best_temperature};
+use super::entry::{
+    TrainOptions, TrainReport, check_fits, fit_best_temperature, interpolate_best,
+    keep_init_weights, training_mix,
+};
 use super::error::{Result, TrainError};
 use super::loader::{BatchLoader, ItemError, ItemSource};
 use super::network::{Network, NetworkRunConfig};
@@ -27,9 +30,21 @@ use crate::lanegcn::{LaneGcn, LaneGcnConfig, LaneGcnInputs, lanegcn_loss};
 /// `"lanegcn"`).
 pub type LaneGcnRunConfig = RunConfig<LaneGcnConfig, ActorMapConfig>;
 
+/// Keys a hand-written LaneGCN run config may not set, with where their value comes from: the
+/// lengths are the protocol's, the features' dilations the model's. Saved configs hold the
+/// `features.` ones (kept equal to the model's, [`LaneGcnRunConfig::validate`]).
+pub const LANEGCN_DERIVED_KEYS: [(&str, &str); 5] = [
+    ("model.obs_len", "protocol (--protocol av1|av2)"),
+    ("model.fut_len", "protocol (--protocol av1|av2)"),
+    ("features.obs_len", "protocol (--protocol av1|av2)"),
+    ("features.fut_len", "protocol (--protocol av1|av2)"),
+    ("features.num_scales", "model.num_scales"),
+];
+
 impl LaneGcnRunConfig {
     /// A run config whose feature sizes (`T_p`, `T_f`, dilations) follow `model`, the other
-    /// feature settings LaneGCN's (100 m boxes, 6 m left / right relations).
+    /// feature settings LaneGCN's (100 m boxes, 6 m left / right relations); its protocol the
+    /// one of the model's lengths, if any.
     pub fn for_model(model: LaneGcnConfig, training: TrainConfig) -> Self {
         let features = ActorMapConfig {
             obs_len: model.obs_len,
@@ -38,10 +53,26 @@ impl LaneGcnRunConfig {
             ..ActorMapConfig::default()
         };
         RunConfig {
+            protocol: Protocol::of_lengths(model.obs_len, model.fut_len),
             model,
             features,
             training,
         }
+    }
+
+    /// The paper's network and inputs at `protocol`'s lengths, the default training.
+    pub fn for_protocol(protocol: Protocol) -> Self {
+        Self::for_model(LaneGcnConfig::default(), TrainConfig::default()).with_protocol(protocol)
+    }
+
+    /// This config at `protocol`: the network's and the features' lengths set from it.
+    pub fn with_protocol(mut self, protocol: Protocol) -> Self {
+        self.protocol = Some(protocol);
+        self.model.obs_len = protocol.obs_len();
+        self.model.fut_len = protocol.fut_len();
+        self.features.obs_len = protocol.obs_len();
+        self.features.fut_len = protocol.fut_len();
+        self
     }
 
     /// The CPU preset ([`LaneGcnConfig::cpu`]) with its inputs: lanes within a 50 m box
@@ -61,7 +92,7 @@ impl LaneGcnRunConfig {
         self.features.validate()?;
         self.training.validate()?;
         let (m, f) = (&self.model, &self.features);
-        let bad: Vec<String> = [
+        let mut bad: Vec<String> = [
             ("obs_len", m.obs_len, f.obs_len),
             ("fut_len", m.fut_len, f.fut_len),
             ("num_scales", m.num_scales, f.num_scales),
@@ -70,14 +101,26 @@ impl LaneGcnRunConfig {
         .filter(|(_, a, b)| a != b)
         .map(|(n, a, b)| format!("{n}: model {a} vs features {b}"))
         .collect();
+        if let Some(p) = self.protocol {
+            bad.extend(
+                [
+                    ("model.obs_len", m.obs_len, p.obs_len()),
+                    ("model.fut_len", m.fut_len, p.fut_len()),
+                ]
+                .iter()
+                .filter(|(_, a, b)| a != b)
+                .map(|(n, a, b)| format!("{n} {a}, but protocol {p} has {b}")),
+            );
+        }
         if !bad.is_empty() {
             return Err(TrainError::ConfigMismatch { fields: bad });
         }
         Ok(())
     }
 
-    fn parse(value: serde_json::Value, path: &Path) -> Result<Self> {
-        let network = Network::of_config(&value, path)?;
+    /// Errors unless `value` (read from `path`) is a LaneGCN run config.
+    fn ensure_lanegcn(value: &serde_json::Value, path: &Path) -> Result<()> {
+        let network = Network::of_config(value, path)?;
         if network != Network::LaneGcn {
             return Err(TrainError::WrongNetwork {
                 what: "a LaneGCN run config",
@@ -85,34 +128,88 @@ impl LaneGcnRunConfig {
                 found: network.name(),
             });
         }
-        serde_json::from_value(value).map_err(|source| TrainError::Json {
+        Ok(())
+    }
+
+    /// A saved LaneGCN run config (one without `protocol`, written before the field existed,
+    /// gets the protocol of its lengths).
+    pub(crate) fn from_saved_json(value: serde_json::Value, path: &Path) -> Result<Self> {
+        Self::ensure_lanegcn(&value, path)?;
+        let mut cfg: Self = serde_json::from_value(value).map_err(|source| TrainError::Json {
             path: path.to_path_buf(),
             source,
-        })
+        })?;
+        if cfg.protocol.is_none() {
+            cfg.protocol = Protocol::of_lengths(cfg.model.obs_len, cfg.model.fut_len);
+        }
+        Ok(cfg)
     }
 }
 
 impl NetworkRunConfig for LaneGcnRunConfig {
     const NETWORK: Network = Network::LaneGcn;
 
-    fn defaults() -> Self {
-        Self::for_model(LaneGcnConfig::default(), TrainConfig::default())
+    fn for_protocol(protocol: Protocol) -> Self {
+        LaneGcnRunConfig::for_protocol(protocol)
     }
 
-    fn read_value(mut value: serde_json::Value, path: &Path) -> Result<Self> {
-        // `jalmtp train --model lanegcn --config ft.json` with a config that only sets the
-        // training part: the model part is LaneGCN's.
-        if let Some(obj) = value.as_object_mut() {
-            let model = obj.entry("model").or_insert_with(|| serde_json::json!({}));
-            if let Some(m) = model.as_object_mut() {
-                m.entry("network").or_insert_with(|| "lanegcn".into());
-            }
+    fn with_protocol(self, protocol: Protocol) -> Self {
+        LaneGcnRunConfig::with_protocol(self, protocol)
+    }
+
+    fn protocol(&self) -> Option<Protocol> {
+        self.protocol
+    }
+
+    fn lengths(&self) -> (usize, usize) {
+        (self.model.obs_len, self.model.fut_len)
+    }
+
+    fn read_over_value(
+        mut value: serde_json::Value,
+        path: &Path,
+        base: &Self,
+        protocol: Option<Protocol>,
+    ) -> Result<Self> {
+        let json_error = |source| TrainError::Json {
+            path: path.to_path_buf(),
+            source,
+        };
+        if !value.is_object() {
+            return Err(json_error(serde::de::Error::custom(format!(
+                "expected an object with any of protocol, model, features, training; got {value}"
+            ))));
         }
-        Self::parse(value, path)
+        // `jalmtp train --model lanegcn --config ft.json` with a config that only sets the
+        // training part: the model part is LaneGCN's (a JAL-MTP one is refused).
+        if value.get("model").and_then(|m| m.get("network")).is_some() {
+            Self::ensure_lanegcn(&value, path)?;
+        }
+        if let Some((key, from)) = LANEGCN_DERIVED_KEYS
+            .into_iter()
+            .find(|(key, _)| super::jalmtp::get_path(&value, key).is_some())
+        {
+            return Err(TrainError::DerivedKey {
+                path: path.to_path_buf(),
+                key,
+                from,
+            });
+        }
+        let chosen = super::jalmtp::take_protocol(&mut value, path, protocol, base.protocol)?;
+        let base = match chosen {
+            Some(p) => base.clone().with_protocol(p),
+            None => base.clone(),
+        };
+        let mut merged = serde_json::to_value(&base).map_err(json_error)?;
+        jalmtp_data::overlay::overlay(&mut merged, &value);
+        let mut cfg: Self = serde_json::from_value(merged).map_err(json_error)?;
+        cfg.protocol = chosen;
+        cfg.features.num_scales = cfg.model.num_scales;
+        Ok(cfg)
     }
 
     fn read_saved(path: &Path) -> Result<Self> {
-        Self::parse(super::jalmtp::read_json(path)?, path)
+        Self::from_saved_json(super::jalmtp::read_json(path)?, path)
     }
 
     fn validate(&self) -> Result<()> {
@@ -128,11 +225,17 @@ impl NetworkRunConfig for LaneGcnRunConfig {
     }
 
     fn same_model_and_features(&self, other: &Self) -> bool {
-        self.model == other.model && self.features == other.features
+        self.protocol == other.protocol
+            && self.model == other.model
+            && self.features == other.features
     }
 
     fn weight_shape_differences(&self, other: &Self) -> Vec<String> {
         self.model.weight_shape_differences(&other.model)
+    }
+
+    fn batch_parts(&self, _device: &Device) -> Option<usize> {
+        None
     }
 
     fn init_from(path: &Path) -> Result<(Self, PathBuf)> {
@@ -146,6 +249,8 @@ impl NetworkRunConfig for LaneGcnRunConfig {
                 found: p.network().name(),
             })?;
         cfg.model.score_temperature = 1.0;
+        // How the init run started (from other weights) is not how a run from it starts.
+        cfg.training.init_interpolation = None;
         Ok((cfg, p.weights().to_path_buf()))
     }
 
@@ -322,7 +427,10 @@ impl Task for LaneGcnTask {
 
 /// Trains LaneGCN with `config` on `train`, validating on `val` each epoch, into the run
 /// folder `out`, exactly as [`super::train_jalmtp`] does for JAL-MTP (same loop, checkpoints,
-/// resume, metrics log and temperature fit).
+/// resume, metrics log, protocol check, `options.device`, `training.data_shares`,
+/// `training.init_interpolation` and temperature fit). `training.parts` is JAL-MTP's: LaneGCN
+/// computes each batch's gradients in one graph, so the number does not change its weights and
+/// is left as the config has it.
 pub fn train_lanegcn(
     config: &LaneGcnRunConfig,
     train: Dataset,
@@ -332,18 +440,21 @@ pub fn train_lanegcn(
     observer: &mut dyn TrainObserver,
 ) -> Result<TrainReport> {
     config.check()?;
+    let device = options.device.device()?;
     let steps = (config.model.obs_len, config.model.fut_len);
-    check_fits(&train, "training", steps)?;
-    check_fits(&val, "validation", steps)?;
+    check_fits(&train, "training", steps, config.protocol)?;
+    check_fits(&val, "validation", steps, config.protocol)?;
     let t = &config.training;
     let feats = &config.features;
+    let mix = training_mix(&train, t)?;
     let train_loader = BatchLoader::new(
         ActorMapSource::new(train, feats.clone()),
         t.batch_size,
         collate_actor_maps(feats.clone()),
     )
     .drop_last(t.drop_last)
-    .limit(t.max_train_scenarios);
+    .limit(t.max_train_scenarios)
+    .mix(mix);
     let val_loader = BatchLoader::new(
         ActorMapSource::new(val.clone(), feats.clone()),
         t.batch_size,
@@ -354,6 +465,7 @@ pub fn train_lanegcn(
         train = train_loader.len(),
         val = val_loader.len(),
         batches_per_epoch = train_loader.batches_per_epoch(),
+        device = %options.device,
         out = %out.display(),
         "training LaneGCN"
     );
@@ -366,19 +478,30 @@ pub fn train_lanegcn(
         t.clone(),
         RunDir::new(out),
         json,
-        Device::flex(),
+        device.clone(),
     );
     if let Some(w) = &options.init_weights {
         trainer = trainer.with_init(w.clone());
     }
+    if t.init_interpolation.is_some() && !options.resume {
+        keep_init_weights(out, options.init_weights.as_deref())?;
+    }
     let outcome = trainer.fit(&train_loader, &val_loader, options.resume, observer)?;
+    let interpolated = match t.init_interpolation {
+        Some(alpha) => {
+            let task = LaneGcnTask::new(config.model.clone());
+            interpolate_best(out, &task, &device, alpha)?.then_some(alpha)
+        }
+        None => None,
+    };
     let temperature = if options.fit_temperature {
-        fit_best_temperature(out, &val, t.max_val_scenarios)?
+        fit_best_temperature(out, &val, t.max_val_scenarios, &device)?
     } else {
         None
     };
     Ok(TrainReport {
         outcome,
         temperature,
+        interpolated,
     })
 }

@@ -8,7 +8,7 @@
 
 use std::path::{Path, PathBuf};
 
-use jalmtp_data::Dataset;
+use jalmtp_data::{Dataset, Protocol};
 
 use super::config::TrainConfig;
 use super::entry::{TrainOptions, TrainReport};
@@ -60,28 +60,58 @@ impl Network {
 pub trait NetworkRunConfig: Clone + PartialEq + serde::Serialize + Sized {
     /// The network.
     const NETWORK: Network;
-    /// The defaults of `jalmtp train` without `--config`.
-    fn defaults() -> Self;
-    /// A hand-written `--config` file (what it leaves out takes today's defaults).
-    fn read(path: &Path) -> Result<Self> {
-        Self::read_value(super::jalmtp::read_json(path)?, path)
+    /// Today's defaults at `protocol`: the network's default sizes at the protocol's lengths.
+    fn for_protocol(protocol: Protocol) -> Self;
+    /// The defaults of `jalmtp train` without `--config` or `--protocol` (Argoverse 1).
+    fn defaults() -> Self {
+        Self::for_protocol(Protocol::default())
     }
-    /// [`Self::read`] of JSON already parsed from `path` (named in errors).
-    fn read_value(value: serde_json::Value, path: &Path) -> Result<Self>;
+    /// This config at `protocol`: the network's lengths (and its features') set from it.
+    fn with_protocol(self, protocol: Protocol) -> Self;
+    /// The benchmark protocol of the run (`None`: lengths of no protocol, tests only).
+    fn protocol(&self) -> Option<Protocol>;
+    /// The network's `(observed, future)` steps.
+    fn lengths(&self) -> (usize, usize);
+    /// A hand-written `--config` file over `base` (every section merges field by field; the
+    /// protocol is `protocol`, the command's flag, else the file's, else `base`'s).
+    fn read_over(path: &Path, base: &Self, protocol: Option<Protocol>) -> Result<Self> {
+        Self::read_over_value(super::jalmtp::read_json(path)?, path, base, protocol)
+    }
+    /// [`Self::read_over`] of JSON already parsed from `path` (named in errors).
+    fn read_over_value(
+        value: serde_json::Value,
+        path: &Path,
+        base: &Self,
+        protocol: Option<Protocol>,
+    ) -> Result<Self>;
+    /// A hand-written `--config` file over today's defaults at `protocol`, else at the file's
+    /// `protocol`, else at Argoverse 1.
+    fn read(path: &Path, protocol: Option<Protocol>) -> Result<Self> {
+        Self::read_over(
+            path,
+            &Self::for_protocol(protocol.unwrap_or_default()),
+            protocol,
+        )
+    }
     /// A config jalmtp saved (a run folder's or a checkpoint's `config.json`).
     fn read_saved(path: &Path) -> Result<Self>;
-    /// Each part's checks and the model-features agreement.
+    /// Each part's checks and the model-features-protocol agreement.
     fn validate(&self) -> Result<()>;
     /// The training part.
     fn training(&self) -> &TrainConfig;
     /// The training part, to change.
     fn training_mut(&mut self) -> &mut TrainConfig;
-    /// Whether `other` has the same network and features settings (a resumed run keeps them).
+    /// Whether `other` has the same protocol, network and features settings (a resumed run
+    /// keeps them).
     fn same_model_and_features(&self, other: &Self) -> bool;
     /// The weight-shaping fields in which `other` differs (empty: the weights fit).
     fn weight_shape_differences(&self, other: &Self) -> Vec<String>;
+    /// The parts a batch's gradients are computed in on `device` (`training.parts`, else the
+    /// machine's); `None` for a network that computes each batch in one graph whatever the
+    /// setting (LaneGCN).
+    fn batch_parts(&self, device: &burn::tensor::Device) -> Option<usize>;
     /// The run config and weights file of a run folder or checkpoint to start a new run from
-    /// (`--init`), the score temperature reset to 1.
+    /// (`--init`), the score temperature reset to 1 and no init interpolation of its own.
     fn init_from(path: &Path) -> Result<(Self, PathBuf)>;
     /// Trains with this config (the one entry per network: loaders, loop, temperature fit).
     fn train(

@@ -1,19 +1,21 @@
 //! Prediction with a trained network: [`ModelPredictor`] loads a run folder or checkpoint
-//! (weights + the `config.json` beside them) of JAL-MTP or LaneGCN (the config's
-//! `model.network` says which) and implements jalmtp-eval's `Predictor`: features -> forward ->
-//! top-6 -> back to the map frame.
+//! (weights + the `config.json` beside them, from disk or from bytes) of JAL-MTP or LaneGCN
+//! (the config's `model.network` says which) and implements jalmtp-eval's `Predictor`:
+//! features (of the network's protocol) -> forward -> top-6 -> back to the map frame.
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use burn::module::Module;
 use burn::tensor::Device;
-use jalmtp_data::Scenario;
 use jalmtp_data::features::{self, ActorMapFeatures, AgentFrame, ScenarioFeatures};
+use jalmtp_data::{Protocol, Scenario};
 use jalmtp_eval::{EvalError, Prediction, Predictor};
 use rayon::prelude::*;
 
-use super::checkpoint::{CHECKPOINT_CONFIG, CHECKPOINT_MODEL, load_model_weights};
+use super::checkpoint::{
+    CHECKPOINT_CONFIG, CHECKPOINT_MODEL, load_model_weights, load_model_weights_from_bytes,
+};
 use super::error::{Result, TrainError};
 use super::jalmtp::{JalMtpRunConfig, featurize, tensor_values};
 use super::lanegcn::{LaneGcnRunConfig, featurize_actor_map};
@@ -41,6 +43,8 @@ enum Net {
     JalMtp {
         model: Box<JalMtp>,
         config: JalMtpRunConfig,
+        /// The feature extraction the network reads (derived from `config` once).
+        features: Box<features::FeatureConfig>,
     },
     LaneGcn {
         model: Box<LaneGcn>,
@@ -95,17 +99,16 @@ fn config_beside(dir: &Path, weights: &Path) -> Result<PathBuf> {
 
 /// The run config at `path` (written by jalmtp: keys it lacks predate them), checked.
 fn read_config(path: &Path) -> Result<RunConfigOf> {
-    let value = super::jalmtp::read_json(path)?;
+    parse_config(super::jalmtp::read_json(path)?, path)
+}
+
+/// A checkpoint's run config of either network (`model.network`; absent: JAL-MTP, as every
+/// config written before LaneGCN and the pretrained weights' are) from its JSON, read from
+/// `path` (named in errors), checked.
+fn parse_config(value: serde_json::Value, path: &Path) -> Result<RunConfigOf> {
     let cfg = match Network::of_config(&value, path)? {
         Network::JalMtp => RunConfigOf::JalMtp(JalMtpRunConfig::from_saved_json(value, path)?),
-        Network::LaneGcn => {
-            RunConfigOf::LaneGcn(serde_json::from_value(value).map_err(|source| {
-                TrainError::Json {
-                    path: path.to_path_buf(),
-                    source,
-                }
-            })?)
-        }
+        Network::LaneGcn => RunConfigOf::LaneGcn(LaneGcnRunConfig::from_saved_json(value, path)?),
     };
     let checked = match &cfg {
         RunConfigOf::JalMtp(c) => c.validate(),
@@ -116,6 +119,25 @@ fn read_config(path: &Path) -> Result<RunConfigOf> {
         source: Box::new(e),
     })?;
     Ok(cfg)
+}
+
+/// Where a checkpoint's weights come from: a file, or bytes in memory (named by a path in
+/// errors).
+enum WeightsFrom<'a> {
+    File(&'a Path),
+    Bytes(&'a [u8], &'a Path),
+}
+
+impl WeightsFrom<'_> {
+    /// `model` with these weights (every parameter present, of the model's shape).
+    fn load<M: Module>(&self, model: M) -> Result<M> {
+        match self {
+            WeightsFrom::File(path) => load_model_weights(model, path),
+            WeightsFrom::Bytes(bytes, path) => {
+                load_model_weights_from_bytes(model, bytes.to_vec(), path)
+            }
+        }
+    }
 }
 
 /// A checkpoint's run config, of either network.
@@ -134,27 +156,60 @@ impl ModelPredictor {
     /// As [`ModelPredictor::load`], on `device`.
     pub fn load_on(path: &Path, device: &Device) -> Result<Self> {
         let (weights, config_path) = resolve(path)?;
-        let bad_config = |e: crate::error::ModelError| TrainError::CheckpointConfig {
+        let config = read_config(&config_path)?;
+        let net = Self::build(config, device, &config_path, WeightsFrom::File(&weights))?;
+        Ok(Self::with_net(net, weights))
+    }
+
+    /// A checkpoint held in memory (its `config.json` and `model.safetensors` bytes, e.g.
+    /// compiled into the binary), of either network, on `device`, with the checks
+    /// [`ModelPredictor::load_on`] makes; `origin` names it in errors and stands for its
+    /// folder.
+    pub fn from_bytes(
+        config_json: &[u8],
+        weights: &[u8],
+        origin: &Path,
+        device: &Device,
+    ) -> Result<Self> {
+        let config_path = origin.join(CHECKPOINT_CONFIG);
+        let value = serde_json::from_slice(config_json).map_err(|source| TrainError::Json {
             path: config_path.clone(),
+            source,
+        })?;
+        let config = parse_config(value, &config_path)?;
+        let weights_path = origin.join(CHECKPOINT_MODEL);
+        let from = WeightsFrom::Bytes(weights, &weights_path);
+        let net = Self::build(config, device, &config_path, from)?;
+        Ok(Self::with_net(net, weights_path))
+    }
+
+    /// The network of `config` on `device` with the weights of `from`; a config the network
+    /// refuses fails as the checkpoint config at `config_path`.
+    fn build(
+        config: RunConfigOf,
+        device: &Device,
+        config_path: &Path,
+        from: WeightsFrom<'_>,
+    ) -> Result<Net> {
+        let bad_config = |e: crate::error::ModelError| TrainError::CheckpointConfig {
+            path: config_path.to_path_buf(),
             source: Box::new(TrainError::Model(e)),
         };
-        let net = match read_config(&config_path)? {
+        Ok(match config {
             RunConfigOf::JalMtp(config) => Net::JalMtp {
-                model: Box::new(load_model_weights(
-                    JalMtp::new(&config.model, device).map_err(bad_config)?,
-                    &weights,
-                )?),
+                model: Box::new(
+                    from.load(JalMtp::new(&config.model, device).map_err(bad_config)?)?,
+                ),
+                features: Box::new(config.feature_config()),
                 config,
             },
             RunConfigOf::LaneGcn(config) => Net::LaneGcn {
-                model: Box::new(load_model_weights(
-                    LaneGcn::new(&config.model, device).map_err(bad_config)?,
-                    &weights,
-                )?),
+                model: Box::new(
+                    from.load(LaneGcn::new(&config.model, device).map_err(bad_config)?)?,
+                ),
                 config,
             },
-        };
-        Ok(Self::with_net(net, weights))
+        })
     }
 
     fn with_net(net: Net, weights: PathBuf) -> Self {
@@ -171,7 +226,15 @@ impl ModelPredictor {
     /// Wraps an already built JAL-MTP (`weights`: where it came from, for messages).
     pub fn from_parts(model: JalMtp, config: JalMtpRunConfig, weights: PathBuf) -> Self {
         let model = Box::new(model);
-        Self::with_net(Net::JalMtp { model, config }, weights)
+        let features = Box::new(config.feature_config());
+        Self::with_net(
+            Net::JalMtp {
+                model,
+                config,
+                features,
+            },
+            weights,
+        )
     }
 
     /// Wraps an already built LaneGCN (`weights`: where it came from, for messages).
@@ -224,7 +287,7 @@ impl ModelPredictor {
                 message,
             })?;
         match &mut self.net {
-            Net::JalMtp { model, config } => {
+            Net::JalMtp { model, config, .. } => {
                 config.model.selection = rule;
                 **model = (**model)
                     .clone()
@@ -252,7 +315,7 @@ impl ModelPredictor {
             });
         }
         match &mut self.net {
-            Net::JalMtp { model, config } => {
+            Net::JalMtp { model, config, .. } => {
                 config.model.score_temperature = temperature;
                 **model = (**model)
                     .clone()
@@ -306,6 +369,49 @@ impl ModelPredictor {
         }
     }
 
+    /// The benchmark protocol the network was trained at (`None`: lengths of no protocol).
+    pub fn protocol(&self) -> Option<Protocol> {
+        match &self.net {
+            Net::JalMtp { config, .. } => config.protocol,
+            Net::LaneGcn { config, .. } => config.protocol,
+        }
+    }
+
+    /// Errors unless `scenario` is of this network's protocol, naming both (a network of no
+    /// protocol passes: its lengths are checked where the features are read).
+    pub fn check_protocol(&self, scenario: &Scenario) -> Result<()> {
+        match self.protocol() {
+            Some(p) => Ok(p.check_scenario(scenario)?),
+            None => Ok(()),
+        }
+    }
+
+    /// The lane-proposal feature extraction a JAL-MTP reads
+    /// ([`JalMtpRunConfig::feature_config`]); `None` for a LaneGCN.
+    pub fn feature_config(&self) -> Option<&features::FeatureConfig> {
+        match &self.net {
+            Net::JalMtp { features, .. } => Some(features),
+            Net::LaneGcn { .. } => None,
+        }
+    }
+
+    /// The JAL-MTP features of `scenario`; a scenario of the other protocol is refused,
+    /// naming both, and a LaneGCN ([`Self::featurize_actor_map`]) is
+    /// [`TrainError::WrongNetwork`].
+    pub fn featurize(&self, scenario: &Scenario) -> Result<ScenarioFeatures> {
+        let (_, _, features) = self.jalmtp("lane-proposal features")?;
+        self.check_protocol(scenario)?;
+        Ok(featurize(scenario, features)?)
+    }
+
+    /// The LaneGCN inputs of `scenario`; a scenario of the other protocol is refused, naming
+    /// both, and a JAL-MTP ([`Self::featurize`]) is [`TrainError::WrongNetwork`].
+    pub fn featurize_actor_map(&self, scenario: &Scenario) -> Result<ActorMapFeatures> {
+        let (_, config) = self.lanegcn("actor and lane-node inputs")?;
+        self.check_protocol(scenario)?;
+        Ok(featurize_actor_map(scenario, &config.features)?)
+    }
+
     /// The run config as JSON (either network), e.g. for Python's `Forecaster.config`.
     pub fn config_json(&self) -> serde_json::Value {
         let v = match &self.net {
@@ -325,10 +431,18 @@ impl ModelPredictor {
         &self.weights
     }
 
-    /// The JAL-MTP network and run config, or the [`TrainError::WrongNetwork`] for `what`.
-    fn jalmtp(&self, what: &'static str) -> Result<(&JalMtp, &JalMtpRunConfig)> {
+    /// The JAL-MTP network, run config and feature extraction, or the
+    /// [`TrainError::WrongNetwork`] for `what`.
+    fn jalmtp(
+        &self,
+        what: &'static str,
+    ) -> Result<(&JalMtp, &JalMtpRunConfig, &features::FeatureConfig)> {
         match &self.net {
-            Net::JalMtp { model, config } => Ok((model, config)),
+            Net::JalMtp {
+                model,
+                config,
+                features,
+            } => Ok((model, config, features)),
             Net::LaneGcn { .. } => Err(TrainError::WrongNetwork {
                 what,
                 needed: Network::JalMtp.name(),
@@ -354,6 +468,7 @@ impl ModelPredictor {
     fn forward_top_k(
         model: &JalMtp,
         config: &JalMtpRunConfig,
+        features: &features::FeatureConfig,
         k: usize,
         chunk: &[ScenarioFeatures],
     ) -> Result<(features::FeatureBatch, Vec<f32>, Vec<f32>)> {
@@ -362,7 +477,7 @@ impl ModelPredictor {
             .into_iter()
             .next()
             .unwrap_or_else(Device::flex);
-        let batch = features::stack(chunk, &config.features)?;
+        let batch = features::stack(chunk, features)?;
         let x = Inputs::from_batch(&batch, &config.model, &device)?;
         let o = model.forward(&x);
         let top = model.top_k(&o, k)?;
@@ -402,10 +517,10 @@ impl ModelPredictor {
     /// [`PREDICT_BATCH`] scenarios; trajectories in the map frame. A LaneGCN reads other
     /// features ([`Self::predict_actor_maps`]): [`TrainError::WrongNetwork`].
     pub fn predict_features(&self, feats: &[ScenarioFeatures]) -> Result<Vec<Prediction>> {
-        let (model, config) = self.jalmtp("predicting from lane-proposal features")?;
+        let (model, config, features) = self.jalmtp("predicting from lane-proposal features")?;
         let mut out = Vec::with_capacity(feats.len());
         for chunk in feats.chunks(PREDICT_BATCH) {
-            let (_, tr, pr) = Self::forward_top_k(model, config, self.k, chunk)?;
+            let (_, tr, pr) = Self::forward_top_k(model, config, features, self.k, chunk)?;
             for (b, f) in chunk.iter().enumerate() {
                 let ids = (f.scenario_id.as_str(), f.track_id.as_str());
                 out.push(self.prediction(ids, &f.frame, &tr, &pr, b));
@@ -472,12 +587,24 @@ impl ModelPredictor {
     /// closest to the ground truth at the last step ([`crate::selection::fit_temperature`]),
     /// with the model's selection rule. 1 when no scenario has ground truth.
     pub fn fit_temperature(&self, feats: &[ScenarioFeatures]) -> Result<f32> {
-        let (model, config) = self.jalmtp("fitting on lane-proposal features")?;
+        let samples = self.temperature_samples(feats)?;
+        Ok(crate::selection::fit_temperature(&samples))
+    }
+
+    /// What [`Self::fit_temperature`] fits, per scenario of `feats` with ground truth at the
+    /// last step: the kept forecasts' raw scores (temperature 1) and which of them ends
+    /// closest to the ground truth. A few numbers a scenario, so a large validation set can be
+    /// featurised and reduced chunk by chunk, the samples collected, and fitted once.
+    pub fn temperature_samples(
+        &self,
+        feats: &[ScenarioFeatures],
+    ) -> Result<Vec<(Vec<f32>, usize)>> {
+        let (model, config, features) = self.jalmtp("fitting on lane-proposal features")?;
         let (k, t) = (self.k, config.model.fut_len);
         let model = (*model).clone().with_selection(config.model.selection, 1.0);
         let mut samples = Vec::new();
         for chunk in feats.chunks(PREDICT_BATCH) {
-            let (batch, tr, pr) = Self::forward_top_k(&model, config, k, chunk)?;
+            let (batch, tr, pr) = Self::forward_top_k(&model, config, features, k, chunk)?;
             collect_samples(
                 &mut samples,
                 &batch.future,
@@ -487,20 +614,23 @@ impl ModelPredictor {
                 (batch.batch_size, k, t),
             );
         }
-        Ok(crate::selection::fit_temperature(&samples))
+        Ok(samples)
     }
 
-    /// [`Self::fit_temperature`] for either network on `scenarios` (featurised here; one that
-    /// cannot be featurised is skipped, as the training loader skips it): the temperature and
-    /// the number of scenarios it was fitted on.
-    pub fn fit_temperature_on(&self, scenarios: &[Scenario]) -> Result<(f32, usize)> {
+    /// [`Self::temperature_samples`] for either network on `scenarios` (featurised here; one
+    /// that cannot be featurised is skipped, as the training loader skips it): the samples
+    /// and the number of scenarios featurised.
+    pub fn temperature_samples_of(
+        &self,
+        scenarios: &[Scenario],
+    ) -> Result<(Vec<(Vec<f32>, usize)>, usize)> {
         match &self.net {
-            Net::JalMtp { config, .. } => {
+            Net::JalMtp { features, .. } => {
                 let feats: Vec<ScenarioFeatures> = scenarios
                     .par_iter()
-                    .filter_map(|s| featurize(s, &config.features).ok())
+                    .filter_map(|s| featurize(s, features).ok())
                     .collect();
-                Ok((self.fit_temperature(&feats)?, feats.len()))
+                Ok((self.temperature_samples(&feats)?, feats.len()))
             }
             Net::LaneGcn { model, config } => {
                 let feats: Vec<ActorMapFeatures> = scenarios
@@ -521,23 +651,31 @@ impl ModelPredictor {
                         (chunk.len(), k, t),
                     );
                 }
-                Ok((crate::selection::fit_temperature(&samples), feats.len()))
+                Ok((samples, feats.len()))
             }
         }
+    }
+
+    /// The score temperature of either network fitted on `scenarios`
+    /// ([`Self::temperature_samples_of`]): the temperature and the number of scenarios it was
+    /// fitted on.
+    pub fn fit_temperature_on(&self, scenarios: &[Scenario]) -> Result<(f32, usize)> {
+        let (samples, n) = self.temperature_samples_of(scenarios)?;
+        Ok((crate::selection::fit_temperature(&samples), n))
     }
 
     /// Forecasts many scenarios: features in parallel, batched forward passes. A scenario
     /// whose features fail gets its own error; the others are still predicted.
     pub fn predict_many(&self, scenarios: &[Scenario]) -> Vec<jalmtp_eval::Result<Prediction>> {
         match &self.net {
-            Net::JalMtp { config, .. } => self.predict_featurised(
+            Net::JalMtp { .. } => self.predict_featurised(
                 scenarios,
-                |s| featurize(s, &config.features),
+                |s| self.featurize(s),
                 |ok| self.predict_features(ok),
             ),
-            Net::LaneGcn { config, .. } => self.predict_featurised(
+            Net::LaneGcn { .. } => self.predict_featurised(
                 scenarios,
-                |s| featurize_actor_map(s, &config.features),
+                |s| self.featurize_actor_map(s),
                 |ok| self.predict_actor_maps(ok),
             ),
         }
@@ -546,10 +684,10 @@ impl ModelPredictor {
     fn predict_featurised<F: Clone + Send + Sync>(
         &self,
         scenarios: &[Scenario],
-        featurise: impl Fn(&Scenario) -> jalmtp_data::Result<F> + Sync + Send,
+        featurise: impl Fn(&Scenario) -> Result<F> + Sync + Send,
         predict: impl Fn(&[F]) -> Result<Vec<Prediction>>,
     ) -> Vec<jalmtp_eval::Result<Prediction>> {
-        let feats: Vec<jalmtp_data::Result<F>> = scenarios.par_iter().map(featurise).collect();
+        let feats: Vec<Result<F>> = scenarios.par_iter().map(featurise).collect();
         let ok: Vec<F> = feats
             .iter()
             .filter_map(|f| f.as_ref().ok().cloned())
@@ -566,7 +704,8 @@ impl ModelPredictor {
             .into_iter()
             .zip(scenarios)
             .map(|(f, s)| match f {
-                Err(e) => Err(EvalError::from(e)),
+                Err(TrainError::Features(e)) => Err(EvalError::from(e)),
+                Err(e) => Err(self.error(&s.id, Arc::new(e))),
                 Ok(_) => match preds.next() {
                     Some(Ok(p)) => Ok(p),
                     Some(Err(e)) => Err(self.error(&s.id, e)),

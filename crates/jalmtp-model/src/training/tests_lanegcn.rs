@@ -218,7 +218,7 @@ fn run_configs_name_their_network_and_old_ones_are_jalmtp() {
     assert_eq!(JalMtpRunConfig::read_saved(&p).unwrap(), jal);
     // A hand-written LaneGCN config of only a training part (`--model lanegcn --config`).
     fs::write(&p, r#"{"training": {"batch_size": 3}}"#).unwrap();
-    let c = <LaneGcnRunConfig as NetworkRunConfig>::read(&p).unwrap();
+    let c = <LaneGcnRunConfig as NetworkRunConfig>::read(&p, None).unwrap();
     assert_eq!((c.model.actor_channels, c.training.batch_size), (128, 3));
     // Sizes that disagree are named.
     let mut bad = run_cfg(1);
@@ -229,7 +229,7 @@ fn run_configs_name_their_network_and_old_ones_are_jalmtp() {
     assert!(e.contains("obs_len: model 5 vs features 9"), "{e}");
     // Unknown keys are refused in every part.
     fs::write(&p, r#"{"model": {"network": "lanegcn", "chanels": 8}}"#).unwrap();
-    let e = <LaneGcnRunConfig as NetworkRunConfig>::read(&p)
+    let e = <LaneGcnRunConfig as NetworkRunConfig>::read(&p, None)
         .unwrap_err()
         .to_string();
     assert!(e.contains("chanels"), "{e}");
@@ -238,11 +238,137 @@ fn run_configs_name_their_network_and_old_ones_are_jalmtp() {
         r#"{"model": {"network": "lanegcn"}, "features": {"map_rang": 8}}"#,
     )
     .unwrap();
-    let e = <LaneGcnRunConfig as NetworkRunConfig>::read(&p)
+    let e = <LaneGcnRunConfig as NetworkRunConfig>::read(&p, None)
         .unwrap_err()
         .to_string();
     assert!(e.contains("map_rang"), "{e}");
     let cpu = LaneGcnRunConfig::cpu(TrainConfig::default());
     NetworkRunConfig::validate(&cpu).unwrap();
     assert_eq!(cpu.model.map_channels, 32);
+}
+
+#[test]
+fn lanegcn_configs_take_their_lengths_from_the_protocol() {
+    use jalmtp_data::Protocol;
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("config.json");
+    let av2 = LaneGcnRunConfig::for_protocol(Protocol::Av2);
+    NetworkRunConfig::validate(&av2).unwrap();
+    assert_eq!(av2.protocol, Some(Protocol::Av2));
+    assert_eq!(
+        (av2.model.obs_len, av2.model.fut_len),
+        (av2.features.obs_len, av2.features.fut_len)
+    );
+    assert_eq!((av2.model.obs_len, av2.model.fut_len), (50, 60));
+    // A hand-written config: the protocol from the file, else the flag; the two must agree.
+    fs::write(&p, r#"{"protocol": "av2", "training": {"batch_size": 3}}"#).unwrap();
+    let c = <LaneGcnRunConfig as NetworkRunConfig>::read(&p, None).unwrap();
+    assert_eq!(
+        (c.protocol, c.model.fut_len, c.features.fut_len),
+        (Some(Protocol::Av2), 60, 60)
+    );
+    let e = <LaneGcnRunConfig as NetworkRunConfig>::read(&p, Some(Protocol::Av1)).unwrap_err();
+    assert!(matches!(e, TrainError::ProtocolConflict { .. }), "{e:?}");
+    // Lengths and the features' dilations follow other settings: refused, naming the source.
+    for (text, key) in [
+        (r#"{"model": {"obs_len": 20}}"#, "model.obs_len"),
+        (r#"{"features": {"fut_len": 30}}"#, "features.fut_len"),
+        (r#"{"features": {"num_scales": 2}}"#, "features.num_scales"),
+    ] {
+        fs::write(&p, text).unwrap();
+        let e = <LaneGcnRunConfig as NetworkRunConfig>::read(&p, None).unwrap_err();
+        assert!(
+            matches!(e, TrainError::DerivedKey { key: k, .. } if k == key),
+            "{text}: {e:?}"
+        );
+    }
+    // Field by field over the base (here the CPU preset, as `--model lanegcn-cpu --config`):
+    // what the file leaves out keeps the base's value; the dilations follow the model.
+    fs::write(
+        &p,
+        r#"{"model": {"num_scales": 3}, "features": {"max_actors": 7}}"#,
+    )
+    .unwrap();
+    let cpu = LaneGcnRunConfig::cpu(TrainConfig::default());
+    let c = <LaneGcnRunConfig as NetworkRunConfig>::read_over(&p, &cpu, None).unwrap();
+    assert_eq!((c.model.map_channels, c.model.num_scales), (32, 3));
+    assert_eq!((c.features.map_range, c.features.max_actors), (50.0, 7));
+    assert_eq!(c.features.num_scales, 3);
+    NetworkRunConfig::validate(&c).unwrap();
+    // A JAL-MTP config is not read as LaneGCN's.
+    fs::write(&p, r#"{"model": {"network": "jalmtp"}}"#).unwrap();
+    let e = <LaneGcnRunConfig as NetworkRunConfig>::read(&p, None).unwrap_err();
+    assert!(matches!(e, TrainError::WrongNetwork { .. }), "{e:?}");
+    // A config saved before the protocol existed gets the protocol of its lengths.
+    let mut old = serde_json::to_value(LaneGcnRunConfig::cpu(TrainConfig::default())).unwrap();
+    old.as_object_mut().unwrap().remove("protocol");
+    fs::write(&p, old.to_string()).unwrap();
+    let c = <LaneGcnRunConfig as NetworkRunConfig>::read_saved(&p).unwrap();
+    assert_eq!(c.protocol, Some(Protocol::Av1));
+    // Lengths that are not the protocol's are named.
+    let mut bad = av2.clone();
+    bad.model.fut_len = 30;
+    bad.features.fut_len = 30;
+    let e = NetworkRunConfig::validate(&bad).unwrap_err().to_string();
+    assert!(
+        e.contains("model.fut_len 30, but protocol av2 has 60"),
+        "{e}"
+    );
+}
+
+#[test]
+fn lanegcn_forecasts_at_av2_lengths_loads_from_bytes_and_interpolates() {
+    let _rng = crate::rng_lock();
+    let dir = tempfile::tempdir().unwrap();
+    train(dir.path(), 1, false);
+    // From bytes, as the pretrained weights load: the same network and forecasts.
+    let best = RunDir::new(dir.path()).best().dir;
+    let from_disk = ModelPredictor::load(dir.path()).unwrap();
+    let from_bytes = ModelPredictor::from_bytes(
+        &fs::read(best.join(CHECKPOINT_CONFIG)).unwrap(),
+        &fs::read(best.join(CHECKPOINT_MODEL)).unwrap(),
+        Path::new("in-memory"),
+        &Device::flex(),
+    )
+    .unwrap();
+    assert_eq!(from_bytes.network(), Network::LaneGcn);
+    let feats: Vec<ActorMapFeatures> = (0..2).map(|i| item(i, &tiny())).collect();
+    let (a, b) = (
+        from_disk.predict_actor_maps(&feats).unwrap(),
+        from_bytes.predict_actor_maps(&feats).unwrap(),
+    );
+    assert_eq!(a[0].trajectories, b[0].trajectories);
+
+    // WiSE-FT on LaneGCN's weights: with itself as the init, the mix is the same weights.
+    fs::copy(best.join(CHECKPOINT_MODEL), dir.path().join(INIT_WEIGHTS)).unwrap();
+    let task = LaneGcnTask::new(tiny());
+    assert!(super::entry::interpolate_best(dir.path(), &task, &Device::flex(), 0.5).unwrap());
+    assert!(best.join(FINETUNED_WEIGHTS).is_file());
+    verify_manifest(&best.join(CHECKPOINT_MODEL)).unwrap();
+    let mixed = ModelPredictor::load(dir.path()).unwrap();
+    let c = mixed.predict_actor_maps(&feats).unwrap();
+    for (x, y) in a[0]
+        .trajectories
+        .iter()
+        .flatten()
+        .zip(c[0].trajectories.iter().flatten())
+    {
+        assert!((x[0] - y[0]).abs() < 1e-4 && (x[1] - y[1]).abs() < 1e-4);
+    }
+
+    // Argoverse 2's 50 observed steps (odd pyramid lengths: 50 -> 25 -> 13) and 60 future.
+    let model = LaneGcnConfig {
+        obs_len: 50,
+        fut_len: 60,
+        ..tiny()
+    };
+    let net = crate::lanegcn::LaneGcn::new(&model, &Device::flex()).unwrap();
+    let cfg = LaneGcnRunConfig::for_model(model.clone(), TrainConfig::default());
+    assert_eq!(cfg.protocol, Some(jalmtp_data::Protocol::Av2));
+    let p = ModelPredictor::from_lanegcn(net, cfg, "av2".into());
+    let preds = p
+        .predict_actor_maps(&[item(0, &model), item(1, &model)])
+        .unwrap();
+    assert_eq!(preds[1].trajectories[0].len(), 60);
+    assert!(preds[1].trajectories[0][59][0].is_finite());
 }

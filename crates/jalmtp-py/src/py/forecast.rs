@@ -4,7 +4,8 @@
 use std::path::PathBuf;
 
 use jalmtp_eval::Prediction;
-use jalmtp_model::training::ModelPredictor;
+use jalmtp_model::DeviceSpec;
+use jalmtp_model::training::{ModelPredictor, TrainError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
@@ -50,34 +51,78 @@ fn predictions_dict<'py>(
     Ok(d)
 }
 
+/// `selection` and `temperature` over a loaded model's own.
+fn configure(
+    mut m: ModelPredictor,
+    selection: Option<&str>,
+    temperature: Option<f32>,
+) -> Result<ModelPredictor, Error> {
+    if let Some(text) = selection {
+        let rule = jalmtp_model::selection::Selection::parse(text)
+            .map_err(|e| Error::Invalid(format!("selection: {e}")))?;
+        m = m.with_selection(rule)?;
+    }
+    if let Some(t) = temperature {
+        m = m.with_temperature(t)?;
+    }
+    Ok(m)
+}
+
 #[pymethods]
 impl PyForecaster {
     /// Loads a training run folder (its ``best/`` checkpoint, else ``last/``), a checkpoint
     /// folder, or a ``.safetensors`` file with its ``config.json`` beside it, as
     /// ``jalmtp predict --model`` does. ``selection`` (``top-k``, ``lane-first``,
-    /// ``nms[:RADIUS]``, ``lane-first-nms[:MIN_LANE_PROB:RADIUS]``) and ``temperature``
+    /// ``nms[:RADIUS]``, ``nms-clusters[:RADIUS]``, ``k-medians``,
+    /// ``lane-first-nms[:MIN_LANE_PROB:RADIUS]``) and ``temperature``
     /// replace the checkpoint's rule for choosing the final forecasts and its score
-    /// temperature, like ``--selection`` and ``--temperature``.
+    /// temperature, like ``--selection`` and ``--temperature``. ``device`` (``cpu``, the
+    /// default; ``wgpu``, ``wgpu:N``, ``cuda:N`` in a build with that backend) is where the
+    /// network runs, like ``--device``; a checkpoint loads on any device.
     #[staticmethod]
-    #[pyo3(signature = (path, selection = None, temperature = None))]
+    #[pyo3(signature = (path, selection = None, temperature = None, device = "cpu"))]
     fn load(
         py: Python<'_>,
         path: PathBuf,
         selection: Option<String>,
         temperature: Option<f32>,
+        device: &str,
     ) -> PyResult<Self> {
+        let spec = device
+            .parse::<DeviceSpec>()
+            .map_err(|e| to_py(TrainError::from(e).into()))?;
         let inner = py
             .detach(move || -> Result<ModelPredictor, Error> {
-                let mut m = ModelPredictor::load(&path)?;
-                if let Some(text) = &selection {
-                    let rule = jalmtp_model::selection::Selection::parse(text)
-                        .map_err(|e| Error::Invalid(format!("selection: {e}")))?;
-                    m = m.with_selection(rule)?;
-                }
-                if let Some(t) = temperature {
-                    m = m.with_temperature(t)?;
-                }
-                Ok(m)
+                let device = spec.device().map_err(TrainError::from)?;
+                let m = ModelPredictor::load_on(&path, &device)?;
+                configure(m, selection.as_deref(), temperature)
+            })
+            .map_err(to_py)?;
+        Ok(PyForecaster { inner })
+    }
+
+    /// The pretrained weights compiled into the module, as ``jalmtp predict --model
+    /// pretrained`` uses them (``"pretrained"`` or ``"pretrained:av1"``: Argoverse 1's
+    /// protocol, fine-tuned on real Argoverse 2 data, CC BY-NC-SA 4.0; ``jalmtp models`` and
+    /// docs/MODEL_CARD.md say what they are). No file is read; the weights are checked
+    /// against their SHA-256. ``selection``, ``temperature`` and ``device`` as in ``load``.
+    #[staticmethod]
+    #[pyo3(signature = (name = "pretrained", selection = None, temperature = None, device = "cpu"))]
+    fn pretrained(
+        py: Python<'_>,
+        name: &str,
+        selection: Option<String>,
+        temperature: Option<f32>,
+        device: &str,
+    ) -> PyResult<Self> {
+        let spec = device
+            .parse::<DeviceSpec>()
+            .map_err(|e| to_py(TrainError::from(e).into()))?;
+        let name = name.to_string();
+        let inner = py
+            .detach(move || -> Result<ModelPredictor, Error> {
+                let m = jalmtp_model::pretrained::find(&name)?.load_on(spec)?;
+                configure(m, selection.as_deref(), temperature)
             })
             .map_err(to_py)?;
         Ok(PyForecaster { inner })
@@ -107,7 +152,10 @@ impl PyForecaster {
     /// LaneGCN it is the actor and lane-node config (``jalmtp.features`` does not build those).
     #[getter]
     fn feature_config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        to_python(py, &self.inner.config_json()["features"])
+        match self.inner.feature_config() {
+            Some(f) => to_python(py, f),
+            None => to_python(py, &self.inner.config_json()["features"]),
+        }
     }
 
     /// The whole run config (model, features, training), as a dict.

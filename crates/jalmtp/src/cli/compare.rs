@@ -137,7 +137,7 @@ pub fn run(a: &CompareArgs<'_>) -> anyhow::Result<()> {
     }
     let lane = load(a.lanegcn, Network::LaneGcn, "--lanegcn")?;
     let jal = load(a.jalmtp, Network::JalMtp, "--jalmtp")?;
-    let Some(features) = jal.jalmtp_config().map(|c| c.features.clone()) else {
+    let Some(features) = jal.feature_config().cloned() else {
         bail!("--jalmtp {}: not a JAL-MTP run", a.jalmtp.display());
     };
     let all = jal

@@ -3,10 +3,12 @@
 //! `config.json`, `metrics.csv`, `metrics.jsonl` and the `best/` and `last/` checkpoints.
 
 use std::path::{Path, PathBuf};
+use std::time::Instant;
 
 use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
-use jalmtp_data::Dataset;
+use jalmtp_data::protocol::describe_lengths;
+use jalmtp_data::{Dataset, Protocol};
 use jalmtp_model::training::{
     EpochRecord, JalMtpRunConfig, LaneGcnRunConfig, ModelPredictor, Network, NetworkRunConfig,
     RunDir, StepInfo, TrainConfig, TrainObserver, TrainOptions,
@@ -24,6 +26,15 @@ pub enum ModelArg {
 }
 
 impl ModelArg {
+    /// The flag's value (`lanegcn-cpu`).
+    pub(crate) fn name(self) -> &'static str {
+        match self {
+            ModelArg::Jalmtp => "jalmtp",
+            ModelArg::Lanegcn => "lanegcn",
+            ModelArg::LanegcnCpu => "lanegcn-cpu",
+        }
+    }
+
     fn network(self) -> Network {
         match self {
             ModelArg::Jalmtp => Network::JalMtp,
@@ -39,23 +50,35 @@ pub struct Args {
     /// to train on the union of several folders (e.g. simulated and real), shuffled together.
     #[arg(long, required = true)]
     pub data: Vec<PathBuf>,
+    /// Share of each epoch drawn from each `--data` folder, one per folder in order
+    /// (`--data sim --data real --data-shares 1,1`: half of every epoch real, whatever the
+    /// folders' sizes; default: in proportion to their sizes). Recorded in the run config as
+    /// `training.data_shares`.
+    #[arg(long, value_delimiter = ',')]
+    pub data_shares: Option<Vec<f64>>,
     /// Validation dataset folder.
     #[arg(long)]
     pub val: PathBuf,
     /// Run folder to write (config, metrics log, checkpoints).
     #[arg(long)]
     pub out: PathBuf,
-    /// Run config JSON (`{"model": {...}, "features": {...}, "training": {...}}`, every part
-    /// optional; `"model": {"network": "lanegcn", ...}` is LaneGCN); defaults to MODEL.md's
-    /// network and training settings.
+    /// Run config JSON (`{"protocol": "av1|av2", "model": {...}, "features": {...},
+    /// "training": {...}}`): every part optional, and each merges field by field over
+    /// MODEL.md's network and training settings (with --model: over that preset's; with
+    /// --init: over that run's; `"model": {"network": "lanegcn", ...}` is LaneGCN). Lengths
+    /// come from the protocol only: `model.obs_len`, `features.fut_len` and the like are
+    /// refused.
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// The network to train: `jalmtp` (default), `lanegcn` (the paper's sizes) or
-    /// `lanegcn-cpu` (LaneGCN's CPU preset). With --config, the parts the file leaves out
-    /// (`model`, `features`) are the preset's; with --resume or --init the network is the
-    /// run's, and a different --model is an error.
+    /// `lanegcn-cpu` (LaneGCN's CPU preset). With --config, the file merges over the preset;
+    /// with --resume or --init the network is the run's, and a different --model is an error.
     #[arg(long, value_enum)]
     pub model: Option<ModelArg>,
+    // The run's lengths: a new run's (default av1, or the config's `protocol`); a resumed or
+    // fine-tuned run keeps its own, and a different --protocol is refused.
+    #[command(flatten)]
+    pub protocol: super::ProtocolArg,
     /// Train this many epochs in total (a resumed run counts the epochs already done).
     #[arg(long)]
     pub epochs: Option<usize>,
@@ -76,18 +99,27 @@ pub struct Args {
     #[arg(long)]
     pub seed: Option<u64>,
     /// Start a new run from the weights of this run folder (its best checkpoint) or
-    /// checkpoint, e.g. to fine-tune a simulator-trained model on real data. The model and
-    /// features settings are that run's unless `--config` gives them (the weights' shapes
-    /// must then match: a clear error names the fields that differ); the optimizer, schedule
-    /// and step counter start anew.
+    /// checkpoint, e.g. to fine-tune a simulator-trained model on real data. The protocol,
+    /// model and features settings are that run's, with `--config` merged over them (the
+    /// weights' shapes must still match: a clear error names the fields that differ); the
+    /// optimizer, schedule and step counter start anew.
     #[arg(long, conflicts_with = "resume")]
     pub init: Option<PathBuf>,
+    /// With --init: at the end, the best checkpoint's weights become `(1 - A) * init + A *
+    /// fine-tuned` (WiSE-FT), A in (0, 1]; what keeps a model fine-tuned on one city good in
+    /// the next (README, "Training on real data"). Recorded as `training.init_interpolation`;
+    /// the best checkpoint keeps its own weights as `finetuned.safetensors`.
+    #[arg(long, value_name = "A", requires = "init")]
+    pub interpolate: Option<f64>,
     /// Worker threads for data loading and the network (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
     /// Refuse a dataset with a member that holds no scenario (default: warn and skip it).
     #[arg(long)]
     pub strict: bool,
+    /// Device and batch parts.
+    #[command(flatten)]
+    pub compute: super::device::TrainDeviceArgs,
 }
 
 /// The `--config` file, read once (it may be a pipe).
@@ -108,21 +140,10 @@ impl GivenConfig {
         })
     }
 
-    /// The config as a `C`; the `model` and `features` parts it leaves out are `preset`'s
-    /// when there is one (`--model`'s preset, the `--init` or resumed run's config).
-    fn parse<C: NetworkRunConfig>(&self, preset: Option<&C>) -> anyhow::Result<C> {
-        let mut value = self.value.clone();
-        if let (Some(preset), Some(obj)) = (preset, value.as_object_mut()) {
-            let preset = serde_json::to_value(preset).context("the preset as JSON")?;
-            for part in ["model", "features"] {
-                if !obj.contains_key(part)
-                    && let Some(v) = preset.get(part)
-                {
-                    obj.insert(part.to_string(), v.clone());
-                }
-            }
-        }
-        C::read_value(value, &self.path)
+    /// The config as a `C`, merged field by field over `base` at the protocol `flag`, else
+    /// the file's, else `base`'s.
+    fn parse<C: NetworkRunConfig>(&self, base: &C, flag: Option<Protocol>) -> anyhow::Result<C> {
+        C::read_over_value(self.value.clone(), &self.path, base, flag)
             .with_context(|| format!("reading run config {}", self.path.display()))
     }
 }
@@ -178,64 +199,117 @@ fn network_of(args: &Args, given: Option<&GivenConfig>) -> anyhow::Result<Networ
     }
 }
 
-/// The run config for `args`: the saved one on `--resume` (a `--config` must agree with it on
-/// the model and the features), else `--config` or the defaults (`preset`: `--model`'s);
-/// budget and seed overrides.
+/// `cfg`'s protocol in words (`av2 (50 observed + 60 future steps)`).
+fn protocol_of<C: NetworkRunConfig>(cfg: &C) -> String {
+    let (obs, fut) = cfg.lengths();
+    describe_lengths(obs, fut)
+}
+
+/// The run config for `args`: the saved one on `--resume` (a `--config` and a `--protocol`
+/// must agree with it on the protocol, the model and the features); with `--init`, that run's
+/// settings with `--config` merged over them (fine-tuning keeps the protocol); else `preset`
+/// (`--model`'s) or today's defaults, at `--protocol`, with `--config` merged over them; then
+/// the budget, seed, interpolation, data-share and parts flags.
 fn effective_config<C: NetworkRunConfig>(
     args: &Args,
     given: Option<&GivenConfig>,
     preset: Option<C>,
 ) -> anyhow::Result<C> {
     let run = RunDir::new(&args.out);
+    let flag = args.protocol.protocol;
     let mut cfg = if args.resume {
         let saved_path = run.config_path();
+        if !saved_path.is_file() {
+            bail!(
+                "--resume: {} not found: nothing to resume (train without --resume first)",
+                saved_path.display()
+            );
+        }
         let saved = C::read_saved(&saved_path)
             .with_context(|| format!("reading the run's config {}", saved_path.display()))?;
+        if let Some(p) = flag
+            && saved.protocol() != Some(p)
+        {
+            bail!(
+                "--protocol {p}: the run in {} is {}, and a resumed run keeps its protocol",
+                args.out.display(),
+                protocol_of(&saved)
+            );
+        }
         if let Some(g) = given {
-            let given: C = g.parse(Some(&saved))?;
+            let given: C = g.parse(&saved, flag)?;
             if !given.same_model_and_features(&saved) {
                 bail!(
-                    "--config {}: its model/features settings differ from the run's {}; a resumed run keeps them",
+                    "--config {}: its protocol/model/features settings differ from the run's {}; a resumed run keeps them",
                     g.path.display(),
                     saved_path.display()
                 );
             }
         }
+        let t = saved.training();
+        if let Some(shares) = &args.data_shares
+            && Some(shares) != t.data_shares.as_ref()
+        {
+            bail!(
+                "--data-shares {shares:?}: the run was started with {:?} and a resumed run keeps them",
+                t.data_shares
+            );
+        }
         if let Some(s) = args.seed
-            && s != saved.training().seed
+            && s != t.seed
         {
             bail!(
                 "--seed {s}: the run was started with seed {} and a resumed run keeps it",
-                saved.training().seed
+                t.seed
+            );
+        }
+        if let Some(p) = args.compute.parts()?
+            && t.parts.is_some_and(|s| s != p)
+        {
+            bail!(
+                "--parts {p}: the run was started with {} parts and a resumed run keeps them (its weights depend on the number)",
+                t.parts.unwrap_or_default()
             );
         }
         saved
     } else if let Some(init) = &args.init {
         let (from, _) = load_init::<C>(init)?;
-        match given {
-            Some(g) => {
-                let given: C = g.parse(Some(&from))?;
-                let diff = given.weight_shape_differences(&from);
-                if !diff.is_empty() {
-                    bail!(
-                        "--config {} and --init {}: the weights do not fit the network ({}; --config vs --init)",
-                        g.path.display(),
-                        init.display(),
-                        diff.join(", ")
-                    );
-                }
-                given
-            }
-            None => {
-                let mut c = from;
-                *c.training_mut() = TrainConfig::default();
-                c
-            }
+        let mut base = from.clone();
+        *base.training_mut() = TrainConfig::default();
+        let given = match (given, flag) {
+            (Some(g), _) => g.parse(&base, flag)?,
+            (None, Some(p)) => base.with_protocol(p),
+            (None, None) => base,
+        };
+        if given.protocol() != from.protocol() {
+            bail!(
+                "--init {}: that run is {}, this one would be {}: fine-tuning keeps the protocol",
+                init.display(),
+                protocol_of(&from),
+                protocol_of(&given)
+            );
         }
+        let diff = given.weight_shape_differences(&from);
+        if !diff.is_empty() {
+            bail!(
+                "--config {} and --init {}: the weights do not fit the network ({}; --config vs --init)",
+                args.config
+                    .as_deref()
+                    .map_or("(none)".into(), |p| p.display().to_string()),
+                init.display(),
+                diff.join(", ")
+            );
+        }
+        given
     } else {
+        let base = match (preset, flag) {
+            (Some(p), Some(f)) => p.with_protocol(f),
+            (Some(p), None) => p,
+            (None, f) => C::for_protocol(f.unwrap_or_default()),
+        };
         match given {
-            Some(g) => g.parse(preset.as_ref())?,
-            None => preset.unwrap_or_else(C::defaults),
+            Some(g) => g.parse(&base, flag)?,
+            None => base,
         }
     };
     let t = cfg.training_mut();
@@ -248,6 +322,27 @@ fn effective_config<C: NetworkRunConfig>(
     }
     if let Some(s) = args.seed {
         t.seed = s;
+    }
+    if args.interpolate.is_some() {
+        t.init_interpolation = args.interpolate;
+    }
+    if let Some(shares) = &args.data_shares {
+        if shares.len() != args.data.len() {
+            bail!(
+                "--data-shares: {} share(s) for {} --data folder(s); give one per folder",
+                shares.len(),
+                args.data.len()
+            );
+        }
+        t.data_shares = Some(shares.clone());
+    }
+    if let Some(p) = args.compute.parts()? {
+        if C::NETWORK == Network::LaneGcn {
+            bail!(
+                "--parts {p}: LaneGCN computes each batch's gradients in one graph (batch parts are JAL-MTP's)"
+            );
+        }
+        t.parts = Some(p);
     }
     let source = if args.resume {
         run.config_path().display().to_string()
@@ -293,12 +388,35 @@ fn open_dataset(path: &Path, what: &str, strict: bool) -> anyhow::Result<Dataset
     Ok(ds)
 }
 
-/// Progress bar per epoch with loss, learning rate and throughput; one line per epoch.
-/// Shared with `jalmtp demo`.
-#[derive(Default)]
+/// Progress bar per epoch with loss, learning rate and throughput; one line per epoch, and
+/// one when the first step is done (how long the start took: listing the data, the first
+/// batch). Shared with `jalmtp demo`.
 pub(crate) struct Progress {
     bar: Option<ProgressBar>,
     epoch: usize,
+    started: Instant,
+    first_step: bool,
+}
+
+impl Default for Progress {
+    fn default() -> Self {
+        Progress {
+            bar: None,
+            epoch: 0,
+            started: Instant::now(),
+            first_step: true,
+        }
+    }
+}
+
+impl Progress {
+    /// Counts the start from `started` (the command's start) instead of now.
+    pub(crate) fn since(started: Instant) -> Self {
+        Progress {
+            started,
+            ..Progress::default()
+        }
+    }
 }
 
 impl Progress {
@@ -325,6 +443,17 @@ impl Progress {
 
 impl TrainObserver for Progress {
     fn on_step(&mut self, info: &StepInfo) {
+        if std::mem::take(&mut self.first_step) {
+            let secs = self.started.elapsed().as_secs_f64();
+            let line = format!(
+                "first step (batch {}) done {secs:.1} s after the start",
+                info.batch
+            );
+            match &self.bar {
+                Some(b) => b.println(line),
+                None => eprintln!("{line}"),
+            }
+        }
         let b = self.bar(info);
         b.set_position(info.batch as u64);
         b.set_message(format!(
@@ -371,6 +500,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .build_global()
             .context("--threads: setting up the thread pool")?;
     }
+    let started = Instant::now();
     let given = args.config.as_deref().map(GivenConfig::read).transpose()?;
     let given = given.as_ref();
     match network_of(&args, given)? {
@@ -378,7 +508,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             let preset = args
                 .model
                 .map(|_| <JalMtpRunConfig as NetworkRunConfig>::defaults());
-            train_with(&args, given, preset)
+            train_with(&args, given, preset, started)
         }
         Network::LaneGcn => {
             let preset = match args.model {
@@ -386,20 +516,35 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 Some(_) => Some(<LaneGcnRunConfig as NetworkRunConfig>::defaults()),
                 None => None,
             };
-            train_with(&args, given, preset)
+            train_with(&args, given, preset, started)
         }
     }
 }
 
-/// Trains the network of run config type `C` (`preset`: the `--model` preset, if any).
+/// Trains the network of run config type `C` (`preset`: the `--model` preset, if any;
+/// `started`: when the command started, for the first-step line).
 fn train_with<C: NetworkRunConfig>(
     args: &Args,
     given: Option<&GivenConfig>,
     preset: Option<C>,
+    started: Instant,
 ) -> anyhow::Result<()> {
     let cfg: C = effective_config(args, given, preset)?;
+    // Resolved here too so that a device this build or machine lacks fails before the listing.
+    let spec = args.compute.spec();
+    let device = spec.device().context("--device")?;
     let train_ds = open_training_data(&args.data, args.strict)?;
     let val_ds = open_dataset(&args.val, "val", args.strict)?;
+    let parts = match cfg.batch_parts(&device) {
+        Some(n) => format!("{n} parts per batch"),
+        None => format!("one graph per batch ({})", C::NETWORK.name()),
+    };
+    eprintln!(
+        "{} training and {} validation scenarios listed in {:.1} s; training on {spec}, {parts}",
+        train_ds.len(),
+        val_ds.len(),
+        started.elapsed().as_secs_f64(),
+    );
     let options = TrainOptions {
         resume: args.resume,
         init_weights: match &args.init {
@@ -407,11 +552,19 @@ fn train_with<C: NetworkRunConfig>(
             None => None,
         },
         fit_temperature: true,
+        device: spec,
     };
-    let mut progress = Progress::default();
+    let mut progress = Progress::since(started);
     let report = cfg
         .train(train_ds, val_ds, &args.out, &options, &mut progress)
         .with_context(|| format!("training into {}", args.out.display()))?;
+    if let Some(a) = report.interpolated {
+        eprintln!(
+            "best weights interpolated with the init weights: {a} x fine-tuned + {} x init (its own kept as {})",
+            1.0 - a,
+            jalmtp_model::training::FINETUNED_WEIGHTS
+        );
+    }
     if let Some(t) = &report.temperature {
         eprintln!(
             "score temperature {:.3} fitted on {} validation scenarios, stored in {}",

@@ -29,14 +29,14 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use jalmtp_data::features::ActorMapConfig;
-use jalmtp_data::{Dataset, Scenario};
+use jalmtp_data::{Dataset, Protocol, Scenario};
 use jalmtp_eval::baselines::{ConstantVelocity, LaneCv, NearestNeighbor, NnConfig, NnIndex};
 use jalmtp_eval::{EvalConfig, Evaluator, GroundTruth, MetricsReport, Prediction, Predictor};
 use jalmtp_model::training::{
     JalMtpRunConfig, LaneGcnRunConfig, LrSchedule, ModelPredictor, Network, NetworkRunConfig,
-    RunDir, TrainConfig, TrainObserver, TrainOptions, TrainOutcome,
+    RunConfig, RunDir, TrainConfig, TrainError, TrainObserver, TrainOptions, TrainOutcome,
 };
-use jalmtp_model::{JalMtpConfig, LaneGcnConfig, Selection};
+use jalmtp_model::{DeviceSpec, JalMtpConfig, LaneGcnConfig, Selection};
 use jalmtp_sim::{SimConfig, write_dataset};
 use rayon::prelude::*;
 
@@ -84,6 +84,13 @@ pub struct Options {
     /// Seed of the training set; the validation and test sets use seed + 1 and + 2 (other
     /// maps), the networks seed, seed + 1, ... (one per seed index).
     pub seed: u64,
+    /// The protocol: the simulated splits' window and every network's lengths.
+    pub protocol: Protocol,
+    /// The device every configuration trains and predicts on (a call's own choice: the
+    /// folder is not bound to it, its runs' weights do not depend on it up to float rounding).
+    pub device: DeviceSpec,
+    /// Parts of each training batch (`None`: the machine's, recorded in each run's config).
+    pub parts: Option<usize>,
 }
 
 /// Default optimizer steps per configuration.
@@ -97,6 +104,9 @@ pub const MAX_SEEDS: usize = 100;
 /// on all of them (it may ask for other tables or more seeds).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Settings {
+    /// The protocol (folders written before it existed are Argoverse 1's).
+    #[serde(default)]
+    pub protocol: Protocol,
     /// Tiny sizes.
     pub quick: bool,
     /// Base seed.
@@ -125,6 +135,10 @@ pub struct Settings {
     pub batch_size: usize,
     /// Final rate of the cosine schedule, as a fraction of the base rate.
     pub lr_min_factor: f64,
+    /// Parts of each training batch as asked (`None`: each run's machine's, which its
+    /// `config.json` records and a resumed run keeps).
+    #[serde(default)]
+    pub parts: Option<usize>,
 }
 
 impl Settings {
@@ -176,6 +190,15 @@ impl LaneGcnSettings {
         };
         LaneGcnSettings { model, features }
     }
+
+    /// These settings at `protocol`'s lengths (the network's and its inputs').
+    pub fn with_protocol(mut self, protocol: Protocol) -> Self {
+        self.model.obs_len = protocol.obs_len();
+        self.model.fut_len = protocol.fut_len();
+        self.features.obs_len = protocol.obs_len();
+        self.features.fut_len = protocol.fut_len();
+        self
+    }
 }
 
 /// `DIR/experiment.json`.
@@ -189,6 +212,9 @@ pub struct Plan {
     pub seeds: usize,
     /// Tables of the latest call.
     pub tables: Vec<Table>,
+    /// Device of the latest call.
+    #[serde(default)]
+    pub device: DeviceSpec,
 }
 
 /// The settings for `opts` (sizes after `--quick` and the overrides).
@@ -234,8 +260,10 @@ pub fn settings(opts: &Options) -> Result<Settings> {
     let model = JalMtpConfig {
         selection: Selection::TopK,
         ..model
-    };
+    }
+    .with_protocol(opts.protocol);
     Ok(Settings {
+        protocol: opts.protocol,
         quick: opts.quick,
         seed: opts.seed,
         train_scenarios: pick(opts.train_scenarios, train, "train scenarios")?,
@@ -246,13 +274,20 @@ pub fn settings(opts: &Options) -> Result<Settings> {
         test: opts.test.clone(),
         budget,
         model,
-        lanegcn: Some(if opts.quick {
-            LaneGcnSettings::quick()
-        } else {
-            LaneGcnSettings::cpu()
-        }),
+        lanegcn: Some(
+            if opts.quick {
+                LaneGcnSettings::quick()
+            } else {
+                LaneGcnSettings::cpu()
+            }
+            .with_protocol(opts.protocol),
+        ),
         batch_size: if opts.quick { 8 } else { 32 },
         lr_min_factor: 0.1,
+        parts: match opts.parts {
+            Some(0) => return Err(ExperimentError::Config("parts must be >= 1".into())),
+            p => p,
+        },
     })
 }
 
@@ -284,6 +319,7 @@ pub fn train_config(s: &Settings, steps: u64, batches_per_epoch: usize, seed: u6
         prefetch: !s.quick,
         // Given data may hold more than asked for: the first `train_scenarios` are used.
         max_train_scenarios: s.data.as_ref().map(|_| s.train_scenarios as usize),
+        parts: s.parts,
         ..TrainConfig::default()
     }
 }
@@ -456,9 +492,8 @@ fn open_dataset(path: &Path, what: &str) -> Result<Dataset> {
 fn split(
     out: &Path,
     given: &Option<PathBuf>,
-    name: &str,
-    seed: u64,
-    count: u64,
+    (name, seed, count): (&str, u64, u64),
+    sim: &SimConfig,
     observer: &mut dyn Observer,
 ) -> Result<Dataset> {
     if let Some(p) = given {
@@ -473,12 +508,12 @@ fn split(
         observer.stage(&format!(
             "simulating the {name} set: {count} scenarios, seed {seed}"
         ));
-        write_dataset(&SimConfig::default(), &dir, seed, count, None, &|| {}).map_err(
-            |source| ExperimentError::Sim {
+        write_dataset(sim, &dir, seed, count, None, &|| {}).map_err(|source| {
+            ExperimentError::Sim {
                 path: dir.clone(),
                 source,
-            },
-        )?;
+            }
+        })?;
         write_text(&done, &format!("{count} scenarios, seed {seed}\n"))?;
     }
     open_dataset(&dir, name)
@@ -498,16 +533,28 @@ fn load_all(ds: &Dataset, what: &str) -> Result<Vec<Scenario>> {
 
 fn splits(out: &Path, s: &Settings, observer: &mut dyn Observer) -> Result<Splits> {
     let [train_seed, val_seed, test_seed] = s.split_seeds();
+    let sim = SimConfig::default().with_protocol(s.protocol);
     let train = split(
         out,
         &s.data,
-        "train",
-        train_seed,
-        s.train_scenarios,
+        ("train", train_seed, s.train_scenarios),
+        &sim,
         observer,
     )?;
-    let val = split(out, &s.val, "val", val_seed, s.val_scenarios, observer)?;
-    let test_ds = split(out, &s.test, "test", test_seed, s.test_scenarios, observer)?;
+    let val = split(
+        out,
+        &s.val,
+        ("val", val_seed, s.val_scenarios),
+        &sim,
+        observer,
+    )?;
+    let test_ds = split(
+        out,
+        &s.test,
+        ("test", test_seed, s.test_scenarios),
+        &sim,
+        observer,
+    )?;
     let test = load_all(&test_ds, "test")?;
     let test_gt = test
         .iter()
@@ -562,6 +609,7 @@ fn predict_all(p: &dyn Predictor, test: &[Scenario], name: &str) -> Result<Vec<P
 /// The baselines' test-set reports, computed once per folder.
 fn baselines(
     out: &Path,
+    s: &Settings,
     sp: &Splits,
     observer: &mut dyn Observer,
 ) -> Result<Vec<(String, MetricsReport)>> {
@@ -580,6 +628,7 @@ fn baselines(
                 let cfg = NnConfig {
                     // Train and test are separate simulations: a shared track id is chance.
                     exclude_same_track: false,
+                    obs_steps: s.protocol.obs_len(),
                     ..NnConfig::default()
                 };
                 let train = load_all(&sp.train, "train")?;
@@ -610,6 +659,7 @@ fn resolve_steps(
     out: &Path,
     s: &Settings,
     sp: &Splits,
+    device: DeviceSpec,
     observer: &mut dyn Observer,
 ) -> Result<u64> {
     let minutes = match s.budget {
@@ -628,7 +678,11 @@ fn resolve_steps(
         .ok_or_else(|| ExperimentError::Config("the full model is missing".into()))?;
     let tc = train_config(s, probe_steps, batches_per_epoch(s, sp), s.seed);
     let t = std::time::Instant::now();
-    let outcome = fit(&dir, full, s, tc, sp, false, &mut ())?;
+    let options = TrainOptions {
+        device,
+        ..TrainOptions::default()
+    };
+    let outcome = fit(&dir, full, s, tc, sp, &options, &mut ())?;
     let secs = t.elapsed().as_secs_f64();
     let rate = outcome
         .records
@@ -641,32 +695,33 @@ fn resolve_steps(
     Ok(((minutes * 60.0 * rate).floor() as u64).max(1))
 }
 
-/// Trains (or resumes) `variant` into `dir` with `tc`, through the library's training
-/// entry of its network (the one `jalmtp train` and `jalmtp demo` call).
+/// Trains (or, with `options.resume`, resumes) `variant` into `dir` with `tc`, through the
+/// library's training entry of its network (the one `jalmtp train` and `jalmtp demo` call).
 fn fit(
     dir: &Path,
     variant: &Variant,
     s: &Settings,
     tc: TrainConfig,
     sp: &Splits,
-    resume: bool,
+    options: &TrainOptions,
     observer: &mut dyn TrainObserver,
 ) -> Result<TrainOutcome> {
     match variant.network {
         Network::JalMtp => {
             let run = JalMtpRunConfig::for_model(variant.apply(&s.model), tc);
-            fit_run(dir, variant, run, sp, resume, observer)
+            fit_run(dir, variant, run, sp, options, observer)
         }
         Network::LaneGcn => {
             let l = s.lanegcn.clone().ok_or_else(|| {
                 ExperimentError::Config("the experiment's settings have no LaneGCN part".into())
             })?;
-            let run = LaneGcnRunConfig {
+            let run: LaneGcnRunConfig = RunConfig {
+                protocol: Protocol::of_lengths(l.model.obs_len, l.model.fut_len),
                 model: l.model,
                 features: l.features,
                 training: tc,
             };
-            fit_run(dir, variant, run, sp, resume, observer)
+            fit_run(dir, variant, run, sp, options, observer)
         }
     }
 }
@@ -675,18 +730,23 @@ fn fit(
 fn fit_run<C: NetworkRunConfig>(
     dir: &Path,
     variant: &Variant,
-    run: C,
+    mut run: C,
     sp: &Splits,
-    resume: bool,
+    options: &TrainOptions,
     observer: &mut dyn TrainObserver,
 ) -> Result<TrainOutcome> {
     let what = || format!("training {} into {}", variant.id, dir.display());
-    if resume {
+    if options.resume {
         let saved_path = RunDir::new(dir).config_path();
         let saved = C::read_saved(&saved_path).map_err(|source| ExperimentError::Train {
             what: what(),
             source,
         })?;
+        // The parts the run started with (its machine's, when none were asked for): the
+        // resumed run must keep them to continue the same weights.
+        if run.training().parts.is_none() {
+            run.training_mut().parts = saved.training().parts;
+        }
         if saved != run {
             return Err(ExperimentError::Folder {
                 path: dir.to_path_buf(),
@@ -694,11 +754,7 @@ fn fit_run<C: NetworkRunConfig>(
             });
         }
     }
-    let options = TrainOptions {
-        resume,
-        ..TrainOptions::default()
-    };
-    run.train(sp.train.clone(), sp.val.clone(), dir, &options, observer)
+    run.train(sp.train.clone(), sp.val.clone(), dir, options, observer)
         .map(|r| r.outcome)
         .map_err(|source| ExperimentError::Train {
             what: what(),
@@ -734,11 +790,19 @@ fn run_one(
         variant.id,
         plan.steps_per_model
     ));
-    let outcome = fit(&dir, variant, s, tc, sp, resume, observer.training())?;
+    let options = TrainOptions {
+        resume,
+        device: plan.device,
+        ..TrainOptions::default()
+    };
+    let outcome = fit(&dir, variant, s, tc, sp, &options, observer.training())?;
     // The best checkpoint (else the last), scored with the paper's top-k and, for the full
     // model, with jalmtp's default selection too.
     let load = |rule: Selection, what: &str| -> Result<ModelPredictor> {
-        ModelPredictor::load(&dir)
+        plan.device
+            .device()
+            .map_err(TrainError::from)
+            .and_then(|d| ModelPredictor::load_on(&dir, &d))
             .and_then(|m| m.with_selection(rule))
             .map_err(|source| ExperimentError::Train {
                 what: format!(
@@ -809,16 +873,17 @@ pub fn run_paper(opts: &Options, observer: &mut dyn Observer) -> Result<Outcome>
     let sp = splits(out, &s, observer)?;
     let steps_per_model = match &stored {
         Some(p) => p.steps_per_model,
-        None => resolve_steps(out, &s, &sp, observer)?,
+        None => resolve_steps(out, &s, &sp, opts.device, observer)?,
     };
     let plan = Plan {
         settings: s,
         steps_per_model,
         seeds,
         tables: tables.clone(),
+        device: opts.device,
     };
     write_json(&out.join(MARKER), &plan)?;
-    let base = baselines(out, &sp, observer)?;
+    let base = baselines(out, &plan.settings, &sp, observer)?;
 
     let variants = variants_for(&tables);
     let mut done: BTreeMap<String, Vec<SeedResult>> = BTreeMap::new();
@@ -874,6 +939,9 @@ mod tests {
             val: None,
             test: None,
             seed: 0,
+            protocol: Protocol::Av1,
+            device: DeviceSpec::Cpu,
+            parts: None,
         }
     }
 
@@ -936,6 +1004,7 @@ mod tests {
             steps_per_model: 7,
             seeds: 2,
             tables: vec![Table::Two],
+            device: DeviceSpec::Cpu,
         };
         write_json(&exp.join(MARKER), &plan).unwrap();
         assert_eq!(open_folder(&exp, &s).unwrap().unwrap().steps_per_model, 7);

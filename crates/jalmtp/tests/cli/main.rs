@@ -6,6 +6,8 @@ mod common;
 mod bench;
 mod crash;
 mod demo;
+#[cfg(feature = "wgpu")]
+mod device;
 mod eval;
 mod experiment;
 mod fuzz;
@@ -15,6 +17,7 @@ mod library;
 mod plot;
 mod plot_scenes;
 mod predict;
+mod pretrained;
 mod proposals;
 mod simulate;
 mod stats;

@@ -6,23 +6,16 @@ use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-/// A tiny network and batch so a few steps take well under a second.
+/// A tiny network and batch so a few steps take well under a second (the lengths are the
+/// default protocol's, av1; every section is partial).
 const TINY: &str = r#"{
   "model": {"hidden": 8, "max_agents": 4, "max_lanes": 2, "modes": 2, "lane_nodes": 20},
-  "features": {"obs_len": 20, "fut_len": 30, "max_agents": 4, "agent_radius": 50.0,
-               "relation_radius": 7.5, "heading_steps": 5,
-               "proposals": PROPOSALS},
   "training": {"batch_size": 4, "seed": 5, "prefetch": true}
 }"#;
 
 pub(crate) fn tiny_config(dir: &Path) -> PathBuf {
-    // The proposal config's other fields keep their defaults (written out by serde).
-    let mut prop = serde_json::to_value(jalmtp_data::map::ProposalConfig::default()).unwrap();
-    prop["max_proposals"] = 2.into();
-    prop["nodes"] = 20.into();
-    let text = TINY.replace("PROPOSALS", &prop.to_string());
     let path = dir.join("tiny.json");
-    fs::write(&path, text).unwrap();
+    fs::write(&path, TINY).unwrap();
     path
 }
 
@@ -65,8 +58,13 @@ fn malformed_and_inconsistent_configs_are_named() {
         ("{\"training\": {\"batch_size\": }", "bad.json"),
         (
             r#"{"model": {"obs_len": 10}}"#,
-            "obs_len: model 10 vs features 20",
+            "model.obs_len is not set by hand: it follows from protocol",
         ),
+        (
+            r#"{"features": {"max_agents": 3}}"#,
+            "features.max_agents is not set by hand: it follows from model.max_agents",
+        ),
+        (r#"{"protocol": "av9"}"#, "av9"),
         (r#"{"training": {"batch_sise": 3}}"#, "batch_sise"),
     ] {
         fs::write(&bad, text).unwrap();
@@ -146,9 +144,10 @@ pub(crate) fn train(
         .unwrap()
 }
 
-/// The batch parts come from the run config, not from the machine: 1 and 2 threads give the
-/// same weights bit for bit, and a run resumed on another thread count ends where an
-/// uninterrupted one does.
+/// A given number of batch parts gives the same weights bit for bit on 1 and 2 threads; a run
+/// without `--parts` takes the machine's (one per thread), its `config.json` records the
+/// number, and a run resumed on another thread count keeps it and ends where an uninterrupted
+/// one does (a `--parts` that disagrees with the run's is refused).
 #[test]
 fn weights_do_not_depend_on_the_thread_count_and_resume_across_them() {
     let d = tempfile::tempdir().unwrap();
@@ -161,14 +160,28 @@ fn weights_do_not_depend_on_the_thread_count_and_resume_across_them() {
         d.path().join("two"),
         d.path().join("split"),
     );
+    let parts = |run: &Path| -> serde_json::Value {
+        let text = fs::read_to_string(run.join("config.json")).unwrap();
+        serde_json::from_str::<serde_json::Value>(&text).unwrap()["training"]["parts"].clone()
+    };
     for (run, threads) in [(&one, "1"), (&two, "2")] {
         let o = train(
             &[&data],
             run,
             &cfg,
-            &["--max-steps", "4", "--epochs", "2", "--threads", threads],
+            &[
+                "--max-steps",
+                "4",
+                "--epochs",
+                "2",
+                "--threads",
+                threads,
+                "--parts",
+                "2",
+            ],
         );
         assert!(o.status.success(), "{}", stderr(&o));
+        assert_eq!(parts(run), 2);
     }
     assert!(
         weights(&one) == weights(&two),
@@ -181,6 +194,25 @@ fn weights_do_not_depend_on_the_thread_count_and_resume_across_them() {
         &["--max-steps", "2", "--epochs", "2", "--threads", "2"],
     );
     assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(parts(&split), 2, "the machine's: one part per thread");
+    let e = err(&train(
+        &[&data],
+        &split,
+        &cfg,
+        &[
+            "--max-steps",
+            "4",
+            "--epochs",
+            "2",
+            "--resume",
+            "--parts",
+            "3",
+        ],
+    ));
+    assert!(
+        e.contains("--parts 3: the run was started with 2 parts"),
+        "{e}"
+    );
     let o = train(
         &[&data],
         &split,
@@ -200,6 +232,52 @@ fn weights_do_not_depend_on_the_thread_count_and_resume_across_them() {
         weights(&split) == weights(&one),
         "resumed on 1 thread after 2: weights differ"
     );
+    assert_eq!(parts(&split), 2, "the resumed run keeps its parts");
+    let single = d.path().join("single");
+    let o = train(
+        &[&data],
+        &single,
+        &cfg,
+        &["--max-steps", "1", "--epochs", "1", "--threads", "1"],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(parts(&single), 1, "one thread: one part");
+    assert!(
+        stderr(&o).contains("training on cpu, 1 parts per batch"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(
+        stderr(&o).contains("first step (batch 1) done"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+/// A device this build cannot run, an unknown one and zero parts fail before any data is read,
+/// saying why.
+#[test]
+fn device_and_parts_errors_are_clear() {
+    let d = tempfile::tempdir().unwrap();
+    let run = d.path().join("run");
+    let mut cases = vec![
+        (&["--device", "tpu"][..], "unknown device `tpu`"),
+        (&["--device", "cuda:0,cuda:1"][..], "one device at a time"),
+        (&["--parts", "0"][..], "--parts must be >= 1"),
+    ];
+    if cfg!(not(feature = "wgpu")) {
+        cases.push((&["--device", "wgpu"][..], "build with `--features wgpu`"));
+    }
+    if cfg!(not(feature = "cuda")) {
+        cases.push((&["--device", "cuda:1"][..], "build with `--features cuda`"));
+    }
+    for (flags, want) in cases {
+        let mut a = vec!["--epochs", "1"];
+        a.extend_from_slice(flags);
+        let e = train_fails(d.path(), &run, &a);
+        assert!(e.contains(want), "{flags:?}: {e}");
+        assert!(!run.exists(), "{flags:?}: nothing written");
+    }
 }
 
 /// `--init` starts a new run from another run's weights (and its config); a `--config` whose
@@ -264,6 +342,37 @@ fn init_from_a_run_and_train_on_several_folders() {
         "training settings start anew"
     );
 
+    // Shares per folder are recorded in the run config; a count that does not match the
+    // folders, or shares that are all zero, are refused before training.
+    let shared = d.path().join("shared");
+    let o = train(
+        &[&a, &b],
+        &shared,
+        &cfg,
+        &["--data-shares", "1,3", "--max-steps", "1", "--epochs", "1"],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let saved: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(shared.join("config.json")).unwrap()).unwrap();
+    assert_eq!(
+        saved["training"]["data_shares"],
+        serde_json::json!([1.0, 3.0])
+    );
+    for (shares, want) in [
+        ("1", "1 share(s) for 2"),
+        ("0,0", "all be 0"),
+        ("1,-2", ">= 0"),
+    ] {
+        let o = train(
+            &[&a, &b],
+            &d.path().join(format!("bad-shares-{shares}")),
+            &cfg,
+            &["--data-shares", shares, "--max-steps", "1", "--epochs", "1"],
+        );
+        assert!(!o.status.success(), "{shares}");
+        assert!(stderr(&o).contains(want), "{shares}: {}", stderr(&o));
+    }
+
     let wide = d.path().join("wide.json");
     let text = fs::read_to_string(&cfg)
         .unwrap()
@@ -296,7 +405,7 @@ fn init_from_a_run_and_train_on_several_folders() {
 const TINY_LANEGCN: &str = r#"{
   "model": {"network": "lanegcn", "actor_channels": 8, "map_channels": 8, "pyramid": [4, 4, 8],
             "num_scales": 2, "map_layers": 1, "fusion_layers": 1, "modes": 3},
-  "features": {"num_scales": 2, "map_range": 30.0, "max_actors": 6, "max_nodes": 256},
+  "features": {"map_range": 30.0, "max_actors": 6, "max_nodes": 256},
   "training": {"batch_size": 4, "seed": 3}
 }"#;
 
@@ -415,4 +524,165 @@ fn lanegcn_trains_resumes_predicts_and_compares() {
         s(&plots),
     ]));
     assert!(e.contains("a jalmtp run, not lanegcn"), "{e}");
+
+    // Fine-tuning a LaneGCN as a JAL-MTP is fine-tuned: two folders at shares, WiSE-FT at the
+    // end; the protocol is the run's, and JAL-MTP's batch parts are refused.
+    let real = d.path().join("sim2");
+    simulate(&real, "4", "9");
+    let tuned = d.path().join("tuned");
+    let o = train(
+        &[&data, &real],
+        &tuned,
+        &cfg,
+        &[
+            "--init",
+            s(&straight),
+            "--data-shares",
+            "1,1",
+            "--interpolate",
+            "0.5",
+            "--max-steps",
+            "2",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("interpolated"), "{}", stderr(&o));
+    let saved: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(tuned.join("config.json")).unwrap()).unwrap();
+    assert_eq!(saved["model"]["network"], "lanegcn", "{saved}");
+    assert_eq!(saved["protocol"], "av1", "{saved}");
+    assert_eq!(
+        saved["training"]["data_shares"],
+        serde_json::json!([1.0, 1.0])
+    );
+    assert_eq!(saved["training"]["init_interpolation"], 0.5);
+    assert!(tuned.join("best/finetuned.safetensors").is_file());
+    assert!(tuned.join("init.safetensors").is_file());
+    for (extra, want) in [
+        (
+            vec!["--init", s(&straight), "--protocol", "av2"],
+            "fine-tuning keeps the protocol",
+        ),
+        (vec!["--parts", "2"], "LaneGCN computes each batch"),
+    ] {
+        let mut a = extra.clone();
+        a.extend(["--max-steps", "1"]);
+        let e = err(&train(&[&data], &d.path().join("refused"), &cfg, &a));
+        assert!(e.contains(want), "{extra:?}: {e}");
+    }
+}
+
+/// The float tensors of a safetensors file by name (the format: an 8-byte little-endian header
+/// length, a JSON header of dtype, shape and byte offsets, then the data).
+fn safetensors_floats(path: &Path) -> std::collections::BTreeMap<String, Vec<f32>> {
+    let bytes = fs::read(path).unwrap();
+    let n = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
+    let header: serde_json::Value = serde_json::from_slice(&bytes[8..8 + n]).unwrap();
+    let data = &bytes[8 + n..];
+    let mut out = std::collections::BTreeMap::new();
+    for (name, t) in header.as_object().unwrap() {
+        if name == "__metadata__" || t["dtype"] != "F32" {
+            continue;
+        }
+        let (a, b) = (
+            t["data_offsets"][0].as_u64().unwrap() as usize,
+            t["data_offsets"][1].as_u64().unwrap() as usize,
+        );
+        let v = data[a..b]
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
+            .collect();
+        out.insert(name.clone(), v);
+    }
+    out
+}
+
+/// `--interpolate A` (WiSE-FT): the best checkpoint holds `(1 - A) * init + A * fine-tuned`
+/// for every tensor, keeps the fine-tuned weights beside them (in its manifest), the run keeps
+/// its copy of the init weights, a resumed run does not interpolate twice, and the model
+/// predicts; without --init, or out of (0, 1], it is refused.
+#[test]
+fn interpolate_mixes_the_best_weights_with_the_init_weights() {
+    let d = tempfile::tempdir().unwrap();
+    let data = d.path().join("sim");
+    simulate(&data, "4", "5");
+    let cfg = tiny_config(d.path());
+    let first = d.path().join("first");
+    let o = train(
+        &[&data],
+        &first,
+        &cfg,
+        &["--max-steps", "2", "--epochs", "1"],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+
+    let wise = d.path().join("wise");
+    let flags = [
+        "--init",
+        s(&first),
+        "--interpolate",
+        "0.25",
+        "--max-steps",
+        "3",
+    ];
+    let o = train(&[&data], &wise, &cfg, &flags);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("interpolated"), "{}", stderr(&o));
+    let saved: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(wise.join("config.json")).unwrap()).unwrap();
+    assert_eq!(saved["training"]["init_interpolation"], 0.25);
+    assert_eq!(
+        fs::read(wise.join("init.safetensors")).unwrap(),
+        fs::read(first.join("best/model.safetensors")).unwrap()
+    );
+    let best = wise.join("best");
+    let (init, tuned, mixed) = (
+        safetensors_floats(&wise.join("init.safetensors")),
+        safetensors_floats(&best.join("finetuned.safetensors")),
+        safetensors_floats(&best.join("model.safetensors")),
+    );
+    assert!(mixed.len() > 10 && mixed.len() == init.len() && tuned.len() == init.len());
+    let mut moved = 0;
+    for (name, m) in &mixed {
+        let (i, t) = (&init[name], &tuned[name]);
+        for ((m, i), t) in m.iter().zip(i).zip(t) {
+            assert!(
+                (m - (0.75 * i + 0.25 * t)).abs() <= 1e-6 * (1.0 + i.abs() + t.abs()),
+                "{name}: {m} vs 0.75 * {i} + 0.25 * {t}"
+            );
+            moved += usize::from(i != t);
+        }
+    }
+    assert!(moved > 0, "three steps of fine-tuning changed some weight");
+    let manifest = fs::read_to_string(best.join("manifest.json")).unwrap();
+    assert!(manifest.contains("finetuned.safetensors"), "{manifest}");
+
+    // A resume that finds the budget spent leaves the interpolated weights as they are.
+    let before = fs::read(best.join("model.safetensors")).unwrap();
+    let o = train(&[&data], &wise, &cfg, &["--resume"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!stderr(&o).contains("interpolated"), "{}", stderr(&o));
+    assert_eq!(fs::read(best.join("model.safetensors")).unwrap(), before);
+    let preds = d.path().join("wise.jsonl");
+    let mut a = predict_args(s(&wise), &data, &preds);
+    a.extend(["--k", "2"]);
+    ok(&jalmtp(&a));
+    assert_eq!(fs::read_to_string(preds).unwrap().lines().count(), 4);
+
+    let o = train(
+        &[&data],
+        &d.path().join("no-init"),
+        &cfg,
+        &["--interpolate", "0.5"],
+    );
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("--init"), "{}", stderr(&o));
+    let o = train(
+        &[&data],
+        &d.path().join("too-far"),
+        &cfg,
+        &["--init", s(&first), "--interpolate", "1.5"],
+    );
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("(0, 1]"), "{}", stderr(&o));
 }

@@ -7,7 +7,7 @@ use jalmtp_data::{Dataset, Scenario};
 use jalmtp_eval::Prediction;
 use jalmtp_eval::io::PredictionWriter;
 use jalmtp_model::selection::Selection;
-use jalmtp_model::training::{ModelPredictor, TrainOptions, TrainOutcome, featurize, train_jalmtp};
+use jalmtp_model::training::{ModelPredictor, TrainOptions, TrainOutcome, train_jalmtp};
 use jalmtp_sim::{SimConfig, write_dataset};
 use rayon::prelude::*;
 
@@ -45,10 +45,10 @@ fn write_predictions(path: &Path, preds: &[Prediction]) -> anyhow::Result<()> {
 /// Stage 1: simulates the training set (seed S) and the validation set (seed S + 1, other maps);
 /// returns the simulator config used.
 pub(super) fn simulate_sets(plan: &Plan, dirs: &Dirs) -> anyhow::Result<SimConfig> {
-    let sim = SimConfig::default();
+    let sim = SimConfig::default().with_protocol(plan.run.protocol.unwrap_or_default());
     let model_cfg = &plan.run.model;
     if sim.num_observed != model_cfg.obs_len || sim.num_future != model_cfg.fut_len {
-        // Invariant of the defaults (20 + 30 steps, AV1 style), checked rather than assumed.
+        // Both follow the plan's protocol: checked rather than assumed.
         bail!(
             "simulator window {}+{} differs from the network's {}+{}",
             sim.num_observed,
@@ -76,7 +76,11 @@ pub(super) fn simulate_sets(plan: &Plan, dirs: &Dirs) -> anyhow::Result<SimConfi
 }
 
 /// Stage 2: the baselines (cv, lane-cv, nn on the training set) on `val`: (name, predictions file).
-pub(super) fn run_baselines(dirs: &Dirs, val: &[Scenario]) -> anyhow::Result<NamedFiles> {
+pub(super) fn run_baselines(
+    plan: &Plan,
+    dirs: &Dirs,
+    val: &[Scenario],
+) -> anyhow::Result<NamedFiles> {
     std::fs::create_dir_all(&dirs.pred)
         .with_context(|| format!("creating {}", dirs.pred.display()))?;
     let opts = PredictorOptions {
@@ -85,6 +89,7 @@ pub(super) fn run_baselines(dirs: &Dirs, val: &[Scenario]) -> anyhow::Result<Nam
         horizon: None,
         // Train and val are separate simulations: a shared track id is a coincidence.
         nn_exclude_same_track: false,
+        protocol: plan.run.protocol,
         ..PredictorOptions::default()
     };
     let mut models: NamedFiles = Vec::new();
@@ -136,7 +141,10 @@ pub(super) fn train_model(
         train_ds,
         val_ds,
         &dirs.run,
-        &TrainOptions::default(),
+        &TrainOptions {
+            device: plan.device,
+            ..TrainOptions::default()
+        },
         &mut progress,
     )
     .with_context(|| format!("training into {}", dirs.run.display()))?
@@ -164,18 +172,24 @@ pub(super) type NamedFiles = Vec<(String, PathBuf)>;
 pub(super) fn predict_jalmtp(
     dirs: &Dirs,
     val: &[Scenario],
+    device: jalmtp_model::DeviceSpec,
 ) -> anyhow::Result<(Vec<Prediction>, NamedFiles)> {
-    let model = ModelPredictor::load(&dirs.run)
-        .with_context(|| format!("loading the trained model from {}", dirs.run.display()))?;
-    let features = &model
-        .jalmtp_config()
-        .with_context(|| format!("{}: not a JAL-MTP run", dirs.run.display()))?
-        .features;
+    let model = device
+        .device()
+        .map_err(Into::into)
+        .and_then(|d| ModelPredictor::load_on(&dirs.run, &d))
+        .with_context(|| {
+            format!(
+                "loading the trained model from {} on {device}",
+                dirs.run.display()
+            )
+        })?;
     let pb = bar(val.len() as u64, "featurising for jalmtp");
     let feats = val
         .par_iter()
         .map(|s| {
-            let f = featurize(s, features)
+            let f = model
+                .featurize(s)
                 .with_context(|| format!("scenario {}: features for JAL-MTP", s.id));
             pb.inc(1);
             f
