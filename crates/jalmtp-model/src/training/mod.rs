@@ -61,4 +61,4 @@ pub use lanegcn::{
     featurize_actor_map, train_lanegcn,
 };
 pub use network::{Network, NetworkRunConfig};
-pub use predictor::{ModelPredictor, store_temperature};
+pub use predictor::{ModelPredictor, TemperatureSample, store_temperature};

@@ -24,6 +24,10 @@ use super::run::RunDir;
 use crate::lanegcn::{LaneGcn, LaneGcnInputs};
 use crate::predictor::{Inputs, JalMtp};
 
+/// One scenario's sample for the temperature fit: the kept forecasts' raw probabilities and
+/// the index of the one that ends nearest the ground truth.
+pub type TemperatureSample = (Vec<f32>, usize);
+
 /// Scenarios per forward pass in batched prediction.
 const PREDICT_BATCH: usize = 32;
 
@@ -598,7 +602,7 @@ impl ModelPredictor {
     pub fn temperature_samples(
         &self,
         feats: &[ScenarioFeatures],
-    ) -> Result<Vec<(Vec<f32>, usize)>> {
+    ) -> Result<Vec<TemperatureSample>> {
         let (model, config, features) = self.jalmtp("fitting on lane-proposal features")?;
         let (k, t) = (self.k, config.model.fut_len);
         let model = (*model).clone().with_selection(config.model.selection, 1.0);
@@ -623,7 +627,7 @@ impl ModelPredictor {
     pub fn temperature_samples_of(
         &self,
         scenarios: &[Scenario],
-    ) -> Result<(Vec<(Vec<f32>, usize)>, usize)> {
+    ) -> Result<(Vec<TemperatureSample>, usize)> {
         match &self.net {
             Net::JalMtp { features, .. } => {
                 let feats: Vec<ScenarioFeatures> = scenarios
@@ -739,7 +743,7 @@ struct LaneGcnForecasts {
 /// step)` of every scenario of a batch with ground truth at its last step; `dims` = `(B, k,
 /// T_f)`.
 fn collect_samples(
-    samples: &mut Vec<(Vec<f32>, usize)>,
+    samples: &mut Vec<TemperatureSample>,
     future: &[f32],
     future_mask: &[f32],
     tr: &[f32],
