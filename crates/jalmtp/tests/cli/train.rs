@@ -441,7 +441,7 @@ fn lanegcn_trains_resumes_predicts_and_compares() {
         &["--model", "lanegcn", "--max-steps", "1"],
     ));
     // A JAL-MTP config read as LaneGCN's: its JAL-MTP keys are named.
-    assert!(e.contains("unknown field `agent_radius`"), "{e}");
+    assert!(e.contains("unknown field `hidden`"), "{e}");
 
     let preds = d.path().join("lanegcn.jsonl");
     let mut a = predict_args(s(&straight), &data, &preds);
