@@ -136,9 +136,12 @@ fn run(name: &str, atol: f32, grads: bool) {
         Some((&nodes, &g.ctrs)),
         &x.m2a,
         false,
+        x.m2a_without_map.as_ref(),
     );
     note(check("m2a", actors.clone(), &o["m2a"], atol));
-    let actors = model.a2a.forward(actors, &x.actor_ctrs, None, &x.a2a, true);
+    let actors = model
+        .a2a
+        .forward(actors, &x.actor_ctrs, None, &x.a2a, true, None);
     note(check("a2a", actors, &o["a2a"], atol));
 
     // The whole network, and the same on the inference device.

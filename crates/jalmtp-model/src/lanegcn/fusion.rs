@@ -56,12 +56,17 @@ impl Att {
     /// The first message layer over the concatenation `(offset, query, context)` is applied as
     /// three products with the matching rows of its weight, the query and context ones before
     /// the gather (the same sum).
+    ///
+    /// `no_context` (`[R, n_agt]`, 1 on some rows) sends those rows through the no-context
+    /// branch although the batch has context: the targets of a scenario without any context
+    /// row then get what they get when their scenario is the whole batch.
     pub fn forward(
         &self,
         agts: Tensor<2>,
         agt_ctrs: &Tensor<2>,
         ctx: Option<(&Tensor<2>, &Tensor<2>)>,
         pairs: &Option<Pairs>,
+        no_context: Option<&Tensor<2>>,
     ) -> Tensor<2> {
         let res = agts.clone();
         let mut a = self.agt.forward(agts.clone());
@@ -86,7 +91,14 @@ impl Att {
             let m = self.ctx1.forward(m);
             a = a.select_assign(0, p.u.clone(), m, IndexingUpdateOp::Add);
         }
-        let h = self.linear.forward(relu(self.norm.forward(a)));
+        let h = match no_context {
+            None => relu(self.norm.forward(a)),
+            Some(m) => {
+                let with = m.clone().neg().add_scalar(1.0);
+                relu(self.norm.forward(a.clone())) * with + relu(a) * m.clone()
+            }
+        };
+        let h = self.linear.forward(h);
         relu(h + res)
     }
 }
@@ -129,7 +141,7 @@ impl A2M {
             .meta
             .forward(Tensor::cat(vec![nodes, graph.meta.clone()], 1));
         for a in &self.att {
-            feat = a.forward(feat, &graph.ctrs, Some((actors, actor_ctrs)), pairs);
+            feat = a.forward(feat, &graph.ctrs, Some((actors, actor_ctrs)), pairs, None);
         }
         feat
     }
@@ -180,7 +192,8 @@ impl ToActor {
     }
 
     /// Actors `[A, n_actor]` updated from `ctx` (`None`: no context row in the batch);
-    /// `ctx` is the actors themselves (updated block by block) when `self_context`.
+    /// `ctx` is the actors themselves (updated block by block) when `self_context`;
+    /// `no_context` as [`Att::forward`]'s.
     pub fn forward(
         &self,
         mut actors: Tensor<2>,
@@ -188,13 +201,20 @@ impl ToActor {
         ctx: Option<(&Tensor<2>, &Tensor<2>)>,
         pairs: &Option<Pairs>,
         self_context: bool,
+        no_context: Option<&Tensor<2>>,
     ) -> Tensor<2> {
         for a in &self.att {
             actors = if self_context {
                 let c = actors.clone();
-                a.forward(actors, actor_ctrs, Some((&c, actor_ctrs)), pairs)
+                a.forward(
+                    actors,
+                    actor_ctrs,
+                    Some((&c, actor_ctrs)),
+                    pairs,
+                    no_context,
+                )
             } else {
-                a.forward(actors, actor_ctrs, ctx, pairs)
+                a.forward(actors, actor_ctrs, ctx, pairs, no_context)
             };
         }
         actors

@@ -83,6 +83,37 @@ pub struct LaneGcnInputs {
     pub m2a: Option<Pairs>,
     /// Actor-to-actor pairs within `actor2actor_dist` (every actor with itself too).
     pub a2a: Option<Pairs>,
+    /// `[A, actor_channels]`: 1 on the rows of the actors of a scenario without lane nodes in
+    /// a batch that has some, 0 elsewhere; `None` when there is no such scenario. LaneGCN's
+    /// `Att` skips its norm when the whole batch has no context row, so without this such a
+    /// scenario would forecast differently alone and beside others; with it, its actors take
+    /// that branch in the lane-to-actor block whatever the batch.
+    pub m2a_without_map: Option<Tensor<2>>,
+}
+
+/// The rows of actors whose scenario has no lane node, as [`LaneGcnInputs::m2a_without_map`].
+fn actors_without_map(
+    actor_offsets: &[usize],
+    node_offsets: &[usize],
+    channels: usize,
+    device: &Device,
+) -> Option<Tensor<2>> {
+    let empty = |w: &[usize]| w[0] == w[1];
+    let nodes = node_offsets.windows(2);
+    if nodes.clone().all(empty) || !nodes.clone().any(empty) {
+        return None;
+    }
+    let a = actor_offsets.last().copied().unwrap_or(0);
+    let mut mask = vec![0.0f32; a * channels];
+    for (rows, nodes) in actor_offsets.windows(2).zip(nodes) {
+        if empty(nodes) {
+            mask[rows[0] * channels..rows[1] * channels].fill(1.0);
+        }
+    }
+    Some(Tensor::from_data(
+        TensorData::new(mask, [a, channels]),
+        device,
+    ))
 }
 
 fn tensor<const D: usize>(
@@ -236,6 +267,7 @@ impl LaneGcnInputs {
             a2m: within(nc, no, ac, ao, cfg.actor2map_dist),
             m2a: within(ac, ao, nc, no, cfg.map2actor_dist),
             a2a: within(ac, ao, ac, ao, cfg.actor2actor_dist),
+            m2a_without_map: actors_without_map(ao, no, cfg.actor_channels, device),
         })
     }
 

@@ -18,6 +18,12 @@
 //!   scenarios that have a pair, which misaligns the rows of a later scenario in a batch where
 //!   an earlier one has none. With context rows but no pair in the whole batch the targets are
 //!   normed (LaneGCN fails on the empty concatenation).
+//! - LaneGCN's `Att` skips its norm when the whole batch has no context row, so a scenario
+//!   without lane nodes forecast alone (as `jalmtp predict` does) and in a batch with others
+//!   (as `Forecaster.predict` and validation do) came out differently. Here its actors take
+//!   the no-context branch of the lane-to-actor block in every batch
+//!   ([`LaneGcnInputs::m2a_without_map`]); batches where every scenario has nodes, which is all
+//!   the parity fixtures hold, are unchanged.
 //! - The header does not sort the modes by score (the loss does not depend on their order;
 //!   prediction sorts), and the scores become probabilities by a softmax with a fitted
 //!   temperature (LaneGCN reports raw scores), so the probability metrics mean something.
@@ -129,13 +135,18 @@ impl LaneGcn {
             let nodes = self.map_net.forward(g);
             let nodes = self.a2m.forward(nodes, g, &actors, ctrs, &x.a2m);
             let nodes = self.m2m.forward(nodes, g);
-            actors = self
-                .m2a
-                .forward(actors, ctrs, Some((&nodes, &g.ctrs)), &x.m2a, false);
+            actors = self.m2a.forward(
+                actors,
+                ctrs,
+                Some((&nodes, &g.ctrs)),
+                &x.m2a,
+                false,
+                x.m2a_without_map.as_ref(),
+            );
         } else {
-            actors = self.m2a.forward(actors, ctrs, None, &None, false);
+            actors = self.m2a.forward(actors, ctrs, None, &None, false, None);
         }
-        let actors = self.a2a.forward(actors, ctrs, None, &x.a2a, true);
+        let actors = self.a2a.forward(actors, ctrs, None, &x.a2a, true, None);
         let (reg, cls) = self.pred_net.forward(actors, ctrs);
         LaneGcnOutput { reg, cls }
     }

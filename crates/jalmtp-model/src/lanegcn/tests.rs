@@ -101,6 +101,60 @@ fn shapes_and_finite_outputs_with_and_without_lane_nodes() {
     assert!(v.len() == 5 * cfg.modes && v.iter().all(|x| x.is_finite()));
 }
 
+/// The scenario without lane nodes (the second of [`batch`]) forecasts the same alone and
+/// beside one with nodes: its actors take `Att`'s no-context branch either way.
+#[test]
+fn a_scenario_without_lane_nodes_forecasts_the_same_in_any_batch() {
+    let _rng = crate::rng_lock();
+    let dev = Device::flex();
+    let cfg = LaneGcnConfig::tiny();
+    let model = LaneGcn::new(&cfg, &dev).unwrap();
+    let both = batch(&cfg);
+    let (tp, tf) = (cfg.obs_len, cfg.fut_len);
+    let alone = ActorMapBatch {
+        batch_size: 1,
+        scenario_ids: vec!["b".into()],
+        track_ids: vec!["g".into()],
+        frames: both.frames[1..].to_vec(),
+        actor_offsets: vec![0, 2],
+        actors: both.actors[3 * tp * 3..].to_vec(),
+        actor_ctrs: both.actor_ctrs[6..].to_vec(),
+        actor_future: both.actor_future[3 * tf * 2..].to_vec(),
+        actor_future_mask: both.actor_future_mask[3 * tf..].to_vec(),
+        node_offsets: vec![0, 0],
+        node_ctrs: Vec::new(),
+        node_feats: Vec::new(),
+        node_meta: Vec::new(),
+        pre: vec![Vec::new(); cfg.num_scales],
+        suc: vec![Vec::new(); cfg.num_scales],
+        left: Vec::new(),
+        right: Vec::new(),
+    };
+    let x = LaneGcnInputs::from_batch(&both, &cfg, &dev).unwrap();
+    let mask = x.m2a_without_map.clone().unwrap();
+    let rows = mask.try_into_vec_as::<f32>().unwrap();
+    let c = cfg.actor_channels;
+    assert!(rows[..3 * c].iter().all(|&m| m == 0.0) && rows[3 * c..].iter().all(|&m| m == 1.0));
+    let in_batch = model.forward(&x).reg.narrow(0, 3, 2);
+    let xa = LaneGcnInputs::from_batch(&alone, &cfg, &dev).unwrap();
+    assert!(xa.graph.is_none() && xa.m2a_without_map.is_none());
+    let by_itself = model.forward(&xa).reg;
+    let (a, b) = (
+        in_batch.try_into_vec_as::<f32>().unwrap(),
+        by_itself.try_into_vec_as::<f32>().unwrap(),
+    );
+    assert_eq!(a.len(), b.len());
+    let worst = a
+        .iter()
+        .zip(&b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0f32, f32::max);
+    assert!(worst < 1e-5, "worst difference {worst}");
+    // The first scenario has nodes and is unaffected: every batch of it alike has no mask.
+    let first = LaneGcnInputs::from_batch(&batch(&cfg), &cfg, &dev).unwrap();
+    assert!(first.graph.is_some());
+}
+
 #[test]
 fn bad_batches_are_refused() {
     let _rng = crate::rng_lock();
@@ -169,6 +223,7 @@ fn loss_by_hand() {
         a2m: None,
         m2a: None,
         a2a: None,
+        m2a_without_map: None,
     };
     let l = lanegcn_loss(&reg, &cls, &x, &cfg).unwrap();
     // Actor 0: endpoint distances 0.5 and 3, best mode 0 (< 2 m), mode 1 is 2.5 m worse
