@@ -63,7 +63,7 @@ def test_round_trip_scenario_features_forecast_evaluate(tmp_path, tiny_run, smal
 def test_the_device_is_chosen_at_load(tiny_run, small_dev):
     ds = jalmtp.Dataset(small_dev)
     cpu = jalmtp.Forecaster.load(tiny_run, device="cpu")
-    assert cpu.predict(ds, indices=[0])["trajectories"].shape[0] == 1
+    assert cpu.predict(ds, indices=[0], k=4)["trajectories"].shape[0] == 1
     with pytest.raises(jalmtp.JalmtpError, match="unknown device `tpu`"):
         jalmtp.Forecaster.load(tiny_run, device="tpu")
     # The default build is CPU-only: a GPU backend names the cargo feature to build with.
