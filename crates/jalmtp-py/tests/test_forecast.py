@@ -97,7 +97,7 @@ def test_lanegcn_forecasts_as_the_cli(tmp_path, small_dev, jalmtp_bin):
 def test_the_device_is_chosen_at_load(tiny_run, small_dev):
     ds = jalmtp.Dataset(small_dev)
     cpu = jalmtp.Forecaster.load(tiny_run, device="cpu")
-    assert cpu.predict(ds, indices=[0])["trajectories"].shape[0] == 1
+    assert cpu.predict(ds, indices=[0], k=4)["trajectories"].shape[0] == 1
     with pytest.raises(jalmtp.JalmtpError, match="unknown device `tpu`"):
         jalmtp.Forecaster.load(tiny_run, device="tpu")
     # The default build is CPU-only: a GPU backend names the cargo feature to build with.
