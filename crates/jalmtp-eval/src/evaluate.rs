@@ -182,10 +182,11 @@ pub fn evaluate(
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
-    fn gt(id: &str) -> GroundTruth {
+    /// A focal track driving 1 m a step along x for 30 steps (shared with `groups`' tests).
+    pub(crate) fn gt(id: &str) -> GroundTruth {
         GroundTruth {
             scenario_id: id.into(),
             track_id: "focal".into(),
@@ -193,7 +194,8 @@ mod tests {
         }
     }
 
-    fn pred(id: &str, dy: f64) -> Prediction {
+    /// One forecast of that track, offset `dy` m sideways.
+    pub(crate) fn pred(id: &str, dy: f64) -> Prediction {
         Prediction {
             scenario_id: id.into(),
             track_id: "focal".into(),

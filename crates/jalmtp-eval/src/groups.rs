@@ -186,23 +186,7 @@ pub fn evaluate_groups(
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn gt(id: &str) -> GroundTruth {
-        GroundTruth {
-            scenario_id: id.into(),
-            track_id: "focal".into(),
-            future: (0..30).map(|i| [i as f64, 0.0]).collect(),
-        }
-    }
-
-    fn pred(id: &str, dy: f64) -> Prediction {
-        Prediction {
-            scenario_id: id.into(),
-            track_id: "focal".into(),
-            trajectories: vec![(0..30).map(|i| [i as f64, dy]).collect()],
-            probabilities: vec![1.0],
-        }
-    }
+    use crate::evaluate::tests::{gt, pred};
 
     #[test]
     fn each_group_is_scored_on_its_own_scenarios() {
