@@ -49,7 +49,7 @@ enum Command {
     Eval(cli::eval::Args),
     /// Predict trajectories with a baseline or a trained model.
     Predict(cli::predict::Args),
-    /// Train a JAL-MTP network.
+    /// Train a JAL-MTP or a LaneGCN network (`--model lanegcn|lanegcn-cpu`).
     Train(cli::train::Args),
     /// The pretrained weights in this binary: data, recipe, hash, scores.
     Models(cli::models::Args),
