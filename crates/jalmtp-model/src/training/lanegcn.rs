@@ -19,9 +19,10 @@ use super::entry::{
     keep_init_weights, training_mix,
 };
 use super::error::{Result, TrainError};
-use super::loader::{BatchLoader, ItemError, ItemSource};
+use super::loader::BatchLoader;
 use super::network::{Network, NetworkRunConfig};
 use super::run::RunDir;
+use super::sources::{DatasetSource, Featurizer, InMemorySource};
 use super::trainer::{LossParts, Task, TrainLoop, TrainObserver};
 use super::val::ValPredictions;
 use crate::lanegcn::{LaneGcn, LaneGcnConfig, LaneGcnInputs, lanegcn_loss};
@@ -275,82 +276,18 @@ pub fn featurize_actor_map(
     extract_actor_map(scenario, &graph, cfg)
 }
 
-/// Scenarios of a [`Dataset`] on disk, loaded and turned into LaneGCN's inputs one at a time.
-pub struct ActorMapSource {
-    dataset: Dataset,
-    features: ActorMapConfig,
-}
-
-impl ActorMapSource {
-    /// A source over `dataset` with feature config `features`.
-    pub fn new(dataset: Dataset, features: ActorMapConfig) -> Self {
-        ActorMapSource { dataset, features }
+impl Featurizer for ActorMapConfig {
+    type Features = ActorMapFeatures;
+    fn featurize(&self, scenario: &Scenario) -> jalmtp_data::Result<ActorMapFeatures> {
+        featurize_actor_map(scenario, self)
     }
 }
 
-impl ItemSource for ActorMapSource {
-    type Item = ActorMapFeatures;
-    fn len(&self) -> usize {
-        self.dataset.len()
-    }
-    fn get(&self, index: usize) -> std::result::Result<ActorMapFeatures, ItemError> {
-        let id = self
-            .dataset
-            .entries
-            .get(index)
-            .map_or("?", |e| e.id.as_str());
-        let scenario_error = |source| ItemError::Scenario {
-            id: id.to_string(),
-            source,
-        };
-        let scenario = self.dataset.load(index).map_err(scenario_error)?;
-        featurize_actor_map(&scenario, &self.features).map_err(scenario_error)
-    }
-    fn id(&self, index: usize) -> String {
-        self.dataset
-            .entries
-            .get(index)
-            .map_or_else(|| format!("#{index}"), |e| e.id.clone())
-    }
-}
+/// LaneGCN's inputs of a [`Dataset`] on disk, loaded and featurised one at a time.
+pub type ActorMapSource = DatasetSource<ActorMapConfig>;
 
-/// In-memory scenarios, turned into LaneGCN's inputs on demand.
-pub struct InMemoryActorMapSource {
-    scenarios: Vec<Scenario>,
-    features: ActorMapConfig,
-}
-
-impl InMemoryActorMapSource {
-    /// A source over `scenarios`.
-    pub fn new(scenarios: Vec<Scenario>, features: ActorMapConfig) -> Self {
-        InMemoryActorMapSource {
-            scenarios,
-            features,
-        }
-    }
-}
-
-impl ItemSource for InMemoryActorMapSource {
-    type Item = ActorMapFeatures;
-    fn len(&self) -> usize {
-        self.scenarios.len()
-    }
-    fn get(&self, index: usize) -> std::result::Result<ActorMapFeatures, ItemError> {
-        let s = self.scenarios.get(index).ok_or(ItemError::OutOfRange {
-            index,
-            len: self.scenarios.len(),
-        })?;
-        featurize_actor_map(s, &self.features).map_err(|source| ItemError::Scenario {
-            id: s.id.clone(),
-            source,
-        })
-    }
-    fn id(&self, index: usize) -> String {
-        self.scenarios
-            .get(index)
-            .map_or_else(|| format!("#{index}"), |s| s.id.clone())
-    }
-}
+/// LaneGCN's inputs of in-memory scenarios, featurised on demand.
+pub type InMemoryActorMapSource = InMemorySource<ActorMapConfig>;
 
 /// Batch collation for [`BatchLoader`]: [`stack_actor_maps`].
 pub fn collate_actor_maps(

@@ -17,6 +17,7 @@ mod metrics;
 mod run;
 mod schedule;
 mod sha256;
+mod sources;
 mod trainer;
 mod val;
 
@@ -53,12 +54,11 @@ mod lanegcn;
 mod network;
 mod predictor;
 
-pub use jalmtp::{
-    InMemorySource, JalMtpRunConfig, JalMtpTask, ScenarioFeatureSource, collate_features, featurize,
-};
+pub use jalmtp::{JalMtpRunConfig, JalMtpTask, ScenarioFeatureSource, collate_features, featurize};
 pub use lanegcn::{
     ActorMapSource, InMemoryActorMapSource, LaneGcnRunConfig, LaneGcnTask, collate_actor_maps,
     featurize_actor_map, train_lanegcn,
 };
 pub use network::{Network, NetworkRunConfig};
 pub use predictor::{ModelPredictor, TemperatureSample, store_temperature};
+pub use sources::{DatasetSource, Featurizer, InMemorySource};
