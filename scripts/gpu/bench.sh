@@ -4,7 +4,8 @@
 # steps, each with its own limit; give the call a 600 s timeout):
 #   1. jalmtp on the GPU through wgpu (Vulkan: NVIDIA's driver), B = 32 and B = 128;
 #   2. jalmtp on 1, 2, 4, 8 and 16 cores (`bench model --threads 16`: the scaling table);
-#   3. the PyTorch peer of MODEL.md on the same GPU (CUDA) and on 1 and 16 threads.
+#   3. the PyTorch reference implementation of docs/SPEC.md's network (../shared/peers/, outside
+#      the repository) on the same GPU (CUDA) and on 1 and 16 threads.
 #
 # Prepare on the CPU machine (the GPU machine has no cargo and no network; CUDA does not build,
 # README "Training on a GPU", so the GPU runs the wgpu backend):

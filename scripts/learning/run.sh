@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Learning benchmark of issue 5: JAL-MTP against the paper's GRU ED baseline and the
+# Learning benchmark (BENCHMARKS.md, "The JAL-MTP network: learning"): JAL-MTP against the paper's GRU ED baseline and the
 # lane-following baseline, trained for the same wall-clock budget on simulated data (seed 10).
 # The best checkpoint is picked on a validation set (seed 11) and scored on a held-out test set
 # (seed 12); each seed generates other procedural maps.

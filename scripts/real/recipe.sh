@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Training on real data (BENCHMARKS.md "Real data", issue 12): the simulator's default and
+# Training on real data (BENCHMARKS.md "Real data: sim-trained, then fine-tuned"): the simulator's default and
 # `av2` presets, each alone and then fine-tuned on av2-real-train, scored on av2-real-dev
 # (another log, never trained or chosen on) beside cv, lane-cv and nn.
 #   scripts/real/recipe.sh [OUT_DIR] [STEPS] [BIN] [SEED]

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Real data at the Argoverse 2 protocol (issue 22; BENCHMARKS.md "Real data at the Argoverse 2
+# Real data at the Argoverse 2 protocol (BENCHMARKS.md "Real data at the Argoverse 2
 # protocol"): pre-train on the simulator at --protocol av2, fine-tune on av2-real-train-11s,
 # score on av2-real-dev-11s (another log; 5 s observed, 6 s forecast) beside cv, lane-cv and
 # nn, one seed per call:
@@ -10,7 +10,7 @@
 # one variable here, settable from the environment, so a new fine-tuning option is one edit:
 #   PRESET     the simulator's traffic for pre-training: default | av2            [default]
 #   SIM_TRAIN  simulated training scenarios (seed 1; 300 validation ones, seed 2) [3000]
-#   PRE_CONFIG the pre-training's run config (e.g. '{"model": {"hidden": 32}}') [{}: MODEL.md]
+#   PRE_CONFIG the pre-training's run config (e.g. '{"model": {"hidden": 32}}') [{}: docs/SPEC.md's defaults]
 #   FT_STEPS   fine-tuning steps                                                  [150]
 #   FT_CONFIG  the fine-tuning's run config, merged over the pre-trained run's
 #              [{"training": {"lr": 0.0003, "batch_size": 16}}]

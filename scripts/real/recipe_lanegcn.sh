@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# LaneGCN through the real-data recipe of recipe.sh (BENCHMARKS.md "LaneGCN", issue 26): the
+# LaneGCN through the real-data recipe of recipe.sh (BENCHMARKS.md "LaneGCN"): the
 # CPU preset pre-trained on the simulator's default preset, then fine-tuned on av2-real-train,
 # scored on av2-real-dev (another log, never trained or chosen on) and on the simulated test
 # seed -- the same data, steps, fine-tuning config and seeds as JAL-MTP's recipe.

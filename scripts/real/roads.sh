@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Real roads (issue 25; README "Training on real data", BENCHMARKS.md "Real roads"): the
+# Real roads (README "Training on real data", BENCHMARKS.md "Real roads"): the
 # simulator-only model and four ways to fine-tune it, each fine-tuned on one real log, its
 # checkpoint chosen on that log's later windows, and scored on the other log (never trained
 # or chosen on), both ways round; also on simulated scenes (the default preset, and on

@@ -1,6 +1,6 @@
 """The table of scripts/real/recipe_av2.sh over seeds: mean ± sample standard deviation of
 each model's `jalmtp eval --json` on av2-real-dev-11s (6 s, K = 6), then each seed's values
-and the goals of issue 22 (the recipe beats lane-cv by >= 20% on minFDE6, MR6 and
+and the goals set for the Argoverse 2 protocol work (the recipe beats lane-cv by >= 20% on minFDE6, MR6 and
 brier-minFDE6 and cv on minFDE1, in every seed).
 
     python3 scripts/real/summarise_av2.py OUT_DIR [RECIPE_NAME]

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Selectors and selection (BENCHMARKS.md, issue 11): MODEL.md's decoder ("before") against the
-# mode embedding at every step ("after"), each scored with every selection rule on a held-out
+# Selectors and selection (BENCHMARKS.md, "Selectors and selection"): the original decoder
+# ("before", mode embedding in the initial state only:
+# docs/SPEC.md#departures-from-the-paper) against the mode embedding at every step ("after"), each scored with every selection rule on a held-out
 # simulated seed and on ../shared/data/av2-real-dev.
 #   scripts/selection/run.sh [OUT_DIR] [STEPS]
 set -euo pipefail

@@ -1,4 +1,4 @@
-"""PyTorch twin of crates/jalmtp-model (MODEL.md), written functionally over a dict of tensors
+"""PyTorch twin of crates/jalmtp-model (docs/SPEC.md), written functionally over a dict of tensors
 named exactly like burn-store's safetensors keys (module paths), for parity checks.
 
 Weight mapping burn -> PyTorch (explicit, the only one needed):

@@ -1,6 +1,7 @@
 //! Throughput of the training loop (loader + forward + loss + backward + global-norm clip +
-//! Adam) at MODEL.md's default size, B = 32, on seeded synthetic feature batches, and
-//! inference latency at B = 1 / B = 32 through the same task; prints peak RSS at the end.
+//! Adam) at the default size (docs/SPEC.md#sizes-and-defaults), B = 32, on seeded synthetic feature
+//! batches, and inference latency at B = 1 / B = 32 through the same task; prints peak RSS at the
+//! end.
 //!
 //! `RAYON_NUM_THREADS=2 cargo bench -p jalmtp-model --bench train_loop`
 

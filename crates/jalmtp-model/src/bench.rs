@@ -1,8 +1,10 @@
 //! The network benchmark behind `jalmtp bench model` and the `bench` example: forward + top-K at
 //! batch 1 and batch `B`, and training steps at batch `B`. JAL-MTP runs on synthetic inputs of
 //! the config's shapes (a straight history, lanes along it with random offsets, random agents
-//! and relations), the same inputs as the PyTorch speed peer's synthetic batches; LaneGCN on
-//! the inputs of given scenarios ([`measure_lanegcn`]), since its cost is the lane graph's.
+//! and relations), the same inputs as the synthetic batches of the PyTorch reference
+//! implementation's speed benchmark (`../shared/peers/pytorch_twin.py`, outside the repository);
+//! LaneGCN on the inputs of given scenarios ([`measure_lanegcn`]), since its cost is the lane
+//! graph's.
 
 use std::time::Instant;
 

@@ -1,5 +1,5 @@
-//! Network configuration: every size of `MODEL.md` as a default, plus the ablation switches of
-//! the paper's Tables II and III. Saved as JSON beside every checkpoint.
+//! Network configuration: every size of `docs/SPEC.md#sizes-and-defaults` as a default, plus the
+//! ablation switches of the paper's Tables II and III. Saved as JSON beside every checkpoint.
 
 use serde::{Deserialize, Serialize};
 
@@ -39,7 +39,7 @@ pub enum Social {
     S2l,
 }
 
-/// Sizes and switches of the JAL-MTP network (defaults = `MODEL.md`).
+/// Sizes and switches of the JAL-MTP network (defaults: `docs/SPEC.md#sizes-and-defaults`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct JalMtpConfig {
@@ -77,13 +77,16 @@ pub struct JalMtpConfig {
     /// Loss weight of the waypoint L1 loss.
     pub lambda_wp: f32,
     /// Add the mode embedding to the decoder's input at every step, not only to its initial
-    /// state (MODEL.md: only the state). Without it the GRU forgets the mode within a few
-    /// steps and the K modes of a lane collapse onto one trajectory (issue #11).
+    /// state (the original specification: only the state). Without it the GRU forgets the
+    /// mode within a few steps and the K modes of a lane collapse onto one trajectory
+    /// (docs/SPEC.md#departures-from-the-paper).
     pub mode_input: bool,
-    /// Temperature of the trajectory labels `softmax(-D2 / tau)`, metres (MODEL.md: 1).
+    /// Temperature of the trajectory labels `softmax(-D2 / tau)`, metres (1: the paper's
+    /// labels, docs/SPEC.md#loss).
     pub traj_label_temperature: f32,
     /// Detach the trajectories fed to the trajectory selector, so that its loss does not move
-    /// them (as the speed peer does).
+    /// them (as the PyTorch reference implementation the project's specification came with
+    /// does; docs/SPEC.md#departures-from-the-paper).
     pub traj_selector_detach: bool,
     /// How the final forecasts are chosen among the `N x K` candidates
     /// ([`crate::selection`]; the paper's plain top-k is [`Selection::TopK`]).
@@ -357,7 +360,7 @@ impl JalMtpConfig {
     }
 }
 
-/// Largest hidden size a config may ask for (MODEL.md uses 64; 1024 is ~10^8 weights).
+/// Largest hidden size a config may ask for (the default is 64; 1024 is ~10^8 weights).
 pub const MAX_HIDDEN: usize = 1024;
 /// Largest number of time steps or lane nodes.
 pub const MAX_STEPS: usize = 1000;

@@ -1,7 +1,7 @@
-//! The JAL-MTP network in burn (`MODEL.md`): config with ablation switches, layers, modules,
+//! The JAL-MTP network in burn (`docs/SPEC.md`): config with ablation switches, layers, modules,
 //! the predictor, its loss, one training step, and safetensors checkpoints.
 //!
-//! The public API, in the order a trainer uses it: [`JalMtpConfig`] (serde, `MODEL.md`
+//! The public API, in the order a trainer uses it: [`JalMtpConfig`] (serde, `docs/SPEC.md`
 //! defaults, ablation switches) -> [`JalMtp::new`] -> [`Inputs::from_batch`] (a
 //! `jalmtp_data::features::FeatureBatch` as tensors) -> [`JalMtp::forward`] -> [`loss`] /
 //! [`JalMtp::top_k`]; [`Trainer::step`] for one Adam step; [`checkpoint::save`] /

@@ -1,4 +1,4 @@
-//! Training loss, eqs. 9-12 of the paper plus the waypoint loss of `MODEL.md`:
+//! Training loss, eqs. 9-12 of the paper plus a waypoint loss (`docs/SPEC.md#loss`):
 //!
 //! `L = L_reg + lambda1 L_lanecls + lambda2 L_trajcls + lambda_wp L_wp`, averaged over the
 //! scenarios of the batch that have ground truth.

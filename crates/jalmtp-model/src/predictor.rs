@@ -269,10 +269,10 @@ impl JalMtp {
 
     /// The training forward pass: like [`Self::forward`], but the decoder runs only on the
     /// lane closest to the ground truth (`argmin D1`, [`crate::loss::lane_distance`]), the
-    /// only lane whose trajectories, waypoints and trajectory logits the loss reads (MODEL.md:
-    /// `L_reg` is decoded only on that lane). The lane selector still scores every lane. The
-    /// loss and its gradients equal those of the all-lane pass; the decoder, ~81% of a
-    /// forward's work, does `K` rows per scenario instead of `N x K`.
+    /// only lane whose trajectories, waypoints and trajectory logits the loss reads
+    /// (docs/SPEC.md#loss: `L_reg` is decoded only on that lane). The lane selector still scores
+    /// every lane. The loss and its gradients equal those of the all-lane pass; the decoder, ~81%
+    /// of a forward's work, does `K` rows per scenario instead of `N x K`.
     pub fn forward_train(&self, x: &Inputs) -> Output {
         let best = crate::loss::lane_distance(x).argmin(1);
         let b = best.dims()[0];

@@ -4,8 +4,9 @@
 //! Every candidate has a score `P(lane) x P(mode | lane)`. The paper keeps the `k` highest
 //! ([`Selection::TopK`]). With a trajectory selector that spreads its probability over the
 //! modes of one lane, those are often all six modes of the most probable lane, and the six
-//! forecasts then lie within a few metres of each other (issue #11: 94% of simulated and 84%
-//! of real validation scenarios). The other rules keep the forecasts apart:
+//! forecasts then lie within a few metres of each other (94% of simulated and 84% of real
+//! validation scenarios when measured: BENCHMARKS.md, "Selectors and selection"). The other rules
+//! keep the forecasts apart:
 //! - [`Selection::LaneFirst`]: the best mode of every lane (most probable lane first) before a
 //!   second mode of any lane, then the rest by score;
 //! - [`Selection::Nms`]: by score, skipping a candidate whose endpoint lies within `radius`

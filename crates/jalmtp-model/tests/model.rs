@@ -485,8 +485,8 @@ fn fused_training_ops_match_burn_ops() {
 
 /// The trajectory selector learns once the modes of a lane differ: on a fixed batch, with the
 /// mode embedding at every decoder step (the default), its loss falls well below ln K and its
-/// logits differ between the modes; with the embedding only in the initial state (MODEL.md's
-/// first version, `mode_input: false`) the modes stay alike and the loss stays near ln K.
+/// logits differ between the modes; with the embedding only in the initial state (the original
+/// specification, `mode_input: false`) the modes stay alike and the loss stays near ln K.
 #[test]
 fn trajectory_selector_learns_when_modes_differ() {
     let dev = Device::flex().autodiff();

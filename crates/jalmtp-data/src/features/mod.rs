@@ -1,5 +1,5 @@
-//! Agent-centric features as `MODEL.md` defines them, in plain arrays (no deep-learning
-//! framework), so the model, the baselines and the checks share one implementation.
+//! Agent-centric features as `docs/SPEC.md#frame-and-inputs` defines them, in plain arrays (no
+//! deep-learning framework), so the model, the baselines and the checks share one implementation.
 //!
 //! Frame: origin at the target's last observed position, x-axis along its heading. All arrays
 //! are row-major `f32` with the shape given in each field's doc.

@@ -31,8 +31,8 @@ impl Conv1dSame {
     }
 }
 
-/// Multi-scale lane CNN of `MODEL.md`: three kernel-3 branches with dilation 1, 2, 4, summed,
-/// ReLU, then one more kernel-3 convolution (no activation after it).
+/// Multi-scale lane CNN (`docs/SPEC.md#lane-encoder`): three kernel-3 branches with dilation 1, 2,
+/// 4, summed, ReLU, then one more kernel-3 convolution (no activation after it).
 #[derive(Module, Debug)]
 pub struct MultiScaleConv {
     /// Dilation 1, 2 and 4 branches.

@@ -3,10 +3,11 @@
 //!
 //! Under autodiff every burn op records a node, saves its inputs and allocates its output and,
 //! in the backward, its gradients: a GRU update is ~12 such ops and the attention core ~8, run
-//! 4 and 1 times per decoded step for every lane x mode row (issue 10's profile: output
-//! allocation ~17% and sigmoid/tanh under autodiff ~16% of a training step). Here each is one
-//! forward pass over plain slices that keeps what its backward needs (the gates, the softmax
-//! weights) and one backward pass that writes all input gradients at once.
+//! 4 and 1 times per decoded step for every lane x mode row (the profile in BENCHMARKS.md,
+//! "Fused training ops with a hand-written backward": output allocation ~17% and sigmoid/tanh
+//! under autodiff ~16% of a training step). Here each is one forward pass over plain slices
+//! that keeps what its backward needs (the gates, the softmax weights) and one backward pass
+//! that writes all input gradients at once.
 //!
 //! The ops are burn backend extensions (`#[backend_extension(Flex, Autodiff)]`) for the CPU
 //! backend only; callers check [`flex_autodiff`] and keep burn's ops on other devices. Every

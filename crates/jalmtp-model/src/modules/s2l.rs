@@ -5,7 +5,7 @@
 //! `l~ = u + Conv1d(phi_res(u))` with `u = l + sum` (a residual, so lanes with no related agent
 //! keep their encoding).
 //!
-//! Exact rewrites (`MODEL.md`, "What it costs"): `phi_agg`'s first layer is split into a lane,
+//! Exact rewrites (`docs/SPEC.md#exact-rewrites`): `phi_agg`'s first layer is split into a lane,
 //! an offset and an agent part (lane part once per node, agent part once per agent), and its
 //! last layer is applied after the sum: `sum_j (W2 g_j + b2) = W2 sum_j g_j + count * b2`.
 //! The offset MLP's last layer is folded into `phi_agg`'s offset part, and only the related

@@ -1,7 +1,8 @@
 //! Global-norm gradient clipping with PyTorch's `clip_grad_norm_` semantics.
 //!
-//! burn's `GradientClipping::Norm` clips every parameter tensor on its own; MODEL.md (and the
-//! PyTorch twin) clip the norm of all gradients together, which keeps the update direction.
+//! burn's `GradientClipping::Norm` clips every parameter tensor on its own; docs/SPEC.md#training
+//! (and the PyTorch twin) clip the norm of all gradients together, which keeps the update
+//! direction.
 
 use burn::module::{Module, ModuleVisitor, Param, ParamId};
 use burn::optim::GradientsParams;

@@ -2,7 +2,7 @@
 
 use super::schedule::LrSchedule;
 
-/// Hyper-parameters of a training run (MODEL.md "Training" defaults).
+/// Hyper-parameters of a training run (defaults: docs/SPEC.md#sizes-and-defaults).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TrainConfig {

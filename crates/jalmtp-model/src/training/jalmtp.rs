@@ -1,5 +1,6 @@
 //! JAL-MTP as a training [`Task`]: the run config, scenario loading and featurisation as an
-//! [`ItemSource`], batching, loss (eqs. 9-12 + L_wp, helper F's `loss`) and top-6 prediction.
+//! [`ItemSource`], batching, loss (eqs. 9-12 + L_wp, [`crate::loss::loss`], docs/SPEC.md#loss) and
+//! top-6 prediction.
 
 use std::path::Path;
 
@@ -75,8 +76,8 @@ impl JalMtpRunConfig {
         Ok(())
     }
 
-    /// Today's defaults at `protocol`: MODEL.md's network at the protocol's lengths, the
-    /// default feature settings and training.
+    /// Today's defaults at `protocol`: the default network (docs/SPEC.md) at the protocol's
+    /// lengths, the default feature settings and training.
     pub fn for_protocol(protocol: jalmtp_data::Protocol) -> Self {
         RunConfig {
             protocol: Some(protocol),
@@ -420,7 +421,7 @@ pub fn collate_features(
     move |items| features::stack(&items, &cfg).map_err(|e| e.to_string())
 }
 
-/// JAL-MTP trained with the loss of MODEL.md "Training".
+/// JAL-MTP trained with the loss of docs/SPEC.md#loss.
 pub struct JalMtpTask {
     /// Network config.
     pub config: JalMtpConfig,

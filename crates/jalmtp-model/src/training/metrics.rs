@@ -1,5 +1,5 @@
 //! The per-epoch metrics log: `metrics.jsonl` (one JSON object per record, the source of
-//! truth) and `metrics.csv` (the same records, the columns the plotting helper reads).
+//! truth) and `metrics.csv` (the same records, the columns `jalmtp plot`'s training curves read).
 
 use std::fs;
 use std::io::Write;
@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use super::checkpoint::write_atomic;
 use super::error::{Result, TrainError};
 
-/// Header of `metrics.csv` (fixed: the plotting helper reads these names).
+/// Header of `metrics.csv` (fixed: `jalmtp plot`'s training curves read these names).
 pub const METRICS_CSV_HEADER: &str = "epoch,step,train_loss,train_loss_reg,train_loss_lane,train_loss_traj,train_loss_wp,lr,val_min_ade1,val_min_fde1,val_min_ade6,val_min_fde6,val_mr6,val_brier_min_fde6,seconds";
 
 /// One row of the log: the end of an epoch (or of a run stopped by its time budget).

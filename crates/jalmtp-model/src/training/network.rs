@@ -19,7 +19,7 @@ use super::trainer::TrainObserver;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Network {
-    /// JAL-MTP (MODEL.md), the default.
+    /// JAL-MTP (docs/SPEC.md), the default.
     #[serde(rename = "jalmtp")]
     JalMtp,
     /// LaneGCN (Liang et al., ECCV 2020).

@@ -38,7 +38,7 @@ pub struct ModelArgs {
     /// The network: `jalmtp` (default), `lanegcn` (the paper's sizes) or `lanegcn-cpu`.
     #[arg(long, value_enum, default_value = "jalmtp")]
     pub model: super::train::ModelArg,
-    /// Hidden size d of JAL-MTP (MODEL.md: 64; the demo preset: 32).
+    /// Hidden size d of JAL-MTP (default 64, docs/SPEC.md#sizes-and-defaults; the demo preset: 32).
     #[arg(long, default_value_t = 64)]
     pub hidden: usize,
     /// LaneGCN: the dataset whose first `--batch` scenarios are timed (default: that many

@@ -17,7 +17,7 @@ use jalmtp_model::training::{
 /// The network `--model` names (a preset of it).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum ModelArg {
-    /// JAL-MTP at MODEL.md's sizes (the default).
+    /// JAL-MTP at its default sizes (docs/SPEC.md, "Sizes and defaults"; the default).
     Jalmtp,
     /// LaneGCN at the paper's sizes (128 channels, 100 m map).
     Lanegcn,
@@ -64,10 +64,9 @@ pub struct Args {
     pub out: PathBuf,
     /// Run config JSON (`{"protocol": "av1|av2", "model": {...}, "features": {...},
     /// "training": {...}}`): every part optional, and each merges field by field over
-    /// MODEL.md's network and training settings (with --model: over that preset's; with
-    /// --init: over that run's; `"model": {"network": "lanegcn", ...}` is LaneGCN). Lengths
-    /// come from the protocol only: `model.obs_len`, `features.fut_len` and the like are
-    /// refused.
+    /// the default network and training settings (docs/SPEC.md; with --model: over that preset's;
+    /// with --init: over that run's; `"model": {"network": "lanegcn", ...}` is LaneGCN). Lengths
+    /// come from the protocol only: `model.obs_len`, `features.fut_len` and the like are refused.
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// The network to train: `jalmtp` (default), `lanegcn` (the paper's sizes) or

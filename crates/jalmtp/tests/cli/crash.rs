@@ -1,6 +1,6 @@
 // `kill -9` at seeded random points of `jalmtp train` (some while a checkpoint is being
 // written), each time followed by `--resume`: the run must end with the weights of an
-// uninterrupted run, byte for byte (issue 15).
+// uninterrupted run, byte for byte (ARCHITECTURE.md, "Bad input").
 
 use crate::common::*;
 use crate::train::{last_state, simulate, tiny_config, train};

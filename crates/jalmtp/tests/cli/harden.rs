@@ -1,5 +1,5 @@
-// Issue #15 end to end: outputs never replace inputs, folders are not mixed into, dataset
-// members that hold no scenario are named, and errors fit on one line.
+// Bad input end to end (ARCHITECTURE.md, "Bad input"): outputs never replace inputs, folders are
+// not mixed into, dataset members that hold no scenario are named, and errors fit on one line.
 
 use crate::common::*;
 use std::fs;

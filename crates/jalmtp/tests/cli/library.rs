@@ -1,6 +1,6 @@
-// The library API (issue 14): train a tiny JAL-MTP through `train_jalmtp`, load it with
-// `Forecaster`, forecast the real dev scenarios; the baselines through the same calls; and
-// `jalmtp predict --k` honoured for a learned model.
+// The library API (ARCHITECTURE.md, "The library in three calls"): train a tiny JAL-MTP through
+// `train_jalmtp`, load it with `Forecaster`, forecast the real dev scenarios; the baselines through
+// the same calls; and `jalmtp predict --k` honoured for a learned model.
 
 use crate::common::*;
 use std::path::Path;

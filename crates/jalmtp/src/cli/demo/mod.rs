@@ -75,10 +75,10 @@ const DEFAULT_MINUTES: f64 = 12.0;
 /// Training throughput of the demo preset on 2 cores, scenarios/s, validation included, used to
 /// stretch the cosine schedule over the epochs the time budget will hold. With the fused
 /// training ops `bench model --hidden 32` gives 151-152 on this project's machine kind
-/// (BENCHMARKS.md, issue 10), and the demo then ran at 174 with validation (63 epochs, the
-/// cosine sized for 47: the last quarter at the floor rate). 130 stays below what slower
-/// machines reach: an underestimate only leaves the last epochs at the floor rate, an
-/// overestimate would stop before the decay ends.
+/// (BENCHMARKS.md, "Fused training ops with a hand-written backward"), and the demo then ran
+/// at 174 with validation (63 epochs, the cosine sized for 47: the last quarter at the floor
+/// rate). 130 stays below what slower machines reach: an underestimate only leaves the last
+/// epochs at the floor rate, an overestimate would stop before the decay ends.
 const DEMO_SCENARIOS_PER_S: f64 = 130.0;
 
 /// [`DEMO_SCENARIOS_PER_S`] at `protocol`: Argoverse 2's 50 + 60 steps run the encoder and the
@@ -126,12 +126,12 @@ fn plan(args: &Args) -> anyhow::Result<Plan> {
         };
         (model, training)
     } else {
-        // The model crate's demo preset (MODEL.md's network at d = 32, about 2x faster to
-        // train on 2 cores); the time budget ends it.
-        // A time budget has no epoch count for a step schedule to count down from, and with a
-        // constant rate the validation minFDE6 swung by 0.5 m between epochs (8-minute demo:
-        // 2.50 best, 3.02 the epoch before): decay along a cosine to 10% over the epochs the
-        // budget is expected to hold, so the last checkpoints are the settled ones.
+        // The model crate's demo preset (the default network at d = 32, docs/SPEC.md#presets; about
+        // 2x faster to train on 2 cores); the time budget ends it. A time budget has no epoch count
+        // for a step schedule to count down from, and with a constant rate the validation minFDE6
+        // swung by 0.5 m between epochs (8-minute demo: 2.50 best, 3.02 the epoch before): decay
+        // along a cosine to 10% over the epochs the budget is expected to hold, so the last
+        // checkpoints are the settled ones.
         let minutes = args.minutes.unwrap_or(DEFAULT_MINUTES);
         let expected_epochs =
             (minutes * 60.0 * demo_scenarios_per_s(protocol) / train_scenarios as f64).max(1.0);

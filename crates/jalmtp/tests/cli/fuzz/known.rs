@@ -1,5 +1,5 @@
-// The known-bad cases of the fuzz campaign (the ones the issue lists), each a must-fail run of
-// the binary, one function per input kind.
+// The known-bad cases of the fuzz campaign (hand-made malformed inputs, the ones the bad-input
+// work set out to refuse), each a must-fail run of the binary, one function per input kind.
 
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -13,7 +13,7 @@ use super::base::{Base, copy_dir, one_member, tiny_config_text};
 use super::mutate::{BatchEdit, all_i64, rewrite_parquet, set_f64, with_column};
 use super::{BinCase, Tally, file_name, run_bin, ss};
 
-/// The known-bad cases of the issue, each a must-fail run of the binary, section by section
+/// The known-bad cases, each a must-fail run of the binary, section by section
 /// in a fixed order (the order of the tally's failure list).
 pub(super) fn known_cases(b: &Base, t: &mut Tally) {
     known_scenario_parquet(b, t);

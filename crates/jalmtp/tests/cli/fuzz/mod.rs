@@ -1,8 +1,8 @@
-// The fuzz campaign of issue #15: seeded mutations of every input kind (byte flips,
-// truncations, insertions, text edits, and the known-bad cases the issue lists) run against
-// the library readers (in process) and the binary (as a child process under a 4 GiB address
-// space cap), each run classified as a clean error, an accepted input, a crash, a hang, a
-// silent success, a destroyed input or an error that does not name its file.
+// The fuzz campaign (ARCHITECTURE.md, "Bad input"): seeded mutations of every input kind (byte
+// flips, truncations, insertions, text edits, and the known-bad cases of `known.rs`) run against the
+// library readers (in process) and the binary (as a child process under a 4 GiB address space
+// cap), each run classified as a clean error, an accepted input, a crash, a hang, a silent
+// success, a destroyed input or an error that does not name its file.
 //
 // `fuzz_campaign_short` (a few hundred runs) is part of the suite; the full campaign is
 // `cargo test --release -p jalmtp --test cli fuzz_campaign_full -- --ignored --nocapture`
