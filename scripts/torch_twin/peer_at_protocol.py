@@ -1,8 +1,7 @@
 """The PyTorch reference implementation that came with the project's original specification
 (../shared/peers/pytorch_twin.py, outside the repository: docs/SPEC.md's network in torch, with
 its own speed benchmark) at a protocol's lengths, for `jalmtp bench model --protocol av1|av2`
-beside it (BENCHMARKS.md,
-"The Argoverse 2 protocol: cost"):
+beside it (BENCHMARKS.md, "The Argoverse 2 protocol: cost"):
 
     python scripts/torch_twin/peer_at_protocol.py av2 [PEER_ARGS...]   # default: speed --threads 2
 
