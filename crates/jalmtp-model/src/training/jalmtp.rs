@@ -1,6 +1,6 @@
 //! JAL-MTP as a training [`Task`]: the run config, scenario loading and featurisation as an
-//! [`ItemSource`], batching, loss (eqs. 9-12 + L_wp, [`crate::loss::loss`], docs/SPEC.md#loss) and
-//! top-6 prediction.
+//! [`ItemSource`](super::ItemSource) ([`super::DatasetSource`]), batching, loss (eqs. 9-12 +
+//! L_wp, [`crate::loss::loss()`], docs/SPEC.md#loss) and top-6 prediction.
 
 use std::path::Path;
 

@@ -1,7 +1,8 @@
 //! LaneGCN as a training [`Task`]: its run config (`model` = [`LaneGcnConfig`], `features` =
-//! [`ActorMapConfig`]), scenario loading and featurisation as an [`ItemSource`], batching, the
-//! loss and the focal agent's top-K for validation, and [`train_lanegcn`], its one training
-//! entry (the generic [`TrainLoop`], as JAL-MTP's).
+//! [`ActorMapConfig`]), scenario loading and featurisation as an
+//! [`ItemSource`](super::ItemSource) ([`super::DatasetSource`]), batching, the loss and the
+//! focal agent's top-K for validation, and [`train_lanegcn`], its one training entry (the
+//! generic [`TrainLoop`], as JAL-MTP's).
 
 use std::path::{Path, PathBuf};
 
