@@ -11,10 +11,11 @@ use super::checkpoint::{
     model_to_safetensors, rewrite_checkpoint_files, write_atomic,
 };
 use super::error::{Result, TrainError};
-use super::jalmtp::{JalMtpRunConfig, JalMtpTask, ScenarioFeatureSource};
+use super::jalmtp::{JalMtpRunConfig, JalMtpTask};
 use super::loader::{BatchLoader, Mix};
 use super::predictor::{ModelPredictor, store_temperature};
 use super::run::RunDir;
+use super::sources::{DatasetSource, Featurizer};
 use super::trainer::{Task, TrainLoop, TrainObserver, TrainOutcome};
 use crate::device::DeviceSpec;
 
@@ -96,68 +97,124 @@ pub fn train_jalmtp(
     let steps = (config.model.obs_len, config.model.fut_len);
     check_fits(&train, "training", steps, config.protocol)?;
     check_fits(&val, "validation", steps, config.protocol)?;
-    let t = &config.training;
-    let feats = &config.feature_config();
-    let collate = super::jalmtp::collate_features;
-    let mix = training_mix(&train, t)?;
-    let train_loader = BatchLoader::new(
-        ScenarioFeatureSource::new(train, feats.clone()),
-        t.batch_size,
-        collate(feats.clone()),
+    let spec = NetworkTraining {
+        name: "JAL-MTP",
+        make_task: || JalMtpTask::new(config.model.clone()),
+        features: config.feature_config(),
+        collate: super::jalmtp::collate_features,
+        fit_temperature: options.fit_temperature && config.model.selectors,
+        parts: config.training.parts,
+    };
+    spec.run(
+        config,
+        &config.training,
+        (train, val),
+        out,
+        options,
+        &device,
+        observer,
     )
-    .drop_last(t.drop_last)
-    .limit(t.max_train_scenarios)
-    .mix(mix);
-    let val_loader = BatchLoader::new(
-        ScenarioFeatureSource::new(val.clone(), feats.clone()),
-        t.batch_size,
-        collate(feats.clone()),
-    )
-    .limit(t.max_val_scenarios);
-    tracing::info!(
-        train = train_loader.len(),
-        val = val_loader.len(),
-        batches_per_epoch = train_loader.batches_per_epoch(),
-        device = %options.device,
-        parts = t.parts,
-        out = %out.display(),
-        "training JAL-MTP"
-    );
-    let json = serde_json::to_string_pretty(config).map_err(|source| TrainError::Json {
-        path: RunDir::new(out).config_path(),
-        source,
-    })?;
-    let mut trainer = TrainLoop::new(
-        JalMtpTask::new(config.model.clone()),
-        t.clone(),
-        RunDir::new(out),
-        json,
-        device.clone(),
-    );
-    if let Some(w) = &options.init_weights {
-        trainer = trainer.with_init(w.clone());
-    }
-    if t.init_interpolation.is_some() && !options.resume {
-        keep_init_weights(out, options.init_weights.as_deref())?;
-    }
-    let outcome = trainer.fit(&train_loader, &val_loader, options.resume, observer)?;
-    let interpolated = match t.init_interpolation {
-        Some(alpha) => {
-            interpolate_best(out, &JalMtpTask::new(config.model.clone()), &device, alpha)?
-                .then_some(alpha)
+}
+
+/// What differs between the networks' training entries ([`train_jalmtp`],
+/// [`super::train_lanegcn`]); [`NetworkTraining::run`] is the rest, the same for both.
+pub(super) struct NetworkTraining<M, F, C> {
+    /// The network's name in the log.
+    pub name: &'static str,
+    /// Makes the network's task (for the loop, and again for the interpolation).
+    pub make_task: M,
+    /// Turns one scenario into the network's input.
+    pub features: F,
+    /// Makes the batch collation from the feature config.
+    pub collate: C,
+    /// Whether the score temperature is fitted on the best checkpoint.
+    pub fit_temperature: bool,
+    /// Batch parts, for the log (JAL-MTP's; `None` where the network does not split).
+    pub parts: Option<usize>,
+}
+
+impl<M, F, C> NetworkTraining<M, F, C> {
+    /// Trains on `data` (training, validation) into `out` with the loop, the checkpoints,
+    /// `training.data_shares`, `training.init_interpolation` and the temperature fit;
+    /// `config` is saved as the run's `config.json`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn run<T, K>(
+        self,
+        config: &impl serde::Serialize,
+        t: &super::TrainConfig,
+        (train, val): (Dataset, Dataset),
+        out: &Path,
+        options: &TrainOptions,
+        device: &burn::tensor::Device,
+        observer: &mut dyn TrainObserver,
+    ) -> Result<TrainReport>
+    where
+        T: Task,
+        M: Fn() -> T,
+        F: Featurizer + Clone,
+        C: Fn(F) -> K,
+        K: Fn(Vec<F::Features>) -> std::result::Result<T::Batch, String> + Send + Sync + 'static,
+    {
+        let feats = &self.features;
+        let mix = training_mix(&train, t)?;
+        let train_loader = BatchLoader::new(
+            DatasetSource::new(train, feats.clone()),
+            t.batch_size,
+            (self.collate)(feats.clone()),
+        )
+        .drop_last(t.drop_last)
+        .limit(t.max_train_scenarios)
+        .mix(mix);
+        let val_loader = BatchLoader::new(
+            DatasetSource::new(val.clone(), feats.clone()),
+            t.batch_size,
+            (self.collate)(feats.clone()),
+        )
+        .limit(t.max_val_scenarios);
+        tracing::info!(
+            train = train_loader.len(),
+            val = val_loader.len(),
+            batches_per_epoch = train_loader.batches_per_epoch(),
+            device = %options.device,
+            parts = self.parts,
+            out = %out.display(),
+            "training {}", self.name
+        );
+        let json = serde_json::to_string_pretty(config).map_err(|source| TrainError::Json {
+            path: RunDir::new(out).config_path(),
+            source,
+        })?;
+        let mut trainer = TrainLoop::new(
+            (self.make_task)(),
+            t.clone(),
+            RunDir::new(out),
+            json,
+            device.clone(),
+        );
+        if let Some(w) = &options.init_weights {
+            trainer = trainer.with_init(w.clone());
         }
-        None => None,
-    };
-    let temperature = if options.fit_temperature && config.model.selectors {
-        fit_best_temperature(out, &val, t.max_val_scenarios, &device)?
-    } else {
-        None
-    };
-    Ok(TrainReport {
-        outcome,
-        temperature,
-        interpolated,
-    })
+        if t.init_interpolation.is_some() && !options.resume {
+            keep_init_weights(out, options.init_weights.as_deref())?;
+        }
+        let outcome = trainer.fit(&train_loader, &val_loader, options.resume, observer)?;
+        let interpolated = match t.init_interpolation {
+            Some(alpha) => {
+                interpolate_best(out, &(self.make_task)(), device, alpha)?.then_some(alpha)
+            }
+            None => None,
+        };
+        let temperature = if self.fit_temperature {
+            fit_best_temperature(out, &val, t.max_val_scenarios, device)?
+        } else {
+            None
+        };
+        Ok(TrainReport {
+            outcome,
+            temperature,
+            interpolated,
+        })
+    }
 }
 
 /// Copies the init weights into the run folder as [`INIT_WEIGHTS`] (an error without them:

@@ -15,16 +15,11 @@ use jalmtp_data::map::LaneGraph;
 use jalmtp_data::{Dataset, Protocol, Scenario};
 
 use super::config::{RunConfig, TrainConfig};
-use super::entry::{
-    TrainOptions, TrainReport, check_fits, fit_best_temperature, interpolate_best,
-    keep_init_weights, training_mix,
-};
+use super::entry::{NetworkTraining, TrainOptions, TrainReport, check_fits};
 use super::error::{Result, TrainError};
-use super::loader::BatchLoader;
 use super::network::{Network, NetworkRunConfig};
-use super::run::RunDir;
 use super::sources::{DatasetSource, Featurizer, InMemorySource};
-use super::trainer::{LossParts, Task, TrainLoop, TrainObserver};
+use super::trainer::{LossParts, Task, TrainObserver};
 use super::val::ValPredictions;
 use crate::lanegcn::{LaneGcn, LaneGcnConfig, LaneGcnInputs, lanegcn_loss};
 
@@ -290,7 +285,7 @@ pub type ActorMapSource = DatasetSource<ActorMapConfig>;
 /// LaneGCN's inputs of in-memory scenarios, featurised on demand.
 pub type InMemoryActorMapSource = InMemorySource<ActorMapConfig>;
 
-/// Batch collation for [`BatchLoader`]: [`stack_actor_maps`].
+/// Batch collation for [`super::BatchLoader`]: [`stack_actor_maps`].
 pub fn collate_actor_maps(
     cfg: ActorMapConfig,
 ) -> impl Fn(Vec<ActorMapFeatures>) -> std::result::Result<ActorMapBatch, String> + Send + Sync + 'static
@@ -382,64 +377,21 @@ pub fn train_lanegcn(
     let steps = (config.model.obs_len, config.model.fut_len);
     check_fits(&train, "training", steps, config.protocol)?;
     check_fits(&val, "validation", steps, config.protocol)?;
-    let t = &config.training;
-    let feats = &config.features;
-    let mix = training_mix(&train, t)?;
-    let train_loader = BatchLoader::new(
-        ActorMapSource::new(train, feats.clone()),
-        t.batch_size,
-        collate_actor_maps(feats.clone()),
-    )
-    .drop_last(t.drop_last)
-    .limit(t.max_train_scenarios)
-    .mix(mix);
-    let val_loader = BatchLoader::new(
-        ActorMapSource::new(val.clone(), feats.clone()),
-        t.batch_size,
-        collate_actor_maps(feats.clone()),
-    )
-    .limit(t.max_val_scenarios);
-    tracing::info!(
-        train = train_loader.len(),
-        val = val_loader.len(),
-        batches_per_epoch = train_loader.batches_per_epoch(),
-        device = %options.device,
-        out = %out.display(),
-        "training LaneGCN"
-    );
-    let json = serde_json::to_string_pretty(config).map_err(|source| TrainError::Json {
-        path: RunDir::new(out).config_path(),
-        source,
-    })?;
-    let mut trainer = TrainLoop::new(
-        LaneGcnTask::new(config.model.clone()),
-        t.clone(),
-        RunDir::new(out),
-        json,
-        device.clone(),
-    );
-    if let Some(w) = &options.init_weights {
-        trainer = trainer.with_init(w.clone());
-    }
-    if t.init_interpolation.is_some() && !options.resume {
-        keep_init_weights(out, options.init_weights.as_deref())?;
-    }
-    let outcome = trainer.fit(&train_loader, &val_loader, options.resume, observer)?;
-    let interpolated = match t.init_interpolation {
-        Some(alpha) => {
-            let task = LaneGcnTask::new(config.model.clone());
-            interpolate_best(out, &task, &device, alpha)?.then_some(alpha)
-        }
-        None => None,
+    let spec = NetworkTraining {
+        name: "LaneGCN",
+        make_task: || LaneGcnTask::new(config.model.clone()),
+        features: config.features.clone(),
+        collate: collate_actor_maps,
+        fit_temperature: options.fit_temperature,
+        parts: None,
     };
-    let temperature = if options.fit_temperature {
-        fit_best_temperature(out, &val, t.max_val_scenarios, &device)?
-    } else {
-        None
-    };
-    Ok(TrainReport {
-        outcome,
-        temperature,
-        interpolated,
-    })
+    spec.run(
+        config,
+        &config.training,
+        (train, val),
+        out,
+        options,
+        &device,
+        observer,
+    )
 }
