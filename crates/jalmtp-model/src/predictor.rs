@@ -72,7 +72,9 @@ impl Inputs {
     }
 }
 
-fn tensor<const D: usize>(
+/// `data` as a tensor of `shape` on `device`: a length or a non-finite value is an error
+/// naming `field` (the checked way every network builds its inputs from feature arrays).
+pub(crate) fn tensor<const D: usize>(
     field: &'static str,
     data: &[f32],
     shape: [usize; D],

@@ -377,24 +377,14 @@ impl Forecaster {
         let feats = scenarios
             .par_iter()
             .map(|s| {
-                model.featurize(s).map_err(|e| match e {
-                    TrainError::Features(source) => ForecastError::Features {
-                        scenario: s.id.clone(),
-                        source,
-                    },
-                    source => ForecastError::Model {
-                        model: model.weights().display().to_string(),
-                        source,
-                    },
-                })
+                model
+                    .featurize(s)
+                    .map_err(|e| featurize_error(model, &s.id, e))
             })
             .collect::<Result<Vec<_>>>()?;
         let preds = model
             .predict_features(&feats)
-            .map_err(|source| ForecastError::Model {
-                model: model.weights().display().to_string(),
-                source,
-            })?;
+            .map_err(|source| model_error(model, source))?;
         let nodes = cfg.proposals.nodes;
         Ok(preds
             .into_iter()
@@ -418,27 +408,37 @@ impl Forecaster {
         let feats = scenarios
             .par_iter()
             .map(|s| {
-                model.featurize_actor_map(s).map_err(|e| match e {
-                    TrainError::Features(source) => ForecastError::Features {
-                        scenario: s.id.clone(),
-                        source,
-                    },
-                    source => ForecastError::Model {
-                        model: model.weights().display().to_string(),
-                        source,
-                    },
-                })
+                model
+                    .featurize_actor_map(s)
+                    .map_err(|e| featurize_error(model, &s.id, e))
             })
             .collect::<Result<Vec<_>>>()?;
         let preds = model
             .predict_actor_maps(&feats)
-            .map_err(|source| ForecastError::Model {
-                model: model.weights().display().to_string(),
-                source,
-            })?;
+            .map_err(|source| model_error(model, source))?;
         Ok(preds
             .into_iter()
             .map(|p| Forecast::from_prediction(p, Vec::new()))
             .collect())
+    }
+}
+
+/// The error of featurising scenario `id` for `model`: the features' own (naming the file and
+/// the field), or the model's (e.g. a scenario of the other protocol).
+fn featurize_error(model: &ModelPredictor, id: &str, e: TrainError) -> ForecastError {
+    match e {
+        TrainError::Features(source) => ForecastError::Features {
+            scenario: id.to_string(),
+            source,
+        },
+        source => model_error(model, source),
+    }
+}
+
+/// `source`, as an error of `model` (named by its weights file).
+fn model_error(model: &ModelPredictor, source: TrainError) -> ForecastError {
+    ForecastError::Model {
+        model: model.weights().display().to_string(),
+        source,
     }
 }

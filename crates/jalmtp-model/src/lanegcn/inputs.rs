@@ -7,6 +7,7 @@ use jalmtp_data::features::ActorMapBatch;
 
 use super::config::LaneGcnConfig;
 use crate::error::{ModelError, Result};
+use crate::predictor::tensor;
 
 /// Index pairs: `u` receives from `v` (LaneGCN's `index_add_(0, u, f(x[v]))`).
 #[derive(Debug, Clone)]
@@ -112,30 +113,6 @@ fn actors_without_map(
     }
     Some(Tensor::from_data(
         TensorData::new(mask, [a, channels]),
-        device,
-    ))
-}
-
-fn tensor<const D: usize>(
-    field: &'static str,
-    data: &[f32],
-    shape: [usize; D],
-    device: &Device,
-) -> Result<Tensor<D>> {
-    let expected: usize = shape.iter().product();
-    if data.len() != expected {
-        return Err(ModelError::Shape {
-            field,
-            shape: format!("{shape:?}"),
-            expected,
-            got: data.len(),
-        });
-    }
-    if data.iter().any(|v| !v.is_finite()) {
-        return Err(ModelError::NonFinite(field));
-    }
-    Ok(Tensor::from_data(
-        TensorData::new(data.to_vec(), shape),
         device,
     ))
 }

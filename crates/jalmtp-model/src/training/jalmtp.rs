@@ -4,7 +4,6 @@
 
 use std::path::Path;
 
-use burn::module::Module;
 use burn::tensor::Device;
 use jalmtp_data::Scenario;
 use jalmtp_data::features::{self, FeatureBatch, FeatureConfig, ScenarioFeatures};
@@ -13,7 +12,7 @@ use jalmtp_data::map::LaneGraph;
 use super::config::RunConfig;
 use super::error::{Result, TrainError};
 use super::sources::{DatasetSource, Featurizer};
-use super::trainer::{LossParts, StepGrads, Task};
+use super::trainer::{LossParts, StepGrads, Task, model_device};
 use super::val::ValPredictions;
 use crate::config::JalMtpConfig;
 use crate::predictor::{Inputs, JalMtp};
@@ -380,14 +379,6 @@ pub(super) fn tensor_values(
             what,
             message: format!("{e:?}"),
         })
-}
-
-fn model_device(model: &JalMtp) -> Result<Device> {
-    model
-        .devices()
-        .into_iter()
-        .next()
-        .ok_or(TrainError::NoParameters)
 }
 
 fn values(t: burn::tensor::Tensor<1>) -> Option<f64> {

@@ -6,7 +6,6 @@
 
 use std::path::{Path, PathBuf};
 
-use burn::module::Module;
 use burn::tensor::Device;
 use jalmtp_data::features::{
     ActorMapBatch, ActorMapConfig, ActorMapFeatures, extract_actor_map, stack_actor_maps,
@@ -19,7 +18,7 @@ use super::entry::{NetworkTraining, TrainOptions, TrainReport, check_fits};
 use super::error::{Result, TrainError};
 use super::network::{Network, NetworkRunConfig};
 use super::sources::{DatasetSource, Featurizer, InMemorySource};
-use super::trainer::{LossParts, Task, TrainObserver};
+use super::trainer::{LossParts, Task, TrainObserver, model_device};
 use super::val::ValPredictions;
 use crate::lanegcn::{LaneGcn, LaneGcnConfig, LaneGcnInputs, lanegcn_loss};
 
@@ -308,14 +307,6 @@ impl LaneGcnTask {
         let k = 6.min(config.modes);
         LaneGcnTask { config, k }
     }
-}
-
-fn model_device(model: &LaneGcn) -> Result<Device> {
-    model
-        .devices()
-        .into_iter()
-        .next()
-        .ok_or(TrainError::NoParameters)
 }
 
 impl Task for LaneGcnTask {

@@ -36,6 +36,15 @@ pub struct LossParts {
     pub wp: Option<f64>,
 }
 
+/// The device `model`'s parameters live on (a task's loss builds its inputs there).
+pub(super) fn model_device(model: &impl Module) -> Result<Device> {
+    model
+        .devices()
+        .into_iter()
+        .next()
+        .ok_or(TrainError::NoParameters)
+}
+
 /// What the loop trains: a model, its loss on a batch, and its top-K prediction (validation).
 pub trait Task: Send + Sync + 'static {
     /// The network.
