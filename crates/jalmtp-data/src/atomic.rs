@@ -52,6 +52,14 @@ impl AtomicFile {
         std::fs::rename(&self.tmp, &self.target)
     }
 
+    /// [`AtomicFile::commit`], then an fsync of the target's folder, so that the rename
+    /// itself survives a power loss (checkpoints, whose folder swaps rely on it).
+    pub fn commit_durable(self) -> io::Result<()> {
+        let dir = parent_dir(&self.target);
+        self.commit()?;
+        sync_dir(&dir)
+    }
+
     fn file(&mut self) -> io::Result<&mut File> {
         self.file
             .as_mut()
@@ -84,6 +92,30 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
     let mut f = AtomicFile::create(path)?;
     f.write_all(bytes)?;
     f.commit()
+}
+
+/// Writes `bytes` to `path` through an [`AtomicFile`] committed with
+/// [`AtomicFile::commit_durable`].
+pub fn write_atomic_durable(path: &Path, bytes: &[u8]) -> io::Result<()> {
+    let mut f = AtomicFile::create(path)?;
+    f.write_all(bytes)?;
+    f.commit_durable()
+}
+
+/// The folder `path` is in (`.` for a bare file name).
+fn parent_dir(path: &Path) -> PathBuf {
+    match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    }
+}
+
+/// Fsyncs the folder `dir`, so that renames into it are durable. Only opening it is an error:
+/// some file systems refuse a folder's fsync, which is harmless.
+pub fn sync_dir(dir: &Path) -> io::Result<()> {
+    let f = File::open(dir)?;
+    let _ = f.sync_all();
+    Ok(())
 }
 
 /// Runs a third-party decoder on `path`, turning a panic inside it (corrupt input reaching an
@@ -137,5 +169,20 @@ mod tests {
         write_atomic(&p, b"new").unwrap();
         assert_eq!(std::fs::read_to_string(&p).unwrap(), "new");
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+
+    #[test]
+    fn durable_write_replaces_leaves_no_temp_and_names_a_missing_folder() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("weights.bin");
+        write_atomic_durable(&p, b"one").unwrap();
+        write_atomic_durable(&p, b"two").unwrap();
+        assert_eq!(std::fs::read(&p).unwrap(), b"two");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+        // A bare file name is in the current folder, whose fsync is fine.
+        assert_eq!(parent_dir(Path::new("x.bin")), PathBuf::from("."));
+        assert!(sync_dir(Path::new(".")).is_ok());
+        let missing = dir.path().join("no-such-folder").join("w.bin");
+        assert!(write_atomic_durable(&missing, b"x").is_err());
     }
 }

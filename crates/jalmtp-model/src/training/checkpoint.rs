@@ -12,7 +12,6 @@
 //! resume has the ids its optimizer record refers to.
 
 use std::fs;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use burn::module::{Module, ModuleMapper, Param, ParamId};
@@ -157,32 +156,13 @@ fn sibling(dir: &Path, suffix: &str) -> PathBuf {
 }
 
 fn fsync_dir(dir: &Path) -> Result<()> {
-    // Directory fsync makes the renames durable; it is a no-op error on some filesystems,
-    // which is harmless, so only opening failures are reported.
-    let f = fs::File::open(dir).map_err(|e| TrainError::io(dir, e))?;
-    let _ = f.sync_all();
-    Ok(())
+    jalmtp_data::atomic::sync_dir(dir).map_err(|e| TrainError::io(dir, e))
 }
 
-/// Writes `bytes` to `path` atomically: a temporary file in the same folder, fsync, rename,
-/// fsync of the folder.
+/// Writes `bytes` to `path` atomically and durably: a temporary file in the same folder,
+/// fsync, rename, fsync of the folder (`jalmtp_data::atomic::write_atomic_durable`).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = dir.join(format!(".{name}.tmp"));
-    {
-        let mut f = fs::File::create(&tmp).map_err(|e| TrainError::io(&tmp, e))?;
-        f.write_all(bytes).map_err(|e| TrainError::io(&tmp, e))?;
-        f.sync_all().map_err(|e| TrainError::io(&tmp, e))?;
-    }
-    fs::rename(&tmp, path).map_err(|e| TrainError::io(path, e))?;
-    fsync_dir(&dir)
+    jalmtp_data::atomic::write_atomic_durable(path, bytes).map_err(|e| TrainError::io(path, e))
 }
 
 /// Serialises the weights of `model` as safetensors bytes.
