@@ -13,6 +13,7 @@
 # 2 cores (1,200 steps take about 25 min there); `OUT_DIR/scores/NAME.txt` has each point.
 set -uo pipefail
 cd "$(dirname "$0")/../.."
+source scripts/lib/real_split.sh
 out=${1:-budget-curve}
 bin=$(realpath "${2:-target/release/jalmtp}")
 data=$(realpath ../shared/data)
@@ -49,14 +50,7 @@ a=rows[(1,H)]; b=rows[(6,H)]; c=r.get('calibration') or {}
 print('$k', f\"minFDE1 {a['minFDE']:.3f} minADE1 {a['minADE']:.3f} minFDE6 {b['minFDE']:.3f} MR6 {b['MR']:.3f} brier6 {b['brier-minFDE']:.3f} ece {c.get('ece',0):.3f} n {r['num_scenarios']}\")" >> "$o.tmp"
   done; mv "$o.tmp" "$o"; }
 point() { ft "$1" "$2"; score "$1"; score "$1-ft"; }
-if [ ! -f split.done ]; then
-  rm -rf ft-train ft-val; mkdir -p ft-train ft-val
-  for d in "$data"/av2-real-train/*/; do
-    id=$(basename "$d"); w=$(echo "$id" | cut -d- -f2)
-    if [ "$((10#$w))" -le 80 ]; then dst=ft-train; else dst=ft-val; fi
-    ln -s "$(realpath "$d")" "$dst/$id"
-  done; touch split.done
-fi
+split_real_train "$data/av2-real-train" .
 sim sim-3k 3000 1; sim sim-val 300 2; sim sim-test 300 3
 for seed in 2 1; do
   pre s$seed-1200 1200 $seed - sim-3k; point s$seed-1200 $seed

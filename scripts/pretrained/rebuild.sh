@@ -20,14 +20,8 @@ real=../shared/data/av2-real-train
 mkdir -p "$out"
 [ -d "$out/sim-train" ] || $bin simulate --out "$out/sim-train" --scenarios 3000 --seed 1 --quiet
 [ -d "$out/sim-val" ] || $bin simulate --out "$out/sim-val" --scenarios 300 --seed 2 --quiet
-if [ ! -d "$out/ft-train" ]; then
-  mkdir -p "$out/ft-train" "$out/ft-val"
-  for d in "$real"/*/; do
-    id=$(basename "$d"); w=$(echo "$id" | cut -d- -f2)
-    if [ "$((10#$w))" -le 80 ]; then dst=ft-train; else dst=ft-val; fi
-    ln -s "$(realpath "$d")" "$out/$dst/$id"
-  done
-fi
+source scripts/lib/real_split.sh
+split_real_train "$real" "$out"
 pre="$out/pre"
 if [ ! -f "$pre/best/config.json" ] || [ ! -f "$out/pre.done" ]; then
   resume=""; [ -d "$pre" ] && resume=--resume

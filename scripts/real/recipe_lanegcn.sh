@@ -14,14 +14,8 @@ seed=${4:-0}
 real=../shared/data/av2-real-dev
 realtrain=../shared/data/av2-real-train
 mkdir -p "$out"
-if [ ! -d "$out/ft-train" ]; then
-  mkdir -p "$out/ft-train" "$out/ft-val"
-  for d in "$realtrain"/*/; do
-    id=$(basename "$d"); w=$(echo "$id" | cut -d- -f2)
-    if [ "$((10#$w))" -le 80 ]; then dst=ft-train; else dst=ft-val; fi
-    ln -s "$(realpath "$d")" "$out/$dst/$id"
-  done
-fi
+source scripts/lib/real_split.sh
+split_real_train "$realtrain" "$out"
 p=default
 [ -d "$out/sim-$p-train" ] || $bin simulate --preset $p --out "$out/sim-$p-train" --scenarios 3000 --seed 1
 [ -d "$out/sim-$p-val" ] || $bin simulate --preset $p --out "$out/sim-$p-val" --scenarios 300 --seed 2
