@@ -33,7 +33,7 @@ pub use dataset::{DatasetSummary, write_dataset};
 pub use error::{SimError, SimResult};
 pub use mapgen::Layout;
 pub use mining::{ScenarioTruth, TrackTruth};
-pub use traffic::{Cause, DT};
+pub use traffic::Cause;
 
 use crate::mapgen::Extras;
 use crate::network::Network;

@@ -12,7 +12,8 @@ use rand::Rng;
 use crate::mapgen::Layout;
 use crate::network::Network;
 use crate::rng::{normal, weighted_index};
-use crate::traffic::{Cause, DT, Pose, World};
+use crate::traffic::{Cause, Pose, World};
+use jalmtp_data::time::STEP_S;
 
 /// Simulator-side truth about one track (same order as the scenario's tracks).
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -169,7 +170,7 @@ impl Rec {
         }
         for k in 1..self.states.len() {
             let (a, b) = (self.states[k - 1], self.states[k]);
-            let dt = (b.timestep - a.timestep) as f64 * DT;
+            let dt = (b.timestep - a.timestep) as f64 * STEP_S;
             self.states[k].velocity = Some([
                 (b.position[0] - a.position[0]) / dt,
                 (b.position[1] - a.position[1]) / dt,

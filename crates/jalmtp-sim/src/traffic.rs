@@ -5,6 +5,7 @@
 
 mod others;
 
+use jalmtp_data::time::STEP_S;
 use jalmtp_data::{LaneId, ObjectType};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -15,9 +16,6 @@ use crate::mapgen::Light;
 use crate::network::{CURVE_STEP, Network, Turn};
 use crate::rng::{normal, uniform, weighted_index};
 use others::Other;
-
-/// Simulation time step, seconds (10 Hz).
-pub const DT: f64 = jalmtp_data::time::STEP_S;
 
 /// What limited a vehicle's acceleration at a step.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -319,7 +317,7 @@ impl<'a> World<'a> {
 
     /// Time of the current step, seconds.
     fn time(&self) -> f64 {
-        self.step as f64 * DT
+        self.step as f64 * STEP_S
     }
 
     fn zone_free(&self, lane: usize, me: usize) -> bool {
@@ -481,7 +479,7 @@ impl<'a> World<'a> {
         let noise = &self.cfg.traffic;
         if noise.speed_wander_std > 0.0 {
             // Ornstein-Uhlenbeck wander of the desired speed: drivers speed up and ease off.
-            let rho = (-DT / noise.speed_wander_time).exp();
+            let rho = (-STEP_S / noise.speed_wander_time).exp();
             let k = noise.speed_wander_std * (1.0 - rho * rho).sqrt();
             let lo = noise.desired_speed_range[0] * 0.5;
             for veh in self.vehicles.iter_mut().filter(|v| v.alive) {
@@ -494,12 +492,12 @@ impl<'a> World<'a> {
                 continue;
             }
             let (v, a) = (self.vehicles[i].v, self.vehicles[i].a);
-            let mut v_new = v + a * DT;
+            let mut v_new = v + a * STEP_S;
             let ds = if v_new < 0.0 {
                 v_new = 0.0;
                 if a < 0.0 { v * v / (-2.0 * a) } else { 0.0 }
             } else {
-                (v + v_new) / 2.0 * DT
+                (v + v_new) / 2.0 * STEP_S
             };
             let rho = (-ds / noise.lateral_noise_length).exp();
             let rho2 = (-ds / 8.0).exp();
@@ -556,7 +554,7 @@ impl<'a> World<'a> {
     }
 
     fn lane_changes(&mut self) {
-        let p = self.cfg.traffic.lane_change_rate * DT;
+        let p = self.cfg.traffic.lane_change_rate * STEP_S;
         let n = self.vehicles.len();
         for i in 0..n {
             let veh = &self.vehicles[i];

@@ -22,8 +22,6 @@ use jalmtp_data::{ObjectType, Scenario, Track};
 
 pub use distance::{kolmogorov_smirnov, wasserstein1};
 
-/// Seconds per step: the one 10 Hz of the workspace.
-const DT: f64 = STEP_S;
 /// Steps over which a speed is averaged (0.5 s, the constant-velocity baseline's window).
 const SPEED_WINDOW: usize = 5;
 /// Below this speed (m/s) an agent counts as standing; its heading is not trusted.
@@ -191,7 +189,7 @@ fn speed_at(track: &Track, t: usize) -> Option<f64> {
         .rev()
         .find(|&k| track.state_at(t - k).is_some())?;
     let p0 = pos(track, t - k)?;
-    Some((p1[0] - p0[0]).hypot(p1[1] - p0[1]) / (k as f64 * DT))
+    Some((p1[0] - p0[0]).hypot(p1[1] - p0[1]) / (k as f64 * STEP_S))
 }
 
 /// Heading at `t`: the track's heading field, else the direction of the last 0.5 s of motion.
@@ -253,7 +251,7 @@ fn jitter(track: &Track, num_observed: usize) -> Option<f64> {
         .filter(|w| w[1].timestep == w[0].timestep + 1 && w[2].timestep == w[1].timestep + 1)
         .map(|w| {
             let (a, b, c) = (w[0].position, w[1].position, w[2].position);
-            (c[0] - 2.0 * b[0] + a[0]).hypot(c[1] - 2.0 * b[1] + a[1]) / (DT * DT)
+            (c[0] - 2.0 * b[0] + a[0]).hypot(c[1] - 2.0 * b[1] + a[1]) / (STEP_S * STEP_S)
         })
         .collect();
     median(d)
@@ -413,13 +411,13 @@ fn measure_focal_motion(v: &mut Values, focal: &Track, t0: usize, n_fut: usize) 
         if t0 >= one_s {
             v.set(
                 "focal_accel",
-                speed_at(focal, t0 - one_s).map(|s1| (s0 - s1) / (one_s as f64 * DT)),
+                speed_at(focal, t0 - one_s).map(|s1| (s0 - s1) / (one_s as f64 * STEP_S)),
             );
         }
     }
     if moving && t0 >= one_s {
         let yaw = match (heading_at(focal, t0), heading_at(focal, t0 - one_s)) {
-            (Some(a), Some(b)) => Some(wrap_angle(a - b).abs() / (one_s as f64 * DT)),
+            (Some(a), Some(b)) => Some(wrap_angle(a - b).abs() / (one_s as f64 * STEP_S)),
             _ => None,
         };
         v.set("focal_yaw_rate", yaw.map(f64::to_degrees));
@@ -657,9 +655,9 @@ mod tests {
             let v = if t < obs - 1 {
                 10.0
             } else {
-                (10.0 - 2.0 * (t + 1 - (obs - 1)) as f64 * DT).max(0.0)
+                (10.0 - 2.0 * (t + 1 - (obs - 1)) as f64 * STEP_S).max(0.0)
             };
-            x += v * DT;
+            x += v * STEP_S;
         }
         let focal = Track {
             category: TrackCategory::Focal,

@@ -7,8 +7,9 @@ use jalmtp_data::geometry::{cumulative_lengths, heading_at, point_at, wrap_angle
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
-use super::{DT, Pose, World};
+use super::{Pose, World};
 use crate::rng::uniform;
+use jalmtp_data::time::STEP_S;
 
 /// A static or walking non-vehicle agent, or a parked car.
 #[derive(Debug, Clone)]
@@ -167,7 +168,7 @@ impl World<'_> {
         for o in &mut self.others {
             if o.speed > 0.0 {
                 let len = o.cum.last().copied().unwrap_or(0.0);
-                o.s += o.dir * o.speed * DT;
+                o.s += o.dir * o.speed * STEP_S;
                 if o.s > len || o.s < 0.0 {
                     o.dir = -o.dir;
                     o.s = o.s.clamp(0.0, len);
