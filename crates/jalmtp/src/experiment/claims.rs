@@ -3,10 +3,10 @@
 use std::collections::BTreeMap;
 
 use super::matrix::{FULL, GRU_ED, LANEGCN, Metric};
-use super::stats::{Comparison, Summary, compare};
+use super::stats::{Comparison, SeedSpread, compare};
 
 /// Our numbers: configuration id -> metric -> mean and spread over the seeds finished.
-pub type Aggregates = BTreeMap<String, BTreeMap<Metric, Summary>>;
+pub type Aggregates = BTreeMap<String, BTreeMap<Metric, SeedSpread>>;
 
 /// Whether a claim holds here.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -53,7 +53,7 @@ pub const PAPER_FDE_RATIO: f64 = 1.07 / 1.71;
 /// The paper's JAL-MTP / GRU ED MR6 ratio (Table II: 0.098 / 0.233).
 pub const PAPER_MR_RATIO: f64 = 0.098 / 0.233;
 
-fn get(agg: &Aggregates, id: &str, m: Metric) -> Option<Summary> {
+fn get(agg: &Aggregates, id: &str, m: Metric) -> Option<SeedSpread> {
     agg.get(id).and_then(|ms| ms.get(&m)).copied()
 }
 
@@ -350,7 +350,7 @@ mod tests {
         for &(id, m, mean, spread) in rows {
             a.entry(id.to_string())
                 .or_default()
-                .insert(m, Summary { mean, spread, n: 2 });
+                .insert(m, SeedSpread { mean, spread, n: 2 });
         }
         a
     }

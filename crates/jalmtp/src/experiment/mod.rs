@@ -43,7 +43,7 @@ use rayon::prelude::*;
 pub use claims::{Aggregates, ClaimResult, Verdict};
 pub use error::{ExperimentError, Result};
 pub use matrix::{Metric, PAPER_ROWS, PaperRow, Table, VARIANTS, Variant, variants_for};
-pub use stats::{Comparison, Summary, compare};
+pub use stats::{Comparison, SeedSpread, compare};
 
 /// How long each configuration trains. Either way every configuration gets the same number of
 /// optimizer steps: a time budget is turned into steps once, by timing the full model.

@@ -11,7 +11,7 @@ use jalmtp_plot::{CurvesPlot, HorizonPlot, HorizonSeries, ImageFormat, TrainingL
 use super::claims::{self, Aggregates, ClaimResult};
 use super::error::{ExperimentError, Result};
 use super::matrix::{self, Metric, Table, Variant};
-use super::stats::Summary;
+use super::stats::SeedSpread;
 use super::{Budget, Plan, SeedResult, write_json, write_text};
 
 /// What [`write`] produced.
@@ -32,12 +32,12 @@ fn value(report: &MetricsReport, m: Metric, h: usize) -> Option<f64> {
 pub(crate) fn aggregate(done: &BTreeMap<String, Vec<SeedResult>>, h: usize) -> Aggregates {
     let mut agg = Aggregates::new();
     for (id, results) in done {
-        let per: BTreeMap<Metric, Summary> = Metric::ALL
+        let per: BTreeMap<Metric, SeedSpread> = Metric::ALL
             .iter()
             .filter_map(|&m| {
                 let vals: Option<Vec<f64>> =
                     results.iter().map(|r| value(&r.top_k, m, h)).collect();
-                Some((m, Summary::of(&vals?)?))
+                Some((m, SeedSpread::of(&vals?)?))
             })
             .collect();
         agg.insert(id.clone(), per);
@@ -171,7 +171,7 @@ fn default_selection_md(done: &BTreeMap<String, Vec<SeedResult>>, h: usize) -> O
         for &m in &cols {
             let vals: Option<Vec<f64>> = reports.iter().map(|r| value((*r)?, m, h)).collect();
             let cell = vals
-                .and_then(|v| Summary::of(&v))
+                .and_then(|v| SeedSpread::of(&v))
                 .map_or("–".to_string(), |x| x.text());
             s.push_str(&format!(" {cell} |"));
         }

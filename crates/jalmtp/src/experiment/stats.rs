@@ -2,7 +2,7 @@
 
 /// A metric over the seeds of one configuration.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct Summary {
+pub struct SeedSpread {
     /// Mean over the seeds.
     pub mean: f64,
     /// Sample standard deviation over the seeds (0 for one seed, where it is unknown).
@@ -11,10 +11,10 @@ pub struct Summary {
     pub n: usize,
 }
 
-impl Summary {
+impl SeedSpread {
     /// Mean and sample standard deviation of `values`; `None` for no value or a non-finite
     /// one (a diverged run must not pass for a number).
-    pub fn of(values: &[f64]) -> Option<Summary> {
+    pub fn of(values: &[f64]) -> Option<SeedSpread> {
         if values.is_empty() || values.iter().any(|v| !v.is_finite()) {
             return None;
         }
@@ -25,7 +25,7 @@ impl Summary {
         } else {
             0.0
         };
-        Some(Summary { mean, spread, n })
+        Some(SeedSpread { mean, spread, n })
     }
 
     /// `1.234 ± 0.012` (`1.234 (1 seed)` when the spread is unknown).
@@ -53,7 +53,7 @@ pub enum Comparison {
 /// Compares `a` with `b`: resolved only when both have at least two seeds and the means
 /// differ by more than the sum of the two standard deviations (the mean +- spread intervals
 /// do not overlap).
-pub fn compare(a: &Summary, b: &Summary) -> Comparison {
+pub fn compare(a: &SeedSpread, b: &SeedSpread) -> Comparison {
     if a.n < 2 || b.n < 2 {
         return Comparison::NotResolved;
     }
@@ -73,37 +73,37 @@ mod tests {
 
     #[test]
     fn mean_and_sample_spread() {
-        let s = Summary::of(&[1.0, 3.0]).unwrap();
+        let s = SeedSpread::of(&[1.0, 3.0]).unwrap();
         assert_eq!((s.mean, s.n), (2.0, 2));
         assert!((s.spread - 2f64.sqrt()).abs() < 1e-12);
-        assert_eq!(Summary::of(&[5.0]).unwrap().spread, 0.0);
-        assert!(Summary::of(&[]).is_none());
-        assert!(Summary::of(&[1.0, f64::NAN]).is_none());
-        assert_eq!(Summary::of(&[1.0, 1.0]).unwrap().text(), "1.000 ± 0.000");
-        assert_eq!(Summary::of(&[1.0]).unwrap().text(), "1.000 (1 seed)");
+        assert_eq!(SeedSpread::of(&[5.0]).unwrap().spread, 0.0);
+        assert!(SeedSpread::of(&[]).is_none());
+        assert!(SeedSpread::of(&[1.0, f64::NAN]).is_none());
+        assert_eq!(SeedSpread::of(&[1.0, 1.0]).unwrap().text(), "1.000 ± 0.000");
+        assert_eq!(SeedSpread::of(&[1.0]).unwrap().text(), "1.000 (1 seed)");
     }
 
     #[test]
     fn a_difference_inside_the_spread_is_not_resolved() {
-        let a = Summary {
+        let a = SeedSpread {
             mean: 1.0,
             spread: 0.1,
             n: 2,
         };
-        let b = Summary {
+        let b = SeedSpread {
             mean: 1.15,
             spread: 0.1,
             n: 2,
         };
         assert_eq!(compare(&a, &b), Comparison::NotResolved);
-        let c = Summary {
+        let c = SeedSpread {
             mean: 1.25,
             spread: 0.1,
             n: 2,
         };
         assert_eq!(compare(&a, &c), Comparison::Lower);
         assert_eq!(compare(&c, &a), Comparison::Higher);
-        let one = Summary {
+        let one = SeedSpread {
             mean: 9.0,
             spread: 0.0,
             n: 1,
