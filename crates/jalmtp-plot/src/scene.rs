@@ -2,7 +2,6 @@
 //! proposals, in the style of JAL-MTP's qualitative figure.
 
 use jalmtp_data::Scenario;
-use jalmtp_data::geometry::dist;
 use plotters::coord::Shift;
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
@@ -59,9 +58,10 @@ impl PredictionSet {
 /// minFDE_K: the smallest distance between a trajectory's last point and the last ground-truth
 /// point, metres. `None` (shown as "n/a") when there is no trajectory or ground truth, or when
 /// a trajectory's length differs from the ground truth's: comparing endpoints at different
-/// horizons would print a wrong number.
+/// horizons would print a wrong number. The distance is the metrics' own
+/// ([`jalmtp_eval::metrics::fde`]), so the title and `jalmtp eval` agree.
 pub fn min_fde(predictions: &PredictionSet, ground_truth: &[[f64; 2]]) -> Option<f64> {
-    let gt = *ground_truth.last()?;
+    ground_truth.last()?;
     if predictions
         .trajectories
         .iter()
@@ -72,7 +72,7 @@ pub fn min_fde(predictions: &PredictionSet, ground_truth: &[[f64; 2]]) -> Option
     predictions
         .trajectories
         .iter()
-        .filter_map(|t| t.last().map(|&p| dist(p, gt)))
+        .map(|t| jalmtp_eval::metrics::fde(t, ground_truth))
         .min_by(f64::total_cmp)
 }
 
