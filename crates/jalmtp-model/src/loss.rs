@@ -28,12 +28,12 @@ pub struct LossOutput {
     pub total: Tensor<1>,
     /// `L_reg`.
     pub reg: Tensor<1>,
-    /// `L_lanecls` (zero with selectors off).
-    pub lane_cls: Tensor<1>,
+    /// `L_lanecls` (zero with selectors off); `LossParts::lane` and `train_loss_lane` in the log.
+    pub lane: Tensor<1>,
     /// `L_trajcls` (zero with selectors off).
-    pub traj_cls: Tensor<1>,
+    pub traj: Tensor<1>,
     /// `L_wp`.
-    pub waypoint: Tensor<1>,
+    pub wp: Tensor<1>,
 }
 
 /// Distance-to-lane score `D1 [B, N]` (no gradient; inputs only), invalid lanes at 1e9.
@@ -199,8 +199,8 @@ pub fn loss_part(
     Ok(LossOutput {
         total: avg(per),
         reg: avg(reg),
-        lane_cls: avg(lane_cls),
-        traj_cls: avg(traj_cls),
-        waypoint: avg(waypoint),
+        lane: avg(lane_cls),
+        traj: avg(traj_cls),
+        wp: avg(waypoint),
     })
 }

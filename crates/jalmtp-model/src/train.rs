@@ -16,11 +16,11 @@ pub struct StepLoss {
     /// `L_reg`.
     pub reg: f32,
     /// `L_lanecls`.
-    pub lane_cls: f32,
+    pub lane: f32,
     /// `L_trajcls`.
-    pub traj_cls: f32,
+    pub traj: f32,
     /// `L_wp`.
-    pub waypoint: f32,
+    pub wp: f32,
 }
 
 /// A model on an autodiff device and its Adam state: one optimizer step of a training run
@@ -137,9 +137,9 @@ pub fn gradients_in_parts(
             let values = StepLoss {
                 total: scalar(l.total.clone())?,
                 reg: scalar(l.reg)?,
-                lane_cls: scalar(l.lane_cls)?,
-                traj_cls: scalar(l.traj_cls)?,
-                waypoint: scalar(l.waypoint)?,
+                lane: scalar(l.lane)?,
+                traj: scalar(l.traj)?,
+                wp: scalar(l.wp)?,
             };
             if !values.total.is_finite() {
                 return Ok((values, GradientsParams::new()));
@@ -156,18 +156,18 @@ pub fn gradients_in_parts(
     let mut total = StepLoss {
         total: 0.0,
         reg: 0.0,
-        lane_cls: 0.0,
-        traj_cls: 0.0,
-        waypoint: 0.0,
+        lane: 0.0,
+        traj: 0.0,
+        wp: 0.0,
     };
     let mut acc = GradientsAccumulator::<JalMtp>::new();
     for r in results {
         let (v, g) = r?;
         total.total += v.total;
         total.reg += v.reg;
-        total.lane_cls += v.lane_cls;
-        total.traj_cls += v.traj_cls;
-        total.waypoint += v.waypoint;
+        total.lane += v.lane;
+        total.traj += v.traj;
+        total.wp += v.wp;
         acc.accumulate(model, g);
     }
     if !total.total.is_finite() {

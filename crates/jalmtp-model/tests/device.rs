@@ -143,9 +143,9 @@ fn one_training_step_on_wgpu_equals_the_cpu() {
             for (what, u, v) in [
                 ("total", la.total, lb.total),
                 ("reg", la.reg, lb.reg),
-                ("lane_cls", la.lane_cls, lb.lane_cls),
-                ("traj_cls", la.traj_cls, lb.traj_cls),
-                ("waypoint", la.waypoint, lb.waypoint),
+                ("lane_cls", la.lane, lb.lane),
+                ("traj_cls", la.traj, lb.traj),
+                ("waypoint", la.wp, lb.wp),
             ] {
                 let e = err(&[u], &[v], GRAD_TOL);
                 assert!(e <= 1.0, "{name} parts {parts} loss {what}: {u} vs {v}");

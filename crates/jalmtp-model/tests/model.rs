@@ -89,14 +89,10 @@ fn loss_hand_computed() {
     let get = |v: &Tensor<1>| v.clone().into_scalar::<f32>();
     let ln2 = std::f32::consts::LN_2;
     assert!((get(&l.reg) - 0.5).abs() < 1e-6, "reg {}", get(&l.reg));
-    assert!((get(&l.lane_cls) - ln2).abs() < 1e-6);
-    assert!((get(&l.traj_cls) - ln2).abs() < 1e-6);
+    assert!((get(&l.lane) - ln2).abs() < 1e-6);
+    assert!((get(&l.traj) - ln2).abs() < 1e-6);
     // (0 + 2 x (0 + 1)) / (1 + 2 x 2) = 0.4
-    assert!(
-        (get(&l.waypoint) - 0.4).abs() < 1e-6,
-        "wp {}",
-        get(&l.waypoint)
-    );
+    assert!((get(&l.wp) - 0.4).abs() < 1e-6, "wp {}", get(&l.wp));
     assert!((get(&l.total) - (0.9 + 2.0 * ln2)).abs() < 1e-5);
 }
 
@@ -277,7 +273,7 @@ fn training_reduces_loss_on_fixed_batch() {
         last = tr.step(&x).unwrap();
     }
     assert!(last.total < 0.9 * first.total, "{first:?} -> {last:?}");
-    assert!(last.waypoint < first.waypoint, "waypoint branch trains");
+    assert!(last.wp < first.wp, "waypoint branch trains");
 }
 
 /// The worst gradient difference of each parameter, relative to `rel` of the tensor's largest
@@ -354,9 +350,9 @@ fn split_batch_gradients_match_the_whole_batch() {
         assert!(
             close(whole.total, split.total)
                 && close(whole.reg, split.reg)
-                && close(whole.lane_cls, split.lane_cls)
-                && close(whole.traj_cls, split.traj_cls)
-                && close(whole.waypoint, split.waypoint),
+                && close(whole.lane, split.lane)
+                && close(whole.traj, split.traj)
+                && close(whole.wp, split.wp),
             "{whole:?} vs {split:?}"
         );
         let errs = grad_errors(&model, &g1, &g2, 1e-3);
@@ -408,9 +404,9 @@ fn best_lane_decoding_matches_all_lanes() {
         for (name, a, b) in [
             ("total", &la.total, &lb.total),
             ("reg", &la.reg, &lb.reg),
-            ("lane_cls", &la.lane_cls, &lb.lane_cls),
-            ("traj_cls", &la.traj_cls, &lb.traj_cls),
-            ("waypoint", &la.waypoint, &lb.waypoint),
+            ("lane_cls", &la.lane, &lb.lane),
+            ("traj_cls", &la.traj, &lb.traj),
+            ("waypoint", &la.wp, &lb.wp),
         ] {
             let (a, b) = (v(a), v(b));
             assert!(
@@ -514,7 +510,7 @@ fn trajectory_selector_learns_when_modes_differ() {
                     - m.iter().fold(f32::MAX, |a, &v| a.min(v))
             })
             .fold(0.0f32, f32::max);
-        (last.traj_cls, spread)
+        (last.traj, spread)
     };
     let (with, with_spread) = run(true);
     let (without, without_spread) = run(false);

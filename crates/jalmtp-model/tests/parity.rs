@@ -188,9 +188,9 @@ fn run(name: &str) {
     for (k, t) in [
         ("total", &l.total),
         ("reg", &l.reg),
-        ("lane_cls", &l.lane_cls),
-        ("traj_cls", &l.traj_cls),
-        ("waypoint", &l.waypoint),
+        ("lane_cls", &l.lane),
+        ("traj_cls", &l.traj),
+        ("waypoint", &l.wp),
     ] {
         let want = golden["loss"][k].as_f64().unwrap() as f32;
         let got = t.clone().into_scalar::<f32>();

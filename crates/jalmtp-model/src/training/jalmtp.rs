@@ -401,9 +401,9 @@ impl Task for JalMtpTask {
         Ok(LossParts {
             total: l.total,
             reg: values(l.reg),
-            lane: values(l.lane_cls),
-            traj: values(l.traj_cls),
-            wp: values(l.waypoint),
+            lane: values(l.lane),
+            traj: values(l.traj),
+            wp: values(l.wp),
         })
     }
 
@@ -415,9 +415,9 @@ impl Task for JalMtpTask {
             grads,
             loss: l.total as f64,
             reg: Some(l.reg as f64),
-            lane: Some(l.lane_cls as f64),
-            traj: Some(l.traj_cls as f64),
-            wp: Some(l.waypoint as f64),
+            lane: Some(l.lane as f64),
+            traj: Some(l.traj as f64),
+            wp: Some(l.wp as f64),
         })
     }
 
