@@ -40,7 +40,7 @@ pub use device::DeviceSpec;
 pub use error::{ModelError, Result};
 pub use lanegcn::{LaneGcn, LaneGcnConfig};
 pub use loss::{LossOutput, loss};
-pub use predictor::{Inputs, JalMtp, Output, TopK};
+pub use predictor::{Inputs, JalMtp, Output, Selected};
 pub use selection::Selection;
 pub use train::{StepLoss, Trainer};
 

@@ -150,9 +150,9 @@ pub struct Output {
     pub decoded_lane: Option<Tensor<1, Int>>,
 }
 
-/// The final `K` predictions.
+/// The `K` forecasts the selection rule kept (whichever rule: top-k is one of them).
 #[derive(Debug, Clone)]
-pub struct TopK {
+pub struct Selected {
     /// `[B, K, T_f, 2]`, agent frame, best first.
     pub trajectories: Tensor<4>,
     /// `[B, K]`, each row sums to 1.
@@ -356,7 +356,7 @@ impl JalMtp {
 
     /// The final `k` forecasts with the config's selection rule and score temperature
     /// ([`Self::select`]).
-    pub fn top_k(&self, out: &Output, k: usize) -> Result<TopK> {
+    pub fn top_k(&self, out: &Output, k: usize) -> Result<Selected> {
         let cfg = &self.config;
         self.select(out, k, cfg.selection, cfg.score_temperature)
     }
@@ -371,7 +371,7 @@ impl JalMtp {
         k: usize,
         rule: Selection,
         temperature: f32,
-    ) -> Result<TopK> {
+    ) -> Result<Selected> {
         let [b, n, m, t, _] = out.trajectories.dims();
         if out.decoded_lane.is_some() {
             return Err(ModelError::Config(
@@ -427,7 +427,7 @@ impl JalMtp {
         let flat = out.trajectories.clone().reshape([b, n * m, t * 2]);
         let gather_idx = idx.clone().reshape([b, k, 1]).expand([b, k, t * 2]);
         let trajectories = flat.gather(1, gather_idx).reshape([b, k, t, 2]);
-        Ok(TopK {
+        Ok(Selected {
             trajectories,
             probabilities,
             candidates: idx,
