@@ -39,16 +39,8 @@ av2="--protocol av2"
 mkdir -p "$out/eval"
 
 # av2-real-train-11s split by time: windows 000-030 to train on, 040 to choose the epoch.
-if [ ! -d "$out/ft-train" ]; then
-  rm -rf "$out/ft-train.tmp" "$out/ft-val"
-  mkdir -p "$out/ft-train.tmp" "$out/ft-val"
-  for d in "$realtrain"/*/; do
-    id=$(basename "$d"); w=$(echo "$id" | cut -d- -f2)
-    if [ "$((10#$w))" -le 30 ]; then dst=ft-train.tmp; else dst=ft-val; fi
-    ln -s "$(realpath "$d")" "$out/$dst/$id"
-  done
-  mv "$out/ft-train.tmp" "$out/ft-train"
-fi
+source scripts/lib/real_split.sh
+split_real_train "$realtrain" "$out" 30
 
 simulate() { # NAME SCENARIOS SEED
   [ -d "$out/$1" ] && return
