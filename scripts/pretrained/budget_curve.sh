@@ -58,7 +58,7 @@ for seed in 2 1; do
   pre s$seed-3600 3600 $seed runs/s$seed-1200 sim-3k; point s$seed-3600 $seed
 done
 sim sim-10k 10000 1; pre s2-1200-10k 1200 2 - sim-10k; point s2-1200-10k 2
-sim sim-av2-3k 3000 1 --preset av2; pre s2-1200-both 1200 2 - sim-3k sim-av2-3k; point s2-1200-both 2
+sim sim-av2-3k 3000 11 --preset av2; pre s2-1200-both 1200 2 - sim-3k sim-av2-3k; point s2-1200-both 2
 sim sim-30k 30000 1; pre s2-1200-30k 1200 2 - sim-30k; point s2-1200-30k 2
 for seed in 2 1; do pre s$seed-10000 10000 $seed runs/s$seed-3600 sim-3k; point s$seed-10000 $seed; done
 log "all points done: $out/scores"
