@@ -94,9 +94,6 @@ pub fn train_jalmtp(
     let mut config = config.clone();
     config.training.parts = Some(config.training.parts_on(&device));
     let config = &config;
-    let steps = (config.model.obs_len, config.model.fut_len);
-    check_fits(&train, "training", steps, config.protocol)?;
-    check_fits(&val, "validation", steps, config.protocol)?;
     let spec = NetworkTraining {
         name: "JAL-MTP",
         make_task: || JalMtpTask::new(config.model.clone()),
@@ -105,15 +102,7 @@ pub fn train_jalmtp(
         fit_temperature: options.fit_temperature && config.model.selectors,
         parts: config.training.parts,
     };
-    spec.run(
-        config,
-        &config.training,
-        (train, val),
-        out,
-        options,
-        &device,
-        observer,
-    )
+    spec.run(config, (train, val), out, options, &device, observer)
 }
 
 /// What differs between the networks' training entries ([`train_jalmtp`],
@@ -135,13 +124,12 @@ pub(super) struct NetworkTraining<M, F, C> {
 
 impl<M, F, C> NetworkTraining<M, F, C> {
     /// Trains on `data` (training, validation) into `out` with the loop, the checkpoints,
-    /// `training.data_shares`, `training.init_interpolation` and the temperature fit;
-    /// `config` is saved as the run's `config.json`.
-    #[allow(clippy::too_many_arguments)]
+    /// `training.data_shares`, `training.init_interpolation` and the temperature fit, after
+    /// checking that both datasets fit `config`'s protocol and lengths; `config` is saved as
+    /// the run's `config.json`.
     pub fn run<T, K>(
         self,
-        config: &impl serde::Serialize,
-        t: &super::TrainConfig,
+        config: &impl super::network::NetworkRunConfig,
         (train, val): (Dataset, Dataset),
         out: &Path,
         options: &TrainOptions,
@@ -155,6 +143,9 @@ impl<M, F, C> NetworkTraining<M, F, C> {
         C: Fn(F) -> K,
         K: Fn(Vec<F::Features>) -> std::result::Result<T::Batch, String> + Send + Sync + 'static,
     {
+        let t = config.training();
+        check_fits(&train, "training", config.lengths(), config.protocol())?;
+        check_fits(&val, "validation", config.lengths(), config.protocol())?;
         let feats = &self.features;
         let mix = training_mix(&train, t)?;
         let train_loader = BatchLoader::new(

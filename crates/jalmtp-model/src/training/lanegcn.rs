@@ -14,7 +14,7 @@ use jalmtp_data::map::LaneGraph;
 use jalmtp_data::{Dataset, Protocol, Scenario};
 
 use super::config::{RunConfig, TrainConfig};
-use super::entry::{NetworkTraining, TrainOptions, TrainReport, check_fits};
+use super::entry::{NetworkTraining, TrainOptions, TrainReport};
 use super::error::{Result, TrainError};
 use super::network::{Network, NetworkRunConfig};
 use super::sources::{DatasetSource, Featurizer, InMemorySource};
@@ -365,9 +365,6 @@ pub fn train_lanegcn(
 ) -> Result<TrainReport> {
     config.check()?;
     let device = options.device.device()?;
-    let steps = (config.model.obs_len, config.model.fut_len);
-    check_fits(&train, "training", steps, config.protocol)?;
-    check_fits(&val, "validation", steps, config.protocol)?;
     let spec = NetworkTraining {
         name: "LaneGCN",
         make_task: || LaneGcnTask::new(config.model.clone()),
@@ -376,13 +373,5 @@ pub fn train_lanegcn(
         fit_temperature: options.fit_temperature,
         parts: None,
     };
-    spec.run(
-        config,
-        &config.training,
-        (train, val),
-        out,
-        options,
-        &device,
-        observer,
-    )
+    spec.run(config, (train, val), out, options, &device, observer)
 }
