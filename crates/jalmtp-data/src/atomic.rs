@@ -171,14 +171,11 @@ mod tests {
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
     }
 
+    // Replacing and leaving no temporary file: the checkpoint writer's test
+    // (`training::checkpoint`, through this function).
     #[test]
-    fn durable_write_replaces_leaves_no_temp_and_names_a_missing_folder() {
+    fn durable_write_fsyncs_the_right_folder_and_fails_on_a_missing_one() {
         let dir = tempfile::tempdir().unwrap();
-        let p = dir.path().join("weights.bin");
-        write_atomic_durable(&p, b"one").unwrap();
-        write_atomic_durable(&p, b"two").unwrap();
-        assert_eq!(std::fs::read(&p).unwrap(), b"two");
-        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
         // A bare file name is in the current folder, whose fsync is fine.
         assert_eq!(parent_dir(Path::new("x.bin")), PathBuf::from("."));
         assert!(sync_dir(Path::new(".")).is_ok());
