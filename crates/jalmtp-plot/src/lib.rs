@@ -9,7 +9,9 @@
 //!   candidates and its final six, one row per scene;
 //! - [`calibration::CalibrationPlot`]: reliability diagram of the top-1 probability, one line per
 //!   model, with the scenario count of each bin;
-//! - [`histogram::HistogramPlot`]: overlaid histograms of one statistic, one per dataset.
+//! - [`histogram::HistogramPlot`]: overlaid histograms of one statistic, one per dataset;
+//! - [`sweep::SweepPlot`]: metrics against a budget (steps, scenes) on a log axis, one line per
+//!   series (the pre-training budget curves).
 //!
 //! Every figure implements [`Figure`]; [`save`] writes it, [`render_rgb`] and [`render_svg`]
 //! draw it in memory (tests inspect the pixels). Text uses DejaVu Sans, embedded in the binary,
@@ -26,6 +28,7 @@ pub mod histogram;
 pub mod horizon;
 mod lines;
 pub mod scene;
+pub mod sweep;
 
 use std::path::Path;
 
@@ -39,6 +42,7 @@ pub use error::{PlotError, Result};
 pub use histogram::{HistogramPlot, HistogramSeries};
 pub use horizon::{HorizonPlot, HorizonSeries};
 pub use scene::{PredictionSet, SceneConfig, ScenePlot};
+pub use sweep::{SweepPlot, SweepTable};
 
 /// Image file format.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]

@@ -8,7 +8,8 @@
 //! - calibration: `--calibration A.jsonl B.jsonl --data DIR`, one `calibration.<ext>` in `--out`
 //!   (the top-1 reliability diagram of `jalmtp eval`'s calibration table);
 //! - compare: `--compare --lanegcn RUN --jalmtp RUN --data DIR`, one `compare.<ext>` in `--out`
-//!   (the paper's qualitative figure, `cli/compare.rs`).
+//!   (the paper's qualitative figure, `cli/compare.rs`);
+//! - sweep: `--sweep TABLE.csv`, metrics against a budget, one `TABLE.<ext>` in `--out`.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -23,7 +24,8 @@ use jalmtp_eval::io::read_predictions as read_prediction_file;
 use jalmtp_eval::{CalibrationReport, EvalConfig, MetricsReport, evaluate};
 use jalmtp_plot::{
     CalibrationPlot, CalibrationSeries, CurvesPlot, HorizonPlot, HorizonSeries, ImageFormat,
-    PredictionSet, ReliabilityBin, SceneConfig, ScenePlot, TrainingLog, save,
+    PredictionSet, ReliabilityBin, SceneConfig, ScenePlot, SweepPlot, SweepTable, TrainingLog,
+    save,
 };
 use rayon::prelude::*;
 
@@ -46,6 +48,11 @@ pub struct Args {
     /// Plot the training curves of a run's metrics log instead of scenes.
     #[arg(long, value_name = "METRICS_CSV", conflicts_with_all = ["data", "horizon", "calibration", "scenarios", "limit"])]
     pub curves: Option<PathBuf>,
+    /// Plot metrics against a budget (pre-training steps, dataset size) from a CSV table with
+    /// the header `series,<budget>,<metric>,...`: one panel per metric, one line per series,
+    /// the budget on a log axis.
+    #[arg(long, value_name = "TABLE_CSV", conflicts_with_all = ["data", "curves", "horizon", "calibration", "scenarios", "limit", "compare"])]
+    pub sweep: Option<PathBuf>,
     /// Plot minADE/minFDE by horizon (each second) for these prediction files, `.jsonl` or
     /// AV2 submission `.parquet`, scored against --data.
     #[arg(long, value_name = "FILE", num_args = 1..)]
@@ -100,6 +107,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(log) = &args.curves {
         return run_curves(log, &args);
     }
+    if let Some(table) = &args.sweep {
+        return run_sweep(table, &args);
+    }
     if !args.horizon.is_empty() {
         return run_horizon(&args);
     }
@@ -120,6 +130,21 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         });
     }
     run_scenes(&args)
+}
+
+fn run_sweep(path: &Path, args: &Args) -> anyhow::Result<()> {
+    let table = SweepTable::read(path)?;
+    if !table.skipped.is_empty() {
+        tracing::info!("skipping non-numeric columns: {}", table.skipped.join(", "));
+    }
+    let stem = path
+        .file_stem()
+        .map_or_else(|| "sweep".into(), |s| s.to_string_lossy().into_owned());
+    let file = args.out.join(format!("{stem}.{}", args.format.extension()));
+    save(&SweepPlot::new(&table, &stem), &file, args.format)
+        .with_context(|| format!("plotting {}", path.display()))?;
+    println!("{}", file.display());
+    Ok(())
 }
 
 fn run_curves(path: &Path, args: &Args) -> anyhow::Result<()> {
@@ -348,8 +373,8 @@ fn file_stem(id: &str) -> String {
 fn run_scenes(args: &Args) -> anyhow::Result<()> {
     let Some(data) = &args.data else {
         bail!(
-            "nothing to plot: give --data DIR (scenes), --curves FILE, --horizon FILES or \
-             --calibration FILES"
+            "nothing to plot: give --data DIR (scenes), --curves FILE, --sweep FILE, --horizon \
+             FILES or --calibration FILES"
         );
     };
     let dataset =

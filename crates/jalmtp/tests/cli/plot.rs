@@ -72,6 +72,35 @@ fn curves_bad_input_is_a_clear_error() {
 }
 
 #[test]
+fn sweep_png_named_after_the_table_and_clear_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let table = dir.path().join("budget_steps.csv");
+    std::fs::write(
+        &table,
+        "series,pre-training steps,minFDE6,MR6,minFDE1,brier-minFDE6\n\
+         seed 2,400,1.51,0.216,4.15,2.20\n\
+         seed 2,1200,1.13,0.114,2.95,1.79\n\
+         seed 1,1200,1.33,0.125,2.89,2.00\n",
+    )
+    .unwrap();
+    let out = dir.path().join("plots");
+    let o = jalmtp(&["plot", "--sweep", s(&table), "--out", s(&out)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let png = std::fs::read(out.join("budget_steps.png")).unwrap();
+    // Four metrics: three panels to a row, two rows.
+    assert_eq!(png_size(&png), (1440, 800));
+
+    std::fs::write(&table, "series,steps,minFDE6\nseed 2,-5,1.2\n").unwrap();
+    let o = jalmtp(&["plot", "--sweep", s(&table), "--out", s(&out)]);
+    assert!(!o.status.success());
+    let e = stderr(&o);
+    assert!(
+        e.contains("budget_steps.csv") && e.contains("line 2"),
+        "{e}"
+    );
+}
+
+#[test]
 fn nothing_to_plot_and_bad_horizon_input() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("plots");
