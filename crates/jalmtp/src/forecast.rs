@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use jalmtp_data::{DataError, Dataset, Scenario};
-use jalmtp_eval::baselines::{ConstantVelocity, LaneCv, NearestNeighbor, NnConfig, NnIndex};
+use jalmtp_eval::baselines::{ConstantVelocity, LaneCv, NearestNeighbor, NnConfig};
 use jalmtp_eval::{EvalError, Prediction, Predictor};
 use jalmtp_model::DeviceSpec;
 use jalmtp_model::training::{ModelPredictor, TrainError};
@@ -228,11 +228,7 @@ impl Forecaster {
                 })
             })
             .collect::<Result<_>>()?;
-        let mut index = NnIndex::new(cfg.obs_steps);
-        for s in &scenarios {
-            index.add(s, &cfg).map_err(ForecastError::Index)?;
-        }
-        let nn = NearestNeighbor::new(index, cfg).map_err(ForecastError::Index)?;
+        let (nn, _) = NearestNeighbor::fit(&scenarios, cfg).map_err(ForecastError::Index)?;
         Ok(Self::new(Engine::Nn(Box::new(nn))))
     }
 

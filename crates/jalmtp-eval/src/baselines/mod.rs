@@ -9,6 +9,75 @@ pub use cv::{ConstantVelocity, CvConfig};
 pub use lane_cv::{LaneCv, LaneCvConfig};
 pub use nn::{NearestNeighbor, NnConfig, NnIndex};
 
+/// The baselines by the names the CLI (`--model cv`), the reports and the Python module use:
+/// one table, so a list of them in a help text or an error cannot drift.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Baseline {
+    /// [`ConstantVelocity`]: `cv`.
+    Cv,
+    /// [`LaneCv`]: `lane-cv`.
+    LaneCv,
+    /// [`NearestNeighbor`]: `nn`.
+    Nn,
+}
+
+impl Baseline {
+    /// Every baseline, in the order the reports list them.
+    pub const ALL: [Baseline; 3] = [Baseline::Cv, Baseline::LaneCv, Baseline::Nn];
+
+    /// Its name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Baseline::Cv => "cv",
+            Baseline::LaneCv => "lane-cv",
+            Baseline::Nn => "nn",
+        }
+    }
+
+    /// The names, comma-separated, for help texts and errors: `cv, lane-cv, nn`.
+    pub fn names() -> String {
+        Self::ALL.map(Baseline::name).join(", ")
+    }
+}
+
+impl std::fmt::Display for Baseline {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Baseline {
+    type Err = crate::EvalError;
+
+    fn from_str(s: &str) -> crate::Result<Self> {
+        Self::ALL
+            .into_iter()
+            .find(|b| b.name() == s)
+            .ok_or_else(|| {
+                crate::EvalError::Config(format!("{s:?} is not a baseline ({})", Self::names()))
+            })
+    }
+}
+
+#[cfg(test)]
+mod name_tests {
+    use super::Baseline;
+
+    #[test]
+    fn names_round_trip_and_unknown_ones_list_the_table() {
+        for b in Baseline::ALL {
+            assert_eq!(b.name().parse::<Baseline>().unwrap(), b);
+            assert_eq!(b.to_string(), b.name());
+        }
+        assert_eq!(Baseline::names(), "cv, lane-cv, nn");
+        let e = "CV".parse::<Baseline>().unwrap_err().to_string();
+        assert!(
+            e.contains("\"CV\" is not a baseline (cv, lane-cv, nn)"),
+            "{e}"
+        );
+    }
+}
+
 #[cfg(test)]
 pub(crate) mod test_util {
     use std::sync::Arc;

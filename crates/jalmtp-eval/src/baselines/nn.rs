@@ -185,6 +185,23 @@ impl NearestNeighbor {
         }
         Ok(NearestNeighbor { index, config })
     }
+
+    /// Indexes the focal tracks of `train` (comparing `config.obs_steps` steps) and returns
+    /// the predictor with the number of scenarios skipped for want of a complete future (see
+    /// [`NnIndex::add`]). The one way every caller (CLI, library, experiment) builds it.
+    pub fn fit<'a>(
+        train: impl IntoIterator<Item = &'a Scenario>,
+        config: NnConfig,
+    ) -> Result<(Self, usize)> {
+        let mut index = NnIndex::new(config.obs_steps);
+        let mut skipped = 0;
+        for s in train {
+            if !index.add(s, &config)? {
+                skipped += 1;
+            }
+        }
+        Ok((Self::new(index, config)?, skipped))
+    }
 }
 
 /// Root of the summed squared distances between two equally long local histories, metres.
@@ -360,6 +377,29 @@ mod tests {
         .unwrap();
         assert!(long.predict(&b).is_err());
         assert!(NearestNeighbor::new(NnIndex::new(20), cfg).is_err());
+    }
+
+    #[test]
+    fn fit_indexes_what_has_a_future_and_counts_the_rest() {
+        let a = track([0.0, 0.0], 0.0, 1.0, 0.0, "a");
+        let b = track([5.0, 0.0], 0.3, 0.5, 0.1, "b");
+        // Observed only: no future to learn from.
+        let mut short = track([0.0, 0.0], 0.0, 1.0, 0.0, "short");
+        short.tracks[0].states.truncate(20);
+        let cfg = NnConfig {
+            obs_steps: 10,
+            ..NnConfig::default()
+        };
+        let (nn, skipped) = NearestNeighbor::fit([&a, &short, &b], cfg.clone()).unwrap();
+        assert_eq!((nn.index.len(), skipped), (2, 1));
+        assert_eq!(nn.index.obs_steps, 10);
+        assert_eq!(nn.index.entries[1].scenario_id, "b");
+        // Nothing usable is the constructor's error; a future with no history names its scenario.
+        assert!(NearestNeighbor::fit([&short], cfg.clone()).is_err());
+        let mut broken = track([0.0, 0.0], 0.0, 1.0, 0.0, "broken");
+        broken.tracks[0].states.retain(|s| s.timestep >= 20);
+        let e = NearestNeighbor::fit([&a, &broken], cfg).unwrap_err();
+        assert!(e.to_string().contains("broken"), "{e}");
     }
 
     #[test]

@@ -10,7 +10,7 @@ use jalmtp_data::protocol::describe_lengths;
 use jalmtp_data::{Dataset, Protocol};
 use jalmtp_eval::Predictor;
 use jalmtp_eval::baselines::{
-    ConstantVelocity, CvConfig, LaneCv, LaneCvConfig, NearestNeighbor, NnConfig, NnIndex,
+    Baseline, ConstantVelocity, CvConfig, LaneCv, LaneCvConfig, NearestNeighbor, NnConfig,
 };
 use jalmtp_eval::io::PredictionWriter;
 use rayon::prelude::*;
@@ -124,21 +124,21 @@ pub fn load_predictor_and_protocol(
     }
     let horizon = opts.horizon.or(opts.protocol.map(Protocol::fut_len));
     let mut protocol = opts.protocol;
-    let predictor: Box<dyn Predictor> = match spec {
-        "cv" => Box::new(ConstantVelocity {
+    let predictor: Box<dyn Predictor> = match spec.parse::<Baseline>() {
+        Ok(Baseline::Cv) => Box::new(ConstantVelocity {
             config: CvConfig {
                 horizon,
                 ..CvConfig::default()
             },
         }),
-        "lane-cv" => Box::new(LaneCv {
+        Ok(Baseline::LaneCv) => Box::new(LaneCv {
             config: LaneCvConfig {
                 k: opts.k,
                 horizon,
                 ..LaneCvConfig::default()
             },
         }),
-        "nn" => {
+        Ok(Baseline::Nn) => {
             let Some(train) = &opts.train else {
                 bail!("--model nn needs --train DIR (the training dataset to search)");
             };
@@ -150,13 +150,10 @@ pub fn load_predictor_and_protocol(
                 exclude_same_track: opts.nn_exclude_same_track,
                 ..d
             };
-            let index = build_nn_index(train, &cfg)?;
-            Box::new(
-                NearestNeighbor::new(index, cfg)
-                    .with_context(|| format!("{}: no usable training scenario", train.display()))?,
-            )
+            Box::new(fit_nn(train, cfg)?)
         }
-        name if jalmtp::pretrained::is_pretrained(name) => {
+        Err(_) if jalmtp::pretrained::is_pretrained(spec) => {
+            let name = spec;
             let model = jalmtp::pretrained::find(name)
                 .and_then(|p| p.load_on(opts.device))
                 .with_context(|| format!("--model {name}"))?;
@@ -164,11 +161,13 @@ pub fn load_predictor_and_protocol(
             protocol = trained;
             model
         }
-        path => {
+        Err(_) => {
+            let path = spec;
             if !Path::new(path).exists() {
                 bail!(
-                    "--model {path}: not a baseline (cv, lane-cv, nn), not pretrained weights \
-                     (pretrained, pretrained:av1) and no such file or folder"
+                    "--model {path}: not a baseline ({}), not pretrained weights \
+                     (pretrained, pretrained:av1) and no such file or folder",
+                    Baseline::names()
                 );
             }
             let device = opts
@@ -234,8 +233,8 @@ fn progress(len: usize, what: &str) -> ProgressBar {
     pb
 }
 
-/// Indexes the training set for the nearest-neighbour baseline (in parallel).
-fn build_nn_index(train: &Path, cfg: &NnConfig) -> anyhow::Result<NnIndex> {
+/// The nearest-neighbour baseline over the training set `train` (read in parallel).
+fn fit_nn(train: &Path, cfg: NnConfig) -> anyhow::Result<NearestNeighbor> {
     let ds = Dataset::open(train).with_context(|| format!("{}: training set", train.display()))?;
     let ds = safety::check_members(ds, train, false)?;
     let pb = progress(ds.len(), "indexing training set");
@@ -253,23 +252,15 @@ fn build_nn_index(train: &Path, cfg: &NnConfig) -> anyhow::Result<NnIndex> {
         })
         .collect::<anyhow::Result<_>>()?;
     pb.finish_and_clear();
-    let mut index = NnIndex::new(cfg.obs_steps);
-    let mut skipped = 0;
-    for s in &scenarios {
-        if !index
-            .add(s, cfg)
-            .with_context(|| format!("training scenario {}", s.id))?
-        {
-            skipped += 1;
-        }
-    }
+    let (nn, skipped) = NearestNeighbor::fit(&scenarios, cfg)
+        .with_context(|| format!("{}: indexing the training set", train.display()))?;
     tracing::info!(
-        entries = index.len(),
+        entries = nn.index.len(),
         skipped,
         "nearest-neighbour index built from {}",
         train.display()
     );
-    Ok(index)
+    Ok(nn)
 }
 
 /// Scenarios predicted in parallel before being written in order.

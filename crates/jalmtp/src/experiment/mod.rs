@@ -30,8 +30,8 @@ use std::path::{Path, PathBuf};
 
 use jalmtp_data::features::ActorMapConfig;
 use jalmtp_data::{Dataset, Protocol, Scenario};
-use jalmtp_eval::baselines::{ConstantVelocity, LaneCv, NearestNeighbor, NnConfig, NnIndex};
-use jalmtp_eval::{EvalConfig, Evaluator, GroundTruth, MetricsReport, Prediction, Predictor};
+use jalmtp_eval::baselines::{Baseline, ConstantVelocity, LaneCv, NearestNeighbor, NnConfig};
+use jalmtp_eval::{EvalConfig, GroundTruth, MetricsReport, Prediction, Predictor};
 use jalmtp_model::training::{
     JalMtpRunConfig, LaneGcnRunConfig, LrSchedule, ModelPredictor, Network, NetworkRunConfig,
     RunConfig, RunDir, TrainConfig, TrainError, TrainObserver, TrainOptions, TrainOutcome,
@@ -575,23 +575,12 @@ fn splits(out: &Path, s: &Settings, observer: &mut dyn Observer) -> Result<Split
 
 /// Scores `preds` on the test set with the standard evaluation (K = 1 and 6, every second).
 fn score(gt: &[GroundTruth], preds: &[Prediction], source: &Path) -> Result<MetricsReport> {
-    let what = || format!("scoring {}", source.display());
-    let mut ev =
-        Evaluator::new(gt.iter().cloned(), &EvalConfig::default(), source).map_err(|source| {
-            ExperimentError::Eval {
-                what: what(),
-                source,
-            }
-        })?;
-    for p in preds {
-        ev.add(p).map_err(|source| ExperimentError::Eval {
-            what: what(),
-            source,
-        })?;
-    }
-    ev.finish().map_err(|source| ExperimentError::Eval {
-        what: what(),
-        source,
+    let preds = preds.iter().cloned().map(Ok);
+    jalmtp_eval::evaluate(gt.iter().cloned(), preds, &EvalConfig::default(), source).map_err(|e| {
+        ExperimentError::Eval {
+            what: format!("scoring {}", source.display()),
+            source: e,
+        }
     })
 }
 
@@ -614,17 +603,18 @@ fn baselines(
     observer: &mut dyn Observer,
 ) -> Result<Vec<(String, MetricsReport)>> {
     let mut res = Vec::new();
-    for name in ["cv", "lane-cv", "nn"] {
+    for baseline in Baseline::ALL {
+        let name = baseline.name();
         let path = out.join("baselines").join(format!("{name}.json"));
         if path.is_file() {
             res.push((name.to_string(), read_json(&path)?));
             continue;
         }
         observer.stage(&format!("baseline {name} on the test set"));
-        let preds = match name {
-            "cv" => predict_all(&ConstantVelocity::default(), &sp.test, name)?,
-            "lane-cv" => predict_all(&LaneCv::default(), &sp.test, name)?,
-            _ => {
+        let preds = match baseline {
+            Baseline::Cv => predict_all(&ConstantVelocity::default(), &sp.test, name)?,
+            Baseline::LaneCv => predict_all(&LaneCv::default(), &sp.test, name)?,
+            Baseline::Nn => {
                 let cfg = NnConfig {
                     // Train and test are separate simulations: a shared track id is chance.
                     exclude_same_track: false,
@@ -632,16 +622,9 @@ fn baselines(
                     ..NnConfig::default()
                 };
                 let train = load_all(&sp.train, "train")?;
-                let mut index = NnIndex::new(cfg.obs_steps);
-                for s in &train {
-                    index.add(s, &cfg).map_err(|source| ExperimentError::Eval {
-                        what: format!("nn: indexing training scenario {}", s.id),
-                        source,
-                    })?;
-                }
-                let nn =
-                    NearestNeighbor::new(index, cfg).map_err(|source| ExperimentError::Eval {
-                        what: "nn: the training set".into(),
+                let (nn, _) =
+                    NearestNeighbor::fit(&train, cfg).map_err(|source| ExperimentError::Eval {
+                        what: "nn: indexing the training set".into(),
                         source,
                     })?;
                 predict_all(&nn, &sp.test, name)?

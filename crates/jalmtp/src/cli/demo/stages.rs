@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, bail};
 use jalmtp_data::{Dataset, Scenario};
 use jalmtp_eval::Prediction;
+use jalmtp_eval::baselines::Baseline;
 use jalmtp_eval::io::PredictionWriter;
 use jalmtp_model::selection::Selection;
 use jalmtp_model::training::{ModelPredictor, TrainOptions, TrainOutcome, train_jalmtp};
@@ -93,7 +94,7 @@ pub(super) fn run_baselines(
         ..PredictorOptions::default()
     };
     let mut models: NamedFiles = Vec::new();
-    for name in ["cv", "lane-cv", "nn"] {
+    for name in Baseline::ALL.map(Baseline::name) {
         let predictor = load_predictor(name, &opts)?;
         let pb = bar(val.len() as u64, &format!("predicting {name}"));
         let preds = val
