@@ -8,9 +8,6 @@ use std::path::{Path, PathBuf};
 use super::checkpoint::write_atomic;
 use super::error::{Result, TrainError};
 
-/// Header of `metrics.csv` (fixed: `jalmtp plot`'s training curves read these names).
-pub const METRICS_CSV_HEADER: &str = "epoch,step,train_loss,train_loss_reg,train_loss_lane,train_loss_traj,train_loss_wp,lr,val_min_ade1,val_min_fde1,val_min_ade6,val_min_fde6,val_mr6,val_brier_min_fde6,seconds";
-
 /// One row of the log: the end of an epoch (or of a run stopped by its time budget).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct EpochRecord {
@@ -55,27 +52,46 @@ pub struct EpochRecord {
     pub partial: bool,
 }
 
-impl EpochRecord {
-    fn csv_row(&self) -> String {
-        let o = |v: Option<f64>| v.map(|x| x.to_string()).unwrap_or_default();
-        format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-            self.epoch,
-            self.step,
-            self.train_loss,
-            o(self.train_loss_reg),
-            o(self.train_loss_lane),
-            o(self.train_loss_traj),
-            o(self.train_loss_wp),
-            self.lr,
-            o(self.val_min_ade1),
-            o(self.val_min_fde1),
-            o(self.val_min_ade6),
-            o(self.val_min_fde6),
-            o(self.val_mr6),
-            o(self.val_brier_min_fde6),
-            self.seconds
-        )
+/// One row of `metrics.csv`: the record's fields a curve can be drawn of, in column order. The
+/// header is these field names (`jalmtp plot --curves` reads `epoch`, `train_loss`, `val_*`).
+#[derive(serde::Serialize)]
+struct CsvRow {
+    epoch: usize,
+    step: u64,
+    train_loss: f64,
+    train_loss_reg: Option<f64>,
+    train_loss_lane: Option<f64>,
+    train_loss_traj: Option<f64>,
+    train_loss_wp: Option<f64>,
+    lr: f64,
+    val_min_ade1: Option<f64>,
+    val_min_fde1: Option<f64>,
+    val_min_ade6: Option<f64>,
+    val_min_fde6: Option<f64>,
+    val_mr6: Option<f64>,
+    val_brier_min_fde6: Option<f64>,
+    seconds: f64,
+}
+
+impl From<&EpochRecord> for CsvRow {
+    fn from(r: &EpochRecord) -> Self {
+        CsvRow {
+            epoch: r.epoch,
+            step: r.step,
+            train_loss: r.train_loss,
+            train_loss_reg: r.train_loss_reg,
+            train_loss_lane: r.train_loss_lane,
+            train_loss_traj: r.train_loss_traj,
+            train_loss_wp: r.train_loss_wp,
+            lr: r.lr,
+            val_min_ade1: r.val_min_ade1,
+            val_min_fde1: r.val_min_fde1,
+            val_min_ade6: r.val_min_ade6,
+            val_min_fde6: r.val_min_fde6,
+            val_mr6: r.val_mr6,
+            val_brier_min_fde6: r.val_brier_min_fde6,
+            seconds: r.seconds,
+        }
     }
 }
 
@@ -134,15 +150,12 @@ impl MetricsLog {
 
     /// Rewrites both files with `records` (atomically each).
     pub fn rewrite(&self, records: &[EpochRecord]) -> Result<()> {
-        let mut csv = String::from(METRICS_CSV_HEADER);
-        csv.push('\n');
+        let csv = self.csv_rows(records, true)?;
         let mut jsonl = String::new();
         for r in records {
-            csv.push_str(&r.csv_row());
-            csv.push('\n');
             jsonl.push_str(&self.json_line(r)?);
         }
-        write_atomic(&self.csv, csv.as_bytes())?;
+        write_atomic(&self.csv, &csv)?;
         write_atomic(&self.jsonl, jsonl.as_bytes())
     }
 
@@ -157,6 +170,22 @@ impl MetricsLog {
         self.rewrite(&kept)
     }
 
+    /// `records` as CSV (the header first when `header`; no record, no header: the file is
+    /// then empty and the next append writes it).
+    fn csv_rows(&self, records: &[EpochRecord], header: bool) -> Result<Vec<u8>> {
+        let err = |e: csv::Error| TrainError::Metrics {
+            path: self.csv.clone(),
+            message: e.to_string(),
+        };
+        let mut w = csv::WriterBuilder::new()
+            .has_headers(header)
+            .from_writer(Vec::new());
+        for r in records {
+            w.serialize(CsvRow::from(r)).map_err(err)?;
+        }
+        w.into_inner().map_err(|e| err(e.into_error().into()))
+    }
+
     fn json_line(&self, r: &EpochRecord) -> Result<String> {
         let mut s = serde_json::to_string(r).map_err(|e| TrainError::Metrics {
             path: self.jsonl.clone(),
@@ -169,17 +198,16 @@ impl MetricsLog {
     /// Appends one record to both files (creating them, with the CSV header, if needed).
     pub fn append(&self, r: &EpochRecord) -> Result<()> {
         let line = self.json_line(r)?;
-        let new_csv = !self.csv.exists();
+        let new_csv = fs::metadata(&self.csv).map_or(true, |m| m.len() == 0);
+        let row = self.csv_rows(std::slice::from_ref(r), new_csv)?;
         let mut csv = fs::OpenOptions::new()
             .create(true)
             .append(true)
             .open(&self.csv)
             .map_err(|e| TrainError::io(&self.csv, e))?;
-        if new_csv {
-            writeln!(csv, "{METRICS_CSV_HEADER}").map_err(|e| TrainError::io(&self.csv, e))?;
-        }
-        writeln!(csv, "{}", r.csv_row()).map_err(|e| TrainError::io(&self.csv, e))?;
-        csv.sync_all().map_err(|e| TrainError::io(&self.csv, e))?;
+        csv.write_all(&row)
+            .and_then(|_| csv.sync_all())
+            .map_err(|e| TrainError::io(&self.csv, e))?;
         let mut j = fs::OpenOptions::new()
             .create(true)
             .append(true)
@@ -218,22 +246,35 @@ mod tests {
         }
     }
 
+    /// The columns `jalmtp plot --curves` and users' scripts read, in order.
+    const HEADER: &str = "epoch,step,train_loss,train_loss_reg,train_loss_lane,train_loss_traj,\
+        train_loss_wp,lr,val_min_ade1,val_min_fde1,val_min_ade6,val_min_fde6,val_mr6,\
+        val_brier_min_fde6,seconds";
+
     #[test]
-    fn csv_has_the_fixed_header_and_empty_cells_for_none() {
+    fn csv_has_the_header_once_and_empty_cells_for_none() {
         let dir = tempfile::tempdir().unwrap();
         let log = MetricsLog::new(dir.path());
         log.append(&rec(1, 10)).unwrap();
         log.append(&rec(2, 20)).unwrap();
         let csv = fs::read_to_string(log.csv_path()).unwrap();
         let lines: Vec<&str> = csv.lines().collect();
-        assert_eq!(lines[0], METRICS_CSV_HEADER);
+        assert_eq!(lines[0], HEADER);
         assert_eq!(lines.len(), 3);
-        assert_eq!(lines[1], "1,10,1.5,1,,0.25,0.25,0.001,2,4,1,2,0.5,2.5,3");
         assert_eq!(
-            lines[1].split(',').count(),
-            METRICS_CSV_HEADER.split(',').count()
+            lines[1],
+            "1,10,1.5,1.0,,0.25,0.25,0.001,2.0,4.0,1.0,2.0,0.5,2.5,3.0"
         );
+        assert!(lines[2].starts_with("2,20,"));
         assert_eq!(log.read().unwrap(), vec![rec(1, 10), rec(2, 20)]);
+        // Rewritten, the same bytes; emptied, the next append starts with the header again.
+        log.rewrite(&[rec(1, 10), rec(2, 20)]).unwrap();
+        assert_eq!(fs::read_to_string(log.csv_path()).unwrap(), csv);
+        log.truncate_after(0).unwrap();
+        assert_eq!(fs::read_to_string(log.csv_path()).unwrap(), "");
+        log.append(&rec(1, 10)).unwrap();
+        let again = fs::read_to_string(log.csv_path()).unwrap();
+        assert_eq!(again.lines().next(), Some(HEADER));
     }
 
     #[test]

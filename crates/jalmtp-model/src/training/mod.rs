@@ -43,7 +43,7 @@ pub use entry::{
 };
 pub use error::{Result, TrainError};
 pub use loader::{BatchLoader, ItemError, ItemSource, LoadedBatch, Mix, epoch_permutation};
-pub use metrics::{EpochRecord, METRICS_CSV_HEADER, MetricsLog};
+pub use metrics::{EpochRecord, MetricsLog};
 pub use run::RunDir;
 pub use schedule::LrSchedule;
 pub use trainer::{LossParts, StepGrads, StepInfo, Task, TrainLoop, TrainObserver, TrainOutcome};

@@ -272,7 +272,7 @@ fn training_learns_and_writes_the_run_folder() {
         .fold(f64::INFINITY, f64::min);
     assert_eq!(best.best_val_min_fde6, Some(best_fde));
     let csv = fs::read_to_string(run.metrics().csv_path()).unwrap();
-    assert_eq!(csv.lines().next().unwrap(), METRICS_CSV_HEADER);
+    assert!(csv.starts_with("epoch,step,train_loss,"), "{csv}");
     assert_eq!(csv.lines().count(), 7);
     // No staging folders left behind.
     let leftovers: Vec<_> = fs::read_dir(dir.path())
