@@ -6,7 +6,8 @@
 use std::path::PathBuf;
 
 use jalmtp_data::Dataset;
-use jalmtp_model::training::{LaneGcnRunConfig, NetworkRunConfig, featurize_actor_map};
+use jalmtp_model::inference::featurize_actor_map;
+use jalmtp_model::training::{LaneGcnRunConfig, NetworkRunConfig};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);

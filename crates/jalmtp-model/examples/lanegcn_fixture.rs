@@ -12,7 +12,8 @@ use jalmtp_data::Dataset;
 use jalmtp_data::features::{ActorMapConfig, stack_actor_maps};
 use jalmtp_model::burn::module::Module;
 use jalmtp_model::burn::prelude::*;
-use jalmtp_model::training::{featurize_actor_map, model_to_safetensors};
+use jalmtp_model::inference::featurize_actor_map;
+use jalmtp_model::training::model_to_safetensors;
 use jalmtp_model::{LaneGcn, LaneGcnConfig};
 use serde_json::{Value, json};
 

@@ -7,7 +7,7 @@
 use std::path::PathBuf;
 
 use jalmtp_model::burn::prelude::*;
-use jalmtp_model::{JalMtp, JalMtpConfig, LaneAttention, Social, checkpoint};
+use jalmtp_model::{JalMtp, JalMtpConfig, LaneAttention, Social, parity};
 
 fn tiny(lane_attention: LaneAttention, social: Social) -> JalMtpConfig {
     JalMtpConfig {
@@ -38,7 +38,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let model = JalMtp::new(&cfg, &device)?;
         let dir = root.join(name);
         std::fs::create_dir_all(&dir)?;
-        checkpoint::save(&model, &dir.join("weights.safetensors"))?;
+        parity::save(&model, &dir.join("weights.safetensors"))?;
         println!("{name}: {} params", jalmtp_model::num_params(&model));
     }
     Ok(())

@@ -11,11 +11,11 @@ use std::time::Instant;
 use burn::prelude::*;
 use burn::tensor::Distribution;
 
-use crate::config::JalMtpConfig;
 use crate::error::Result;
-use crate::predictor::{Inputs, JalMtp};
-use crate::train::Trainer;
+use crate::network::config::JalMtpConfig;
+use crate::network::{Inputs, JalMtp};
 use crate::training::TrainConfig;
+use crate::training::Trainer;
 
 /// Synthetic inputs of `cfg`'s shapes for `b` scenarios on `dev` (random parts drawn from the
 /// device's generator: seed it for repeatable numbers).

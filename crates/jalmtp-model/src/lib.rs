@@ -19,30 +19,26 @@
 #![warn(missing_docs)]
 
 pub mod bench;
-pub mod checkpoint;
-pub mod config;
 pub mod device;
 pub mod error;
+pub mod inference;
 pub mod lanegcn;
-pub mod layers;
-pub mod loss;
-pub mod modules;
+pub mod network;
 mod parallel;
-pub mod predictor;
+pub mod parity;
 pub mod pretrained;
-pub mod selection;
-pub mod train;
 pub mod training;
 
 pub use burn;
-pub use config::{JalMtpConfig, LaneAttention, Social};
 pub use device::DeviceSpec;
 pub use error::{ModelError, Result};
+pub use inference::Selection;
 pub use lanegcn::{LaneGcn, LaneGcnConfig};
-pub use loss::{LossOutput, loss};
-pub use predictor::{Inputs, JalMtp, Output, Selected};
-pub use selection::Selection;
-pub use train::{StepLoss, Trainer};
+pub use network::loss;
+pub use network::{
+    Inputs, JalMtp, JalMtpConfig, LaneAttention, LossOutput, Output, Selected, Social,
+};
+pub use training::{StepLoss, Trainer};
 
 /// Number of trainable scalars of `model`.
 pub fn num_params(model: &JalMtp) -> usize {

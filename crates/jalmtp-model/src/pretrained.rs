@@ -10,7 +10,8 @@
 use std::path::Path;
 
 use crate::DeviceSpec;
-use crate::training::{FileHash, Manifest, ModelPredictor, TrainError};
+use crate::inference::ModelPredictor;
+use crate::training::{FileHash, Manifest, TrainError};
 
 /// A checkpoint compiled into the binary.
 #[derive(Debug)]

@@ -16,7 +16,7 @@ use burn::optim::GradientsParams;
 use burn::prelude::*;
 use burn::store::ModuleSnapshot;
 use jalmtp_model::bench::synthetic_inputs;
-use jalmtp_model::train::gradients_in_parts;
+use jalmtp_model::training::gradients_in_parts;
 use jalmtp_model::{DeviceSpec, JalMtp, JalMtpConfig, LaneAttention, Social};
 
 /// Forward outputs: largest |cpu - wgpu| over the largest |cpu|, at most this.

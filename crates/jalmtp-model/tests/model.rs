@@ -6,8 +6,7 @@ use burn::prelude::*;
 use jalmtp_data::features::{AgentFrame, FeatureBatch};
 use jalmtp_model::training::TrainConfig;
 use jalmtp_model::{
-    Inputs, JalMtp, JalMtpConfig, LaneAttention, ModelError, Output, Social, Trainer, checkpoint,
-    loss,
+    Inputs, JalMtp, JalMtpConfig, LaneAttention, ModelError, Output, Social, Trainer, loss, parity,
 };
 
 fn fixtures() -> PathBuf {
@@ -175,9 +174,9 @@ fn checkpoint_round_trip_and_corrupt_files() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("m.safetensors");
     let model = JalMtp::new(&cfg, &dev).unwrap();
-    checkpoint::save(&model, &path).unwrap();
-    checkpoint::save(&model, &path).unwrap(); // overwrite works
-    let back = checkpoint::load(&path, &dev).unwrap();
+    parity::save(&model, &path).unwrap();
+    parity::save(&model, &path).unwrap(); // overwrite works
+    let back = parity::load(&path, &dev).unwrap();
     assert_eq!(back.config(), &cfg);
     let x = Inputs::from_batch(&zero_batch(&cfg, 1), &cfg, &dev).unwrap();
     let a = model
@@ -196,17 +195,13 @@ fn checkpoint_round_trip_and_corrupt_files() {
     let bytes = std::fs::read(&path).unwrap();
     let cut = dir.path().join("cut.safetensors");
     std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
-    std::fs::copy(
-        checkpoint::config_path(&path),
-        checkpoint::config_path(&cut),
-    )
-    .unwrap();
-    let e = checkpoint::load(&cut, &dev).unwrap_err();
+    std::fs::copy(parity::config_path(&path), parity::config_path(&cut)).unwrap();
+    let e = parity::load(&cut, &dev).unwrap_err();
     assert!(matches!(e, ModelError::Checkpoint { .. }), "{e}");
     assert!(e.to_string().contains("cut.safetensors"), "{e}");
     // Garbage.
     std::fs::write(&cut, b"not a safetensors file").unwrap();
-    assert!(checkpoint::load(&cut, &dev).is_err());
+    assert!(parity::load(&cut, &dev).is_err());
     // Weights of another config (hidden 16) do not fit.
     let other = JalMtp::new(
         &JalMtpConfig {
@@ -217,24 +212,20 @@ fn checkpoint_round_trip_and_corrupt_files() {
     )
     .unwrap();
     let wrong = dir.path().join("wrong.safetensors");
-    checkpoint::save(&other, &wrong).unwrap();
-    std::fs::copy(
-        checkpoint::config_path(&path),
-        checkpoint::config_path(&wrong),
-    )
-    .unwrap();
-    assert!(checkpoint::load(&wrong, &dev).is_err());
+    parity::save(&other, &wrong).unwrap();
+    std::fs::copy(parity::config_path(&path), parity::config_path(&wrong)).unwrap();
+    assert!(parity::load(&wrong, &dev).is_err());
     // Missing / broken config.
-    assert!(checkpoint::load(&dir.path().join("none.safetensors"), &dev).is_err());
-    std::fs::write(checkpoint::config_path(&path), "{ hidden: ").unwrap();
-    let e = checkpoint::load(&path, &dev).unwrap_err();
+    assert!(parity::load(&dir.path().join("none.safetensors"), &dev).is_err());
+    std::fs::write(parity::config_path(&path), "{ hidden: ").unwrap();
+    let e = parity::load(&path, &dev).unwrap_err();
     assert!(e.to_string().contains("m.json"), "{e}");
 }
 
 /// The `rla_s2l` parity fixture: its weights on `dev` and its two input scenarios.
 fn rla_s2l_fixture(dev: &Device) -> (JalMtp, FeatureBatch) {
     let dir = fixtures().join("rla_s2l");
-    let model = checkpoint::load(&dir.join("weights.safetensors"), dev).unwrap();
+    let model = parity::load(&dir.join("weights.safetensors"), dev).unwrap();
     let text = std::fs::read_to_string(dir.join("inputs.json")).unwrap();
     let v: serde_json::Value = serde_json::from_str(&text).unwrap();
     let f = |k: &str| -> Vec<f32> {
@@ -334,7 +325,7 @@ fn grad_errors(
 /// whole batch's count).
 #[test]
 fn split_batch_gradients_match_the_whole_batch() {
-    use jalmtp_model::train::gradients_in_parts;
+    use jalmtp_model::training::gradients_in_parts;
     let dev = Device::flex().autodiff();
     let (model, mut b) = rla_s2l_fixture(&dev);
     let cfg = model.config().clone();
@@ -431,7 +422,7 @@ fn best_lane_decoding_matches_all_lanes() {
 /// and every gradient of burn's own ops, in every lane-attention and social variant.
 #[test]
 fn fused_training_ops_match_burn_ops() {
-    use jalmtp_model::layers::fused_train;
+    use jalmtp_model::network::layers::fused_train;
     let dev = Device::flex().autodiff();
     let (_, b) = rla_s2l_fixture(&dev);
     let base = rla_s2l_fixture(&dev).0.config().clone();

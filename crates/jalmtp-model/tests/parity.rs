@@ -12,7 +12,7 @@ use burn::optim::GradientsParams;
 use burn::prelude::*;
 use burn::store::ModuleSnapshot;
 use jalmtp_data::features::{AgentFrame, FeatureBatch};
-use jalmtp_model::{Inputs, JalMtp, JalMtpConfig, checkpoint, loss};
+use jalmtp_model::{Inputs, JalMtp, JalMtpConfig, loss, parity};
 use serde_json::Value;
 
 const ATOL_TINY: f32 = 2e-5;
@@ -88,7 +88,7 @@ fn run(name: &str) {
     let dir = fixtures().join(name);
     let golden = read(&dir.join("golden.json"));
     let device = Device::flex().autodiff();
-    let model = checkpoint::load(&dir.join("weights.safetensors"), &device).unwrap();
+    let model = parity::load(&dir.join("weights.safetensors"), &device).unwrap();
     let cfg: JalMtpConfig = model.config().clone();
     let x = Inputs::from_batch(&batch(&read(&dir.join("inputs.json"))), &cfg, &device).unwrap();
     let o = &golden["outputs"];
@@ -163,7 +163,7 @@ fn run(name: &str) {
     // Inference: the untracked forward takes the fused kernels and the row-parallel decoder
     // (`layers::fused`, `modules::rla`); same fixtures, same tolerance.
     let plain = Device::flex();
-    let infer = checkpoint::load(&dir.join("weights.safetensors"), &plain).unwrap();
+    let infer = parity::load(&dir.join("weights.safetensors"), &plain).unwrap();
     let xi = Inputs::from_batch(&batch(&read(&dir.join("inputs.json"))), &cfg, &plain).unwrap();
     let oi = infer.forward(&xi);
     assert!(!oi.trajectories.is_tracked());

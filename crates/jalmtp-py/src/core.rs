@@ -9,7 +9,7 @@ use std::path::Path;
 use jalmtp_data::features::{self, FeatureBatch, FeatureConfig, ScenarioFeatures};
 use jalmtp_data::{Dataset, Scenario};
 use jalmtp_eval::{EvalConfig, GroundTruth, MetricsAccumulator, MetricsReport, Prediction};
-use jalmtp_model::training::featurize;
+use jalmtp_model::inference::featurize;
 use jalmtp_sim::SimConfig;
 use rayon::prelude::*;
 

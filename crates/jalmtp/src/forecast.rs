@@ -7,7 +7,8 @@ use jalmtp_data::{DataError, Dataset, Scenario};
 use jalmtp_eval::baselines::{ConstantVelocity, LaneCv, NearestNeighbor, NnConfig, NnIndex};
 use jalmtp_eval::{EvalError, Prediction, Predictor};
 use jalmtp_model::DeviceSpec;
-use jalmtp_model::training::{ModelPredictor, TrainError};
+use jalmtp_model::inference::ModelPredictor;
+use jalmtp_model::training::TrainError;
 use rayon::prelude::*;
 
 /// Errors of [`Forecaster`]; each names what it is about and keeps its cause as `source`.

@@ -7,7 +7,7 @@ use jalmtp_data::features::ActorMapBatch;
 
 use super::config::LaneGcnConfig;
 use crate::error::{ModelError, Result};
-use crate::predictor::tensor;
+use crate::network::inputs::tensor;
 
 /// Index pairs: `u` receives from `v` (LaneGCN's `index_add_(0, u, f(x[v]))`).
 #[derive(Debug, Clone)]

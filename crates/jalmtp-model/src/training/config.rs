@@ -42,7 +42,7 @@ pub struct TrainConfig {
     /// Load and featurise the next batch on a thread while the current one trains.
     pub prefetch: bool,
     /// Parts each batch is split into, each with its own autodiff graph, run side by side on
-    /// up to one thread each (JAL-MTP: `train::gradients_in_parts`). A property of the run, not
+    /// up to one thread each (JAL-MTP: `step::gradients_in_parts`). A property of the run, not
     /// of the machine: the same number gives the same weights on any number of threads. A
     /// batch smaller than `parts` is split into one part per scenario.
     ///

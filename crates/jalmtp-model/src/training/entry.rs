@@ -4,7 +4,6 @@
 use std::path::{Path, PathBuf};
 
 use jalmtp_data::Dataset;
-use rayon::prelude::*;
 
 use super::checkpoint::{
     CHECKPOINT_MODEL, check_finite_weights, interpolate_weights, load_model_weights,
@@ -13,11 +12,12 @@ use super::checkpoint::{
 use super::error::{Result, TrainError};
 use super::jalmtp::{JalMtpRunConfig, JalMtpTask};
 use super::loader::{BatchLoader, Mix};
-use super::predictor::{ModelPredictor, store_temperature};
 use super::run::RunDir;
 use super::sources::{DatasetSource, Featurizer};
-use super::trainer::{Task, TrainLoop, TrainObserver, TrainOutcome};
+use super::train_loop::{Task, TrainLoop, TrainObserver, TrainOutcome};
 use crate::device::DeviceSpec;
+use crate::inference::temperature::fit_best_temperature;
+use crate::inference::{FittedTemperature, ModelPredictor};
 
 /// How a run starts and ends besides its config (all off by default: a fresh run).
 #[derive(Debug, Clone, Default)]
@@ -33,17 +33,6 @@ pub struct TrainOptions {
     /// The device the network trains (and validates, and fits the temperature) on; the CPU by
     /// default. Checkpoints do not depend on it: one trained here loads on any other.
     pub device: DeviceSpec,
-}
-
-/// A score temperature fitted at the end of a run.
-#[derive(Debug, Clone, PartialEq)]
-pub struct FittedTemperature {
-    /// The temperature stored.
-    pub value: f32,
-    /// Validation scenarios it was fitted on.
-    pub scenarios: usize,
-    /// The `config.json` it was stored in.
-    pub config_path: PathBuf,
 }
 
 /// The copy of the `--init` weights a run with `training.init_interpolation` keeps in its
@@ -343,46 +332,6 @@ pub(super) fn check_fits(
         }
     }
     Ok(())
-}
-
-/// Validation scenarios featurised at a time for the temperature fit.
-const TEMPERATURE_CHUNK: usize = 512;
-
-/// Fits the score temperature of the run's best checkpoint (either network) on the first
-/// `max_val` scenarios of `val` (all when `None`), on `device`, and stores it in that
-/// checkpoint's config; `None` when there is no best checkpoint.
-pub(super) fn fit_best_temperature(
-    run: &Path,
-    val: &Dataset,
-    max_val: Option<usize>,
-    device: &burn::tensor::Device,
-) -> Result<Option<FittedTemperature>> {
-    let Some(best) = RunDir::new(run).best().resolve() else {
-        return Ok(None);
-    };
-    let n = max_val.unwrap_or(val.len()).min(val.len());
-    let predictor = ModelPredictor::load_on(&best.dir, device)?;
-    // Chunk by chunk, so that memory does not grow with the validation set (the features of
-    // an Argoverse-sized one are gigabytes; the samples are a few numbers a scenario). A
-    // scenario that cannot be read or featurised is skipped here as the loader skips it.
-    let mut samples = Vec::new();
-    let mut scenarios = 0;
-    for start in (0..n).step_by(TEMPERATURE_CHUNK) {
-        let chunk: Vec<_> = (start..(start + TEMPERATURE_CHUNK).min(n))
-            .into_par_iter()
-            .filter_map(|i| val.load(i).ok())
-            .collect();
-        let (chunk_samples, featurised) = predictor.temperature_samples_of(&chunk)?;
-        scenarios += featurised;
-        samples.extend(chunk_samples);
-    }
-    let value = crate::selection::fit_temperature(&samples);
-    store_temperature(&best.dir, value)?;
-    Ok(Some(FittedTemperature {
-        value,
-        scenarios,
-        config_path: best.config_path(),
-    }))
 }
 
 impl super::network::NetworkRunConfig for JalMtpRunConfig {

@@ -1,21 +1,21 @@
 //! JAL-MTP as a training [`Task`]: the run config, scenario loading and featurisation as an
 //! [`ItemSource`](super::ItemSource) ([`super::DatasetSource`]), batching, loss (eqs. 9-12 +
-//! L_wp, [`crate::loss::loss()`], docs/SPEC.md#loss) and top-6 prediction.
+//! L_wp, [`crate::network::loss()`], docs/SPEC.md#loss) and top-6 prediction.
 
 use std::path::Path;
 
 use burn::tensor::Device;
 use jalmtp_data::Scenario;
 use jalmtp_data::features::{self, FeatureBatch, FeatureConfig, ScenarioFeatures};
-use jalmtp_data::map::LaneGraph;
 
 use super::config::RunConfig;
 use super::error::{Result, TrainError};
 use super::sources::{DatasetSource, Featurizer};
-use super::trainer::{LossParts, StepGrads, Task, model_device};
+use super::train_loop::{LossParts, StepGrads, Task, model_device};
 use super::val::ValPredictions;
-use crate::config::JalMtpConfig;
-use crate::predictor::{Inputs, JalMtp};
+use crate::inference::featurize;
+use crate::network::config::JalMtpConfig;
+use crate::network::{Inputs, JalMtp};
 
 /// The run config of a JAL-MTP training run (`RUN_DIR/config.json`).
 pub type JalMtpRunConfig = RunConfig<JalMtpConfig>;
@@ -123,7 +123,7 @@ impl JalMtpRunConfig {
 
     /// Reads a run config that jalmtp saved (a run folder's or a checkpoint's `config.json`):
     /// model keys it lacks predate them and take the values of the network it describes
-    /// ([`crate::config::fill_saved_defaults`]); a `features` section of the old layout (with
+    /// ([`crate::network::config::fill_saved_defaults`]); a `features` section of the old layout (with
     /// the sizes and the proposals' horizon) must agree with the model and is then dropped;
     /// a config without `protocol` gets the one of its lengths.
     pub fn read_saved(path: &Path) -> Result<Self> {
@@ -138,7 +138,7 @@ impl JalMtpRunConfig {
             source,
         };
         if let Some(m) = value.get_mut("model") {
-            crate::config::fill_saved_defaults(m);
+            crate::network::config::fill_saved_defaults(m);
         }
         let old_features = value.as_object_mut().and_then(|o| o.remove("features"));
         let mut cfg: Self = serde_json::from_value(value).map_err(json_error)?;
@@ -224,9 +224,11 @@ impl JalMtpRunConfig {
         }
         ensure_jalmtp(&value, path)?;
         if let Some(m) = value.get("model") {
-            crate::config::refuse_moved_keys(m).map_err(|source| TrainError::MovedKey {
-                path: path.to_path_buf(),
-                source,
+            crate::network::config::refuse_moved_keys(m).map_err(|source| {
+                TrainError::MovedKey {
+                    path: path.to_path_buf(),
+                    source,
+                }
             })?;
         }
         if let Some((key, from)) = DERIVED_KEYS
@@ -326,15 +328,6 @@ pub(crate) fn read_json(path: &Path) -> Result<serde_json::Value> {
     })
 }
 
-/// Features of `scenario`'s focal agent (lane graph built on its map).
-pub fn featurize(
-    scenario: &Scenario,
-    cfg: &FeatureConfig,
-) -> jalmtp_data::Result<ScenarioFeatures> {
-    let graph = LaneGraph::new(scenario.map.clone());
-    features::extract(scenario, &graph, cfg)
-}
-
 impl Featurizer for FeatureConfig {
     type Features = ScenarioFeatures;
     fn featurize(&self, scenario: &Scenario) -> jalmtp_data::Result<ScenarioFeatures> {
@@ -370,7 +363,7 @@ impl JalMtpTask {
 }
 
 /// The values of an output tensor (`what`: which one, for the error) as `f32`.
-pub(super) fn tensor_values(
+pub(crate) fn tensor_values(
     data: burn::tensor::TensorData,
     what: &'static str,
 ) -> Result<Vec<f32>> {
@@ -397,7 +390,7 @@ impl Task for JalMtpTask {
         let device = model_device(model)?;
         let x = Inputs::from_batch(batch, &self.config, &device)?;
         let out = model.forward_train(&x);
-        let l = crate::loss::loss(&out, &x, &self.config)?;
+        let l = crate::network::loss::loss(&out, &x, &self.config)?;
         Ok(LossParts {
             total: l.total,
             reg: values(l.reg),
@@ -410,7 +403,7 @@ impl Task for JalMtpTask {
     fn gradients(&self, model: &JalMtp, batch: &FeatureBatch, parts: usize) -> Result<StepGrads> {
         let device = model_device(model)?;
         let x = Inputs::from_batch(batch, &self.config, &device)?;
-        let (l, grads) = crate::train::gradients_in_parts(model, &x, parts)?;
+        let (l, grads) = super::step::gradients_in_parts(model, &x, parts)?;
         Ok(StepGrads {
             grads,
             loss: l.total as f64,

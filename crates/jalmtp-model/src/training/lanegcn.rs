@@ -7,10 +7,7 @@
 use std::path::{Path, PathBuf};
 
 use burn::tensor::Device;
-use jalmtp_data::features::{
-    ActorMapBatch, ActorMapConfig, ActorMapFeatures, extract_actor_map, stack_actor_maps,
-};
-use jalmtp_data::map::LaneGraph;
+use jalmtp_data::features::{ActorMapBatch, ActorMapConfig, ActorMapFeatures, stack_actor_maps};
 use jalmtp_data::{Dataset, Protocol, Scenario};
 
 use super::config::{RunConfig, TrainConfig};
@@ -18,8 +15,9 @@ use super::entry::{NetworkTraining, TrainOptions, TrainReport};
 use super::error::{Result, TrainError};
 use super::network::{Network, NetworkRunConfig};
 use super::sources::{DatasetSource, Featurizer, InMemorySource};
-use super::trainer::{LossParts, Task, TrainObserver, model_device};
+use super::train_loop::{LossParts, Task, TrainObserver, model_device};
 use super::val::ValPredictions;
+use crate::inference::featurize_actor_map;
 use crate::lanegcn::{LaneGcn, LaneGcnConfig, LaneGcnInputs, lanegcn_loss};
 
 /// The run config of a LaneGCN training run (`RUN_DIR/config.json`, `model.network` =
@@ -235,7 +233,7 @@ impl NetworkRunConfig for LaneGcnRunConfig {
     }
 
     fn init_from(path: &Path) -> Result<(Self, PathBuf)> {
-        let p = super::predictor::ModelPredictor::load(path)?;
+        let p = crate::inference::ModelPredictor::load(path)?;
         let mut cfg = p
             .lanegcn_config()
             .cloned()
@@ -260,15 +258,6 @@ impl NetworkRunConfig for LaneGcnRunConfig {
     ) -> Result<TrainReport> {
         train_lanegcn(self, train, val, out, options, observer)
     }
-}
-
-/// LaneGCN's inputs of `scenario`'s focal agent (lane graph built on its map).
-pub fn featurize_actor_map(
-    scenario: &Scenario,
-    cfg: &ActorMapConfig,
-) -> jalmtp_data::Result<ActorMapFeatures> {
-    let graph = LaneGraph::new(scenario.map.clone());
-    extract_actor_map(scenario, &graph, cfg)
 }
 
 impl Featurizer for ActorMapConfig {

@@ -18,7 +18,8 @@ mod run;
 mod schedule;
 mod sha256;
 mod sources;
-mod trainer;
+mod step;
+mod train_loop;
 mod val;
 
 #[cfg(test)]
@@ -38,27 +39,30 @@ pub use checkpoint::{
 pub use clip::clip_global_norm;
 pub use config::{RunConfig, TrainConfig, TrainConfigError};
 pub use entry::{
-    FINETUNED_WEIGHTS, FittedTemperature, INIT_WEIGHTS, TrainOptions, TrainReport, init_from,
-    train_jalmtp,
+    FINETUNED_WEIGHTS, INIT_WEIGHTS, TrainOptions, TrainReport, init_from, train_jalmtp,
 };
 pub use error::{Result, TrainError};
 pub use loader::{BatchLoader, ItemError, ItemSource, LoadedBatch, Mix, epoch_permutation};
 pub use metrics::{EpochRecord, METRICS_CSV_HEADER, MetricsLog};
 pub use run::RunDir;
 pub use schedule::LrSchedule;
-pub use trainer::{LossParts, StepGrads, StepInfo, Task, TrainLoop, TrainObserver, TrainOutcome};
+pub use step::{DEFAULT_PARTS, StepLoss, Trainer, gradients, gradients_in_parts};
+pub use train_loop::{
+    LossParts, StepGrads, StepInfo, Task, TrainLoop, TrainObserver, TrainOutcome,
+};
 pub use val::{ValAccumulator, ValMetrics, ValPredictions};
 
 mod jalmtp;
 mod lanegcn;
 mod network;
-mod predictor;
 
-pub use jalmtp::{JalMtpRunConfig, JalMtpTask, ScenarioFeatureSource, collate_features, featurize};
+pub use jalmtp::{JalMtpRunConfig, JalMtpTask, ScenarioFeatureSource, collate_features};
 pub use lanegcn::{
     ActorMapSource, InMemoryActorMapSource, LaneGcnRunConfig, LaneGcnTask, collate_actor_maps,
-    featurize_actor_map, train_lanegcn,
+    train_lanegcn,
 };
 pub use network::{Network, NetworkRunConfig};
-pub use predictor::{ModelPredictor, TemperatureSample, store_temperature};
 pub use sources::{DatasetSource, Featurizer, InMemorySource};
+
+pub(crate) use checkpoint::rewrite_checkpoint_file;
+pub(crate) use jalmtp::{read_json, tensor_values};

@@ -13,7 +13,7 @@ use jalmtp_data::{Dataset, Protocol};
 use super::config::TrainConfig;
 use super::entry::{TrainOptions, TrainReport};
 use super::error::{Result, TrainError};
-use super::trainer::TrainObserver;
+use super::train_loop::TrainObserver;
 
 /// The networks jalmtp trains.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]

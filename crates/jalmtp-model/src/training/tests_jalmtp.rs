@@ -9,7 +9,8 @@ use burn::tensor::Device;
 use jalmtp_data::features::{AgentFrame, FeatureBatch, ScenarioFeatures};
 
 use super::*;
-use crate::config::JalMtpConfig;
+use crate::inference::ModelPredictor;
+use crate::network::config::JalMtpConfig;
 
 fn tiny() -> JalMtpConfig {
     JalMtpConfig {

@@ -9,6 +9,7 @@ use burn::tensor::Device;
 use jalmtp_data::features::{ActorMapConfig, ActorMapFeatures, AgentFrame};
 
 use super::*;
+use crate::inference::{ModelPredictor, store_temperature};
 use crate::lanegcn::LaneGcnConfig;
 
 fn tiny() -> LaneGcnConfig {
@@ -173,10 +174,10 @@ fn options_and_features_of_the_other_network_are_typed_errors() {
     };
     assert_eq!(option(p().with_k(4).err().unwrap()), "k", "3 modes");
     assert!(p().with_k(2).is_ok());
-    let nms = crate::selection::Selection::Nms { radius: 2.0 };
+    let nms = crate::inference::selection::Selection::Nms { radius: 2.0 };
     assert_eq!(option(p().with_selection(nms).err().unwrap()), "selection");
     assert!(
-        p().with_selection(crate::selection::Selection::TopK)
+        p().with_selection(crate::inference::selection::Selection::TopK)
             .is_ok()
     );
     assert!(matches!(

@@ -5,7 +5,8 @@ use std::path::PathBuf;
 
 use jalmtp_eval::Prediction;
 use jalmtp_model::DeviceSpec;
-use jalmtp_model::training::{ModelPredictor, TrainError};
+use jalmtp_model::inference::ModelPredictor;
+use jalmtp_model::training::TrainError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
@@ -58,7 +59,7 @@ fn configure(
     temperature: Option<f32>,
 ) -> Result<ModelPredictor, Error> {
     if let Some(text) = selection {
-        let rule = jalmtp_model::selection::Selection::parse(text)
+        let rule = jalmtp_model::Selection::parse(text)
             .map_err(|e| Error::Invalid(format!("selection: {e}")))?;
         m = m.with_selection(rule)?;
     }

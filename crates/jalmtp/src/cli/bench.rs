@@ -293,7 +293,8 @@ fn run_model(a: ModelArgs) -> anyhow::Result<()> {
 /// `jalmtp bench model --model lanegcn[-cpu]`: LaneGCN at `protocol` on the first `--batch`
 /// scenarios of `--data` (or of a folder simulated at the protocol), on `--device`.
 fn run_lanegcn(a: &ModelArgs, protocol: jalmtp_data::Protocol) -> anyhow::Result<()> {
-    use jalmtp_model::training::{LaneGcnRunConfig, featurize_actor_map};
+    use jalmtp_model::inference::featurize_actor_map;
+    use jalmtp_model::training::LaneGcnRunConfig;
     if let Some(p) = a.parts {
         bail!(
             "--parts {p}: LaneGCN computes each batch's gradients in one graph (batch parts are JAL-MTP's)"

@@ -21,7 +21,8 @@ use jalmtp_data::map::LaneGraph;
 use jalmtp_data::{Dataset, Scenario};
 use jalmtp_eval::Prediction;
 use jalmtp_model::Selection;
-use jalmtp_model::training::{ModelPredictor, Network};
+use jalmtp_model::inference::ModelPredictor;
+use jalmtp_model::training::Network;
 use jalmtp_plot::{ComparePlot, CompareRow, ImageFormat, PredictionSet, save};
 
 /// The scene kinds of the paper's figure, in the order the rules are tried.

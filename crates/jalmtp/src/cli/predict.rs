@@ -175,7 +175,7 @@ pub fn load_predictor_and_protocol(
                 .device
                 .device()
                 .with_context(|| format!("--model {path}: --device"))?;
-            let model = jalmtp_model::training::ModelPredictor::load_on(Path::new(path), &device)
+            let model = jalmtp_model::inference::ModelPredictor::load_on(Path::new(path), &device)
                 .with_context(|| format!("--model {path}: loading the learned model"))?;
             let (model, trained) = configure_learned(model, path, opts)?;
             protocol = trained;
@@ -188,7 +188,7 @@ pub fn load_predictor_and_protocol(
 /// A learned model with `opts`' k, selection and temperature, checked against `opts`'
 /// protocol and horizon; with the protocol it was trained at.
 fn configure_learned(
-    model: jalmtp_model::training::ModelPredictor,
+    model: jalmtp_model::inference::ModelPredictor,
     name: &str,
     opts: &PredictorOptions,
 ) -> anyhow::Result<(Box<dyn Predictor>, Option<Protocol>)> {

@@ -9,9 +9,10 @@ use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use jalmtp_data::protocol::describe_lengths;
 use jalmtp_data::{Dataset, Protocol};
+use jalmtp_model::inference::ModelPredictor;
 use jalmtp_model::training::{
-    EpochRecord, JalMtpRunConfig, LaneGcnRunConfig, ModelPredictor, Network, NetworkRunConfig,
-    RunDir, StepInfo, TrainConfig, TrainObserver, TrainOptions,
+    EpochRecord, JalMtpRunConfig, LaneGcnRunConfig, Network, NetworkRunConfig, RunDir, StepInfo,
+    TrainConfig, TrainObserver, TrainOptions,
 };
 
 /// The network `--model` names (a preset of it).

@@ -32,9 +32,10 @@ use jalmtp_data::features::ActorMapConfig;
 use jalmtp_data::{Dataset, Protocol, Scenario};
 use jalmtp_eval::baselines::{ConstantVelocity, LaneCv, NearestNeighbor, NnConfig, NnIndex};
 use jalmtp_eval::{EvalConfig, Evaluator, GroundTruth, MetricsReport, Prediction, Predictor};
+use jalmtp_model::inference::ModelPredictor;
 use jalmtp_model::training::{
-    JalMtpRunConfig, LaneGcnRunConfig, LrSchedule, ModelPredictor, Network, NetworkRunConfig,
-    RunConfig, RunDir, TrainConfig, TrainError, TrainObserver, TrainOptions, TrainOutcome,
+    JalMtpRunConfig, LaneGcnRunConfig, LrSchedule, Network, NetworkRunConfig, RunConfig, RunDir,
+    TrainConfig, TrainError, TrainObserver, TrainOptions, TrainOutcome,
 };
 use jalmtp_model::{DeviceSpec, JalMtpConfig, LaneGcnConfig, Selection};
 use jalmtp_sim::{SimConfig, write_dataset};

@@ -6,8 +6,9 @@ use anyhow::{Context, bail};
 use jalmtp_data::{Dataset, Scenario};
 use jalmtp_eval::Prediction;
 use jalmtp_eval::io::PredictionWriter;
-use jalmtp_model::selection::Selection;
-use jalmtp_model::training::{ModelPredictor, TrainOptions, TrainOutcome, train_jalmtp};
+use jalmtp_model::Selection;
+use jalmtp_model::inference::ModelPredictor;
+use jalmtp_model::training::{TrainOptions, TrainOutcome, train_jalmtp};
 use jalmtp_sim::{SimConfig, write_dataset};
 use rayon::prelude::*;
 

@@ -3,10 +3,11 @@
 use burn::optim::{GradientsAccumulator, GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
 
+use super::clip::clip_global_norm;
+use super::config::TrainConfig;
 use crate::error::{ModelError, Result};
-use crate::loss::{loss_part, scenarios_with_ground_truth};
-use crate::predictor::{Inputs, JalMtp};
-use crate::training::{TrainConfig, clip_global_norm};
+use crate::network::loss::{loss_part, scenarios_with_ground_truth};
+use crate::network::{Inputs, JalMtp};
 
 /// Loss values of one step (before the update).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -24,7 +25,7 @@ pub struct StepLoss {
 }
 
 /// A model on an autodiff device and its Adam state: one optimizer step of a training run
-/// ([`crate::training::TrainLoop`]) at a constant learning rate, for benchmarks and tests.
+/// ([`super::TrainLoop`]) at a constant learning rate, for benchmarks and tests.
 ///
 /// Everything comes from a [`TrainConfig`], as in the training loop: Adam's betas and epsilon
 /// (PyTorch's 1e-8), the learning rate, the global-norm gradient clipping (PyTorch's

@@ -4,8 +4,8 @@
 use burn::prelude::*;
 use burn::tensor::activation::relu;
 
-use crate::layers::Conv1dSame;
-use crate::layers::conv::with_displacements;
+use crate::network::layers::Conv1dSame;
+use crate::network::layers::conv::with_displacements;
 
 /// `X [B, T_p, 2]` -> `[B, T_p, d]`.
 #[derive(Module, Debug)]

@@ -2,8 +2,8 @@
 
 use burn::prelude::*;
 
-use crate::layers::MultiScaleConv;
-use crate::layers::conv::with_displacements;
+use crate::network::layers::MultiScaleConv;
+use crate::network::layers::conv::with_displacements;
 
 /// Per-node input `(x, y, dx, dy)` -> `[B, N, H, d]`.
 #[derive(Module, Debug)]

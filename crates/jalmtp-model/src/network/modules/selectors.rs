@@ -2,7 +2,7 @@
 
 use burn::prelude::*;
 
-use crate::layers::Mlp;
+use crate::network::layers::Mlp;
 
 /// 2-layer MLP on the encoder's final top-layer state `h^i` -> one score per lane.
 #[derive(Module, Debug)]

@@ -1,135 +1,20 @@
-//! The whole JAL-MTP predictor: encoders, S2L, RLA encoder-decoder, selectors, top-K.
+//! The whole JAL-MTP network, top down: encoders, S2L, RLA encoder-decoder, selectors, and the
+//! final `K` forecasts ([`JalMtp::top_k`], by the rules of [`crate::inference::selection`]).
 
 use burn::prelude::*;
 use burn::tensor::activation::softmax;
-use jalmtp_data::features::FeatureBatch;
 
-use crate::config::{JalMtpConfig, LaneAttention, Social};
-use crate::error::{ModelError, Result};
-use crate::layers::attention::MASKED_LOGIT;
-use crate::modules::{
+use super::config::{JalMtpConfig, LaneAttention, Social};
+use super::inputs::Inputs;
+use super::layers::attention::MASKED_LOGIT;
+use super::modules::{
     LaneEncoder, LaneSelector, MotionEncoder, RlaDecoder, S2l, SocialEncoder, SocialGat,
     TrajectorySelector,
 };
-use crate::selection::{self, Candidates, Selection};
-
-/// Model inputs as tensors (agent-centric frame), shapes from the config.
-#[derive(Debug, Clone)]
-pub struct Inputs {
-    /// `[B, T_p, 2]`.
-    pub history: Tensor<3>,
-    /// `[B, T_p]`.
-    pub history_mask: Tensor<2>,
-    /// `[B, T_f, 2]` (zeros without ground truth).
-    pub future: Tensor<3>,
-    /// `[B, T_f]`.
-    pub future_mask: Tensor<2>,
-    /// `[B, M, T_p, 2]`.
-    pub agents: Tensor<4>,
-    /// `[B, M, T_p]`.
-    pub agents_mask: Tensor<3>,
-    /// `[B, N, H, 2]`.
-    pub lanes: Tensor<4>,
-    /// `[B, N]`.
-    pub lanes_mask: Tensor<2>,
-    /// `[B, N, H, M]`.
-    pub relation_mask: Tensor<4>,
-    /// `[B, N, H, M, 2]`.
-    pub relation_offset: Tensor<5>,
-}
-
-impl Inputs {
-    /// Scenarios `start .. start + len` of the batch (views, no copy).
-    pub fn scenarios(&self, start: usize, len: usize) -> Inputs {
-        Inputs {
-            history: self.history.clone().narrow(0, start, len),
-            history_mask: self.history_mask.clone().narrow(0, start, len),
-            future: self.future.clone().narrow(0, start, len),
-            future_mask: self.future_mask.clone().narrow(0, start, len),
-            agents: self.agents.clone().narrow(0, start, len),
-            agents_mask: self.agents_mask.clone().narrow(0, start, len),
-            lanes: self.lanes.clone().narrow(0, start, len),
-            lanes_mask: self.lanes_mask.clone().narrow(0, start, len),
-            relation_mask: self.relation_mask.clone().narrow(0, start, len),
-            relation_offset: self.relation_offset.clone().narrow(0, start, len),
-        }
-    }
-
-    /// The same inputs on `device` (copied there; a GPU's own or the CPU's).
-    pub fn to_device(&self, device: &Device) -> Inputs {
-        Inputs {
-            history: self.history.clone().to_device(device),
-            history_mask: self.history_mask.clone().to_device(device),
-            future: self.future.clone().to_device(device),
-            future_mask: self.future_mask.clone().to_device(device),
-            agents: self.agents.clone().to_device(device),
-            agents_mask: self.agents_mask.clone().to_device(device),
-            lanes: self.lanes.clone().to_device(device),
-            lanes_mask: self.lanes_mask.clone().to_device(device),
-            relation_mask: self.relation_mask.clone().to_device(device),
-            relation_offset: self.relation_offset.clone().to_device(device),
-        }
-    }
-}
-
-/// `data` as a tensor of `shape` on `device`: a length or a non-finite value is an error
-/// naming `field` (the checked way every network builds its inputs from feature arrays).
-pub(crate) fn tensor<const D: usize>(
-    field: &'static str,
-    data: &[f32],
-    shape: [usize; D],
-    device: &Device,
-) -> Result<Tensor<D>> {
-    let expected: usize = shape.iter().product();
-    if data.len() != expected {
-        return Err(ModelError::Shape {
-            field,
-            shape: format!("{shape:?}"),
-            expected,
-            got: data.len(),
-        });
-    }
-    if data.iter().any(|v| !v.is_finite()) {
-        return Err(ModelError::NonFinite(field));
-    }
-    Ok(Tensor::from_data(
-        TensorData::new(data.to_vec(), shape),
-        device,
-    ))
-}
-
-impl Inputs {
-    /// Converts a feature batch, checking every array against the config's shapes.
-    pub fn from_batch(batch: &FeatureBatch, cfg: &JalMtpConfig, device: &Device) -> Result<Self> {
-        let b = batch.batch_size;
-        if b == 0 {
-            return Err(ModelError::Shape {
-                field: "batch_size",
-                shape: "[B > 0]".into(),
-                expected: 1,
-                got: 0,
-            });
-        }
-        let (tp, tf, m, n, h) = cfg.input_dims();
-        Ok(Inputs {
-            history: tensor("history", &batch.history, [b, tp, 2], device)?,
-            history_mask: tensor("history_mask", &batch.history_mask, [b, tp], device)?,
-            future: tensor("future", &batch.future, [b, tf, 2], device)?,
-            future_mask: tensor("future_mask", &batch.future_mask, [b, tf], device)?,
-            agents: tensor("agents", &batch.agents, [b, m, tp, 2], device)?,
-            agents_mask: tensor("agents_mask", &batch.agents_mask, [b, m, tp], device)?,
-            lanes: tensor("lanes", &batch.lanes, [b, n, h, 2], device)?,
-            lanes_mask: tensor("lanes_mask", &batch.lanes_mask, [b, n], device)?,
-            relation_mask: tensor("relation_mask", &batch.relation_mask, [b, n, h, m], device)?,
-            relation_offset: tensor(
-                "relation_offset",
-                &batch.relation_offset,
-                [b, n, h, m, 2],
-                device,
-            )?,
-        })
-    }
-}
+use super::targets::lane_distance;
+use crate::error::{ModelError, Result};
+use crate::inference::selection::{Candidates, Selection};
+use crate::inference::temperature::probabilities;
 
 /// Raw network outputs.
 #[derive(Debug, Clone)]
@@ -270,13 +155,13 @@ impl JalMtp {
     }
 
     /// The training forward pass: like [`Self::forward`], but the decoder runs only on the
-    /// lane closest to the ground truth (`argmin D1`, [`crate::loss::lane_distance`]), the
+    /// lane closest to the ground truth (`argmin D1`, [`lane_distance`]), the
     /// only lane whose trajectories, waypoints and trajectory logits the loss reads
     /// (docs/SPEC.md#loss: `L_reg` is decoded only on that lane). The lane selector still scores
     /// every lane. The loss and its gradients equal those of the all-lane pass; the decoder, ~81%
     /// of a forward's work, does `K` rows per scenario instead of `N x K`.
     pub fn forward_train(&self, x: &Inputs) -> Output {
-        let best = crate::loss::lane_distance(x).argmin(1);
+        let best = lane_distance(x).argmin(1);
         let b = best.dims()[0];
         self.forward_part(x, None, Some(best.reshape([b])))
     }
@@ -362,7 +247,7 @@ impl JalMtp {
     }
 
     /// Final score = P(lane) x P(mode | lane) over the `N x K` candidates; keeps `k` of them by
-    /// `rule` ([`crate::selection`]) and turns their scores into probabilities with
+    /// `rule` ([`crate::inference::selection`]) and turns their scores into probabilities with
     /// `temperature`, most probable first (ties keep the candidate order). Needs every lane
     /// decoded (an [`Self::forward`] output).
     pub fn select(
@@ -419,7 +304,7 @@ impl JalMtp {
             let mut order: Vec<usize> = (0..kept.len()).collect();
             order.sort_by(|&x, &y| score[y].total_cmp(&score[x]).then(kept[x].cmp(&kept[y])));
             let s: Vec<f32> = order.iter().map(|&o| score[o]).collect();
-            probs.extend(selection::probabilities(&s, temperature));
+            probs.extend(probabilities(&s, temperature));
             idx.extend(order.iter().map(|&o| kept[o] as i64));
         }
         let idx = Tensor::<2, Int>::from_data(TensorData::new(idx, [b, k]), &dev);

@@ -5,7 +5,7 @@
 use burn::nn::{Linear, LinearConfig};
 use burn::prelude::*;
 
-use crate::layers::masked_attention;
+use crate::network::layers::masked_attention;
 
 /// Target-over-agents attention.
 #[derive(Module, Debug)]

@@ -16,7 +16,7 @@ use burn::prelude::*;
 use burn::tensor::IndexingUpdateOp;
 use burn::tensor::activation::relu;
 
-use crate::layers::{Conv1dSame, Mlp};
+use crate::network::layers::{Conv1dSame, Mlp};
 
 /// S2L block, hidden size `d`.
 #[derive(Module, Debug)]

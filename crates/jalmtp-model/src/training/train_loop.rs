@@ -59,7 +59,7 @@ pub trait Task: Send + Sync + 'static {
     fn predict(&self, model: &Self::Model, batch: &Self::Batch) -> Result<ValPredictions>;
     /// Loss values and gradients of one step, the batch split into `parts` parts
     /// ([`TrainConfig::parts`]; a task may ignore it). The default is [`Task::loss`] and one
-    /// backward pass; JAL-MTP runs the parts on threads (`train::gradients_in_parts`). When the
+    /// backward pass; JAL-MTP runs the parts on threads (`step::gradients_in_parts`). When the
     /// loss is not finite the gradients may be empty: the loop stops before stepping.
     fn gradients(
         &self,

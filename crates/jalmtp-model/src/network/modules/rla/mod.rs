@@ -28,9 +28,9 @@ use burn::nn::{Linear, LinearConfig};
 use burn::prelude::*;
 use burn::tensor::activation::{relu, softmax};
 
-use crate::config::{JalMtpConfig, LaneAttention};
-use crate::layers::attention::MASKED_LOGIT;
-use crate::layers::{GruCell, Mlp, StackedGru, fused, fused_train};
+use crate::network::config::{JalMtpConfig, LaneAttention};
+use crate::network::layers::attention::MASKED_LOGIT;
+use crate::network::layers::{GruCell, Mlp, StackedGru, fused, fused_train};
 use crate::parallel;
 
 mod attention;

@@ -20,7 +20,7 @@
 //!
 //! Probabilities are the kept scores raised to `1 / temperature` and renormalised over the `k`
 //! kept (temperature 1: the scores as they are; fitted on validation data, see
-//! [`fit_temperature`]).
+//! [`super::temperature`]).
 
 use serde::{Deserialize, Serialize};
 
@@ -328,57 +328,6 @@ impl Candidates<'_> {
     }
 }
 
-/// Probabilities of the kept scores: `s^(1 / temperature)`, renormalised (uniform when every
-/// kept score is 0), computed in log space so that a small temperature does not underflow.
-pub fn probabilities(scores: &[f32], temperature: f32) -> Vec<f32> {
-    let t = f64::from(temperature.max(1e-6));
-    let logs: Vec<f64> = scores
-        .iter()
-        .map(|&s| f64::from(s.max(1e-30)).ln() / t)
-        .collect();
-    let max = logs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    let w: Vec<f64> = logs.iter().map(|l| (l - max).exp()).collect();
-    let sum: f64 = w.iter().sum();
-    if !(sum.is_finite() && sum > 0.0) {
-        let n = scores.len().max(1);
-        return vec![1.0 / n as f32; scores.len()];
-    }
-    w.iter().map(|v| (v / sum) as f32).collect()
-}
-
-/// The temperature that minimises the mean negative log-likelihood of the best kept forecast
-/// (the one closest to the ground truth), over `(scores of the kept, index of the best)` pairs
-/// of validation scenarios: a grid over `[0.05, 20]` in log steps, then a finer one around its
-/// best. Returns 1 when there is nothing to fit on.
-pub fn fit_temperature(samples: &[(Vec<f32>, usize)]) -> f32 {
-    if samples.is_empty() {
-        return 1.0;
-    }
-    let nll = |t: f32| -> f64 {
-        samples
-            .iter()
-            .map(|(s, best)| {
-                let p = probabilities(s, t);
-                -f64::from(p.get(*best).copied().unwrap_or(0.0).max(1e-12)).ln()
-            })
-            .sum::<f64>()
-            / samples.len() as f64
-    };
-    let grid = |lo: f64, hi: f64, n: usize| -> f32 {
-        let mut best = (f64::INFINITY, 1.0f32);
-        for i in 0..=n {
-            let t = (lo.ln() + (hi.ln() - lo.ln()) * i as f64 / n as f64).exp() as f32;
-            let v = nll(t);
-            if v < best.0 {
-                best = (v, t);
-            }
-        }
-        best.1
-    };
-    let coarse = f64::from(grid(0.05, 20.0, 60));
-    grid(coarse / 1.2, coarse * 1.2, 20)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -478,34 +427,6 @@ mod tests {
         let (_, _, e) = scene();
         let c = cands(&l, &s, &e);
         assert_eq!(c.select(Selection::LaneFirst, 2), vec![0, 1]);
-    }
-
-    #[test]
-    fn probabilities_follow_the_temperature() {
-        let p = probabilities(&[0.6, 0.3, 0.1], 1.0);
-        assert!((p[0] - 0.6).abs() < 1e-6 && (p[2] - 0.1).abs() < 1e-6);
-        let sharp = probabilities(&[0.6, 0.3, 0.1], 0.5);
-        // (0.36, 0.09, 0.01) / 0.46
-        assert!((sharp[0] - 0.36 / 0.46).abs() < 1e-6, "{sharp:?}");
-        let flat = probabilities(&[0.6, 0.3, 0.1], 1e6);
-        assert!(flat.iter().all(|v| (v - 1.0 / 3.0).abs() < 1e-4));
-        assert_eq!(probabilities(&[0.0, 0.0], 1.0), vec![0.5, 0.5]);
-        let tiny = probabilities(&[1e-20, 1e-25], 0.05);
-        assert!((tiny[0] - 1.0).abs() < 1e-6, "no underflow: {tiny:?}");
-    }
-
-    #[test]
-    fn fitted_temperature_sharpens_an_underconfident_model() {
-        // The first forecast is the best 90% of the time but gets only 40%: T < 1 helps.
-        let mut samples = Vec::new();
-        for i in 0..100 {
-            samples.push((vec![0.4, 0.3, 0.3], if i < 90 { 0 } else { 1 }));
-        }
-        let t = fit_temperature(&samples);
-        assert!(t < 0.5, "{t}");
-        let p = probabilities(&[0.4, 0.3, 0.3], t);
-        assert!((p[0] - 0.9).abs() < 0.03, "{p:?}");
-        assert_eq!(fit_temperature(&[]), 1.0);
     }
 
     #[test]

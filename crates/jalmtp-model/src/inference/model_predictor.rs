@@ -8,42 +8,37 @@ use std::sync::Arc;
 
 use burn::module::Module;
 use burn::tensor::Device;
-use jalmtp_data::features::{self, ActorMapFeatures, AgentFrame, ScenarioFeatures};
+use jalmtp_data::features::{self, ActorMapFeatures, ScenarioFeatures};
 use jalmtp_data::{Protocol, Scenario};
 use jalmtp_eval::{EvalError, Prediction, Predictor};
 use rayon::prelude::*;
 
-use super::checkpoint::{
-    CHECKPOINT_CONFIG, CHECKPOINT_MODEL, load_model_weights, load_model_weights_from_bytes,
-};
-use super::error::{Result, TrainError};
-use super::jalmtp::{JalMtpRunConfig, featurize, tensor_values};
-use super::lanegcn::{LaneGcnRunConfig, featurize_actor_map};
-use super::network::{Network, NetworkRunConfig};
-use super::run::RunDir;
+use super::featurize::{featurize, featurize_actor_map};
+use super::selection::Selection;
 use crate::lanegcn::{LaneGcn, LaneGcnInputs};
-use crate::predictor::{Inputs, JalMtp};
-
-/// One scenario's sample for the temperature fit: the kept forecasts' raw probabilities and
-/// the index of the one that ends nearest the ground truth.
-pub type TemperatureSample = (Vec<f32>, usize);
+use crate::network::{Inputs, JalMtp};
+use crate::training::{
+    CHECKPOINT_CONFIG, CHECKPOINT_MODEL, JalMtpRunConfig, LaneGcnRunConfig, Network,
+    NetworkRunConfig, Result, RunDir, TrainError, load_model_weights,
+    load_model_weights_from_bytes, read_json, tensor_values,
+};
 
 /// Scenarios per forward pass in batched prediction.
-const PREDICT_BATCH: usize = 32;
+pub(super) const PREDICT_BATCH: usize = 32;
 
 /// A trained JAL-MTP or LaneGCN ready to forecast.
 #[derive(Clone)]
 pub struct ModelPredictor {
     name: String,
-    net: Net,
+    pub(super) net: Net,
     weights: PathBuf,
-    k: usize,
+    pub(super) k: usize,
 }
 
 /// The network (boxed: the two differ in size by kilobytes) and the run config it was
 /// trained with.
 #[derive(Clone)]
-enum Net {
+pub(super) enum Net {
     JalMtp {
         model: Box<JalMtp>,
         config: JalMtpRunConfig,
@@ -102,8 +97,8 @@ fn config_beside(dir: &Path, weights: &Path) -> Result<PathBuf> {
 }
 
 /// The run config at `path` (written by jalmtp: keys it lacks predate them), checked.
-fn read_config(path: &Path) -> Result<RunConfigOf> {
-    parse_config(super::jalmtp::read_json(path)?, path)
+pub(super) fn read_config(path: &Path) -> Result<RunConfigOf> {
+    parse_config(read_json(path)?, path)
 }
 
 /// A checkpoint's run config of either network (`model.network`; absent: JAL-MTP, as every
@@ -145,7 +140,7 @@ impl WeightsFrom<'_> {
 }
 
 /// A checkpoint's run config, of either network.
-enum RunConfigOf {
+pub(super) enum RunConfigOf {
     JalMtp(JalMtpRunConfig),
     LaneGcn(LaneGcnRunConfig),
 }
@@ -284,7 +279,7 @@ impl ModelPredictor {
     /// Chooses JAL-MTP's final forecasts with `rule` instead of the config's. LaneGCN's K
     /// forecasts are its K modes, ranked by score: `top-k` is what it does (accepted), any other
     /// rule is an error.
-    pub fn with_selection(mut self, rule: crate::selection::Selection) -> Result<Self> {
+    pub fn with_selection(mut self, rule: Selection) -> Result<Self> {
         rule.validate()
             .map_err(|message| TrainError::InvalidOption {
                 option: "selection",
@@ -297,7 +292,7 @@ impl ModelPredictor {
                     .clone()
                     .with_selection(rule, config.model.score_temperature);
             }
-            Net::LaneGcn { .. } if rule == crate::selection::Selection::TopK => {}
+            Net::LaneGcn { .. } if rule == Selection::TopK => {}
             Net::LaneGcn { .. } => {
                 return Err(TrainError::InvalidOption {
                     option: "selection",
@@ -437,7 +432,7 @@ impl ModelPredictor {
 
     /// The JAL-MTP network, run config and feature extraction, or the
     /// [`TrainError::WrongNetwork`] for `what`.
-    fn jalmtp(
+    pub(super) fn jalmtp(
         &self,
         what: &'static str,
     ) -> Result<(&JalMtp, &JalMtpRunConfig, &features::FeatureConfig)> {
@@ -469,7 +464,7 @@ impl ModelPredictor {
 
     /// One forward pass of `model` on `chunk` and its top `k`: the stacked batch, the
     /// trajectories `[B, k, T_f, 2]` (agent frame) and the probabilities `[B, k]`.
-    fn forward_top_k(
+    pub(super) fn forward_top_k(
         model: &JalMtp,
         config: &JalMtpRunConfig,
         features: &features::FeatureConfig,
@@ -493,7 +488,7 @@ impl ModelPredictor {
     /// LaneGCN's forward pass on `chunk` and its focal agents' top `k`: the focal futures
     /// `[B, T_f, 2]` and validity `[B, T_f]`, the trajectories `[B, k, T_f, 2]` (agent
     /// frame) and the probabilities `[B, k]`.
-    fn lanegcn_top_k(
+    pub(super) fn lanegcn_top_k(
         model: &LaneGcn,
         config: &LaneGcnRunConfig,
         k: usize,
@@ -547,125 +542,6 @@ impl ModelPredictor {
             }
         }
         Ok(out)
-    }
-
-    /// Scenario `b` of a batch's top-k values as a [`Prediction`] in the map frame; `ids` =
-    /// (scenario, focal track).
-    fn prediction(
-        &self,
-        ids: (&str, &str),
-        frame: &AgentFrame,
-        tr: &[f32],
-        pr: &[f32],
-        b: usize,
-    ) -> Prediction {
-        let (k, t) = (self.k, self.fut_len());
-        let trajectories = (0..k)
-            .map(|m| {
-                (0..t)
-                    .map(|s| {
-                        let i = ((b * k + m) * t + s) * 2;
-                        frame.to_global([f64::from(tr[i]), f64::from(tr[i + 1])])
-                    })
-                    .collect()
-            })
-            .collect();
-        let probs: Vec<f64> = pr[b * k..(b + 1) * k]
-            .iter()
-            .map(|&p| f64::from(p))
-            .collect();
-        // top_k renormalises in f32; renormalise in f64 so the sum is 1 to 1e-12.
-        let sum: f64 = probs.iter().sum();
-        let probabilities = probs.iter().map(|p| p / sum.max(1e-12)).collect();
-        Prediction {
-            scenario_id: ids.0.to_string(),
-            track_id: ids.1.to_string(),
-            trajectories,
-            probabilities,
-        }
-    }
-
-    /// The score temperature that makes this JAL-MTP's final probabilities best calibrated on
-    /// `feats` (validation scenarios with ground truth at the last step; the others are
-    /// skipped): the minimiser of the mean negative log-likelihood of the kept forecast
-    /// closest to the ground truth at the last step ([`crate::selection::fit_temperature`]),
-    /// with the model's selection rule. 1 when no scenario has ground truth.
-    pub fn fit_temperature(&self, feats: &[ScenarioFeatures]) -> Result<f32> {
-        let samples = self.temperature_samples(feats)?;
-        Ok(crate::selection::fit_temperature(&samples))
-    }
-
-    /// What [`Self::fit_temperature`] fits, per scenario of `feats` with ground truth at the
-    /// last step: the kept forecasts' raw scores (temperature 1) and which of them ends
-    /// closest to the ground truth. A few numbers a scenario, so a large validation set can be
-    /// featurised and reduced chunk by chunk, the samples collected, and fitted once.
-    pub fn temperature_samples(
-        &self,
-        feats: &[ScenarioFeatures],
-    ) -> Result<Vec<TemperatureSample>> {
-        let (model, config, features) = self.jalmtp("fitting on lane-proposal features")?;
-        let (k, t) = (self.k, config.model.fut_len);
-        let model = (*model).clone().with_selection(config.model.selection, 1.0);
-        let mut samples = Vec::new();
-        for chunk in feats.chunks(PREDICT_BATCH) {
-            let (batch, tr, pr) = Self::forward_top_k(&model, config, features, k, chunk)?;
-            collect_samples(
-                &mut samples,
-                &batch.future,
-                &batch.future_mask,
-                &tr,
-                &pr,
-                (batch.batch_size, k, t),
-            );
-        }
-        Ok(samples)
-    }
-
-    /// [`Self::temperature_samples`] for either network on `scenarios` (featurised here; one
-    /// that cannot be featurised is skipped, as the training loader skips it): the samples
-    /// and the number of scenarios featurised.
-    pub fn temperature_samples_of(
-        &self,
-        scenarios: &[Scenario],
-    ) -> Result<(Vec<TemperatureSample>, usize)> {
-        match &self.net {
-            Net::JalMtp { features, .. } => {
-                let feats: Vec<ScenarioFeatures> = scenarios
-                    .par_iter()
-                    .filter_map(|s| featurize(s, features).ok())
-                    .collect();
-                Ok((self.temperature_samples(&feats)?, feats.len()))
-            }
-            Net::LaneGcn { model, config } => {
-                let feats: Vec<ActorMapFeatures> = scenarios
-                    .par_iter()
-                    .filter_map(|s| featurize_actor_map(s, &config.features).ok())
-                    .collect();
-                let (k, t) = (self.k, config.model.fut_len);
-                let model = (**model).clone().with_temperature(1.0);
-                let mut samples = Vec::new();
-                for chunk in feats.chunks(PREDICT_BATCH) {
-                    let f = Self::lanegcn_top_k(&model, config, k, chunk)?;
-                    collect_samples(
-                        &mut samples,
-                        &f.future,
-                        &f.future_mask,
-                        &f.trajectories,
-                        &f.probabilities,
-                        (chunk.len(), k, t),
-                    );
-                }
-                Ok((samples, feats.len()))
-            }
-        }
-    }
-
-    /// The score temperature of either network fitted on `scenarios`
-    /// ([`Self::temperature_samples_of`]): the temperature and the number of scenarios it was
-    /// fitted on.
-    pub fn fit_temperature_on(&self, scenarios: &[Scenario]) -> Result<(f32, usize)> {
-        let (samples, n) = self.temperature_samples_of(scenarios)?;
-        Ok((crate::selection::fit_temperature(&samples), n))
     }
 
     /// Forecasts many scenarios: features in parallel, batched forward passes. A scenario
@@ -732,67 +608,11 @@ impl ModelPredictor {
 }
 
 /// LaneGCN's focal forecasts of one batch, plain values.
-struct LaneGcnForecasts {
-    future: Vec<f32>,
-    future_mask: Vec<f32>,
-    trajectories: Vec<f32>,
-    probabilities: Vec<f32>,
-}
-
-/// Appends `(kept probabilities, index of the kept forecast nearest the truth at the last
-/// step)` of every scenario of a batch with ground truth at its last step; `dims` = `(B, k,
-/// T_f)`.
-fn collect_samples(
-    samples: &mut Vec<TemperatureSample>,
-    future: &[f32],
-    future_mask: &[f32],
-    tr: &[f32],
-    pr: &[f32],
-    dims: (usize, usize, usize),
-) {
-    let (batch, k, t) = dims;
-    for b in 0..batch {
-        if future_mask[b * t + t - 1] <= 0.0 {
-            continue;
-        }
-        let g = &future[(b * t + t - 1) * 2..(b * t + t) * 2];
-        let fde = |m: usize| {
-            let i = ((b * k + m) * t + t - 1) * 2;
-            (tr[i] - g[0]).hypot(tr[i + 1] - g[1])
-        };
-        let best = (0..k)
-            .min_by(|&x, &y| fde(x).total_cmp(&fde(y)))
-            .unwrap_or(0);
-        samples.push((pr[b * k..(b + 1) * k].to_vec(), best));
-    }
-}
-
-/// Stores `temperature` as the score temperature in the config of the checkpoint folder
-/// `checkpoint` (its `config.json`, rewritten atomically; the run's own `config.json`, which
-/// `--resume` compares against, is left alone). Either network.
-pub fn store_temperature(checkpoint: &Path, temperature: f32) -> Result<()> {
-    let path = checkpoint.join(CHECKPOINT_CONFIG);
-    let invalid = |e: TrainError| TrainError::CheckpointConfig {
-        path: path.clone(),
-        source: Box::new(e),
-    };
-    let json = match read_config(&path)? {
-        RunConfigOf::JalMtp(mut cfg) => {
-            cfg.model.score_temperature = temperature;
-            cfg.validate().map_err(invalid)?;
-            serde_json::to_string_pretty(&cfg)
-        }
-        RunConfigOf::LaneGcn(mut cfg) => {
-            cfg.model.score_temperature = temperature;
-            NetworkRunConfig::validate(&cfg).map_err(invalid)?;
-            serde_json::to_string_pretty(&cfg)
-        }
-    }
-    .map_err(|source| TrainError::Json {
-        path: path.clone(),
-        source,
-    })?;
-    super::checkpoint::rewrite_checkpoint_file(checkpoint, CHECKPOINT_CONFIG, json.as_bytes())
+pub(super) struct LaneGcnForecasts {
+    pub(super) future: Vec<f32>,
+    pub(super) future_mask: Vec<f32>,
+    pub(super) trajectories: Vec<f32>,
+    pub(super) probabilities: Vec<f32>,
 }
 
 impl Predictor for ModelPredictor {

@@ -1,8 +1,10 @@
-//! Checkpoints: weights as safetensors (burn-store, tensor names = module paths, e.g.
-//! `rla.gru.layers.0.input.weight`) and the config as JSON beside them (`<path>.json`, same
-//! stem), so a checkpoint is always loaded with the config that made it.
+//! Test support: the PyTorch twin's parity fixtures' format (`tests/fixtures/`, written by
+//! `examples/parity_weights.rs`, read by `tests/parity.rs`): weights as safetensors
+//! (burn-store, tensor names = module paths, e.g. `rla.gru.layers.0.input.weight`) and the
+//! config as JSON beside them (`<path>.json`, same stem), so the weights are always loaded with
+//! the config that made them.
 //!
-//! This is the network alone, as the PyTorch twin's parity fixtures store it. A training
+//! This is the network alone, not a training checkpoint. A training
 //! run's checkpoints are folders (`training::Checkpoint`: `model.safetensors` beside the
 //! run's `config.json`, plus the optimizer and loop state); that is the one layout
 //! `ModelPredictor`, `jalmtp predict` and `jalmtp::Forecaster` load.
@@ -12,9 +14,9 @@ use std::path::{Path, PathBuf};
 use burn::prelude::*;
 use burn::store::{ModuleSnapshot, SafetensorsStore};
 
-use crate::config::JalMtpConfig;
 use crate::error::{ModelError, Result};
-use crate::predictor::JalMtp;
+use crate::network::JalMtp;
+use crate::network::config::JalMtpConfig;
 
 /// The config file that belongs to weights at `weights`: same path, extension `json`.
 pub fn config_path(weights: &Path) -> PathBuf {
@@ -45,7 +47,7 @@ pub fn load(weights: &Path, device: &Device) -> Result<JalMtp> {
     let text = std::fs::read_to_string(&cfg_path).map_err(|e| err(&cfg_path, e))?;
     let mut value: serde_json::Value =
         serde_json::from_str(&text).map_err(|e| err(&cfg_path, format!("bad config: {e}")))?;
-    crate::config::fill_saved_defaults(&mut value);
+    crate::network::config::fill_saved_defaults(&mut value);
     let cfg: JalMtpConfig =
         serde_json::from_value(value).map_err(|e| err(&cfg_path, format!("bad config: {e}")))?;
     let mut model = JalMtp::new(&cfg, device)?;

@@ -8,7 +8,7 @@
 use burn::prelude::*;
 use burn::tensor::activation::relu;
 
-use crate::layers::{Conv1dSame, GruCell};
+use crate::network::layers::{Conv1dSame, GruCell};
 
 /// `agents [B, M, T_p, 2]` + mask -> `[B, M, d]`.
 #[derive(Module, Debug)]

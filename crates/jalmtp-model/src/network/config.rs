@@ -4,7 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{ModelError, Result};
-use crate::selection::Selection;
+use crate::inference::selection::Selection;
 
 /// How the decoder looks at its lane (paper Table II).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -89,7 +89,7 @@ pub struct JalMtpConfig {
     /// does; docs/SPEC.md#departures-from-the-paper).
     pub traj_selector_detach: bool,
     /// How the final forecasts are chosen among the `N x K` candidates
-    /// ([`crate::selection`]; the paper's plain top-k is [`Selection::TopK`]).
+    /// ([`crate::inference::selection`]; the paper's plain top-k is [`Selection::TopK`]).
     pub selection: Selection,
     /// Temperature of the final probabilities (`score^(1/T)`, renormalised over the kept):
     /// 1 leaves the scores as they are; `jalmtp train` fits it on the validation set at the end

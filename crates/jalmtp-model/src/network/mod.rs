@@ -1,0 +1,26 @@
+//! The JAL-MTP network (`docs/SPEC.md`): its config, its inputs as tensors, the network read
+//! top down, what it is trained towards and its loss, built from `modules/` (lane encoder,
+//! social encoder, S2L, social attention, RLA encoder-decoder, selectors) made of `layers/`
+//! (GRU cell, MLP, convolutions, attention, the fused CPU kernels).
+//!
+//! - [`config`]: [`JalMtpConfig`], the sizes, loss weights and ablation switches.
+//! - [`inputs`]: [`Inputs`], a `jalmtp_data::features::FeatureBatch` as checked tensors.
+//! - [`model`]: [`JalMtp`], the forward passes ([`Output`]) and the final `K` forecasts
+//!   ([`Selected`]).
+//! - [`targets`]: the lane closest to the ground truth ([`lane_distance`]), read by the loss and
+//!   the training forward pass alike.
+//! - [`loss`]: eqs. 9-12 of the paper plus the waypoint loss.
+
+pub mod config;
+pub mod inputs;
+pub mod layers;
+pub mod loss;
+pub mod model;
+pub mod modules;
+pub mod targets;
+
+pub use config::{JalMtpConfig, LaneAttention, Social};
+pub use inputs::Inputs;
+pub use loss::{LossOutput, loss};
+pub use model::{JalMtp, Output, Selected};
+pub use targets::lane_distance;
