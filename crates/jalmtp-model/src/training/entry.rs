@@ -1,39 +1,30 @@
-//! The one way to train JAL-MTP on datasets: what `jalmtp train`, `jalmtp demo` and the
-//! experiment commands call, so loaders, trainer and temperature fit are wired in one place.
+//! The one way to train each network on datasets ([`train_jalmtp`], [`train_lanegcn`]): what
+//! `jalmtp train`, `jalmtp demo` and the experiment commands call, so loaders, trainer and
+//! temperature fit are wired in one place ([`NetworkTraining`], the body both share), and each
+//! run config's [`NetworkRunConfig`] (here rather than beside the config types, because its
+//! `init_from` reads a trained run through `ModelPredictor`, which reads those config types).
 
 use std::path::{Path, PathBuf};
 
-use jalmtp_data::Dataset;
+use burn::tensor::Device;
+use jalmtp_data::{Dataset, Protocol};
 
 use super::checkpoint::{
     CHECKPOINT_MODEL, check_finite_weights, interpolate_weights, load_model_weights,
     model_to_safetensors, rewrite_checkpoint_files, write_atomic,
 };
+use super::config::TrainConfig;
 use super::error::{Result, TrainError};
 use super::jalmtp::{JalMtpRunConfig, JalMtpTask};
+use super::lanegcn::{LANEGCN_DERIVED_KEYS, LaneGcnRunConfig, LaneGcnTask, collate_actor_maps};
 use super::loader::{BatchLoader, Mix};
+use super::network::{Network, NetworkRunConfig};
+use super::options::{TrainOptions, TrainReport};
 use super::run::RunDir;
 use super::sources::{DatasetSource, Featurizer};
-use super::train_loop::{Task, TrainLoop, TrainObserver, TrainOutcome};
-use crate::device::DeviceSpec;
+use super::train_loop::{Task, TrainLoop, TrainObserver};
+use crate::inference::ModelPredictor;
 use crate::inference::temperature::fit_best_temperature;
-use crate::inference::{FittedTemperature, ModelPredictor};
-
-/// How a run starts and ends besides its config (all off by default: a fresh run).
-#[derive(Debug, Clone, Default)]
-pub struct TrainOptions {
-    /// Continue the run in the output folder exactly where its last checkpoint stopped.
-    pub resume: bool,
-    /// Start from these weights (a `model.safetensors` of the same network, see
-    /// [`init_from`]) instead of the seed's initialisation; ignored with `resume`.
-    pub init_weights: Option<PathBuf>,
-    /// At the end, fit the score temperature of the best checkpoint on the validation set
-    /// into `best/config.json` (what `jalmtp train` does).
-    pub fit_temperature: bool,
-    /// The device the network trains (and validates, and fits the temperature) on; the CPU by
-    /// default. Checkpoints do not depend on it: one trained here loads on any other.
-    pub device: DeviceSpec,
-}
 
 /// The copy of the `--init` weights a run with `training.init_interpolation` keeps in its
 /// folder, so that a resumed run (and anyone checking it) interpolates with the same weights.
@@ -42,18 +33,6 @@ pub const INIT_WEIGHTS: &str = "init.safetensors";
 /// The best checkpoint's own weights, kept beside the interpolated `model.safetensors` (and
 /// listed in its manifest): their presence says the interpolation is done.
 pub const FINETUNED_WEIGHTS: &str = "finetuned.safetensors";
-
-/// What [`train_jalmtp`] did.
-#[derive(Debug, Clone)]
-pub struct TrainReport {
-    /// The loop's outcome (final state, records of this session, whether the budget ended it).
-    pub outcome: TrainOutcome,
-    /// The fitted temperature, when asked for and the model has selectors to calibrate.
-    pub temperature: Option<FittedTemperature>,
-    /// `training.init_interpolation`'s weight, when the best checkpoint was interpolated in
-    /// this call (not when an earlier call already did).
-    pub interpolated: Option<f64>,
-}
 
 /// Trains JAL-MTP with `config` on `train`, validating on `val` each epoch, into the run
 /// folder `out` (`config.json`, `metrics.csv`/`.jsonl`, `best/`, `last/`).
@@ -406,4 +385,151 @@ impl super::network::NetworkRunConfig for JalMtpRunConfig {
     ) -> Result<TrainReport> {
         train_jalmtp(self, train, val, out, options, observer)
     }
+}
+
+impl NetworkRunConfig for LaneGcnRunConfig {
+    const NETWORK: Network = Network::LaneGcn;
+
+    fn for_protocol(protocol: Protocol) -> Self {
+        LaneGcnRunConfig::for_protocol(protocol)
+    }
+
+    fn with_protocol(self, protocol: Protocol) -> Self {
+        LaneGcnRunConfig::with_protocol(self, protocol)
+    }
+
+    fn protocol(&self) -> Option<Protocol> {
+        self.protocol
+    }
+
+    fn lengths(&self) -> (usize, usize) {
+        (self.model.obs_len, self.model.fut_len)
+    }
+
+    fn read_over_value(
+        mut value: serde_json::Value,
+        path: &Path,
+        base: &Self,
+        protocol: Option<Protocol>,
+    ) -> Result<Self> {
+        let json_error = |source| TrainError::Json {
+            path: path.to_path_buf(),
+            source,
+        };
+        if !value.is_object() {
+            return Err(json_error(serde::de::Error::custom(format!(
+                "expected an object with any of protocol, model, features, training; got {value}"
+            ))));
+        }
+        // `jalmtp train --model lanegcn --config ft.json` with a config that only sets the
+        // training part: the model part is LaneGCN's (a JAL-MTP one is refused).
+        if value.get("model").and_then(|m| m.get("network")).is_some() {
+            Self::ensure_lanegcn(&value, path)?;
+        }
+        if let Some((key, from)) = LANEGCN_DERIVED_KEYS
+            .into_iter()
+            .find(|(key, _)| super::jalmtp::get_path(&value, key).is_some())
+        {
+            return Err(TrainError::DerivedKey {
+                path: path.to_path_buf(),
+                key,
+                from,
+            });
+        }
+        let chosen = super::jalmtp::take_protocol(&mut value, path, protocol, base.protocol)?;
+        let base = match chosen {
+            Some(p) => base.clone().with_protocol(p),
+            None => base.clone(),
+        };
+        let mut merged = serde_json::to_value(&base).map_err(json_error)?;
+        jalmtp_data::overlay::overlay(&mut merged, &value);
+        let mut cfg: Self = serde_json::from_value(merged).map_err(json_error)?;
+        cfg.protocol = chosen;
+        cfg.features.num_scales = cfg.model.num_scales;
+        Ok(cfg)
+    }
+
+    fn read_saved(path: &Path) -> Result<Self> {
+        Self::from_saved_json(super::network::read_json(path)?, path)
+    }
+
+    fn validate(&self) -> Result<()> {
+        self.check()
+    }
+
+    fn training(&self) -> &TrainConfig {
+        &self.training
+    }
+
+    fn training_mut(&mut self) -> &mut TrainConfig {
+        &mut self.training
+    }
+
+    fn same_model_and_features(&self, other: &Self) -> bool {
+        self.protocol == other.protocol
+            && self.model == other.model
+            && self.features == other.features
+    }
+
+    fn weight_shape_differences(&self, other: &Self) -> Vec<String> {
+        self.model.weight_shape_differences(&other.model)
+    }
+
+    fn batch_parts(&self, _device: &Device) -> Option<usize> {
+        None
+    }
+
+    fn init_from(path: &Path) -> Result<(Self, PathBuf)> {
+        let p = crate::inference::ModelPredictor::load(path)?;
+        let mut cfg = p
+            .lanegcn_config()
+            .cloned()
+            .ok_or(TrainError::WrongNetwork {
+                what: "--init with a LaneGCN config",
+                needed: Network::LaneGcn.name(),
+                found: p.network().name(),
+            })?;
+        cfg.model.score_temperature = 1.0;
+        // How the init run started (from other weights) is not how a run from it starts.
+        cfg.training.init_interpolation = None;
+        Ok((cfg, p.weights().to_path_buf()))
+    }
+
+    fn train(
+        &self,
+        train: Dataset,
+        val: Dataset,
+        out: &Path,
+        options: &TrainOptions,
+        observer: &mut dyn TrainObserver,
+    ) -> Result<TrainReport> {
+        train_lanegcn(self, train, val, out, options, observer)
+    }
+}
+
+/// Trains LaneGCN with `config` on `train`, validating on `val` each epoch, into the run
+/// folder `out`, exactly as [`super::train_jalmtp`] does for JAL-MTP (same loop, checkpoints,
+/// resume, metrics log, protocol check, `options.device`, `training.data_shares`,
+/// `training.init_interpolation` and temperature fit). `training.parts` is JAL-MTP's: LaneGCN
+/// computes each batch's gradients in one graph, so the number does not change its weights and
+/// is left as the config has it.
+pub fn train_lanegcn(
+    config: &LaneGcnRunConfig,
+    train: Dataset,
+    val: Dataset,
+    out: &Path,
+    options: &TrainOptions,
+    observer: &mut dyn TrainObserver,
+) -> Result<TrainReport> {
+    config.check()?;
+    let device = options.device.device()?;
+    let spec = NetworkTraining {
+        name: "LaneGCN",
+        make_task: || LaneGcnTask::new(config.model.clone()),
+        features: config.features.clone(),
+        collate: collate_actor_maps,
+        fit_temperature: options.fit_temperature,
+        parts: None,
+    };
+    spec.run(config, (train, val), out, options, &device, observer)
 }

@@ -127,7 +127,7 @@ impl JalMtpRunConfig {
     /// the sizes and the proposals' horizon) must agree with the model and is then dropped;
     /// a config without `protocol` gets the one of its lengths.
     pub fn read_saved(path: &Path) -> Result<Self> {
-        Self::from_saved_json(read_json(path)?, path)
+        Self::from_saved_json(super::network::read_json(path)?, path)
     }
 
     /// [`Self::read_saved`] of JSON already parsed from `path` (named in errors).
@@ -203,7 +203,7 @@ impl JalMtpRunConfig {
         base: &Self,
         protocol: Option<jalmtp_data::Protocol>,
     ) -> Result<Self> {
-        Self::overlay_json(read_json(path)?, path, base, protocol)
+        Self::overlay_json(super::network::read_json(path)?, path, base, protocol)
     }
 
     /// [`Self::read_over`] of JSON already parsed from `path` (named in errors).
@@ -317,15 +317,6 @@ fn ensure_jalmtp(value: &serde_json::Value, path: &Path) -> Result<()> {
         });
     }
     Ok(())
-}
-
-/// The JSON in the file at `path`.
-pub(crate) fn read_json(path: &Path) -> Result<serde_json::Value> {
-    let text = std::fs::read_to_string(path).map_err(|e| TrainError::io(path, e))?;
-    serde_json::from_str(&text).map_err(|source| TrainError::Json {
-        path: path.to_path_buf(),
-        source,
-    })
 }
 
 impl Featurizer for FeatureConfig {

@@ -1,21 +1,21 @@
 //! LaneGCN as a training [`Task`]: its run config (`model` = [`LaneGcnConfig`], `features` =
 //! [`ActorMapConfig`]), scenario loading and featurisation as an
 //! [`ItemSource`](super::ItemSource) ([`super::DatasetSource`]), batching, the loss and the
-//! focal agent's top-K for validation, and [`train_lanegcn`], its one training entry (the
-//! generic [`TrainLoop`], as JAL-MTP's).
+//! focal agent's top-K for validation. Its one training entry, [`super::train_lanegcn`] (the
+//! generic [`TrainLoop`](super::TrainLoop), as JAL-MTP's), and its
+//! [`NetworkRunConfig`](super::NetworkRunConfig) are in `entry.rs`, beside JAL-MTP's.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use burn::tensor::Device;
 use jalmtp_data::features::{ActorMapBatch, ActorMapConfig, ActorMapFeatures, stack_actor_maps};
-use jalmtp_data::{Dataset, Protocol, Scenario};
+use jalmtp_data::{Protocol, Scenario};
 
 use super::config::{RunConfig, TrainConfig};
-use super::entry::{NetworkTraining, TrainOptions, TrainReport};
 use super::error::{Result, TrainError};
-use super::network::{Network, NetworkRunConfig};
+use super::network::Network;
 use super::sources::{DatasetSource, Featurizer, InMemorySource};
-use super::train_loop::{LossParts, Task, TrainObserver, model_device};
+use super::train_loop::{LossParts, Task, model_device};
 use super::val::ValPredictions;
 use crate::inference::featurize_actor_map;
 use crate::lanegcn::{LaneGcn, LaneGcnConfig, LaneGcnInputs, lanegcn_loss};
@@ -81,7 +81,7 @@ impl LaneGcnRunConfig {
         c
     }
 
-    fn check(&self) -> Result<()> {
+    pub(super) fn check(&self) -> Result<()> {
         self.model.validate()?;
         self.features.validate()?;
         self.training.validate()?;
@@ -113,7 +113,7 @@ impl LaneGcnRunConfig {
     }
 
     /// Errors unless `value` (read from `path`) is a LaneGCN run config.
-    fn ensure_lanegcn(value: &serde_json::Value, path: &Path) -> Result<()> {
+    pub(super) fn ensure_lanegcn(value: &serde_json::Value, path: &Path) -> Result<()> {
         let network = Network::of_config(value, path)?;
         if network != Network::LaneGcn {
             return Err(TrainError::WrongNetwork {
@@ -137,126 +137,6 @@ impl LaneGcnRunConfig {
             cfg.protocol = Protocol::of_lengths(cfg.model.obs_len, cfg.model.fut_len);
         }
         Ok(cfg)
-    }
-}
-
-impl NetworkRunConfig for LaneGcnRunConfig {
-    const NETWORK: Network = Network::LaneGcn;
-
-    fn for_protocol(protocol: Protocol) -> Self {
-        LaneGcnRunConfig::for_protocol(protocol)
-    }
-
-    fn with_protocol(self, protocol: Protocol) -> Self {
-        LaneGcnRunConfig::with_protocol(self, protocol)
-    }
-
-    fn protocol(&self) -> Option<Protocol> {
-        self.protocol
-    }
-
-    fn lengths(&self) -> (usize, usize) {
-        (self.model.obs_len, self.model.fut_len)
-    }
-
-    fn read_over_value(
-        mut value: serde_json::Value,
-        path: &Path,
-        base: &Self,
-        protocol: Option<Protocol>,
-    ) -> Result<Self> {
-        let json_error = |source| TrainError::Json {
-            path: path.to_path_buf(),
-            source,
-        };
-        if !value.is_object() {
-            return Err(json_error(serde::de::Error::custom(format!(
-                "expected an object with any of protocol, model, features, training; got {value}"
-            ))));
-        }
-        // `jalmtp train --model lanegcn --config ft.json` with a config that only sets the
-        // training part: the model part is LaneGCN's (a JAL-MTP one is refused).
-        if value.get("model").and_then(|m| m.get("network")).is_some() {
-            Self::ensure_lanegcn(&value, path)?;
-        }
-        if let Some((key, from)) = LANEGCN_DERIVED_KEYS
-            .into_iter()
-            .find(|(key, _)| super::jalmtp::get_path(&value, key).is_some())
-        {
-            return Err(TrainError::DerivedKey {
-                path: path.to_path_buf(),
-                key,
-                from,
-            });
-        }
-        let chosen = super::jalmtp::take_protocol(&mut value, path, protocol, base.protocol)?;
-        let base = match chosen {
-            Some(p) => base.clone().with_protocol(p),
-            None => base.clone(),
-        };
-        let mut merged = serde_json::to_value(&base).map_err(json_error)?;
-        jalmtp_data::overlay::overlay(&mut merged, &value);
-        let mut cfg: Self = serde_json::from_value(merged).map_err(json_error)?;
-        cfg.protocol = chosen;
-        cfg.features.num_scales = cfg.model.num_scales;
-        Ok(cfg)
-    }
-
-    fn read_saved(path: &Path) -> Result<Self> {
-        Self::from_saved_json(super::jalmtp::read_json(path)?, path)
-    }
-
-    fn validate(&self) -> Result<()> {
-        self.check()
-    }
-
-    fn training(&self) -> &TrainConfig {
-        &self.training
-    }
-
-    fn training_mut(&mut self) -> &mut TrainConfig {
-        &mut self.training
-    }
-
-    fn same_model_and_features(&self, other: &Self) -> bool {
-        self.protocol == other.protocol
-            && self.model == other.model
-            && self.features == other.features
-    }
-
-    fn weight_shape_differences(&self, other: &Self) -> Vec<String> {
-        self.model.weight_shape_differences(&other.model)
-    }
-
-    fn batch_parts(&self, _device: &Device) -> Option<usize> {
-        None
-    }
-
-    fn init_from(path: &Path) -> Result<(Self, PathBuf)> {
-        let p = crate::inference::ModelPredictor::load(path)?;
-        let mut cfg = p
-            .lanegcn_config()
-            .cloned()
-            .ok_or(TrainError::WrongNetwork {
-                what: "--init with a LaneGCN config",
-                needed: Network::LaneGcn.name(),
-                found: p.network().name(),
-            })?;
-        cfg.model.score_temperature = 1.0;
-        // How the init run started (from other weights) is not how a run from it starts.
-        cfg.training.init_interpolation = None;
-        Ok((cfg, p.weights().to_path_buf()))
-    }
-
-    fn train(
-        &self,
-        train: Dataset,
-        val: Dataset,
-        out: &Path,
-        options: &TrainOptions,
-        observer: &mut dyn TrainObserver,
-    ) -> Result<TrainReport> {
-        train_lanegcn(self, train, val, out, options, observer)
     }
 }
 
@@ -336,31 +216,4 @@ impl Task for LaneGcnTask {
             future_mask,
         })
     }
-}
-
-/// Trains LaneGCN with `config` on `train`, validating on `val` each epoch, into the run
-/// folder `out`, exactly as [`super::train_jalmtp`] does for JAL-MTP (same loop, checkpoints,
-/// resume, metrics log, protocol check, `options.device`, `training.data_shares`,
-/// `training.init_interpolation` and temperature fit). `training.parts` is JAL-MTP's: LaneGCN
-/// computes each batch's gradients in one graph, so the number does not change its weights and
-/// is left as the config has it.
-pub fn train_lanegcn(
-    config: &LaneGcnRunConfig,
-    train: Dataset,
-    val: Dataset,
-    out: &Path,
-    options: &TrainOptions,
-    observer: &mut dyn TrainObserver,
-) -> Result<TrainReport> {
-    config.check()?;
-    let device = options.device.device()?;
-    let spec = NetworkTraining {
-        name: "LaneGCN",
-        make_task: || LaneGcnTask::new(config.model.clone()),
-        features: config.features.clone(),
-        collate: collate_actor_maps,
-        fit_temperature: options.fit_temperature,
-        parts: None,
-    };
-    spec.run(config, (train, val), out, options, &device, observer)
 }

@@ -14,6 +14,7 @@ mod entry;
 mod error;
 mod loader;
 mod metrics;
+mod options;
 mod run;
 mod schedule;
 mod sha256;
@@ -38,12 +39,11 @@ pub use checkpoint::{
 };
 pub use clip::clip_global_norm;
 pub use config::{RunConfig, TrainConfig, TrainConfigError};
-pub use entry::{
-    FINETUNED_WEIGHTS, INIT_WEIGHTS, TrainOptions, TrainReport, init_from, train_jalmtp,
-};
+pub use entry::{FINETUNED_WEIGHTS, INIT_WEIGHTS, init_from, train_jalmtp, train_lanegcn};
 pub use error::{Result, TrainError};
 pub use loader::{BatchLoader, ItemError, ItemSource, LoadedBatch, Mix, epoch_permutation};
 pub use metrics::{EpochRecord, METRICS_CSV_HEADER, MetricsLog};
+pub use options::{TrainOptions, TrainReport};
 pub use run::RunDir;
 pub use schedule::LrSchedule;
 pub use step::{DEFAULT_PARTS, StepLoss, Trainer, gradients, gradients_in_parts};
@@ -59,10 +59,10 @@ mod network;
 pub use jalmtp::{JalMtpRunConfig, JalMtpTask, ScenarioFeatureSource, collate_features};
 pub use lanegcn::{
     ActorMapSource, InMemoryActorMapSource, LaneGcnRunConfig, LaneGcnTask, collate_actor_maps,
-    train_lanegcn,
 };
 pub use network::{Network, NetworkRunConfig};
 pub use sources::{DatasetSource, Featurizer, InMemorySource};
 
 pub(crate) use checkpoint::rewrite_checkpoint_file;
-pub(crate) use jalmtp::{read_json, tensor_values};
+pub(crate) use jalmtp::tensor_values;
+pub(crate) use network::read_json;

@@ -11,8 +11,8 @@ use std::path::{Path, PathBuf};
 use jalmtp_data::{Dataset, Protocol};
 
 use super::config::TrainConfig;
-use super::entry::{TrainOptions, TrainReport};
 use super::error::{Result, TrainError};
+use super::options::{TrainOptions, TrainReport};
 use super::train_loop::TrainObserver;
 
 /// The networks jalmtp trains.
@@ -52,7 +52,7 @@ impl Network {
 
     /// The network of the run config file at `path`.
     pub fn of_config_file(path: &Path) -> Result<Network> {
-        Self::of_config(&super::jalmtp::read_json(path)?, path)
+        Self::of_config(&read_json(path)?, path)
     }
 }
 
@@ -75,7 +75,7 @@ pub trait NetworkRunConfig: Clone + PartialEq + serde::Serialize + Sized {
     /// A hand-written `--config` file over `base` (every section merges field by field; the
     /// protocol is `protocol`, the command's flag, else the file's, else `base`'s).
     fn read_over(path: &Path, base: &Self, protocol: Option<Protocol>) -> Result<Self> {
-        Self::read_over_value(super::jalmtp::read_json(path)?, path, base, protocol)
+        Self::read_over_value(read_json(path)?, path, base, protocol)
     }
     /// [`Self::read_over`] of JSON already parsed from `path` (named in errors).
     fn read_over_value(
@@ -122,6 +122,15 @@ pub trait NetworkRunConfig: Clone + PartialEq + serde::Serialize + Sized {
         options: &TrainOptions,
         observer: &mut dyn TrainObserver,
     ) -> Result<TrainReport>;
+}
+
+/// The JSON in the file at `path`.
+pub(crate) fn read_json(path: &Path) -> Result<serde_json::Value> {
+    let text = std::fs::read_to_string(path).map_err(|e| TrainError::io(path, e))?;
+    serde_json::from_str(&text).map_err(|source| TrainError::Json {
+        path: path.to_path_buf(),
+        source,
+    })
 }
 
 #[cfg(test)]
