@@ -1,13 +1,23 @@
-//! The JAL-MTP network in burn (`docs/SPEC.md`): config with ablation switches, layers, modules,
-//! the predictor, its loss, one training step, and safetensors checkpoints.
+//! The JAL-MTP and LaneGCN networks in burn (`docs/SPEC.md`), how a trained one forecasts, and
+//! how one is trained. The folders say which is which:
 //!
-//! The public API, in the order a trainer uses it: [`JalMtpConfig`] (serde, `docs/SPEC.md`
-//! defaults, ablation switches) -> [`JalMtp::new`] -> [`Inputs::from_batch`] (a
-//! `jalmtp_data::features::FeatureBatch` as tensors) -> [`JalMtp::forward`] -> [`loss`] /
-//! [`JalMtp::top_k`]; [`Trainer::step`] for one Adam step; [`checkpoint::save`] /
-//! [`checkpoint::load`] for the network's weights + config alone (the parity fixtures'
-//! format; training runs write `training::Checkpoint` folders, which prediction loads).
-//! Parity with the PyTorch twin in `scripts/torch_twin/` is tested in `tests/parity.rs`.
+//! - [`network`]: JAL-MTP itself: [`JalMtpConfig`] (serde, `docs/SPEC.md` defaults, ablation
+//!   switches), [`Inputs`] (a `jalmtp_data::features::FeatureBatch` as tensors), [`JalMtp`]
+//!   read top down (`network/model.rs`), its blocks (`network/modules/`) and layers
+//!   (`network/layers/`), the training targets and [`loss`].
+//! - [`lanegcn`]: LaneGCN, the second network, in one folder of its own.
+//! - [`inference`]: forecasting with a trained network: featurisation, the trained forecaster
+//!   [`inference::ModelPredictor`] (implements `jalmtp_eval::Predictor`), the [`Selection`]
+//!   rules, the score temperature and the conversion back to the map frame.
+//! - [`training`]: one optimiser step ([`Trainer`]), the loop (`training::TrainLoop`) with
+//!   its loader, run folders and checkpoints, and the one training entry per network.
+//! - [`parity`]: test support, the PyTorch twin's fixture format (weights + config alone; runs
+//!   write `training::Checkpoint` folders, which prediction loads).
+//!
+//! The public API, in the order a trainer uses it: [`JalMtpConfig`] -> [`JalMtp::new`] ->
+//! [`Inputs::from_batch`] -> [`JalMtp::forward`] -> [`loss`] / [`JalMtp::top_k`];
+//! [`Trainer::step`] for one Adam step. Parity with the PyTorch twin in `scripts/torch_twin/`
+//! is tested in `tests/parity.rs`.
 //!
 //! ```no_run
 //! use burn::prelude::*;

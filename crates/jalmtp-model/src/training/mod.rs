@@ -1,6 +1,8 @@
 //! Training machinery around a network: configuration, learning-rate schedule, global-norm
-//! gradient clipping, a streaming data loader, the run directory (config, metrics log,
-//! checkpoints written atomically) and the loop with exact resume.
+//! gradient clipping, one optimiser step on JAL-MTP ([`Trainer`], `step.rs`), a streaming data
+//! loader, the run directory (config, metrics log, checkpoints written atomically), the loop
+//! with exact resume ([`TrainLoop`], `train_loop.rs`) and the one entry per network
+//! (`entry.rs`).
 //!
 //! The loop is generic over a [`Task`] (model init, loss, top-K prediction), so it is tested on
 //! a tiny network of its own and drives JAL-MTP and LaneGCN through their tasks the same way;

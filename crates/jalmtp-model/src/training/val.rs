@@ -15,7 +15,7 @@
 use jalmtp_eval::metrics::{DEFAULT_MISS_THRESHOLD, MetricSpec, scenario_metrics_where};
 
 /// Top-K predictions of a batch with their ground truth, agent frame: what a training task
-/// hands the validation (the network's own top K, as tensors, is `predictor::Selected`).
+/// hands the validation (the network's own top K, as tensors, is `network::Selected`).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ValPredictions {
     /// Scenarios `B`.
