@@ -1,7 +1,8 @@
 //! Prediction with a trained network: [`ModelPredictor`] loads a run folder or checkpoint
 //! (weights + the `config.json` beside them, from disk or from bytes) of JAL-MTP or LaneGCN
 //! (the config's `model.network` says which) and implements jalmtp-eval's `Predictor`:
-//! features (of the network's protocol) -> forward -> top-6 -> back to the map frame.
+//! features (of the network's protocol, `featurize.rs`) -> forward -> top-6 -> back to the map
+//! frame (`frame.rs`). Its score temperature's fit is in `temperature.rs`.
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
