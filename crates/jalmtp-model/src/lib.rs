@@ -4,7 +4,7 @@
 //! - [`network`]: JAL-MTP itself: [`JalMtpConfig`] (serde, `docs/SPEC.md` defaults, ablation
 //!   switches), [`Inputs`] (a `jalmtp_data::features::FeatureBatch` as tensors), [`JalMtp`]
 //!   read top down (`network/model.rs`), its blocks (`network/modules/`) and layers
-//!   (`network/layers/`), the training targets and [`loss`].
+//!   (`network/layers/`), the training targets and the [`loss`](mod@network::loss) module.
 //! - [`lanegcn`]: LaneGCN, the second network, in one folder of its own.
 //! - [`inference`]: forecasting with a trained network: featurisation, the trained forecaster
 //!   [`inference::ModelPredictor`] (implements `jalmtp_eval::Predictor`), the [`Selection`]
@@ -15,7 +15,7 @@
 //!   write `training::Checkpoint` folders, which prediction loads).
 //!
 //! The public API, in the order a trainer uses it: [`JalMtpConfig`] -> [`JalMtp::new`] ->
-//! [`Inputs::from_batch`] -> [`JalMtp::forward`] -> [`loss`] / [`JalMtp::top_k`];
+//! [`Inputs::from_batch`] -> [`JalMtp::forward`] -> [`loss()`] / [`JalMtp::top_k`];
 //! [`Trainer::step`] for one Adam step. Parity with the PyTorch twin in `scripts/torch_twin/`
 //! is tested in `tests/parity.rs`.
 //!

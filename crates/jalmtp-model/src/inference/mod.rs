@@ -1,4 +1,4 @@
-//! Forecasting with a trained network: a scenario's inputs ([`featurize`]), the trained
+//! Forecasting with a trained network: a scenario's inputs ([`featurize()`]), the trained
 //! forecaster [`ModelPredictor`] (a run folder or checkpoint of JAL-MTP or LaneGCN, implementing
 //! `jalmtp_eval::Predictor`), the rules that keep the final `K` forecasts among the `N x K`
 //! candidates ([`selection`]), the score temperature that turns their scores into probabilities

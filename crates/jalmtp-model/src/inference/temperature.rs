@@ -2,7 +2,7 @@
 //! ([`probabilities`], applied by `JalMtp::select`; LaneGCN's `focal_top_k` scales its
 //! own scores the same way in f64), its fit on validation scenarios ([`fit_temperature`] over the
 //! [`TemperatureSample`]s of a [`ModelPredictor`]), and its fit at the end of a training run into
-//! the best checkpoint's config ([`fit_best_temperature`], [`store_temperature`]).
+//! the best checkpoint's config (`fit_best_temperature`, [`store_temperature`]).
 
 use std::path::{Path, PathBuf};
 

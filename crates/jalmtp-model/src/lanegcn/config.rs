@@ -5,6 +5,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{ModelError, Result};
+use crate::network::config::MAX_STEPS;
 
 /// The `model.network` tag of a LaneGCN run config. A run config without one is JAL-MTP's
 /// (every run folder written before LaneGCN existed); see [`crate::training::Network`].
@@ -132,18 +133,8 @@ impl LaneGcnConfig {
     pub fn validate(&self) -> Result<()> {
         let bad = |m: String| Err(ModelError::Config(m));
         let bounded = [
-            (
-                "obs_len",
-                self.obs_len,
-                2,
-                crate::network::config::MAX_STEPS,
-            ),
-            (
-                "fut_len",
-                self.fut_len,
-                1,
-                crate::network::config::MAX_STEPS,
-            ),
+            ("obs_len", self.obs_len, 2, MAX_STEPS),
+            ("fut_len", self.fut_len, 1, MAX_STEPS),
             ("modes", self.modes, 1, MAX_LAYERS),
             // Group norm over one channel is 0: at least 4.
             ("actor_channels", self.actor_channels, 4, MAX_CHANNELS),

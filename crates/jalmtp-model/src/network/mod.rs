@@ -9,7 +9,7 @@
 //!   ([`Selected`]).
 //! - [`targets`]: the lane closest to the ground truth ([`lane_distance`]), read by the loss and
 //!   the training forward pass alike.
-//! - [`loss`]: eqs. 9-12 of the paper plus the waypoint loss.
+//! - [`loss`](mod@loss): eqs. 9-12 of the paper plus the waypoint loss.
 
 pub mod config;
 pub mod inputs;

@@ -147,7 +147,7 @@ impl Featurizer for ActorMapConfig {
     }
 }
 
-/// LaneGCN's inputs of a [`Dataset`] on disk, loaded and featurised one at a time.
+/// LaneGCN's inputs of a [`Dataset`](jalmtp_data::Dataset) on disk, loaded and featurised one at a time.
 pub type ActorMapSource = DatasetSource<ActorMapConfig>;
 
 /// LaneGCN's inputs of in-memory scenarios, featurised on demand.
