@@ -1,13 +1,23 @@
-//! The JAL-MTP network in burn (`docs/SPEC.md`): config with ablation switches, layers, modules,
-//! the predictor, its loss, one training step, and safetensors checkpoints.
+//! The JAL-MTP and LaneGCN networks in burn (`docs/SPEC.md`), how a trained one forecasts, and
+//! how one is trained. The folders say which is which:
 //!
-//! The public API, in the order a trainer uses it: [`JalMtpConfig`] (serde, `docs/SPEC.md`
-//! defaults, ablation switches) -> [`JalMtp::new`] -> [`Inputs::from_batch`] (a
-//! `jalmtp_data::features::FeatureBatch` as tensors) -> [`JalMtp::forward`] -> [`loss`] /
-//! [`JalMtp::top_k`]; [`Trainer::step`] for one Adam step; [`checkpoint::save`] /
-//! [`checkpoint::load`] for the network's weights + config alone (the parity fixtures'
-//! format; training runs write `training::Checkpoint` folders, which prediction loads).
-//! Parity with the PyTorch twin in `scripts/torch_twin/` is tested in `tests/parity.rs`.
+//! - [`network`]: JAL-MTP itself: [`JalMtpConfig`] (serde, `docs/SPEC.md` defaults, ablation
+//!   switches), [`Inputs`] (a `jalmtp_data::features::FeatureBatch` as tensors), [`JalMtp`]
+//!   read top down (`network/model.rs`), its blocks (`network/modules/`) and layers
+//!   (`network/layers/`), the training targets and the [`loss`](mod@network::loss) module.
+//! - [`lanegcn`]: LaneGCN, the second network, in one folder of its own.
+//! - [`inference`]: forecasting with a trained network: featurisation, the trained forecaster
+//!   [`inference::ModelPredictor`] (implements `jalmtp_eval::Predictor`), the [`Selection`]
+//!   rules, the score temperature and the conversion back to the map frame.
+//! - [`training`]: one optimiser step ([`Trainer`]), the loop (`training::TrainLoop`) with
+//!   its loader, run folders and checkpoints, and the one training entry per network.
+//! - [`parity`]: test support, the PyTorch twin's fixture format (weights + config alone; runs
+//!   write `training::Checkpoint` folders, which prediction loads).
+//!
+//! The public API, in the order a trainer uses it: [`JalMtpConfig`] -> [`JalMtp::new`] ->
+//! [`Inputs::from_batch`] -> [`JalMtp::forward`] -> [`loss()`] / [`JalMtp::top_k`];
+//! [`Trainer::step`] for one Adam step. Parity with the PyTorch twin in `scripts/torch_twin/`
+//! is tested in `tests/parity.rs`.
 //!
 //! ```no_run
 //! use burn::prelude::*;
@@ -19,30 +29,26 @@
 #![warn(missing_docs)]
 
 pub mod bench;
-pub mod checkpoint;
-pub mod config;
 pub mod device;
 pub mod error;
+pub mod inference;
 pub mod lanegcn;
-pub mod layers;
-pub mod loss;
-pub mod modules;
+pub mod network;
 mod parallel;
-pub mod predictor;
+pub mod parity;
 pub mod pretrained;
-pub mod selection;
-pub mod train;
 pub mod training;
 
 pub use burn;
-pub use config::{JalMtpConfig, LaneAttention, Social};
 pub use device::DeviceSpec;
 pub use error::{ModelError, Result};
+pub use inference::Selection;
 pub use lanegcn::{LaneGcn, LaneGcnConfig};
-pub use loss::{LossOutput, loss};
-pub use predictor::{Inputs, JalMtp, Output, Selected};
-pub use selection::Selection;
-pub use train::{StepLoss, Trainer};
+pub use network::loss;
+pub use network::{
+    Inputs, JalMtp, JalMtpConfig, LaneAttention, LossOutput, Output, Selected, Social,
+};
+pub use training::{StepLoss, Trainer};
 
 /// Number of trainable scalars of `model`.
 pub fn num_params(model: &JalMtp) -> usize {

@@ -1,50 +1,30 @@
-//! The one way to train JAL-MTP on datasets: what `jalmtp train`, `jalmtp demo` and the
-//! experiment commands call, so loaders, trainer and temperature fit are wired in one place.
+//! The one way to train each network on datasets ([`train_jalmtp`], [`train_lanegcn`]): what
+//! `jalmtp train`, `jalmtp demo` and the experiment commands call, so loaders, trainer and
+//! temperature fit are wired in one place ([`NetworkTraining`], the body both share), and each
+//! run config's [`NetworkRunConfig`] (here rather than beside the config types, because its
+//! `init_from` reads a trained run through `ModelPredictor`, which reads those config types).
 
 use std::path::{Path, PathBuf};
 
-use jalmtp_data::Dataset;
-use rayon::prelude::*;
+use burn::tensor::Device;
+use jalmtp_data::{Dataset, Protocol};
 
 use super::checkpoint::{
     CHECKPOINT_MODEL, check_finite_weights, interpolate_weights, load_model_weights,
     model_to_safetensors, rewrite_checkpoint_files, write_atomic,
 };
+use super::config::TrainConfig;
 use super::error::{Result, TrainError};
 use super::jalmtp::{JalMtpRunConfig, JalMtpTask};
+use super::lanegcn::{LANEGCN_DERIVED_KEYS, LaneGcnRunConfig, LaneGcnTask, collate_actor_maps};
 use super::loader::{BatchLoader, Mix};
-use super::predictor::{ModelPredictor, store_temperature};
+use super::network::{Network, NetworkRunConfig};
+use super::options::{TrainOptions, TrainReport};
 use super::run::RunDir;
 use super::sources::{DatasetSource, Featurizer};
-use super::trainer::{Task, TrainLoop, TrainObserver, TrainOutcome};
-use crate::device::DeviceSpec;
-
-/// How a run starts and ends besides its config (all off by default: a fresh run).
-#[derive(Debug, Clone, Default)]
-pub struct TrainOptions {
-    /// Continue the run in the output folder exactly where its last checkpoint stopped.
-    pub resume: bool,
-    /// Start from these weights (a `model.safetensors` of the same network, see
-    /// [`init_from`]) instead of the seed's initialisation; ignored with `resume`.
-    pub init_weights: Option<PathBuf>,
-    /// At the end, fit the score temperature of the best checkpoint on the validation set
-    /// into `best/config.json` (what `jalmtp train` does).
-    pub fit_temperature: bool,
-    /// The device the network trains (and validates, and fits the temperature) on; the CPU by
-    /// default. Checkpoints do not depend on it: one trained here loads on any other.
-    pub device: DeviceSpec,
-}
-
-/// A score temperature fitted at the end of a run.
-#[derive(Debug, Clone, PartialEq)]
-pub struct FittedTemperature {
-    /// The temperature stored.
-    pub value: f32,
-    /// Validation scenarios it was fitted on.
-    pub scenarios: usize,
-    /// The `config.json` it was stored in.
-    pub config_path: PathBuf,
-}
+use super::train_loop::{Task, TrainLoop, TrainObserver};
+use crate::inference::ModelPredictor;
+use crate::inference::temperature::fit_best_temperature;
 
 /// The copy of the `--init` weights a run with `training.init_interpolation` keeps in its
 /// folder, so that a resumed run (and anyone checking it) interpolates with the same weights.
@@ -53,18 +33,6 @@ pub const INIT_WEIGHTS: &str = "init.safetensors";
 /// The best checkpoint's own weights, kept beside the interpolated `model.safetensors` (and
 /// listed in its manifest): their presence says the interpolation is done.
 pub const FINETUNED_WEIGHTS: &str = "finetuned.safetensors";
-
-/// What [`train_jalmtp`] did.
-#[derive(Debug, Clone)]
-pub struct TrainReport {
-    /// The loop's outcome (final state, records of this session, whether the budget ended it).
-    pub outcome: TrainOutcome,
-    /// The fitted temperature, when asked for and the model has selectors to calibrate.
-    pub temperature: Option<FittedTemperature>,
-    /// `training.init_interpolation`'s weight, when the best checkpoint was interpolated in
-    /// this call (not when an earlier call already did).
-    pub interpolated: Option<f64>,
-}
 
 /// Trains JAL-MTP with `config` on `train`, validating on `val` each epoch, into the run
 /// folder `out` (`config.json`, `metrics.csv`/`.jsonl`, `best/`, `last/`).
@@ -345,46 +313,6 @@ pub(super) fn check_fits(
     Ok(())
 }
 
-/// Validation scenarios featurised at a time for the temperature fit.
-const TEMPERATURE_CHUNK: usize = 512;
-
-/// Fits the score temperature of the run's best checkpoint (either network) on the first
-/// `max_val` scenarios of `val` (all when `None`), on `device`, and stores it in that
-/// checkpoint's config; `None` when there is no best checkpoint.
-pub(super) fn fit_best_temperature(
-    run: &Path,
-    val: &Dataset,
-    max_val: Option<usize>,
-    device: &burn::tensor::Device,
-) -> Result<Option<FittedTemperature>> {
-    let Some(best) = RunDir::new(run).best().resolve() else {
-        return Ok(None);
-    };
-    let n = max_val.unwrap_or(val.len()).min(val.len());
-    let predictor = ModelPredictor::load_on(&best.dir, device)?;
-    // Chunk by chunk, so that memory does not grow with the validation set (the features of
-    // an Argoverse-sized one are gigabytes; the samples are a few numbers a scenario). A
-    // scenario that cannot be read or featurised is skipped here as the loader skips it.
-    let mut samples = Vec::new();
-    let mut scenarios = 0;
-    for start in (0..n).step_by(TEMPERATURE_CHUNK) {
-        let chunk: Vec<_> = (start..(start + TEMPERATURE_CHUNK).min(n))
-            .into_par_iter()
-            .filter_map(|i| val.load(i).ok())
-            .collect();
-        let (chunk_samples, featurised) = predictor.temperature_samples_of(&chunk)?;
-        scenarios += featurised;
-        samples.extend(chunk_samples);
-    }
-    let value = crate::selection::fit_temperature(&samples);
-    store_temperature(&best.dir, value)?;
-    Ok(Some(FittedTemperature {
-        value,
-        scenarios,
-        config_path: best.config_path(),
-    }))
-}
-
 impl super::network::NetworkRunConfig for JalMtpRunConfig {
     const NETWORK: super::network::Network = super::network::Network::JalMtp;
 
@@ -457,4 +385,151 @@ impl super::network::NetworkRunConfig for JalMtpRunConfig {
     ) -> Result<TrainReport> {
         train_jalmtp(self, train, val, out, options, observer)
     }
+}
+
+impl NetworkRunConfig for LaneGcnRunConfig {
+    const NETWORK: Network = Network::LaneGcn;
+
+    fn for_protocol(protocol: Protocol) -> Self {
+        LaneGcnRunConfig::for_protocol(protocol)
+    }
+
+    fn with_protocol(self, protocol: Protocol) -> Self {
+        LaneGcnRunConfig::with_protocol(self, protocol)
+    }
+
+    fn protocol(&self) -> Option<Protocol> {
+        self.protocol
+    }
+
+    fn lengths(&self) -> (usize, usize) {
+        (self.model.obs_len, self.model.fut_len)
+    }
+
+    fn read_over_value(
+        mut value: serde_json::Value,
+        path: &Path,
+        base: &Self,
+        protocol: Option<Protocol>,
+    ) -> Result<Self> {
+        let json_error = |source| TrainError::Json {
+            path: path.to_path_buf(),
+            source,
+        };
+        if !value.is_object() {
+            return Err(json_error(serde::de::Error::custom(format!(
+                "expected an object with any of protocol, model, features, training; got {value}"
+            ))));
+        }
+        // `jalmtp train --model lanegcn --config ft.json` with a config that only sets the
+        // training part: the model part is LaneGCN's (a JAL-MTP one is refused).
+        if value.get("model").and_then(|m| m.get("network")).is_some() {
+            Self::ensure_lanegcn(&value, path)?;
+        }
+        if let Some((key, from)) = LANEGCN_DERIVED_KEYS
+            .into_iter()
+            .find(|(key, _)| super::jalmtp::get_path(&value, key).is_some())
+        {
+            return Err(TrainError::DerivedKey {
+                path: path.to_path_buf(),
+                key,
+                from,
+            });
+        }
+        let chosen = super::jalmtp::take_protocol(&mut value, path, protocol, base.protocol)?;
+        let base = match chosen {
+            Some(p) => base.clone().with_protocol(p),
+            None => base.clone(),
+        };
+        let mut merged = serde_json::to_value(&base).map_err(json_error)?;
+        jalmtp_data::overlay::overlay(&mut merged, &value);
+        let mut cfg: Self = serde_json::from_value(merged).map_err(json_error)?;
+        cfg.protocol = chosen;
+        cfg.features.num_scales = cfg.model.num_scales;
+        Ok(cfg)
+    }
+
+    fn read_saved(path: &Path) -> Result<Self> {
+        Self::from_saved_json(super::network::read_json(path)?, path)
+    }
+
+    fn validate(&self) -> Result<()> {
+        self.check()
+    }
+
+    fn training(&self) -> &TrainConfig {
+        &self.training
+    }
+
+    fn training_mut(&mut self) -> &mut TrainConfig {
+        &mut self.training
+    }
+
+    fn same_model_and_features(&self, other: &Self) -> bool {
+        self.protocol == other.protocol
+            && self.model == other.model
+            && self.features == other.features
+    }
+
+    fn weight_shape_differences(&self, other: &Self) -> Vec<String> {
+        self.model.weight_shape_differences(&other.model)
+    }
+
+    fn batch_parts(&self, _device: &Device) -> Option<usize> {
+        None
+    }
+
+    fn init_from(path: &Path) -> Result<(Self, PathBuf)> {
+        let p = crate::inference::ModelPredictor::load(path)?;
+        let mut cfg = p
+            .lanegcn_config()
+            .cloned()
+            .ok_or(TrainError::WrongNetwork {
+                what: "--init with a LaneGCN config",
+                needed: Network::LaneGcn.name(),
+                found: p.network().name(),
+            })?;
+        cfg.model.score_temperature = 1.0;
+        // How the init run started (from other weights) is not how a run from it starts.
+        cfg.training.init_interpolation = None;
+        Ok((cfg, p.weights().to_path_buf()))
+    }
+
+    fn train(
+        &self,
+        train: Dataset,
+        val: Dataset,
+        out: &Path,
+        options: &TrainOptions,
+        observer: &mut dyn TrainObserver,
+    ) -> Result<TrainReport> {
+        train_lanegcn(self, train, val, out, options, observer)
+    }
+}
+
+/// Trains LaneGCN with `config` on `train`, validating on `val` each epoch, into the run
+/// folder `out`, exactly as [`super::train_jalmtp`] does for JAL-MTP (same loop, checkpoints,
+/// resume, metrics log, protocol check, `options.device`, `training.data_shares`,
+/// `training.init_interpolation` and temperature fit). `training.parts` is JAL-MTP's: LaneGCN
+/// computes each batch's gradients in one graph, so the number does not change its weights and
+/// is left as the config has it.
+pub fn train_lanegcn(
+    config: &LaneGcnRunConfig,
+    train: Dataset,
+    val: Dataset,
+    out: &Path,
+    options: &TrainOptions,
+    observer: &mut dyn TrainObserver,
+) -> Result<TrainReport> {
+    config.check()?;
+    let device = options.device.device()?;
+    let spec = NetworkTraining {
+        name: "LaneGCN",
+        make_task: || LaneGcnTask::new(config.model.clone()),
+        features: config.features.clone(),
+        collate: collate_actor_maps,
+        fit_temperature: options.fit_temperature,
+        parts: None,
+    };
+    spec.run(config, (train, val), out, options, &device, observer)
 }

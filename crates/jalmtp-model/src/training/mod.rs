@@ -1,6 +1,8 @@
 //! Training machinery around a network: configuration, learning-rate schedule, global-norm
-//! gradient clipping, a streaming data loader, the run directory (config, metrics log,
-//! checkpoints written atomically) and the loop with exact resume.
+//! gradient clipping, one optimiser step on JAL-MTP ([`Trainer`], `step.rs`), a streaming data
+//! loader, the run directory (config, metrics log, checkpoints written atomically), the loop
+//! with exact resume ([`TrainLoop`], `train_loop.rs`) and the one entry per network
+//! (`entry.rs`).
 //!
 //! The loop is generic over a [`Task`] (model init, loss, top-K prediction), so it is tested on
 //! a tiny network of its own and drives JAL-MTP and LaneGCN through their tasks the same way;
@@ -14,11 +16,13 @@ mod entry;
 mod error;
 mod loader;
 mod metrics;
+mod options;
 mod run;
 mod schedule;
 mod sha256;
 mod sources;
-mod trainer;
+mod step;
+mod train_loop;
 mod val;
 
 #[cfg(test)]
@@ -37,28 +41,30 @@ pub use checkpoint::{
 };
 pub use clip::clip_global_norm;
 pub use config::{RunConfig, TrainConfig, TrainConfigError};
-pub use entry::{
-    FINETUNED_WEIGHTS, FittedTemperature, INIT_WEIGHTS, TrainOptions, TrainReport, init_from,
-    train_jalmtp,
-};
+pub use entry::{FINETUNED_WEIGHTS, INIT_WEIGHTS, init_from, train_jalmtp, train_lanegcn};
 pub use error::{Result, TrainError};
 pub use loader::{BatchLoader, ItemError, ItemSource, LoadedBatch, Mix, epoch_permutation};
 pub use metrics::{EpochRecord, MetricsLog};
+pub use options::{TrainOptions, TrainReport};
 pub use run::RunDir;
 pub use schedule::LrSchedule;
-pub use trainer::{LossParts, StepGrads, StepInfo, Task, TrainLoop, TrainObserver, TrainOutcome};
+pub use step::{DEFAULT_PARTS, StepLoss, Trainer, gradients, gradients_in_parts};
+pub use train_loop::{
+    LossParts, StepGrads, StepInfo, Task, TrainLoop, TrainObserver, TrainOutcome,
+};
 pub use val::{ValAccumulator, ValMetrics, ValPredictions};
 
 mod jalmtp;
 mod lanegcn;
 mod network;
-mod predictor;
 
-pub use jalmtp::{JalMtpRunConfig, JalMtpTask, ScenarioFeatureSource, collate_features, featurize};
+pub use jalmtp::{JalMtpRunConfig, JalMtpTask, ScenarioFeatureSource, collate_features};
 pub use lanegcn::{
     ActorMapSource, InMemoryActorMapSource, LaneGcnRunConfig, LaneGcnTask, collate_actor_maps,
-    featurize_actor_map, train_lanegcn,
 };
 pub use network::{Network, NetworkRunConfig};
-pub use predictor::{ModelPredictor, TemperatureSample, store_temperature};
 pub use sources::{DatasetSource, Featurizer, InMemorySource};
+
+pub(crate) use checkpoint::rewrite_checkpoint_file;
+pub(crate) use jalmtp::tensor_values;
+pub(crate) use network::read_json;
