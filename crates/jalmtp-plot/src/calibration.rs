@@ -6,7 +6,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use crate::error::{PlotError, Result};
-use crate::lines::draw_legend;
+use crate::lines::{draw_legend, draw_marked_line};
 use crate::{FONT, Figure, PALETTE};
 
 /// One bin of a model's reliability table.
@@ -165,16 +165,7 @@ impl Figure for CalibrationPlot<'_> {
                 .iter()
                 .filter_map(|b| Some((b.mean_p?, b.observed?)))
                 .collect();
-            chart
-                .draw_series(points.iter().map(|&p| Circle::new(p, 4, colour.filled())))
-                .map_err(PlotError::draw)?;
-            chart
-                .draw_series(LineSeries::new(points, colour.stroke_width(2)))
-                .map_err(PlotError::draw)?
-                .label(Self::legend_name(s))
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
-                });
+            draw_marked_line(&mut chart, points, colour, &Self::legend_name(s))?;
         }
         // Over-confident models sit below the diagonal: the upper left stays free.
         draw_legend(&mut chart, SeriesLabelPosition::UpperLeft, 13)?;

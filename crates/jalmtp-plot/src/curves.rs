@@ -15,6 +15,7 @@ use plotters::prelude::*;
 
 use crate::error::{PlotError, Result};
 use crate::lines::{Line, draw_panel};
+use crate::table::{numeric_cell, read_table};
 use crate::{FONT, Figure};
 
 /// One numeric column of the log.
@@ -39,14 +40,6 @@ pub struct TrainingLog {
     pub skipped: Vec<String>,
 }
 
-fn parse_cell(s: &str) -> Option<Option<f64>> {
-    let t = s.trim();
-    if t.is_empty() || t.eq_ignore_ascii_case("nan") {
-        return Some(None);
-    }
-    t.parse::<f64>().ok().map(|v| v.is_finite().then_some(v))
-}
-
 impl TrainingLog {
     /// Reads `path`.
     pub fn read(path: &Path) -> Result<TrainingLog> {
@@ -56,25 +49,13 @@ impl TrainingLog {
 
     /// Parses a log from `reader`; `path` only names it in errors.
     pub fn from_reader(reader: impl Read, path: &Path) -> Result<TrainingLog> {
-        let mut rdr = csv::ReaderBuilder::new()
-            .trim(csv::Trim::All)
-            .from_reader(reader);
-        let headers: Vec<String> = rdr
-            .headers()
-            .map_err(|e| PlotError::log(path, e.to_string()))?
-            .iter()
-            .map(str::to_string)
-            .collect();
-        if headers.iter().all(|h| h.is_empty()) {
-            return Err(PlotError::log(path, "no header row"));
-        }
+        let (headers, records) = read_table(reader, path)?;
         let mut cells: Vec<Vec<Option<f64>>> = vec![Vec::new(); headers.len()];
         let mut numeric = vec![true; headers.len()];
         let mut rows = 0usize;
-        for rec in rdr.records() {
-            let rec = rec.map_err(|e| PlotError::log(path, e.to_string()))?;
+        for rec in &records {
             for (j, cell) in rec.iter().enumerate() {
-                match parse_cell(cell) {
+                match numeric_cell(cell) {
                     Some(v) => cells[j].push(v),
                     None => {
                         numeric[j] = false;

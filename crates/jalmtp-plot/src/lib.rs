@@ -29,6 +29,7 @@ pub mod horizon;
 mod lines;
 pub mod scene;
 pub mod sweep;
+mod table;
 
 use std::path::Path;
 

@@ -23,6 +23,29 @@ pub(crate) fn draw_legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
         .map_err(PlotError::draw)
 }
 
+/// Draws `points` as a line of `colour` with a dot at each point, named `label` in the legend.
+pub(crate) fn draw_marked_line<'a, DB, X, Y>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
+    points: Vec<(f64, f64)>,
+    colour: RGBColor,
+    label: &str,
+) -> Result<()>
+where
+    DB: DrawingBackend + 'a,
+    X: Ranged<ValueType = f64>,
+    Y: Ranged<ValueType = f64>,
+{
+    chart
+        .draw_series(points.iter().map(|&p| Circle::new(p, 4, colour.filled())))
+        .map_err(PlotError::draw)?;
+    chart
+        .draw_series(LineSeries::new(points, colour.stroke_width(2)))
+        .map_err(PlotError::draw)?
+        .label(label)
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
+    Ok(())
+}
+
 /// Pixels of `img` (RGB, 3 bytes each) that are exactly `c`: how the figure tests check that
 /// a series was drawn in its colour.
 #[cfg(test)]

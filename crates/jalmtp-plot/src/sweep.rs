@@ -15,7 +15,8 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use crate::error::{PlotError, Result};
-use crate::lines::draw_legend;
+use crate::lines::{draw_legend, draw_marked_line};
+use crate::table::{numeric_cell, read_table};
 use crate::{FONT, Figure, PALETTE};
 
 /// One line of a sweep: its name and, per metric, the points `(budget, value)` sorted by budget.
@@ -45,14 +46,6 @@ pub struct SweepTable {
 /// One row of the table: its budget and its metric cells.
 type Row = (f64, Vec<Option<f64>>);
 
-fn number(cell: &str) -> Option<Option<f64>> {
-    let t = cell.trim();
-    if t.is_empty() || t.eq_ignore_ascii_case("nan") {
-        return Some(None);
-    }
-    t.parse::<f64>().ok().map(|v| v.is_finite().then_some(v))
-}
-
 impl SweepTable {
     /// Reads `path`.
     pub fn read(path: &Path) -> Result<SweepTable> {
@@ -62,15 +55,7 @@ impl SweepTable {
 
     /// Parses a table from `reader`; `path` only names it in errors.
     pub fn from_reader(reader: impl Read, path: &Path) -> Result<SweepTable> {
-        let mut rdr = csv::ReaderBuilder::new()
-            .trim(csv::Trim::All)
-            .from_reader(reader);
-        let headers: Vec<String> = rdr
-            .headers()
-            .map_err(|e| PlotError::log(path, e.to_string()))?
-            .iter()
-            .map(str::to_string)
-            .collect();
+        let (headers, records) = read_table(reader, path)?;
         if headers.len() < 3 || !headers[0].eq_ignore_ascii_case("series") {
             return Err(PlotError::log(
                 path,
@@ -81,14 +66,13 @@ impl SweepTable {
         // Rows per series, in first-appearance order of the series.
         let mut rows: Vec<(String, Vec<Row>)> = Vec::new();
         let mut numeric = vec![true; n_metrics];
-        for (i, rec) in rdr.records().enumerate() {
+        for (i, rec) in records.iter().enumerate() {
             let line = i + 2;
-            let rec = rec.map_err(|e| PlotError::log(path, e.to_string()))?;
             let name = rec.get(0).unwrap_or_default().to_string();
             if name.is_empty() {
                 return Err(PlotError::log(path, format!("line {line}: empty series")));
             }
-            let x = match rec.get(1).and_then(number) {
+            let x = match rec.get(1).and_then(numeric_cell) {
                 Some(Some(x)) if x > 0.0 => x,
                 _ => {
                     return Err(PlotError::log(
@@ -102,7 +86,7 @@ impl SweepTable {
             };
             let mut cells = Vec::with_capacity(n_metrics);
             for (j, is_numeric) in numeric.iter_mut().enumerate() {
-                match number(rec.get(j + 2).unwrap_or_default()) {
+                match numeric_cell(rec.get(j + 2).unwrap_or_default()) {
                     Some(v) => cells.push(v),
                     None => {
                         *is_numeric = false;
@@ -274,17 +258,8 @@ fn draw_metric<DB: DrawingBackend>(
         if points.is_empty() {
             continue;
         }
-        chart
-            .draw_series(points.iter().map(|&p| Circle::new(p, 4, colour.filled())))
-            .map_err(PlotError::draw)?;
         // A gap joins its neighbours: a sweep's points are separate runs, not a time series.
-        chart
-            .draw_series(LineSeries::new(points, colour.stroke_width(2)))
-            .map_err(PlotError::draw)?
-            .label(s.name.as_str())
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
-            });
+        draw_marked_line(&mut chart, points, colour, &s.name)?;
     }
     draw_legend(&mut chart, SeriesLabelPosition::UpperRight, 12)
 }
