@@ -42,7 +42,7 @@ pub mod training;
 pub use burn;
 pub use device::DeviceSpec;
 pub use error::{ModelError, Result};
-pub use inference::Selection;
+pub use inference::{SELECTION_SPELLINGS, Selection};
 pub use lanegcn::{LaneGcn, LaneGcnConfig};
 pub use network::loss;
 pub use network::{

@@ -287,6 +287,18 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_stubs_list_every_selection_rule() {
+        // `Forecaster.load`'s docstring is generated from the rules' table; the stub is
+        // written by hand, so it is held to the same list here.
+        let stub = include_str!("../python/jalmtp/_jalmtp.pyi");
+        let listed = jalmtp_model::selection_spellings!();
+        assert!(
+            stub.contains(listed),
+            "_jalmtp.pyi's Forecaster.load should list the selection rules as {listed:?}"
+        );
+    }
+
+    #[test]
     fn configs_overlay_the_defaults_and_name_bad_fields() {
         let cfg = feature_config(Some(r#"{"max_agents": 4, "proposals": {"nodes": 7}}"#)).unwrap();
         assert_eq!(cfg.max_agents, 4);

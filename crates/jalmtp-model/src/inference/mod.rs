@@ -12,7 +12,7 @@ pub mod temperature;
 
 pub use featurize::{featurize, featurize_actor_map};
 pub use model_predictor::ModelPredictor;
-pub use selection::Selection;
+pub use selection::{ParseSelectionError, SELECTION_SPELLINGS, Selection, SelectionSpelling};
 pub use temperature::{
     FittedTemperature, TemperatureSample, fit_temperature, probabilities, store_temperature,
 };

@@ -74,7 +74,10 @@ class Forecaster:
         selection: Optional[str] = None,
         temperature: Optional[float] = None,
         device: str = "cpu",
-    ) -> "Forecaster": ...
+    ) -> "Forecaster":
+        """A run folder, checkpoint folder or ``.safetensors`` file; ``selection`` one of
+        k-medians, nms-clusters[:RADIUS], nms[:RADIUS], top-k, lane-first, lane-first-nms[:MIN_LANE_PROB:RADIUS]
+        (``jalmtp predict --selection``)."""
     @staticmethod
     def pretrained(
         name: str = "pretrained",

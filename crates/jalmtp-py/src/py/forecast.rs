@@ -59,7 +59,8 @@ fn configure(
     temperature: Option<f32>,
 ) -> Result<ModelPredictor, Error> {
     if let Some(text) = selection {
-        let rule = jalmtp_model::Selection::parse(text)
+        let rule: jalmtp_model::Selection = text
+            .parse()
             .map_err(|e| Error::Invalid(format!("selection: {e}")))?;
         m = m.with_selection(rule)?;
     }
@@ -73,11 +74,10 @@ fn configure(
 impl PyForecaster {
     /// Loads a training run folder (its ``best/`` checkpoint, else ``last/``), a checkpoint
     /// folder, or a ``.safetensors`` file with its ``config.json`` beside it, as
-    /// ``jalmtp predict --model`` does. ``selection`` (``top-k``, ``lane-first``,
-    /// ``nms[:RADIUS]``, ``nms-clusters[:RADIUS]``, ``k-medians``,
-    /// ``lane-first-nms[:MIN_LANE_PROB:RADIUS]``) and ``temperature``
-    /// replace the checkpoint's rule for choosing the final forecasts and its score
-    /// temperature, like ``--selection`` and ``--temperature``. ``device`` (``cpu``, the
+    /// ``jalmtp predict --model`` does. ``selection`` (one of
+    #[doc = concat!(" ", jalmtp_model::selection_spellings!(), ")")]
+    /// and ``temperature`` replace the checkpoint's rule for choosing the final forecasts and
+    /// its score temperature, like ``--selection`` and ``--temperature``. ``device`` (``cpu``, the
     /// default; ``wgpu``, ``wgpu:N``, ``cuda:N`` in a build with that backend) is where the
     /// network runs, like ``--device``; a checkpoint loads on any device.
     #[staticmethod]

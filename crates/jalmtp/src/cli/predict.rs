@@ -43,10 +43,13 @@ pub struct Args {
     #[arg(long, default_value_t = 6)]
     pub k: usize,
     /// Learned models: how the final forecasts are chosen among the lane x mode candidates,
-    /// instead of the checkpoint's rule: `top-k` (the paper's), `lane-first`, `nms[:RADIUS]`,
-    /// `nms-clusters[:RADIUS]`, `k-medians`, `lane-first-nms[:MIN_LANE_PROB:RADIUS]` (README,
-    /// "The six forecasts").
-    #[arg(long)]
+    /// instead of the checkpoint's rule (the spellings of `jalmtp_model::SELECTION_SPELLINGS`).
+    #[arg(long, help = concat!(
+        "Learned models: how the final forecasts are chosen among the lane x mode candidates, \
+         instead of the checkpoint's rule: ",
+        jalmtp_model::selection_spellings!(),
+        " (README, \"The six forecasts\")"
+    ))]
     pub selection: Option<String>,
     /// Learned models: temperature of the final probabilities instead of the checkpoint's
     /// (fitted by `jalmtp train`; 1 = the raw scores).
@@ -79,7 +82,7 @@ pub struct PredictorOptions {
     pub horizon: Option<usize>,
     /// Nearest neighbour: exclude entries of the query's track id.
     pub nn_exclude_same_track: bool,
-    /// Learned models: selection rule (`Selection::parse` spelling).
+    /// Learned models: selection rule (a spelling `Selection`'s `FromStr` reads).
     pub selection: Option<String>,
     /// Learned models: score temperature.
     pub temperature: Option<f32>,
@@ -195,9 +198,7 @@ fn configure_learned(
         .with_k(opts.k)
         .with_context(|| format!("--model {name}: --k"))?;
     if let Some(sel) = &opts.selection {
-        let rule = jalmtp_model::Selection::parse(sel)
-            .map_err(anyhow::Error::msg)
-            .context("--selection")?;
+        let rule: jalmtp_model::Selection = sel.parse().context("--selection")?;
         model = model.with_selection(rule).context("--selection")?;
     }
     if let Some(t) = opts.temperature {

@@ -44,6 +44,28 @@ impl ModelArg {
     }
 }
 
+/// `--config`'s help: the layout, and `model.selection`'s values as JSON, one per rule of
+/// `jalmtp_model::SELECTION_SPELLINGS` (the rules `predict --selection` spells
+/// `k-medians`, `nms-clusters:2`, ...).
+fn config_help() -> String {
+    let rules: Vec<String> = jalmtp_model::SELECTION_SPELLINGS
+        .iter()
+        .map(|r| serde_json::to_string(&r.default).unwrap_or_else(|_| r.name.to_string()))
+        .collect();
+    format!(
+        "Run config JSON ({{\"protocol\": \"av1|av2\", \"model\": {{...}}, \"features\": \
+         {{...}}, \"training\": {{...}}}}): every part optional, and each merges field by field \
+         over the default network and training settings (docs/SPEC.md; with --model: over that \
+         preset's; with --init: over that run's; \"model\": {{\"network\": \"lanegcn\", ...}} \
+         is LaneGCN). Lengths come from the protocol only: model.obs_len, features.fut_len and \
+         the like are refused. model.selection, the rule that keeps the final forecasts \
+         (validation and the run's predictions), is one of {} (as predict --selection spells \
+         them: {})",
+        rules.join(", "),
+        jalmtp_model::selection_spellings!()
+    )
+}
+
 /// Arguments of `jalmtp train`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -68,7 +90,8 @@ pub struct Args {
     /// the default network and training settings (docs/SPEC.md; with --model: over that preset's;
     /// with --init: over that run's; `"model": {"network": "lanegcn", ...}` is LaneGCN). Lengths
     /// come from the protocol only: `model.obs_len`, `features.fut_len` and the like are refused.
-    #[arg(long)]
+    /// The help (`config_help`) also lists `model.selection`'s values.
+    #[arg(long, help = config_help())]
     pub config: Option<PathBuf>,
     /// The network to train: `jalmtp` (default), `lanegcn` (the paper's sizes) or
     /// `lanegcn-cpu` (LaneGCN's CPU preset). With --config, the file merges over the preset;
