@@ -46,7 +46,7 @@ pub use inference::{SELECTION_SPELLINGS, Selection};
 pub use lanegcn::{LaneGcn, LaneGcnConfig};
 pub use network::loss;
 pub use network::{
-    Inputs, JalMtp, JalMtpConfig, LaneAttention, LossOutput, Output, Selected, Social,
+    Inputs, JalMtp, JalMtpConfig, LaneAttention, LossConfig, LossOutput, Output, Selected, Social,
 };
 pub use training::{StepLoss, Trainer};
 

@@ -480,10 +480,14 @@ fn trajectory_selector_learns_when_modes_differ() {
     let (fixture, b) = rla_s2l_fixture(&dev);
     let ln_k = (fixture.config().modes as f32).ln();
     let run = |mode_input: bool| {
+        let base = fixture.config().clone();
         let cfg = JalMtpConfig {
             mode_input,
-            traj_selector_detach: true,
-            ..fixture.config().clone()
+            loss: jalmtp_model::LossConfig {
+                traj_selector_detach: true,
+                ..base.loss.clone()
+            },
+            ..base
         };
         dev.seed(3);
         let x = Inputs::from_batch(&b, &cfg, &dev).unwrap();

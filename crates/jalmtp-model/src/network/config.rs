@@ -39,6 +39,53 @@ pub enum Social {
     S2l,
 }
 
+/// The training loss of docs/SPEC.md#loss: `L_reg + lambda_lane L_lane + lambda_traj L_traj +
+/// lambda_wp L_wp`, the trajectory labels' temperature, and whether the trajectory selector's
+/// loss reaches the trajectories. Part of [`JalMtpConfig`] (a checkpoint records how it was
+/// trained), read by the loss and by `forward_train`; inference ignores it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct LossConfig {
+    /// Loss weight of the lane classification, lambda1.
+    pub lambda_lane: f32,
+    /// Loss weight of the trajectory classification, lambda2.
+    pub lambda_traj: f32,
+    /// Loss weight of the waypoint L1 loss.
+    pub lambda_wp: f32,
+    /// Temperature of the trajectory labels `softmax(-D2 / tau)`, metres (1: the paper's
+    /// labels, docs/SPEC.md#loss).
+    pub traj_label_temperature: f32,
+    /// Detach the trajectories fed to the trajectory selector, so that its loss does not move
+    /// them (as the PyTorch reference implementation the project's specification came with
+    /// does; docs/SPEC.md#departures-from-the-paper).
+    pub traj_selector_detach: bool,
+}
+
+impl Default for LossConfig {
+    fn default() -> Self {
+        LossConfig {
+            lambda_lane: 1.0,
+            lambda_traj: 1.0,
+            lambda_wp: 1.0,
+            traj_label_temperature: 1.0,
+            traj_selector_detach: true,
+        }
+    }
+}
+
+impl LossConfig {
+    /// Checks the label temperature (finite, > 0).
+    pub fn validate(&self) -> Result<()> {
+        if !(self.traj_label_temperature.is_finite() && self.traj_label_temperature > 0.0) {
+            return Err(ModelError::Config(format!(
+                "traj_label_temperature must be finite and > 0 (got {})",
+                self.traj_label_temperature
+            )));
+        }
+        Ok(())
+    }
+}
+
 /// Sizes and switches of the JAL-MTP network (defaults: `docs/SPEC.md#sizes-and-defaults`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
@@ -70,24 +117,15 @@ pub struct JalMtpConfig {
     pub social: Social,
     /// Lane and trajectory selectors on; off ranks the candidates uniformly.
     pub selectors: bool,
-    /// Loss weight of the lane classification, lambda1.
-    pub lambda_lane: f32,
-    /// Loss weight of the trajectory classification, lambda2.
-    pub lambda_traj: f32,
-    /// Loss weight of the waypoint L1 loss.
-    pub lambda_wp: f32,
     /// Add the mode embedding to the decoder's input at every step, not only to its initial
     /// state (the original specification: only the state). Without it the GRU forgets the
     /// mode within a few steps and the K modes of a lane collapse onto one trajectory
     /// (docs/SPEC.md#departures-from-the-paper).
     pub mode_input: bool,
-    /// Temperature of the trajectory labels `softmax(-D2 / tau)`, metres (1: the paper's
-    /// labels, docs/SPEC.md#loss).
-    pub traj_label_temperature: f32,
-    /// Detach the trajectories fed to the trajectory selector, so that its loss does not move
-    /// them (as the PyTorch reference implementation the project's specification came with
-    /// does; docs/SPEC.md#departures-from-the-paper).
-    pub traj_selector_detach: bool,
+    /// The loss: its weights, the labels' temperature and what the selector's loss may move
+    /// (saved flat, beside the sizes: `model.lambda_lane`, ...).
+    #[serde(flatten)]
+    pub loss: LossConfig,
     /// How the final forecasts are chosen among the `N x K` candidates
     /// ([`crate::inference::selection`]; the paper's plain top-k is [`Selection::TopK`]).
     pub selection: Selection,
@@ -113,12 +151,8 @@ impl Default for JalMtpConfig {
             lane_attention: LaneAttention::Rla,
             social: Social::S2l,
             selectors: true,
-            lambda_lane: 1.0,
-            lambda_traj: 1.0,
-            lambda_wp: 1.0,
             mode_input: true,
-            traj_label_temperature: 1.0,
-            traj_selector_detach: true,
+            loss: LossConfig::default(),
             selection: Selection::default_rule(),
             score_temperature: 1.0,
         }
@@ -307,13 +341,7 @@ impl JalMtpConfig {
             )));
         }
         self.selection.validate().map_err(ModelError::Config)?;
-        if !(self.traj_label_temperature.is_finite() && self.traj_label_temperature > 0.0) {
-            return Err(ModelError::Config(format!(
-                "traj_label_temperature must be finite and > 0 (got {})",
-                self.traj_label_temperature
-            )));
-        }
-        Ok(())
+        self.loss.validate()
     }
 
     /// The fields that shape the weights (sizes, variants, switches that add or remove
@@ -376,12 +404,12 @@ mod tests {
         let mut old = serde_json::json!({"hidden": 8});
         fill_saved_defaults(&mut old);
         let c: JalMtpConfig = serde_json::from_value(old).unwrap();
-        assert!(!c.mode_input && !c.traj_selector_detach);
+        assert!(!c.mode_input && !c.loss.traj_selector_detach);
         let mut new = serde_json::to_value(JalMtpConfig::default()).unwrap();
         fill_saved_defaults(&mut new);
         let c: JalMtpConfig = serde_json::from_value(new).unwrap();
         assert!(
-            c.mode_input && c.traj_selector_detach,
+            c.mode_input && c.loss.traj_selector_detach,
             "present keys are kept"
         );
         let fresh: JalMtpConfig = serde_json::from_str("{}").unwrap();

@@ -127,7 +127,7 @@ pub fn loss_part(
             .neg();
         let l2 = diff.detach().square().sum_dim(3).sqrt().reshape([b, k, tf]);
         let d2 = (l2 * fm).sum_dim(2).reshape([b, k]) / fm_den;
-        let y_traj = softmax(d2.div_scalar(cfg.traj_label_temperature).neg(), 1);
+        let y_traj = softmax(d2.div_scalar(cfg.loss.traj_label_temperature).neg(), 1);
         let logits = pick_decoded(out.traj_logits.clone(), &best, decoded_best).reshape([b, k]);
         let traj_cls = (y_traj * log_softmax(logits, 1))
             .sum_dim(1)
@@ -172,9 +172,9 @@ pub fn loss_part(
     let waypoint = num / den.clamp_min(1.0);
 
     let per = reg.clone()
-        + lane_cls.clone().mul_scalar(cfg.lambda_lane)
-        + traj_cls.clone().mul_scalar(cfg.lambda_traj)
-        + waypoint.clone().mul_scalar(cfg.lambda_wp);
+        + lane_cls.clone().mul_scalar(cfg.loss.lambda_lane)
+        + traj_cls.clone().mul_scalar(cfg.loss.lambda_traj)
+        + waypoint.clone().mul_scalar(cfg.loss.lambda_wp);
     let avg = |t: Tensor<1>| (t * weight.clone()).sum();
     Ok(LossOutput {
         total: avg(per),

@@ -19,7 +19,7 @@ pub mod model;
 pub mod modules;
 pub mod targets;
 
-pub use config::{JalMtpConfig, LaneAttention, Social};
+pub use config::{JalMtpConfig, LaneAttention, LossConfig, Social};
 pub use inputs::Inputs;
 pub use loss::{LossOutput, loss};
 pub use model::{JalMtp, Output, Selected};

@@ -223,7 +223,7 @@ impl JalMtp {
         }
         .mask_fill(invalid, MASKED_LOGIT);
         let traj_logits = match &self.traj_selector {
-            Some(s) if cfg.traj_selector_detach => {
+            Some(s) if cfg.loss.traj_selector_detach => {
                 s.forward(dec.final_hidden, dec.trajectories.clone().detach())
             }
             Some(s) => s.forward(dec.final_hidden, dec.trajectories.clone()),
