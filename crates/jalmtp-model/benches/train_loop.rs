@@ -81,7 +81,7 @@ fn peak_rss_mb() -> Option<f64> {
 
 fn bench(c: &mut Criterion) {
     let cfg = JalMtpConfig::default();
-    let task = JalMtpTask::new(cfg.clone());
+    let task = JalMtpTask::new(cfg.clone(), Default::default());
     let device = Device::flex();
     let ad = device.clone().autodiff();
     ad.seed(0);

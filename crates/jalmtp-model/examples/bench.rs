@@ -9,7 +9,7 @@ use std::time::Instant;
 use jalmtp_model::burn::prelude::*;
 use jalmtp_model::burn::tensor::Distribution;
 use jalmtp_model::training::TrainConfig;
-use jalmtp_model::{Inputs, JalMtp, JalMtpConfig, Trainer};
+use jalmtp_model::{InferenceConfig, Inputs, JalMtp, JalMtpConfig, Trainer};
 
 /// The allocator of the `jalmtp` binary, so that these timings are the ones users get.
 #[global_allocator]
@@ -128,7 +128,7 @@ fn main() {
             if b == 1 { 20 } else { 3 },
             || {
                 let out = model.forward(&x);
-                let top = model.top_k(&out, cfg.modes).unwrap();
+                let top = InferenceConfig::default().select(&out, cfg.modes).unwrap();
                 let _ = top.probabilities.try_into_vec_as::<f32>().unwrap();
             },
         );

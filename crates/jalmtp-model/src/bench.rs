@@ -152,7 +152,8 @@ pub fn measure_on(
         let x = synthetic_inputs(cfg, b, dev);
         median_ms(reps, || {
             let out = model.forward(&x);
-            let top = model.top_k(&out, cfg.modes.min(6))?;
+            let top =
+                crate::inference::InferenceConfig::default().select(&out, cfg.modes.min(6))?;
             let _ = top.probabilities.into_data();
             Ok(())
         })

@@ -8,14 +8,14 @@
 //! - [`lanegcn`]: LaneGCN, the second network, in one folder of its own.
 //! - [`inference`]: forecasting with a trained network: featurisation, the trained forecaster
 //!   [`inference::ModelPredictor`] (implements `jalmtp_eval::Predictor`), the [`Selection`]
-//!   rules, the score temperature and the conversion back to the map frame.
+//!   rules and the run's [`InferenceConfig`], the score temperature and the conversion back to the map frame.
 //! - [`training`]: one optimiser step ([`Trainer`]), the loop (`training::TrainLoop`) with
 //!   its loader, run folders and checkpoints, and the one training entry per network.
 //! - [`parity`]: test support, the PyTorch twin's fixture format (weights + config alone; runs
 //!   write `training::Checkpoint` folders, which prediction loads).
 //!
 //! The public API, in the order a trainer uses it: [`JalMtpConfig`] -> [`JalMtp::new`] ->
-//! [`Inputs::from_batch`] -> [`JalMtp::forward`] -> [`loss()`] / [`JalMtp::top_k`];
+//! [`Inputs::from_batch`] -> [`JalMtp::forward`] -> [`loss()`] / [`InferenceConfig::select`];
 //! [`Trainer::step`] for one Adam step. Parity with the PyTorch twin in `scripts/torch_twin/`
 //! is tested in `tests/parity.rs`.
 //!
@@ -42,13 +42,13 @@ pub mod training;
 pub use burn;
 pub use device::DeviceSpec;
 pub use error::{ModelError, Result};
-pub use inference::{SELECTION_SPELLINGS, Selection};
+pub use inference::{InferenceConfig, SELECTION_SPELLINGS, Selected, Selection};
 pub use lanegcn::{LaneGcn, LaneGcnConfig};
 pub use network::loss;
 pub use network::{
-    Inputs, JalMtp, JalMtpConfig, LaneAttention, LossConfig, LossOutput, Output, Selected, Social,
+    Inputs, JalMtp, JalMtpConfig, LaneAttention, LossConfig, LossOutput, Output, Social,
 };
-pub use training::{StepLoss, Trainer};
+pub use training::{NoInference, StepLoss, Trainer};
 
 /// Number of trainable scalars of `model`.
 pub fn num_params(model: &JalMtp) -> usize {

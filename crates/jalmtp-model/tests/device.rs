@@ -85,9 +85,10 @@ fn forward_on_wgpu_equals_the_cpu() {
             assert!(e <= 1.0, "{name} {what}: {e} x the tolerance");
         }
         // The top-k the predictions are made of.
-        let (ta, tb) = (model.top_k(&model.forward(&x), 2).unwrap(), {
+        let rule = jalmtp_model::InferenceConfig::default();
+        let (ta, tb) = (rule.select(&model.forward(&x), 2).unwrap(), {
             let o = on_gpu.forward(&x.to_device(&gpu));
-            on_gpu.top_k(&o, 2).unwrap()
+            rule.select(&o, 2).unwrap()
         });
         let e = err(
             &values(ta.probabilities),

@@ -6,7 +6,8 @@ use burn::prelude::*;
 use jalmtp_data::features::{AgentFrame, FeatureBatch};
 use jalmtp_model::training::TrainConfig;
 use jalmtp_model::{
-    Inputs, JalMtp, JalMtpConfig, LaneAttention, ModelError, Output, Social, Trainer, loss, parity,
+    InferenceConfig, Inputs, JalMtp, JalMtpConfig, LaneAttention, ModelError, Output, Social,
+    Trainer, loss, parity,
 };
 
 fn fixtures() -> PathBuf {
@@ -155,14 +156,14 @@ fn forward_shapes_all_variants_and_top_k() {
             let out = model.forward(&x);
             assert_eq!(out.trajectories.dims(), [2, 3, 2, 7, 2]);
             assert_eq!(out.traj_logits.dims(), [2, 3, 2]);
-            let top = model.top_k(&out, 2).unwrap();
+            let top = InferenceConfig::default().select(&out, 2).unwrap();
             assert_eq!(top.trajectories.dims(), [2, 2, 7, 2]);
             let p = top.probabilities.try_into_vec_as::<f32>().unwrap();
             assert!(
                 (p[0] + p[1] - 1.0).abs() < 1e-5 && p[0] >= p[1],
                 "{la:?} {social:?} {p:?}"
             );
-            assert!(model.top_k(&out, 7).is_err());
+            assert!(InferenceConfig::default().select(&out, 7).is_err());
         }
     }
 }

@@ -150,8 +150,7 @@ fn run(name: &str) {
         atol,
     ));
     // The twin keeps the paper's plain top-k at temperature 1.
-    let top = model
-        .select(&out, cfg.modes, jalmtp_model::Selection::TopK, 1.0)
+    let top = jalmtp_model::inference::select(&out, cfg.modes, jalmtp_model::Selection::TopK, 1.0)
         .unwrap();
     note(check(
         "top_k_probs",

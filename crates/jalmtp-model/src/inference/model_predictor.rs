@@ -14,6 +14,7 @@ use jalmtp_data::{Protocol, Scenario};
 use jalmtp_eval::{EvalError, Prediction, Predictor};
 use rayon::prelude::*;
 
+use super::config::InferenceConfig;
 use super::featurize::{featurize, featurize_actor_map};
 use super::selection::Selection;
 use crate::lanegcn::{LaneGcn, LaneGcnInputs};
@@ -287,12 +288,7 @@ impl ModelPredictor {
                 message,
             })?;
         match &mut self.net {
-            Net::JalMtp { model, config, .. } => {
-                config.model.selection = rule;
-                **model = (**model)
-                    .clone()
-                    .with_selection(rule, config.model.score_temperature);
-            }
+            Net::JalMtp { config, .. } => config.inference.selection = rule,
             Net::LaneGcn { .. } if rule == Selection::TopK => {}
             Net::LaneGcn { .. } => {
                 return Err(TrainError::InvalidOption {
@@ -315,12 +311,7 @@ impl ModelPredictor {
             });
         }
         match &mut self.net {
-            Net::JalMtp { model, config, .. } => {
-                config.model.score_temperature = temperature;
-                **model = (**model)
-                    .clone()
-                    .with_selection(config.model.selection, temperature);
-            }
+            Net::JalMtp { config, .. } => config.inference.score_temperature = temperature,
             Net::LaneGcn { model, config } => {
                 config.model.score_temperature = temperature;
                 **model = (**model).clone().with_temperature(temperature);
@@ -463,11 +454,13 @@ impl ModelPredictor {
         }
     }
 
-    /// One forward pass of `model` on `chunk` and its top `k`: the stacked batch, the
-    /// trajectories `[B, k, T_f, 2]` (agent frame) and the probabilities `[B, k]`.
+    /// One forward pass of `model` on `chunk` and the `k` forecasts `inference` keeps: the
+    /// stacked batch, the trajectories `[B, k, T_f, 2]` (agent frame) and the probabilities
+    /// `[B, k]`.
     pub(super) fn forward_top_k(
         model: &JalMtp,
         config: &JalMtpRunConfig,
+        inference: &InferenceConfig,
         features: &features::FeatureConfig,
         k: usize,
         chunk: &[ScenarioFeatures],
@@ -480,7 +473,7 @@ impl ModelPredictor {
         let batch = features::stack(chunk, features)?;
         let x = Inputs::from_batch(&batch, &config.model, &device)?;
         let o = model.forward(&x);
-        let top = model.top_k(&o, k)?;
+        let top = inference.select(&o, k)?;
         let tr = tensor_values(top.trajectories.into_data(), "trajectories")?;
         let pr = tensor_values(top.probabilities.into_data(), "probabilities")?;
         Ok((batch, tr, pr))
@@ -520,7 +513,8 @@ impl ModelPredictor {
         let (model, config, features) = self.jalmtp("predicting from lane-proposal features")?;
         let mut out = Vec::with_capacity(feats.len());
         for chunk in feats.chunks(PREDICT_BATCH) {
-            let (_, tr, pr) = Self::forward_top_k(model, config, features, self.k, chunk)?;
+            let (_, tr, pr) =
+                Self::forward_top_k(model, config, &config.inference, features, self.k, chunk)?;
             for (b, f) in chunk.iter().enumerate() {
                 let ids = (f.scenario_id.as_str(), f.track_id.as_str());
                 out.push(self.prediction(ids, &f.frame, &tr, &pr, b));

@@ -22,7 +22,12 @@
 //! kept (temperature 1: the scores as they are; fitted on validation data, see
 //! [`super::temperature`]).
 
+use burn::prelude::*;
+use burn::tensor::activation::softmax;
 use serde::{Deserialize, Serialize};
+
+use crate::error::{ModelError, Result as ModelResult};
+use crate::network::Output;
 
 /// How the final forecasts are chosen among the candidates.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -291,6 +296,103 @@ impl Selection {
             other => Err(format!("selection parameters out of range: {other:?}")),
         }
     }
+}
+
+/// The `K` forecasts the selection rule kept (whichever rule: top-k is one of them).
+#[derive(Debug, Clone)]
+pub struct Selected {
+    /// `[B, K, T_f, 2]`, agent frame, best first.
+    pub trajectories: Tensor<4>,
+    /// `[B, K]`, each row sums to 1.
+    pub probabilities: Tensor<2>,
+    /// Index of the candidate in the `N x K` list (`lane * K + mode`) `[B, K]`.
+    pub candidates: Tensor<2, Int>,
+}
+
+/// The final `k` forecasts of a JAL-MTP output: final score = P(lane) x P(mode | lane) over
+/// the `N x K` candidates; keeps `k` of them by `rule` and turns their scores into
+/// probabilities with `temperature` ([`probabilities`]), most probable first (ties keep the
+/// candidate order). Needs every lane decoded (a `JalMtp::forward` output, not
+/// `forward_train`'s). A run's rule and temperature: [`super::InferenceConfig::select`].
+pub fn select(out: &Output, k: usize, rule: Selection, temperature: f32) -> ModelResult<Selected> {
+    let [b, n, m, t, _] = out.trajectories.dims();
+    if out.decoded_lane.is_some() {
+        return Err(ModelError::Config(
+            "top-k needs every lane decoded (forward, not forward_train)".into(),
+        ));
+    }
+    if k == 0 || k > n * m {
+        return Err(ModelError::Config(format!(
+            "top-k needs 1 <= k <= N x K = {} (got {k})",
+            n * m
+        )));
+    }
+    let dev = out.trajectories.device();
+    let p_lane = softmax(out.lane_logits.clone(), 1);
+    let p_mode = softmax(out.traj_logits.clone(), 2);
+    let score = (p_lane.clone().reshape([b, n, 1]) * p_mode).reshape([b, n * m]);
+    let ends = out
+        .trajectories
+        .clone()
+        .narrow(3, t - 1, 1)
+        .reshape([b, n * m * 2]);
+    let read = |x: Tensor<2>, what: &str| {
+        x.into_data()
+            .try_to_vec::<f32>()
+            .map_err(|e| ModelError::Config(format!("reading {what}: {e:?}")))
+    };
+    let (lanes_v, scores_v, ends_v) = (
+        read(p_lane, "lane probabilities")?,
+        read(score, "scores")?,
+        read(ends, "endpoints")?,
+    );
+    let mut idx = Vec::with_capacity(b * k);
+    let mut probs = Vec::with_capacity(b * k);
+    for i in 0..b {
+        let c = Candidates {
+            lanes: n,
+            modes: m,
+            lane_probs: &lanes_v[i * n..(i + 1) * n],
+            scores: &scores_v[i * n * m..(i + 1) * n * m],
+            endpoints: &ends_v[i * n * m * 2..(i + 1) * n * m * 2],
+        };
+        let kept = c.select(rule, k);
+        let score = c.kept_scores(rule, &kept);
+        // Most probable first; ties in candidate order.
+        let mut order: Vec<usize> = (0..kept.len()).collect();
+        order.sort_by(|&x, &y| score[y].total_cmp(&score[x]).then(kept[x].cmp(&kept[y])));
+        let s: Vec<f32> = order.iter().map(|&o| score[o]).collect();
+        probs.extend(probabilities(&s, temperature));
+        idx.extend(order.iter().map(|&o| kept[o] as i64));
+    }
+    let idx = Tensor::<2, Int>::from_data(TensorData::new(idx, [b, k]), &dev);
+    let probabilities = Tensor::<2>::from_data(TensorData::new(probs, [b, k]), &dev);
+    let flat = out.trajectories.clone().reshape([b, n * m, t * 2]);
+    let gather_idx = idx.clone().reshape([b, k, 1]).expand([b, k, t * 2]);
+    let trajectories = flat.gather(1, gather_idx).reshape([b, k, t, 2]);
+    Ok(Selected {
+        trajectories,
+        probabilities,
+        candidates: idx,
+    })
+}
+
+/// Probabilities of the kept scores: `s^(1 / temperature)`, renormalised (uniform when every
+/// kept score is 0), computed in log space so that a small temperature does not underflow.
+pub fn probabilities(scores: &[f32], temperature: f32) -> Vec<f32> {
+    let t = f64::from(temperature.max(1e-6));
+    let logs: Vec<f64> = scores
+        .iter()
+        .map(|&s| f64::from(s.max(1e-30)).ln() / t)
+        .collect();
+    let max = logs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let w: Vec<f64> = logs.iter().map(|l| (l - max).exp()).collect();
+    let sum: f64 = w.iter().sum();
+    if !(sum.is_finite() && sum > 0.0) {
+        let n = scores.len().max(1);
+        return vec![1.0 / n as f32; scores.len()];
+    }
+    w.iter().map(|v| (v / sum) as f32).collect()
 }
 
 /// The candidates of one scenario.

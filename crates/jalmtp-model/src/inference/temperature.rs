@@ -1,6 +1,6 @@
-//! The score temperature: how the kept forecasts' scores become probabilities
-//! ([`probabilities`], applied by `JalMtp::select`; LaneGCN's `focal_top_k` scales its
-//! own scores the same way in f64), its fit on validation scenarios ([`fit_temperature`] over the
+//! The score temperature: its fit (how the kept forecasts' scores become probabilities,
+//! [`probabilities`], is applied by [`super::selection::select`]; LaneGCN's `focal_top_k`
+//! scales its own scores the same way in f64), its fit on validation scenarios ([`fit_temperature`] over the
 //! [`TemperatureSample`]s of a [`ModelPredictor`]), and its fit at the end of a training run into
 //! the best checkpoint's config (`fit_best_temperature`, [`store_temperature`]).
 
@@ -12,8 +12,10 @@ use jalmtp_data::features::{ActorMapFeatures, ScenarioFeatures};
 use rayon::prelude::*;
 
 use super::ModelPredictor;
+use super::config::InferenceConfig;
 use super::featurize::{featurize, featurize_actor_map};
 use super::model_predictor::{Net, PREDICT_BATCH, RunConfigOf, read_config};
+use super::selection::probabilities;
 use crate::training::{CHECKPOINT_CONFIG, NetworkRunConfig, Result, RunDir, TrainError};
 
 /// One scenario's sample for the temperature fit: the kept forecasts' raw probabilities and
@@ -29,24 +31,6 @@ pub struct FittedTemperature {
     pub scenarios: usize,
     /// The `config.json` it was stored in.
     pub config_path: PathBuf,
-}
-
-/// Probabilities of the kept scores: `s^(1 / temperature)`, renormalised (uniform when every
-/// kept score is 0), computed in log space so that a small temperature does not underflow.
-pub fn probabilities(scores: &[f32], temperature: f32) -> Vec<f32> {
-    let t = f64::from(temperature.max(1e-6));
-    let logs: Vec<f64> = scores
-        .iter()
-        .map(|&s| f64::from(s.max(1e-30)).ln() / t)
-        .collect();
-    let max = logs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    let w: Vec<f64> = logs.iter().map(|l| (l - max).exp()).collect();
-    let sum: f64 = w.iter().sum();
-    if !(sum.is_finite() && sum > 0.0) {
-        let n = scores.len().max(1);
-        return vec![1.0 / n as f32; scores.len()];
-    }
-    w.iter().map(|v| (v / sum) as f32).collect()
 }
 
 /// The temperature that minimises the mean negative log-likelihood of the best kept forecast
@@ -143,10 +127,14 @@ impl ModelPredictor {
     ) -> Result<Vec<TemperatureSample>> {
         let (model, config, features) = self.jalmtp("fitting on lane-proposal features")?;
         let (k, t) = (self.k, config.model.fut_len);
-        let model = (*model).clone().with_selection(config.model.selection, 1.0);
+        // The run's rule at temperature 1: the raw scores the fit scales.
+        let raw = InferenceConfig {
+            score_temperature: 1.0,
+            ..config.inference
+        };
         let mut samples = Vec::new();
         for chunk in feats.chunks(PREDICT_BATCH) {
-            let (batch, tr, pr) = Self::forward_top_k(&model, config, features, k, chunk)?;
+            let (batch, tr, pr) = Self::forward_top_k(model, config, &raw, features, k, chunk)?;
             collect_samples(
                 &mut samples,
                 &batch.future,
@@ -246,7 +234,7 @@ pub fn store_temperature(checkpoint: &Path, temperature: f32) -> Result<()> {
     };
     let json = match read_config(&path)? {
         RunConfigOf::JalMtp(mut cfg) => {
-            cfg.model.score_temperature = temperature;
+            cfg.inference.score_temperature = temperature;
             cfg.validate().map_err(invalid)?;
             serde_json::to_string_pretty(&cfg)
         }

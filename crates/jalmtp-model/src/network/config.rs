@@ -4,7 +4,6 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{ModelError, Result};
-use crate::inference::selection::Selection;
 
 /// How the decoder looks at its lane (paper Table II).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -126,13 +125,6 @@ pub struct JalMtpConfig {
     /// (saved flat, beside the sizes: `model.lambda_lane`, ...).
     #[serde(flatten)]
     pub loss: LossConfig,
-    /// How the final forecasts are chosen among the `N x K` candidates
-    /// ([`crate::inference::selection`]; the paper's plain top-k is [`Selection::TopK`]).
-    pub selection: Selection,
-    /// Temperature of the final probabilities (`score^(1/T)`, renormalised over the kept):
-    /// 1 leaves the scores as they are; `jalmtp train` fits it on the validation set at the end
-    /// of a run and stores it here.
-    pub score_temperature: f32,
 }
 
 impl Default for JalMtpConfig {
@@ -153,8 +145,6 @@ impl Default for JalMtpConfig {
             selectors: true,
             mode_input: true,
             loss: LossConfig::default(),
-            selection: Selection::default_rule(),
-            score_temperature: 1.0,
         }
     }
 }
@@ -334,13 +324,6 @@ impl JalMtpConfig {
                 self.relation_radius
             )));
         }
-        if !(self.score_temperature.is_finite() && self.score_temperature > 0.0) {
-            return Err(ModelError::Config(format!(
-                "score_temperature must be finite and > 0 (got {})",
-                self.score_temperature
-            )));
-        }
-        self.selection.validate().map_err(ModelError::Config)?;
         self.loss.validate()
     }
 
@@ -484,7 +467,10 @@ mod tests {
         };
         assert!(c.validate().is_err());
         let c = JalMtpConfig {
-            score_temperature: f32::NAN,
+            loss: LossConfig {
+                traj_label_temperature: f32::NAN,
+                ..LossConfig::default()
+            },
             ..Default::default()
         };
         assert!(c.validate().is_err());

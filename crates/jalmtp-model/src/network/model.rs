@@ -1,8 +1,8 @@
-//! The whole JAL-MTP network, top down: encoders, S2L, RLA encoder-decoder, selectors, and the
-//! final `K` forecasts ([`JalMtp::top_k`], by the rules of [`crate::inference::selection`]).
+//! The whole JAL-MTP network, top down: encoders, S2L, RLA encoder-decoder and selectors, up to
+//! the `N x K` scored candidates of [`Output`] (the final `K` of them are chosen in
+//! `crate::inference::selection`).
 
 use burn::prelude::*;
-use burn::tensor::activation::softmax;
 
 use super::config::{JalMtpConfig, LaneAttention, Social};
 use super::inputs::Inputs;
@@ -12,9 +12,7 @@ use super::modules::{
     TrajectorySelector,
 };
 use super::targets::lane_distance;
-use crate::error::{ModelError, Result};
-use crate::inference::selection::{Candidates, Selection};
-use crate::inference::temperature::probabilities;
+use crate::error::Result;
 
 /// Raw network outputs.
 #[derive(Debug, Clone)]
@@ -33,17 +31,6 @@ pub struct Output {
     /// ([`JalMtp::forward_train`]): `trajectories`, `waypoints` and `traj_logits` then have a
     /// lane axis of size 1 holding that lane; `None` when every lane was decoded.
     pub decoded_lane: Option<Tensor<1, Int>>,
-}
-
-/// The `K` forecasts the selection rule kept (whichever rule: top-k is one of them).
-#[derive(Debug, Clone)]
-pub struct Selected {
-    /// `[B, K, T_f, 2]`, agent frame, best first.
-    pub trajectories: Tensor<4>,
-    /// `[B, K]`, each row sums to 1.
-    pub probabilities: Tensor<2>,
-    /// Index of the candidate in the `N x K` list (`lane * K + mode`) `[B, K]`.
-    pub candidates: Tensor<2, Int>,
 }
 
 /// The JAL-MTP network.
@@ -94,14 +81,6 @@ impl JalMtp {
     /// The configuration the network was built with.
     pub fn config(&self) -> &JalMtpConfig {
         &self.config
-    }
-
-    /// The same weights with another selection rule and score temperature for
-    /// [`Self::top_k`] (checked by the caller: [`Selection::validate`], temperature > 0).
-    pub fn with_selection(mut self, rule: Selection, temperature: f32) -> Self {
-        self.config.selection = rule;
-        self.config.score_temperature = temperature;
-        self
     }
 
     /// Instance-level lane features `[B, N, H, d]` (lane encoder, then S2L when enabled).
@@ -237,86 +216,6 @@ impl JalMtp {
             traj_logits,
             decoded_lane: lane,
         }
-    }
-
-    /// The final `k` forecasts with the config's selection rule and score temperature
-    /// ([`Self::select`]).
-    pub fn top_k(&self, out: &Output, k: usize) -> Result<Selected> {
-        let cfg = &self.config;
-        self.select(out, k, cfg.selection, cfg.score_temperature)
-    }
-
-    /// Final score = P(lane) x P(mode | lane) over the `N x K` candidates; keeps `k` of them by
-    /// `rule` ([`crate::inference::selection`]) and turns their scores into probabilities with
-    /// `temperature`, most probable first (ties keep the candidate order). Needs every lane
-    /// decoded (an [`Self::forward`] output).
-    pub fn select(
-        &self,
-        out: &Output,
-        k: usize,
-        rule: Selection,
-        temperature: f32,
-    ) -> Result<Selected> {
-        let [b, n, m, t, _] = out.trajectories.dims();
-        if out.decoded_lane.is_some() {
-            return Err(ModelError::Config(
-                "top-k needs every lane decoded (forward, not forward_train)".into(),
-            ));
-        }
-        if k == 0 || k > n * m {
-            return Err(ModelError::Config(format!(
-                "top-k needs 1 <= k <= N x K = {} (got {k})",
-                n * m
-            )));
-        }
-        let dev = out.trajectories.device();
-        let p_lane = softmax(out.lane_logits.clone(), 1);
-        let p_mode = softmax(out.traj_logits.clone(), 2);
-        let score = (p_lane.clone().reshape([b, n, 1]) * p_mode).reshape([b, n * m]);
-        let ends = out
-            .trajectories
-            .clone()
-            .narrow(3, t - 1, 1)
-            .reshape([b, n * m * 2]);
-        let read = |x: Tensor<2>, what: &str| {
-            x.into_data()
-                .try_to_vec::<f32>()
-                .map_err(|e| ModelError::Config(format!("reading {what}: {e:?}")))
-        };
-        let (lanes_v, scores_v, ends_v) = (
-            read(p_lane, "lane probabilities")?,
-            read(score, "scores")?,
-            read(ends, "endpoints")?,
-        );
-        let mut idx = Vec::with_capacity(b * k);
-        let mut probs = Vec::with_capacity(b * k);
-        for i in 0..b {
-            let c = Candidates {
-                lanes: n,
-                modes: m,
-                lane_probs: &lanes_v[i * n..(i + 1) * n],
-                scores: &scores_v[i * n * m..(i + 1) * n * m],
-                endpoints: &ends_v[i * n * m * 2..(i + 1) * n * m * 2],
-            };
-            let kept = c.select(rule, k);
-            let score = c.kept_scores(rule, &kept);
-            // Most probable first; ties in candidate order.
-            let mut order: Vec<usize> = (0..kept.len()).collect();
-            order.sort_by(|&x, &y| score[y].total_cmp(&score[x]).then(kept[x].cmp(&kept[y])));
-            let s: Vec<f32> = order.iter().map(|&o| score[o]).collect();
-            probs.extend(probabilities(&s, temperature));
-            idx.extend(order.iter().map(|&o| kept[o] as i64));
-        }
-        let idx = Tensor::<2, Int>::from_data(TensorData::new(idx, [b, k]), &dev);
-        let probabilities = Tensor::<2>::from_data(TensorData::new(probs, [b, k]), &dev);
-        let flat = out.trajectories.clone().reshape([b, n * m, t * 2]);
-        let gather_idx = idx.clone().reshape([b, k, 1]).expand([b, k, t * 2]);
-        let trajectories = flat.gather(1, gather_idx).reshape([b, k, t, 2]);
-        Ok(Selected {
-            trajectories,
-            probabilities,
-            candidates: idx,
-        })
     }
 
     /// Lane attention variant in use.

@@ -195,33 +195,136 @@ impl TrainConfig {
 }
 
 /// Everything that made a run, saved as `config.json` beside the weights: the protocol, the
-/// model config, the feature settings and the training config (one serde struct, so a
-/// checkpoint can always be reloaded with the config that produced it).
+/// model config, the feature settings, the training config and how the trained network's
+/// final forecasts are chosen (one struct, so a checkpoint can always be reloaded with the
+/// config that produced it).
 ///
 /// Each part may be left out of a `--config` file, and each part merges field by field over
 /// the run's base (today's defaults at the protocol, or the `--init` run's config). The
 /// lengths come from `protocol` alone. `F` is the network's features section: JAL-MTP's
 /// settings (the default; its sizes and the proposals' horizon are not stored but derived from
 /// the model, `JalMtpRunConfig::feature_config`) or LaneGCN's actor and lane-node config (its
-/// lengths and dilations kept equal to the model's, `LaneGcnRunConfig`).
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RunConfig<M, F = jalmtp_data::features::FeatureSettings> {
+/// lengths and dilations kept equal to the model's, `LaneGcnRunConfig`). `I` is JAL-MTP's
+/// [`InferenceConfig`] (LaneGCN's has none: [`NoInference`]).
+///
+/// On disk (`config.json`) the inference settings sit in the `model` object beside the
+/// network's own keys (`model.selection`, `model.score_temperature`), where every run
+/// folder, checkpoint and hand-written config has them: [`RunConfigFile`] is that layout.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunConfig<
+    M,
+    F = jalmtp_data::features::FeatureSettings,
+    I = crate::inference::InferenceConfig,
+> {
     /// The benchmark protocol whose lengths the network has; `None` only for networks built
     /// in code with lengths of no protocol (tests with a few steps). A config saved before the
     /// field existed gets the protocol of its lengths on load.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub protocol: Option<jalmtp_data::Protocol>,
     /// Network configuration (the one source of every size).
-    #[serde(default)]
     pub model: M,
     /// The feature extraction's own settings (JAL-MTP: radii, heading steps, proposal
     /// spacing; LaneGCN: its boxes, caps and relations).
-    #[serde(default)]
     pub features: F,
     /// Training hyper-parameters.
-    #[serde(default)]
     pub training: TrainConfig,
+    /// How the trained network's final forecasts are chosen (saved in the `model` object).
+    pub inference: I,
+}
+
+/// The inference settings of a network that has none (LaneGCN: its score temperature is part
+/// of its model config). Adds no key to the `model` object.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct NoInference {}
+
+/// A [`RunConfig`] as `config.json` lays it out: the inference settings flattened into the
+/// `model` object.
+#[derive(serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RunConfigFile<Mo, F> {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    protocol: Option<jalmtp_data::Protocol>,
+    #[serde(default)]
+    model: Option<Mo>,
+    #[serde(default)]
+    features: F,
+    #[serde(default)]
+    training: TrainConfig,
+}
+
+/// The `model` object written: the network's keys, then the inference settings'.
+#[derive(serde::Serialize)]
+struct ModelOut<'a, M, I> {
+    #[serde(flatten)]
+    network: &'a M,
+    #[serde(flatten)]
+    inference: &'a I,
+}
+
+impl<M, F, I> serde::Serialize for RunConfig<M, F, I>
+where
+    M: serde::Serialize,
+    F: serde::Serialize,
+    I: serde::Serialize,
+{
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        RunConfigFile {
+            protocol: self.protocol,
+            model: Some(ModelOut {
+                network: &self.model,
+                inference: &self.inference,
+            }),
+            features: &self.features,
+            training: self.training.clone(),
+        }
+        .serialize(serializer)
+    }
+}
+
+impl<'de, M, F, I> serde::Deserialize<'de> for RunConfig<M, F, I>
+where
+    M: serde::de::DeserializeOwned + Default,
+    F: serde::Deserialize<'de> + Default,
+    I: serde::Serialize + serde::de::DeserializeOwned + Default,
+{
+    /// The `model` object is split: the inference settings' keys (those `I` serialises to)
+    /// are taken out for `I`, the rest is the network's, so a network config that refuses
+    /// unknown keys (LaneGCN's) still refuses a misspelt one.
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        use serde::de::Error;
+        let file = RunConfigFile::<serde_json::Value, F>::deserialize(deserializer)?;
+        let (model, inference) = match file.model {
+            None => (M::default(), I::default()),
+            Some(serde_json::Value::Object(mut all)) => {
+                let keys = match serde_json::to_value(I::default()).map_err(D::Error::custom)? {
+                    serde_json::Value::Object(o) => o.keys().cloned().collect(),
+                    _ => Vec::new(),
+                };
+                let mut own = serde_json::Map::new();
+                for key in keys {
+                    if let Some(v) = all.remove(&key) {
+                        own.insert(key, v);
+                    }
+                }
+                let inference = serde_json::from_value(serde_json::Value::Object(own))
+                    .map_err(D::Error::custom)?;
+                let model = serde_json::from_value(serde_json::Value::Object(all))
+                    .map_err(D::Error::custom)?;
+                (model, inference)
+            }
+            Some(other) => {
+                return Err(D::Error::custom(format!(
+                    "model: expected an object, got {other}"
+                )));
+            }
+        };
+        Ok(RunConfig {
+            protocol: file.protocol,
+            model,
+            features: file.features,
+            training: file.training,
+            inference,
+        })
+    }
 }
 
 #[cfg(test)]

@@ -64,7 +64,7 @@ pub fn train_jalmtp(
     let config = &config;
     let spec = NetworkTraining {
         name: "JAL-MTP",
-        make_task: || JalMtpTask::new(config.model.clone()),
+        make_task: || JalMtpTask::new(config.model.clone(), config.inference),
         features: config.feature_config(),
         collate: super::jalmtp::collate_features,
         fit_temperature: options.fit_temperature && config.model.selectors,
@@ -251,7 +251,7 @@ pub fn init_from(path: &Path) -> Result<(JalMtpRunConfig, PathBuf)> {
         needed: super::Network::JalMtp.name(),
         found: p.network().name(),
     })?;
-    cfg.model.score_temperature = 1.0;
+    cfg.inference.score_temperature = 1.0;
     // How the init run started (from other weights) is not how a run from it starts.
     cfg.training.init_interpolation = None;
     Ok((cfg, p.weights().to_path_buf()))

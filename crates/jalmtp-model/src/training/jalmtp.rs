@@ -13,7 +13,7 @@ use super::error::{Result, TrainError};
 use super::sources::{DatasetSource, Featurizer};
 use super::train_loop::{LossParts, StepGrads, Task, model_device};
 use super::val::ValPredictions;
-use crate::inference::featurize;
+use crate::inference::{InferenceConfig, featurize};
 use crate::network::config::JalMtpConfig;
 use crate::network::{Inputs, JalMtp};
 
@@ -57,6 +57,7 @@ impl JalMtpRunConfig {
     /// Checks each part, and that the network's lengths are its protocol's (naming both).
     pub fn validate(&self) -> Result<()> {
         self.model.validate()?;
+        self.inference.validate()?;
         self.training.validate()?;
         if let Some(p) = self.protocol {
             let m = &self.model;
@@ -83,17 +84,19 @@ impl JalMtpRunConfig {
             model: JalMtpConfig::default().with_protocol(protocol),
             features: Default::default(),
             training: Default::default(),
+            inference: Default::default(),
         }
     }
 
     /// A run config of `model` (its protocol the one of its lengths, if any) with the default
-    /// feature settings.
+    /// feature settings and inference (k-medians, temperature 1).
     pub fn for_model(model: JalMtpConfig, training: super::TrainConfig) -> Self {
         RunConfig {
             protocol: model.protocol(),
             model,
             features: Default::default(),
             training,
+            inference: Default::default(),
         }
     }
 
@@ -341,15 +344,21 @@ pub fn collate_features(
 pub struct JalMtpTask {
     /// Network config.
     pub config: JalMtpConfig,
+    /// How validation chooses the final forecasts (the run's rule and temperature).
+    pub inference: InferenceConfig,
     /// Modes reported for validation (Argoverse K = 6).
     pub k: usize,
 }
 
 impl JalMtpTask {
-    /// The task for `config`, validated on the top 6.
-    pub fn new(config: JalMtpConfig) -> Self {
+    /// The task for `config`, validated on the 6 forecasts `inference` keeps.
+    pub fn new(config: JalMtpConfig, inference: InferenceConfig) -> Self {
         let k = 6.min(config.max_lanes * config.modes);
-        JalMtpTask { config, k }
+        JalMtpTask {
+            config,
+            inference,
+            k,
+        }
     }
 }
 
@@ -409,7 +418,7 @@ impl Task for JalMtpTask {
         let device = model_device(model)?;
         let x = Inputs::from_batch(batch, &self.config, &device)?;
         let out = model.forward(&x);
-        let top = model.top_k(&out, self.k)?;
+        let top = self.inference.select(&out, self.k)?;
         Ok(ValPredictions {
             batch_size: batch.batch_size,
             k: self.k,

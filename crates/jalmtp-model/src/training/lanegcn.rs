@@ -11,7 +11,7 @@ use burn::tensor::Device;
 use jalmtp_data::features::{ActorMapBatch, ActorMapConfig, ActorMapFeatures, stack_actor_maps};
 use jalmtp_data::{Protocol, Scenario};
 
-use super::config::{RunConfig, TrainConfig};
+use super::config::{NoInference, RunConfig, TrainConfig};
 use super::error::{Result, TrainError};
 use super::network::Network;
 use super::sources::{DatasetSource, Featurizer, InMemorySource};
@@ -22,7 +22,7 @@ use crate::lanegcn::{LaneGcn, LaneGcnConfig, LaneGcnInputs, lanegcn_loss};
 
 /// The run config of a LaneGCN training run (`RUN_DIR/config.json`, `model.network` =
 /// `"lanegcn"`).
-pub type LaneGcnRunConfig = RunConfig<LaneGcnConfig, ActorMapConfig>;
+pub type LaneGcnRunConfig = RunConfig<LaneGcnConfig, ActorMapConfig, NoInference>;
 
 /// Keys a hand-written LaneGCN run config may not set, with where their value comes from: the
 /// lengths are the protocol's, the features' dilations the model's. Saved configs hold the
@@ -51,6 +51,7 @@ impl LaneGcnRunConfig {
             model,
             features,
             training,
+            inference: NoInference {},
         }
     }
 

@@ -40,7 +40,7 @@ pub use checkpoint::{
     verify_manifest, write_atomic,
 };
 pub use clip::clip_global_norm;
-pub use config::{RunConfig, TrainConfig, TrainConfigError};
+pub use config::{NoInference, RunConfig, TrainConfig, TrainConfigError};
 pub use entry::{FINETUNED_WEIGHTS, INIT_WEIGHTS, init_from, train_jalmtp, train_lanegcn};
 pub use error::{Result, TrainError};
 pub use loader::{BatchLoader, ItemError, ItemSource, LoadedBatch, Mix, epoch_permutation};

@@ -128,7 +128,7 @@ fn train(dir: &Path, epochs: usize, resume: bool) -> TrainOutcome {
     cfg.validate().unwrap();
     let json = serde_json::to_string_pretty(&cfg).unwrap();
     let t = TrainLoop::new(
-        JalMtpTask::new(cfg.model.clone()),
+        JalMtpTask::new(cfg.model.clone(), cfg.inference),
         cfg.training.clone(),
         RunDir::new(dir),
         json,
@@ -212,7 +212,7 @@ fn errors_are_typed_and_keep_their_source() {
     // A second fresh run into the same folder is refused as RunExists.
     let cfg = run_cfg(1);
     let t = TrainLoop::new(
-        JalMtpTask::new(cfg.model.clone()),
+        JalMtpTask::new(cfg.model.clone(), cfg.inference),
         cfg.training.clone(),
         RunDir::new(dir.path()),
         serde_json::to_string(&cfg).unwrap(),
@@ -396,6 +396,74 @@ fn a_config_saved_before_the_protocol_loads_as_the_same_run() {
     let now = JalMtpRunConfig::for_protocol(jalmtp_data::Protocol::Av2);
     fs::write(&p, serde_json::to_string(&now).unwrap()).unwrap();
     assert_eq!(JalMtpRunConfig::read_saved(&p).unwrap(), now);
+}
+
+/// Configs committed before the loss and inference settings became types of their own
+/// (`LossConfig`, `InferenceConfig`): they keep their flat `model` object, load with the rule,
+/// temperature and loss they were saved with, and the pretrained one is written back key for
+/// key as it was.
+#[test]
+fn configs_saved_before_loss_and_inference_configs_load_as_they_were() {
+    use crate::inference::{InferenceConfig, Selection};
+    use crate::network::LossConfig;
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let pretrained = root.join("pretrained/av1/config.json");
+    let c = JalMtpRunConfig::read_saved(&pretrained).unwrap();
+    assert_eq!(
+        c.inference,
+        InferenceConfig {
+            selection: Selection::KMedians,
+            score_temperature: 1.1773323,
+        }
+    );
+    assert_eq!(c.model.loss, LossConfig::default());
+    assert!(c.model.loss.traj_selector_detach && c.model.mode_input);
+    c.validate().unwrap();
+    let file: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(&pretrained).unwrap()).unwrap();
+    // Through the text, as `config.json` is written (f32 values print as they were read).
+    let written: serde_json::Value =
+        serde_json::from_str(&serde_json::to_string_pretty(&c).unwrap()).unwrap();
+    assert_eq!(written, file, "the layout is kept");
+    // A run folder saved before the protocol (and before the loss and inference types).
+    let old = root.join("tests/fixtures/run_before_protocol/best/config.json");
+    let c = JalMtpRunConfig::read_saved(&old).unwrap();
+    assert_eq!(
+        c.inference,
+        InferenceConfig {
+            selection: Selection::NmsClusters { radius: 2.0 },
+            score_temperature: 11.704569,
+        }
+    );
+    assert_eq!(c.model.loss, LossConfig::default());
+    // A hand-written config sets them where it always did, in `model`.
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("run.json");
+    fs::write(
+        &p,
+        r#"{"model": {"selection": {"nms": {"radius": 3.0}}, "score_temperature": 2.0,
+            "lambda_wp": 0.5, "traj_selector_detach": false, "hidden": 16}}"#,
+    )
+    .unwrap();
+    let c = JalMtpRunConfig::read(&p, None).unwrap();
+    assert_eq!(c.inference.selection, Selection::Nms { radius: 3.0 });
+    assert_eq!(c.inference.score_temperature, 2.0);
+    assert_eq!(
+        (c.model.loss.lambda_wp, c.model.loss.lambda_lane),
+        (0.5, 1.0)
+    );
+    assert!(!c.model.loss.traj_selector_detach);
+    assert_eq!(c.model.hidden, 16);
+    // Bad values are still refused, naming the field.
+    fs::write(&p, r#"{"model": {"score_temperature": -1.0}}"#).unwrap();
+    let e = JalMtpRunConfig::read(&p, None)
+        .and_then(|c| c.validate())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("score_temperature"), "{e}");
+    fs::write(&p, r#"{"model": {"selection": "nearest"}}"#).unwrap();
+    let e = JalMtpRunConfig::read(&p, None).unwrap_err().to_string();
+    assert!(e.contains("nearest"), "{e}");
 }
 
 #[test]

@@ -37,7 +37,9 @@ use jalmtp_model::training::{
     JalMtpRunConfig, LaneGcnRunConfig, LrSchedule, Network, NetworkRunConfig, RunConfig, RunDir,
     TrainConfig, TrainError, TrainObserver, TrainOptions, TrainOutcome,
 };
-use jalmtp_model::{DeviceSpec, JalMtpConfig, LaneGcnConfig, Selection};
+use jalmtp_model::{
+    DeviceSpec, InferenceConfig, JalMtpConfig, LaneGcnConfig, NoInference, Selection,
+};
 use jalmtp_sim::{SimConfig, write_dataset};
 use rayon::prelude::*;
 
@@ -257,12 +259,7 @@ pub fn settings(opts: &Options) -> Result<Settings> {
     } else {
         JalMtpConfig::demo()
     };
-    // The paper keeps the top six scores: its rows are plain top-k, not our default (NMS scored by cluster mass).
-    let model = JalMtpConfig {
-        selection: Selection::TopK,
-        ..model
-    }
-    .with_protocol(opts.protocol);
+    let model = model.with_protocol(opts.protocol);
     Ok(Settings {
         protocol: opts.protocol,
         quick: opts.quick,
@@ -679,6 +676,15 @@ fn resolve_steps(
     Ok(((minutes * 60.0 * rate).floor() as u64).max(1))
 }
 
+/// The run config of JAL-MTP `variant`: the settings' network with the variant's switches,
+/// chosen by the paper's plain top-k (its rows are top-k, not jalmtp's default k-medians).
+fn jalmtp_run_config(variant: &Variant, s: &Settings, tc: TrainConfig) -> JalMtpRunConfig {
+    JalMtpRunConfig {
+        inference: InferenceConfig::default().with_selection(Selection::TopK),
+        ..JalMtpRunConfig::for_model(variant.apply(&s.model), tc)
+    }
+}
+
 /// Trains (or, with `options.resume`, resumes) `variant` into `dir` with `tc`, through the
 /// library's training entry of its network (the one `jalmtp train` and `jalmtp demo` call).
 fn fit(
@@ -692,7 +698,7 @@ fn fit(
 ) -> Result<TrainOutcome> {
     match variant.network {
         Network::JalMtp => {
-            let run = JalMtpRunConfig::for_model(variant.apply(&s.model), tc);
+            let run = jalmtp_run_config(variant, s, tc);
             fit_run(dir, variant, run, sp, options, observer)
         }
         Network::LaneGcn => {
@@ -704,6 +710,7 @@ fn fit(
                 model: l.model,
                 features: l.features,
                 training: tc,
+                inference: NoInference {},
             };
             fit_run(dir, variant, run, sp, options, observer)
         }
@@ -937,7 +944,9 @@ mod tests {
             (2000, 300, 500)
         );
         assert_eq!(s.budget, Budget::Steps(DEFAULT_STEPS));
-        assert_eq!(s.model.selection, Selection::TopK);
+        let full = matrix::variant(matrix::FULL).unwrap();
+        let run = jalmtp_run_config(full, &s, TrainConfig::default());
+        assert_eq!(run.inference.selection, Selection::TopK);
         assert_eq!(s.model.hidden, 32);
         let q = settings(&opts(true)).unwrap();
         assert_eq!((q.train_scenarios, q.budget), (40, Budget::Steps(3)));
