@@ -24,7 +24,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let t = std::time::Instant::now();
         for i in 0..n {
             let s = ds.load(i)?;
-            let f = featurize_actor_map(&s, &cfg.features)?;
+            let f = featurize_actor_map(&s, &cfg.feature_config())?;
             let edges: usize = f.pre.iter().chain(&f.suc).map(Vec::len).sum::<usize>()
                 + f.left.len()
                 + f.right.len();

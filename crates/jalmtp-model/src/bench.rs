@@ -211,7 +211,8 @@ pub fn measure_lanegcn(
             message: format!("{} scenarios for a batch of {batch}", items.len()),
         });
     }
-    let stack = |n: usize| jalmtp_data::features::stack_actor_maps(&items[..n], &cfg.features);
+    let features = cfg.feature_config();
+    let stack = |n: usize| jalmtp_data::features::stack_actor_maps(&items[..n], &features);
     let sync = |d: &Device| {
         d.sync().map_err(|e| crate::ModelError::Device {
             spec: name.to_string(),

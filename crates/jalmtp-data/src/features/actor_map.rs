@@ -32,7 +32,9 @@ use crate::scenario::{ObjectState, Scenario, Track};
 
 use super::{AgentFrame, FeatureConfig};
 
-/// Sizes and radii of the actor and lane-node inputs (LaneGCN's defaults).
+/// Sizes and radii of the actor and lane-node inputs (LaneGCN's defaults): what the extraction
+/// reads, [`ActorMapConfig::new`] of the network's [`ActorMapSizes`] and a run's
+/// [`ActorMapSettings`].
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ActorMapConfig {
@@ -74,6 +76,47 @@ impl Default for ActorMapConfig {
     }
 }
 
+/// The sizes of LaneGCN's inputs that its network fixes: the lengths `T_p`, `T_f` and the
+/// dilations of the predecessor / successor relations. The network's config is their one
+/// source, and [`ActorMapConfig::new`] lays them over the [`ActorMapSettings`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ActorMapSizes {
+    /// Observed steps `T_p`.
+    pub obs_len: usize,
+    /// Predicted steps `T_f`.
+    pub fut_len: usize,
+    /// Dilations of the predecessor / successor relations: 1, 2, 4, ... hops, this many.
+    pub num_scales: usize,
+}
+
+/// What a LaneGCN run config's `features` section holds: the extraction's own choices, none
+/// of them a size the network fixes (those are [`ActorMapSizes`], taken from the model). Every
+/// field may be left out.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ActorMapSettings {
+    /// Observed displacements averaged for the frame's heading (as [`FeatureConfig`]).
+    pub heading_steps: usize,
+    /// Actors are kept when their position at t = 0 lies within this half-size of a square box
+    /// around the focal agent (agent frame), metres (LaneGCN's `pred_range`: 100).
+    pub actor_range: f64,
+    /// Most actors per scenario, the focal agent included.
+    pub max_actors: usize,
+    /// Lanes are kept when their centerline's bounding box overlaps the square box of this
+    /// half-size around the focal agent (agent frame), metres (LaneGCN: 100).
+    pub map_range: f64,
+    /// Most lane nodes per scenario (whole lanes, nearest first, beyond it are dropped).
+    pub max_nodes: usize,
+    /// Left / right relations reach at most this far, metres (LaneGCN's `cross_dist`: 6).
+    pub cross_dist: f64,
+}
+
+impl Default for ActorMapSettings {
+    fn default() -> Self {
+        ActorMapConfig::default().settings()
+    }
+}
+
 /// Most actors, lane nodes and scales a config may ask for (bounds on what one scenario can
 /// allocate, whatever the map).
 pub const MAX_ACTORS: usize = 4096;
@@ -89,6 +132,42 @@ pub const MAX_EDGES_PER_RELATION: usize = 4_000_000;
 const CROSS_ANGLE: f64 = 0.25 * std::f64::consts::PI;
 
 impl ActorMapConfig {
+    /// The inputs of a network of `sizes` with `settings`.
+    pub fn new(sizes: &ActorMapSizes, settings: &ActorMapSettings) -> Self {
+        ActorMapConfig {
+            obs_len: sizes.obs_len,
+            fut_len: sizes.fut_len,
+            heading_steps: settings.heading_steps,
+            actor_range: settings.actor_range,
+            max_actors: settings.max_actors,
+            map_range: settings.map_range,
+            max_nodes: settings.max_nodes,
+            cross_dist: settings.cross_dist,
+            num_scales: sizes.num_scales,
+        }
+    }
+
+    /// The sizes in this config.
+    pub fn sizes(&self) -> ActorMapSizes {
+        ActorMapSizes {
+            obs_len: self.obs_len,
+            fut_len: self.fut_len,
+            num_scales: self.num_scales,
+        }
+    }
+
+    /// The settings in this config (everything but the sizes).
+    pub fn settings(&self) -> ActorMapSettings {
+        ActorMapSettings {
+            heading_steps: self.heading_steps,
+            actor_range: self.actor_range,
+            max_actors: self.max_actors,
+            map_range: self.map_range,
+            max_nodes: self.max_nodes,
+            cross_dist: self.cross_dist,
+        }
+    }
+
     /// Checks the values (sizes >= 1 and within bounds, radii finite and >= 0).
     pub fn validate(&self) -> Result<()> {
         let bad = |what: String| Err(DataError::invalid("actor-map config", what));

@@ -20,7 +20,8 @@ pub mod actor_map;
 mod batch;
 
 pub use actor_map::{
-    ActorMapBatch, ActorMapConfig, ActorMapFeatures, extract_actor_map, stack_actor_maps,
+    ActorMapBatch, ActorMapConfig, ActorMapFeatures, ActorMapSettings, ActorMapSizes,
+    extract_actor_map, stack_actor_maps,
 };
 pub use batch::{FeatureBatch, stack};
 

@@ -400,7 +400,7 @@ impl ModelPredictor {
     pub fn featurize_actor_map(&self, scenario: &Scenario) -> Result<ActorMapFeatures> {
         let (_, config) = self.lanegcn("actor and lane-node inputs")?;
         self.check_protocol(scenario)?;
-        Ok(featurize_actor_map(scenario, &config.features)?)
+        Ok(featurize_actor_map(scenario, &config.feature_config())?)
     }
 
     /// The run config as JSON (either network), e.g. for Python's `Forecaster.config`.
@@ -493,7 +493,7 @@ impl ModelPredictor {
             .into_iter()
             .next()
             .unwrap_or_else(Device::flex);
-        let batch = features::stack_actor_maps(chunk, &config.features)?;
+        let batch = features::stack_actor_maps(chunk, &config.feature_config())?;
         let x = LaneGcnInputs::from_batch(&batch, &config.model, &device)?;
         let out = model.forward(&x);
         let top = model.focal_top_k(&out, &x, k)?;

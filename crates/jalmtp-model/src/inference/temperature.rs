@@ -165,7 +165,7 @@ impl ModelPredictor {
             Net::LaneGcn { model, config } => {
                 let feats: Vec<ActorMapFeatures> = scenarios
                     .par_iter()
-                    .filter_map(|s| featurize_actor_map(s, &config.features).ok())
+                    .filter_map(|s| featurize_actor_map(s, &config.feature_config()).ok())
                     .collect();
                 let (k, t) = (self.k, config.model.fut_len);
                 let model = (**model).clone().with_temperature(1.0);

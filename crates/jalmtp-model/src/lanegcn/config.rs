@@ -23,9 +23,9 @@ pub enum LaneGcnTag {
 pub struct LaneGcnConfig {
     /// Always `"lanegcn"`: tells a run config's reader which network the file describes.
     pub network: LaneGcnTag,
-    /// Observed steps `T_p` (must match the features').
+    /// Observed steps `T_p` (the inputs' too: [`LaneGcnConfig::actor_map_sizes`]).
     pub obs_len: usize,
-    /// Predicted steps `T_f` (must match the features').
+    /// Predicted steps `T_f` (the inputs' too).
     pub fut_len: usize,
     /// Trajectories per actor `K`.
     pub modes: usize,
@@ -36,8 +36,7 @@ pub struct LaneGcnConfig {
     /// Channels of ActorNet's three pyramid levels (32, 64, 128); two residual blocks each,
     /// every level after the first at half the temporal resolution.
     pub pyramid: Vec<usize>,
-    /// Dilations of the predecessor / successor relations (6: 1 to 32 hops; must match the
-    /// features').
+    /// Dilations of the predecessor / successor relations (6: 1 to 32 hops; the inputs' too).
     pub num_scales: usize,
     /// Lane-graph convolutions in MapNet and again in the lane-to-lane fusion (4).
     pub map_layers: usize,
@@ -126,6 +125,16 @@ impl LaneGcnConfig {
             fusion_layers: 1,
             actor2actor_dist: 30.0,
             ..Default::default()
+        }
+    }
+
+    /// The input sizes this network reads (its lengths and dilations), the one source the
+    /// actor and lane-node inputs derive them from.
+    pub fn actor_map_sizes(&self) -> jalmtp_data::features::ActorMapSizes {
+        jalmtp_data::features::ActorMapSizes {
+            obs_len: self.obs_len,
+            fut_len: self.fut_len,
+            num_scales: self.num_scales,
         }
     }
 

@@ -445,7 +445,6 @@ impl NetworkRunConfig for LaneGcnRunConfig {
         jalmtp_data::overlay::overlay(&mut merged, &value);
         let mut cfg: Self = serde_json::from_value(merged).map_err(json_error)?;
         cfg.protocol = chosen;
-        cfg.features.num_scales = cfg.model.num_scales;
         Ok(cfg)
     }
 
@@ -526,7 +525,7 @@ pub fn train_lanegcn(
     let spec = NetworkTraining {
         name: "LaneGCN",
         make_task: || LaneGcnTask::new(config.model.clone()),
-        features: config.features.clone(),
+        features: config.feature_config(),
         collate: collate_actor_maps,
         fit_temperature: options.fit_temperature,
         parts: None,

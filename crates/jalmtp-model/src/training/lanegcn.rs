@@ -1,5 +1,5 @@
 //! LaneGCN as a training [`Task`]: its run config (`model` = [`LaneGcnConfig`], `features` =
-//! [`ActorMapConfig`]), scenario loading and featurisation as an
+//! [`ActorMapSettings`]; the inputs' [`ActorMapConfig`] derives from both), scenario loading and featurisation as an
 //! [`ItemSource`](super::ItemSource) ([`super::DatasetSource`]), batching, the loss and the
 //! focal agent's top-K for validation. Its one training entry, [`super::train_lanegcn`] (the
 //! generic [`TrainLoop`](super::TrainLoop), as JAL-MTP's), and its
@@ -8,7 +8,9 @@
 use std::path::Path;
 
 use burn::tensor::Device;
-use jalmtp_data::features::{ActorMapBatch, ActorMapConfig, ActorMapFeatures, stack_actor_maps};
+use jalmtp_data::features::{
+    ActorMapBatch, ActorMapConfig, ActorMapFeatures, ActorMapSettings, stack_actor_maps,
+};
 use jalmtp_data::{Protocol, Scenario};
 
 use super::config::{NoInference, RunConfig, TrainConfig};
@@ -22,11 +24,12 @@ use crate::lanegcn::{LaneGcn, LaneGcnConfig, LaneGcnInputs, lanegcn_loss};
 
 /// The run config of a LaneGCN training run (`RUN_DIR/config.json`, `model.network` =
 /// `"lanegcn"`).
-pub type LaneGcnRunConfig = RunConfig<LaneGcnConfig, ActorMapConfig, NoInference>;
+pub type LaneGcnRunConfig = RunConfig<LaneGcnConfig, ActorMapSettings, NoInference>;
 
 /// Keys a hand-written LaneGCN run config may not set, with where their value comes from: the
-/// lengths are the protocol's, the features' dilations the model's. Saved configs hold the
-/// `features.` ones (kept equal to the model's, [`LaneGcnRunConfig::validate`]).
+/// lengths are the protocol's, the features' dilations the model's. Configs saved before the
+/// inputs derived from the model hold the `features.` ones; they are checked against the model
+/// and dropped on load.
 pub const LANEGCN_DERIVED_KEYS: [(&str, &str); 5] = [
     ("model.obs_len", "protocol (--protocol av1|av2)"),
     ("model.fut_len", "protocol (--protocol av1|av2)"),
@@ -36,23 +39,22 @@ pub const LANEGCN_DERIVED_KEYS: [(&str, &str); 5] = [
 ];
 
 impl LaneGcnRunConfig {
-    /// A run config whose feature sizes (`T_p`, `T_f`, dilations) follow `model`, the other
-    /// feature settings LaneGCN's (100 m boxes, 6 m left / right relations); its protocol the
-    /// one of the model's lengths, if any.
+    /// A run config of `model` with LaneGCN's feature settings (100 m boxes, 6 m left / right
+    /// relations); its protocol the one of the model's lengths, if any.
     pub fn for_model(model: LaneGcnConfig, training: TrainConfig) -> Self {
-        let features = ActorMapConfig {
-            obs_len: model.obs_len,
-            fut_len: model.fut_len,
-            num_scales: model.num_scales,
-            ..ActorMapConfig::default()
-        };
         RunConfig {
             protocol: Protocol::of_lengths(model.obs_len, model.fut_len),
             model,
-            features,
+            features: ActorMapSettings::default(),
             training,
             inference: NoInference {},
         }
+    }
+
+    /// The inputs the network reads: its lengths and dilations from the model, the rest from
+    /// the `features` settings.
+    pub fn feature_config(&self) -> ActorMapConfig {
+        ActorMapConfig::new(&self.model.actor_map_sizes(), &self.features)
     }
 
     /// The paper's network and inputs at `protocol`'s lengths, the default training.
@@ -60,13 +62,11 @@ impl LaneGcnRunConfig {
         Self::for_model(LaneGcnConfig::default(), TrainConfig::default()).with_protocol(protocol)
     }
 
-    /// This config at `protocol`: the network's and the features' lengths set from it.
+    /// This config at `protocol`: the network's lengths (and so the inputs') set from it.
     pub fn with_protocol(mut self, protocol: Protocol) -> Self {
         self.protocol = Some(protocol);
         self.model.obs_len = protocol.obs_len();
         self.model.fut_len = protocol.fut_len();
-        self.features.obs_len = protocol.obs_len();
-        self.features.fut_len = protocol.fut_len();
         self
     }
 
@@ -84,31 +84,21 @@ impl LaneGcnRunConfig {
 
     pub(super) fn check(&self) -> Result<()> {
         self.model.validate()?;
-        self.features.validate()?;
+        self.feature_config().validate()?;
         self.training.validate()?;
-        let (m, f) = (&self.model, &self.features);
-        let mut bad: Vec<String> = [
-            ("obs_len", m.obs_len, f.obs_len),
-            ("fut_len", m.fut_len, f.fut_len),
-            ("num_scales", m.num_scales, f.num_scales),
-        ]
-        .iter()
-        .filter(|(_, a, b)| a != b)
-        .map(|(n, a, b)| format!("{n}: model {a} vs features {b}"))
-        .collect();
+        let m = &self.model;
         if let Some(p) = self.protocol {
-            bad.extend(
-                [
-                    ("model.obs_len", m.obs_len, p.obs_len()),
-                    ("model.fut_len", m.fut_len, p.fut_len()),
-                ]
-                .iter()
-                .filter(|(_, a, b)| a != b)
-                .map(|(n, a, b)| format!("{n} {a}, but protocol {p} has {b}")),
-            );
-        }
-        if !bad.is_empty() {
-            return Err(TrainError::ConfigMismatch { fields: bad });
+            let bad: Vec<String> = [
+                ("model.obs_len", m.obs_len, p.obs_len()),
+                ("model.fut_len", m.fut_len, p.fut_len()),
+            ]
+            .iter()
+            .filter(|(_, a, b)| a != b)
+            .map(|(n, a, b)| format!("{n} {a}, but protocol {p} has {b}"))
+            .collect();
+            if !bad.is_empty() {
+                return Err(TrainError::ConfigMismatch { fields: bad });
+            }
         }
         Ok(())
     }
@@ -127,18 +117,53 @@ impl LaneGcnRunConfig {
     }
 
     /// A saved LaneGCN run config (one without `protocol`, written before the field existed,
-    /// gets the protocol of its lengths).
-    pub(crate) fn from_saved_json(value: serde_json::Value, path: &Path) -> Result<Self> {
+    /// gets the protocol of its lengths; a `features` section with the sizes, written before
+    /// they derived from the model, must agree with the model and they are dropped).
+    pub(crate) fn from_saved_json(mut value: serde_json::Value, path: &Path) -> Result<Self> {
         Self::ensure_lanegcn(&value, path)?;
-        let mut cfg: Self = serde_json::from_value(value).map_err(|source| TrainError::Json {
+        let json_error = |source| TrainError::Json {
             path: path.to_path_buf(),
             source,
-        })?;
+        };
+        let [obs, fut, scales] = saved_sizes(&mut value);
+        let mut cfg: Self = serde_json::from_value(value).map_err(json_error)?;
+        let derived = cfg.model.actor_map_sizes();
+        let bad: Vec<String> = [
+            ("features.obs_len", obs, derived.obs_len, "model.obs_len"),
+            ("features.fut_len", fut, derived.fut_len, "model.fut_len"),
+            (
+                "features.num_scales",
+                scales,
+                derived.num_scales,
+                "model.num_scales",
+            ),
+        ]
+        .into_iter()
+        .filter_map(|(key, saved, want, from)| match saved {
+            Some(v) if v != serde_json::json!(want) => {
+                Some(format!("{key}: saved {v} vs {from} {want}"))
+            }
+            _ => None,
+        })
+        .collect();
+        if !bad.is_empty() {
+            return Err(TrainError::CheckpointConfig {
+                path: path.to_path_buf(),
+                source: Box::new(TrainError::ConfigMismatch { fields: bad }),
+            });
+        }
         if cfg.protocol.is_none() {
             cfg.protocol = Protocol::of_lengths(cfg.model.obs_len, cfg.model.fut_len);
         }
         Ok(cfg)
     }
+}
+
+/// Takes the sizes a `features` section saved before they derived from the model holds
+/// (`obs_len`, `fut_len`, `num_scales`, in that order) out of a LaneGCN run config's JSON.
+fn saved_sizes(value: &mut serde_json::Value) -> [Option<serde_json::Value>; 3] {
+    let mut features = value.get_mut("features").and_then(|f| f.as_object_mut());
+    ["obs_len", "fut_len", "num_scales"].map(|k| features.as_mut().and_then(|f| f.remove(k)))
 }
 
 impl Featurizer for ActorMapConfig {

@@ -21,12 +21,7 @@ fn tiny() -> LaneGcnConfig {
 }
 
 fn features(c: &LaneGcnConfig) -> ActorMapConfig {
-    ActorMapConfig {
-        obs_len: c.obs_len,
-        fut_len: c.fut_len,
-        num_scales: c.num_scales,
-        ..ActorMapConfig::default()
-    }
+    ActorMapConfig::new(&c.actor_map_sizes(), &Default::default())
 }
 
 /// A focal agent driving +x at one of four speeds beside a second actor, on a lane of three
@@ -221,13 +216,33 @@ fn run_configs_name_their_network_and_old_ones_are_jalmtp() {
     fs::write(&p, r#"{"training": {"batch_size": 3}}"#).unwrap();
     let c = <LaneGcnRunConfig as NetworkRunConfig>::read(&p, None).unwrap();
     assert_eq!((c.model.actor_channels, c.training.batch_size), (128, 3));
-    // Sizes that disagree are named.
-    let mut bad = run_cfg(1);
-    bad.features.num_scales = 3;
-    bad.features.obs_len = 9;
-    let e = NetworkRunConfig::validate(&bad).unwrap_err().to_string();
-    assert!(e.contains("num_scales: model 2 vs features 3"), "{e}");
-    assert!(e.contains("obs_len: model 5 vs features 9"), "{e}");
+    // The inputs' sizes are the model's; a config saved when the features section held them
+    // loads when they agree (and they are dropped), and is refused, naming them, when not.
+    let good = run_cfg(1);
+    assert_eq!(good.feature_config().sizes(), good.model.actor_map_sizes());
+    let mut old = serde_json::to_value(&good).unwrap();
+    old["features"]["obs_len"] = serde_json::json!(5);
+    old["features"]["fut_len"] = serde_json::json!(4);
+    old["features"]["num_scales"] = serde_json::json!(2);
+    fs::write(&p, old.to_string()).unwrap();
+    assert_eq!(
+        <LaneGcnRunConfig as NetworkRunConfig>::read_saved(&p).unwrap(),
+        good
+    );
+    old["features"]["obs_len"] = serde_json::json!(9);
+    old["features"]["num_scales"] = serde_json::json!(3);
+    fs::write(&p, old.to_string()).unwrap();
+    let e = <LaneGcnRunConfig as NetworkRunConfig>::read_saved(&p)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("features.num_scales: saved 3 vs model.num_scales 2"),
+        "{e}"
+    );
+    assert!(
+        e.contains("features.obs_len: saved 9 vs model.obs_len 5"),
+        "{e}"
+    );
     // Unknown keys are refused in every part.
     fs::write(&p, r#"{"model": {"network": "lanegcn", "chanels": 8}}"#).unwrap();
     let e = <LaneGcnRunConfig as NetworkRunConfig>::read(&p, None)
@@ -256,16 +271,17 @@ fn lanegcn_configs_take_their_lengths_from_the_protocol() {
     let av2 = LaneGcnRunConfig::for_protocol(Protocol::Av2);
     NetworkRunConfig::validate(&av2).unwrap();
     assert_eq!(av2.protocol, Some(Protocol::Av2));
+    let f = av2.feature_config();
     assert_eq!(
         (av2.model.obs_len, av2.model.fut_len),
-        (av2.features.obs_len, av2.features.fut_len)
+        (f.obs_len, f.fut_len)
     );
     assert_eq!((av2.model.obs_len, av2.model.fut_len), (50, 60));
     // A hand-written config: the protocol from the file, else the flag; the two must agree.
     fs::write(&p, r#"{"protocol": "av2", "training": {"batch_size": 3}}"#).unwrap();
     let c = <LaneGcnRunConfig as NetworkRunConfig>::read(&p, None).unwrap();
     assert_eq!(
-        (c.protocol, c.model.fut_len, c.features.fut_len),
+        (c.protocol, c.model.fut_len, c.feature_config().fut_len),
         (Some(Protocol::Av2), 60, 60)
     );
     let e = <LaneGcnRunConfig as NetworkRunConfig>::read(&p, Some(Protocol::Av1)).unwrap_err();
@@ -294,7 +310,7 @@ fn lanegcn_configs_take_their_lengths_from_the_protocol() {
     let c = <LaneGcnRunConfig as NetworkRunConfig>::read_over(&p, &cpu, None).unwrap();
     assert_eq!((c.model.map_channels, c.model.num_scales), (32, 3));
     assert_eq!((c.features.map_range, c.features.max_actors), (50.0, 7));
-    assert_eq!(c.features.num_scales, 3);
+    assert_eq!(c.feature_config().num_scales, 3);
     NetworkRunConfig::validate(&c).unwrap();
     // A JAL-MTP config is not read as LaneGCN's.
     fs::write(&p, r#"{"model": {"network": "jalmtp"}}"#).unwrap();
@@ -309,7 +325,6 @@ fn lanegcn_configs_take_their_lengths_from_the_protocol() {
     // Lengths that are not the protocol's are named.
     let mut bad = av2.clone();
     bad.model.fut_len = 30;
-    bad.features.fut_len = 30;
     let e = NetworkRunConfig::validate(&bad).unwrap_err().to_string();
     assert!(
         e.contains("model.fut_len 30, but protocol av2 has 60"),
@@ -372,4 +387,52 @@ fn lanegcn_forecasts_at_av2_lengths_loads_from_bytes_and_interpolates() {
         .unwrap();
     assert_eq!(preds[1].trajectories[0].len(), 60);
     assert!(preds[1].trajectories[0][59][0].is_finite());
+}
+
+/// Every run config committed under `experiments/` (JAL-MTP and LaneGCN runs written before
+/// the inputs' sizes derived from the model and the inference settings got a type of their
+/// own) loads, validates, and keeps what it was trained with: a LaneGCN run's inputs are its
+/// saved `features` section, its score temperature the saved one.
+#[test]
+fn committed_run_configs_load_as_they_were_saved() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../experiments");
+    let mut configs = Vec::new();
+    let mut dirs = vec![root];
+    while let Some(d) = dirs.pop() {
+        for e in fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                dirs.push(p);
+            } else if p.file_name().is_some_and(|n| n == "config.json") {
+                configs.push(p);
+            }
+        }
+    }
+    let mut lanegcn = 0;
+    for p in &configs {
+        let saved: serde_json::Value =
+            serde_json::from_str(&fs::read_to_string(p).unwrap()).unwrap();
+        // As the f32 it was written from.
+        let temperature = saved["model"]["score_temperature"].as_f64().unwrap() as f32;
+        match Network::of_config_file(p).unwrap() {
+            Network::LaneGcn => {
+                lanegcn += 1;
+                let c = <LaneGcnRunConfig as NetworkRunConfig>::read_saved(p).unwrap();
+                NetworkRunConfig::validate(&c).unwrap();
+                let inputs: ActorMapConfig =
+                    serde_json::from_value(saved["features"].clone()).unwrap();
+                assert_eq!(c.feature_config(), inputs, "{}", p.display());
+                assert_eq!(c.model.score_temperature, temperature);
+            }
+            Network::JalMtp => {
+                let c = JalMtpRunConfig::read_saved(p).unwrap();
+                c.validate().unwrap();
+                assert_eq!(c.inference.score_temperature, temperature);
+                let rule: crate::inference::Selection =
+                    serde_json::from_value(saved["model"]["selection"].clone()).unwrap();
+                assert_eq!(c.inference.selection, rule, "{}", p.display());
+            }
+        }
+    }
+    assert!(lanegcn >= 3 && configs.len() >= 10, "{configs:?}");
 }

@@ -153,9 +153,10 @@ impl PyForecaster {
     /// LaneGCN it is the actor and lane-node config (``jalmtp.features`` does not build those).
     #[getter]
     fn feature_config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        match self.inner.feature_config() {
-            Some(f) => to_python(py, f),
-            None => to_python(py, &self.inner.config_json()["features"]),
+        match (self.inner.feature_config(), self.inner.lanegcn_config()) {
+            (Some(f), _) => to_python(py, f),
+            (None, Some(c)) => to_python(py, &c.feature_config()),
+            (None, None) => to_python(py, &self.inner.config_json()["features"]),
         }
     }
 

@@ -334,7 +334,7 @@ fn run_lanegcn(a: &ModelArgs, protocol: jalmtp_data::Protocol) -> anyhow::Result
         .map(|i| -> anyhow::Result<_> {
             let s = ds.load(i)?;
             protocol.check_scenario(&s)?;
-            Ok(featurize_actor_map(&s, &cfg.features)?)
+            Ok(featurize_actor_map(&s, &cfg.feature_config())?)
         })
         .collect::<anyhow::Result<Vec<_>>>()
         .with_context(|| format!("LaneGCN's inputs of {}", dir.display()));

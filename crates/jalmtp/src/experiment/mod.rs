@@ -167,8 +167,8 @@ impl LaneGcnSettings {
     pub fn cpu() -> Self {
         let c = LaneGcnRunConfig::cpu(TrainConfig::default());
         LaneGcnSettings {
+            features: c.feature_config(),
             model: c.model,
-            features: c.features,
         }
     }
 
@@ -708,7 +708,7 @@ fn fit(
             let run: LaneGcnRunConfig = RunConfig {
                 protocol: Protocol::of_lengths(l.model.obs_len, l.model.fut_len),
                 model: l.model,
-                features: l.features,
+                features: l.features.settings(),
                 training: tc,
                 inference: NoInference {},
             };

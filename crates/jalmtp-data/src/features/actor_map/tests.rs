@@ -265,3 +265,25 @@ fn stacking_shifts_nodes_and_checks_shapes() {
     let e = stack_actor_maps(&[bad], &c).unwrap_err().to_string();
     assert!(e.contains("`actors`"), "{e}");
 }
+
+#[test]
+fn config_splits_into_sizes_and_settings() {
+    let d = ActorMapConfig::default();
+    assert_eq!(ActorMapConfig::new(&d.sizes(), &d.settings()), d);
+    let sizes = ActorMapSizes {
+        obs_len: 50,
+        fut_len: 60,
+        num_scales: 3,
+    };
+    let settings = ActorMapSettings {
+        map_range: 50.0,
+        ..ActorMapSettings::default()
+    };
+    let c = ActorMapConfig::new(&sizes, &settings);
+    assert_eq!((c.obs_len, c.fut_len, c.num_scales), (50, 60, 3));
+    assert_eq!((c.map_range, c.max_nodes), (50.0, d.max_nodes));
+    assert_eq!((c.sizes(), c.settings()), (sizes, settings));
+    // The settings section names no size: a saved size key is not one of its fields.
+    let e = serde_json::from_str::<ActorMapSettings>(r#"{"obs_len": 20}"#).unwrap_err();
+    assert!(e.to_string().contains("obs_len"), "{e}");
+}
