@@ -203,13 +203,15 @@ impl TrainConfig {
 /// the run's base (today's defaults at the protocol, or the `--init` run's config). The
 /// lengths come from `protocol` alone. `F` is the network's features section: JAL-MTP's
 /// settings (the default; its sizes and the proposals' horizon are not stored but derived from
-/// the model, `JalMtpRunConfig::feature_config`) or LaneGCN's actor and lane-node config (its
-/// lengths and dilations kept equal to the model's, `LaneGcnRunConfig`). `I` is JAL-MTP's
-/// [`InferenceConfig`] (LaneGCN's has none: [`NoInference`]).
+/// the model, `JalMtpRunConfig::feature_config`) or LaneGCN's actor and lane-node settings (its
+/// lengths and dilations likewise the model's, `LaneGcnRunConfig::feature_config`). `I` is
+/// JAL-MTP's [`InferenceConfig`](crate::inference::InferenceConfig) (LaneGCN has none:
+/// [`NoInference`]).
 ///
 /// On disk (`config.json`) the inference settings sit in the `model` object beside the
 /// network's own keys (`model.selection`, `model.score_temperature`), where every run
-/// folder, checkpoint and hand-written config has them: [`RunConfigFile`] is that layout.
+/// folder, checkpoint and hand-written config has them (the private `RunConfigFile` is that
+/// layout).
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunConfig<
     M,
