@@ -152,7 +152,8 @@ pub fn measure_on(
         let x = synthetic_inputs(cfg, b, dev);
         median_ms(reps, || {
             let out = model.forward(&x);
-            let top = model.top_k(&out, cfg.modes.min(6))?;
+            let top =
+                crate::inference::InferenceConfig::default().select(&out, cfg.modes.min(6))?;
             let _ = top.probabilities.into_data();
             Ok(())
         })
@@ -210,7 +211,8 @@ pub fn measure_lanegcn(
             message: format!("{} scenarios for a batch of {batch}", items.len()),
         });
     }
-    let stack = |n: usize| jalmtp_data::features::stack_actor_maps(&items[..n], &cfg.features);
+    let features = cfg.feature_config();
+    let stack = |n: usize| jalmtp_data::features::stack_actor_maps(&items[..n], &features);
     let sync = |d: &Device| {
         d.sync().map_err(|e| crate::ModelError::Device {
             spec: name.to_string(),
