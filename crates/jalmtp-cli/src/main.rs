@@ -1,6 +1,24 @@
-//! The `jalmtp` command-line tool: a thin layer over the library crates.
+//! The `jalmtp` command-line tool: a thin layer over the library crates. One module per
+//! subcommand, each parsing its arguments and calling the library.
 
-mod cli;
+mod bench;
+mod compare;
+mod demo;
+mod device;
+mod eval;
+mod experiment;
+mod inspect;
+mod models;
+mod plot;
+mod predict;
+mod proposals;
+mod protocol;
+mod safety;
+mod simulate;
+mod stats;
+mod train;
+
+use protocol::ProtocolArg;
 
 /// mimalloc instead of glibc malloc: measured faster on the many small, short-lived allocations
 /// of parsing and of burn's tensors (BENCHMARKS.md).
@@ -38,29 +56,29 @@ struct Cli {
 #[derive(Debug, Subcommand)]
 enum Command {
     /// Print a readable summary of a scenario or a dataset.
-    Inspect(cli::inspect::Args),
+    Inspect(inspect::Args),
     /// Write lane proposals for every scenario as JSON lines.
-    Proposals(cli::proposals::Args),
+    Proposals(proposals::Args),
     /// Generate Argoverse 2 scenarios with the built-in traffic simulator.
-    Simulate(cli::simulate::Args),
+    Simulate(simulate::Args),
     /// Compare datasets: motion, scene, noise and map statistics side by side.
-    Stats(cli::stats::Args),
+    Stats(stats::Args),
     /// Score predictions against a dataset with the Argoverse metrics.
-    Eval(cli::eval::Args),
+    Eval(eval::Args),
     /// Predict trajectories with a baseline or a trained model.
-    Predict(cli::predict::Args),
+    Predict(predict::Args),
     /// Train a JAL-MTP or a LaneGCN network (`--model lanegcn|lanegcn-cpu`).
-    Train(cli::train::Args),
+    Train(train::Args),
     /// The pretrained weights in this binary: data, recipe, hash, scores.
-    Models(cli::models::Args),
+    Models(models::Args),
     /// Plot scenes, predictions and training curves.
-    Plot(cli::plot::Args),
+    Plot(plot::Args),
     /// Run the built-in benchmarks and print a table.
-    Bench(cli::bench::Args),
+    Bench(bench::Args),
     /// Simulate, train, evaluate and plot in one go (the README's main command).
-    Demo(cli::demo::Args),
+    Demo(demo::Args),
     /// Run the paper's experiments (Tables I-III) and check its claims.
-    Experiment(cli::experiment::Args),
+    Experiment(experiment::Args),
 }
 
 fn main() -> std::process::ExitCode {
@@ -108,18 +126,18 @@ fn run() -> anyhow::Result<()> {
         .with_writer(std::io::stderr)
         .init();
     match Cli::parse().command {
-        Command::Inspect(a) => cli::inspect::run(a),
-        Command::Proposals(a) => cli::proposals::run(a),
-        Command::Simulate(a) => cli::simulate::run(a),
-        Command::Stats(a) => cli::stats::run(a),
-        Command::Eval(a) => cli::eval::run(a),
-        Command::Predict(a) => cli::predict::run(a),
-        Command::Train(a) => cli::train::run(a),
-        Command::Models(a) => cli::models::run(a),
-        Command::Plot(a) => cli::plot::run(a),
-        Command::Bench(a) => cli::bench::run(a),
-        Command::Demo(a) => cli::demo::run(a),
-        Command::Experiment(a) => cli::experiment::run(a),
+        Command::Inspect(a) => inspect::run(a),
+        Command::Proposals(a) => proposals::run(a),
+        Command::Simulate(a) => simulate::run(a),
+        Command::Stats(a) => stats::run(a),
+        Command::Eval(a) => eval::run(a),
+        Command::Predict(a) => predict::run(a),
+        Command::Train(a) => train::run(a),
+        Command::Models(a) => models::run(a),
+        Command::Plot(a) => plot::run(a),
+        Command::Bench(a) => bench::run(a),
+        Command::Demo(a) => demo::run(a),
+        Command::Experiment(a) => experiment::run(a),
     }
 }
 

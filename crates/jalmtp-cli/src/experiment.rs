@@ -69,7 +69,7 @@ pub struct PaperArgs {
     // The simulated splits' window and every network's lengths (default av1; a folder is
     // bound to its protocol like to its other settings).
     #[command(flatten)]
-    pub protocol: crate::cli::ProtocolArg,
+    pub protocol: crate::ProtocolArg,
     /// Device and batch parts of every configuration's training.
     #[command(flatten)]
     pub compute: super::device::TrainDeviceArgs,

@@ -14,7 +14,7 @@ use jalmtp_sim::{SimConfig, write_dataset};
 use rayon::prelude::*;
 
 use super::{Dirs, Plan, bar};
-use crate::cli::predict::{PredictorOptions, load_predictor};
+use crate::predict::{PredictorOptions, load_predictor};
 
 /// Loads every scenario of `ds` in parallel (the validation set is small; it is reused by
 /// every predictor, the evaluation and the plots).
@@ -137,7 +137,7 @@ pub(super) fn train_model(
 ) -> anyhow::Result<TrainOutcome> {
     let train_ds =
         Dataset::open(&dirs.train).with_context(|| format!("{}", dirs.train.display()))?;
-    let mut progress = crate::cli::train::Progress::default();
+    let mut progress = crate::train::Progress::default();
     let outcome = train_jalmtp(
         &plan.run,
         train_ds,

@@ -186,7 +186,7 @@ fn score_files(
             bail!("{}: prediction file not found", f.display());
         }
     }
-    let gts = crate::cli::eval::load_ground_truth(data, false)?;
+    let gts = crate::eval::load_ground_truth(data, false)?;
     let cfg = EvalConfig {
         ks: vec![args.k],
         max_k: args.k,
@@ -231,7 +231,7 @@ fn run_calibration(args: &Args) -> anyhow::Result<()> {
         };
         println!(
             "{name}: {}",
-            crate::cli::eval::format_calibration(c).trim_end()
+            crate::eval::format_calibration(c).trim_end()
         );
         series.push(calibration_series(name, c));
     }
@@ -379,7 +379,7 @@ fn run_scenes(args: &Args) -> anyhow::Result<()> {
     };
     let dataset =
         Dataset::open(data).with_context(|| format!("opening dataset {}", data.display()))?;
-    let dataset = crate::cli::safety::check_members(dataset, data, false)?;
+    let dataset = crate::safety::check_members(dataset, data, false)?;
     if dataset.is_empty() {
         bail!("dataset {} has no scenarios", data.display());
     }

@@ -1,20 +1,4 @@
-//! Subcommands of the `jalmtp` binary: each file parses its arguments and calls the library.
-
-pub mod bench;
-pub mod compare;
-pub mod demo;
-pub mod device;
-pub mod eval;
-pub mod experiment;
-pub mod inspect;
-pub mod models;
-pub mod plot;
-pub mod predict;
-pub mod proposals;
-pub mod safety;
-pub mod simulate;
-pub mod stats;
-pub mod train;
+//! `--protocol`, the flag every subcommand that has lengths shares.
 
 /// `--protocol av1|av2`, the one flag that sets every length and horizon of a subcommand
 /// (flattened into the arguments of simulate, train, predict, eval, demo, experiment and

@@ -48,10 +48,10 @@ pub struct Args {
     pub scenes: Option<usize>,
     // The simulated scenarios' window and the network's lengths (default av1).
     #[command(flatten)]
-    pub protocol: crate::cli::ProtocolArg,
+    pub protocol: crate::ProtocolArg,
     /// Device and batch parts of the training (and of the model's predictions).
     #[command(flatten)]
-    pub compute: crate::cli::device::TrainDeviceArgs,
+    pub compute: crate::device::TrainDeviceArgs,
 }
 
 /// Sizes and budgets after applying `--quick` and the overrides.
@@ -311,8 +311,8 @@ mod tests {
             quick,
             scenes: None,
             protocol: Default::default(),
-            compute: crate::cli::device::TrainDeviceArgs {
-                device: crate::cli::device::DeviceArgs {
+            compute: crate::device::TrainDeviceArgs {
+                device: crate::device::DeviceArgs {
                     device: jalmtp_model::DeviceSpec::Cpu,
                 },
                 parts: None,

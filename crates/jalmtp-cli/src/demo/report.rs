@@ -15,7 +15,7 @@ use jalmtp_plot::{
 use rayon::prelude::*;
 
 use super::{Dirs, Plan, bar};
-use crate::cli::plot::{calibration_series, horizon_series, target_proposals};
+use crate::plot::{calibration_series, horizon_series, target_proposals};
 
 /// One model's scores, in the order of the table.
 #[derive(Debug, Clone, serde::Serialize)]
