@@ -5,7 +5,6 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
-use indicatif::{ProgressBar, ProgressStyle};
 use jalmtp_data::{Dataset, Protocol};
 use jalmtp_eval::io::read_predictions;
 use jalmtp_eval::{
@@ -202,12 +201,7 @@ fn load_truth(
     if ds.is_empty() {
         bail!("{}: no scenario found", data.display());
     }
-    let pb = ProgressBar::new(ds.len() as u64);
-    if let Ok(style) = ProgressStyle::with_template("{msg} {bar:40} {pos}/{len} [{elapsed}<{eta}]")
-    {
-        pb.set_style(style);
-    }
-    pb.set_message("reading ground truth");
+    let pb = crate::progress::bar(ds.len() as u64, "reading ground truth");
     let read = (0..ds.len())
         .into_par_iter()
         .map(|i| {

@@ -11,6 +11,7 @@ mod inspect;
 mod models;
 mod plot;
 mod predict;
+mod progress;
 mod proposals;
 mod protocol;
 mod safety;

@@ -229,10 +229,7 @@ fn run_calibration(args: &Args) -> anyhow::Result<()> {
         let Some(c) = &report.calibration else {
             bail!("{name}: the evaluation has no calibration table");
         };
-        println!(
-            "{name}: {}",
-            crate::eval::format_calibration(c).trim_end()
-        );
+        println!("{name}: {}", crate::eval::format_calibration(c).trim_end());
         series.push(calibration_series(name, c));
     }
     let file = args

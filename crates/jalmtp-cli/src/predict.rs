@@ -4,14 +4,12 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
-use indicatif::{ProgressBar, ProgressStyle};
+use jalmtp::pipeline::{BaselineOptions, BaselinePredictor};
 use jalmtp_data::limits;
 use jalmtp_data::protocol::describe_lengths;
 use jalmtp_data::{Dataset, Protocol};
 use jalmtp_eval::Predictor;
-use jalmtp_eval::baselines::{
-    Baseline, ConstantVelocity, CvConfig, LaneCv, LaneCvConfig, NearestNeighbor, NnConfig,
-};
+use jalmtp_eval::baselines::Baseline;
 use jalmtp_eval::io::PredictionWriter;
 use rayon::prelude::*;
 
@@ -93,13 +91,8 @@ pub struct PredictorOptions {
 /// Most trajectories per scenario a predictor may be asked for.
 const MAX_K: usize = 1000;
 
-/// Builds the predictor named by `spec`. Adding a learned model is one match arm: its crate
-/// provides a loader returning `Box<dyn Predictor>` for a run dir / checkpoint path.
-pub fn load_predictor(spec: &str, opts: &PredictorOptions) -> anyhow::Result<Box<dyn Predictor>> {
-    Ok(load_predictor_and_protocol(spec, opts)?.0)
-}
-
-/// [`load_predictor`] and the protocol every scenario must be of: `opts.protocol`, else a
+/// The predictor named by `spec` (a baseline through [`build_baseline`], the pretrained weights
+/// or a trained run) and the protocol every scenario must be of: `opts.protocol`, else a
 /// learned model's own (baselines without a flag: none).
 pub fn load_predictor_and_protocol(
     spec: &str,
@@ -122,36 +115,9 @@ pub fn load_predictor_and_protocol(
     if opts.k > MAX_K {
         bail!("--k {} exceeds the limit of {MAX_K}", opts.k);
     }
-    let horizon = opts.horizon.or(opts.protocol.map(Protocol::fut_len));
     let mut protocol = opts.protocol;
     let predictor: Box<dyn Predictor> = match spec.parse::<Baseline>() {
-        Ok(Baseline::Cv) => Box::new(ConstantVelocity {
-            config: CvConfig {
-                horizon,
-                ..CvConfig::default()
-            },
-        }),
-        Ok(Baseline::LaneCv) => Box::new(LaneCv {
-            config: LaneCvConfig {
-                k: opts.k,
-                horizon,
-                ..LaneCvConfig::default()
-            },
-        }),
-        Ok(Baseline::Nn) => {
-            let Some(train) = &opts.train else {
-                bail!("--model nn needs --train DIR (the training dataset to search)");
-            };
-            let d = NnConfig::default();
-            let cfg = NnConfig {
-                k: opts.k,
-                horizon,
-                obs_steps: opts.protocol.map_or(d.obs_steps, Protocol::obs_len),
-                exclude_same_track: opts.nn_exclude_same_track,
-                ..d
-            };
-            Box::new(fit_nn(train, cfg)?)
-        }
+        Ok(baseline) => Box::new(build_baseline(baseline, opts)?),
         Err(_) if jalmtp::pretrained::is_pretrained(spec) => {
             let name = spec;
             let model = jalmtp::pretrained::find(name)
@@ -222,44 +188,39 @@ fn configure_learned(
     Ok((Box::new(model), trained))
 }
 
-fn progress(len: usize, what: &str) -> ProgressBar {
-    let pb = ProgressBar::new(len as u64);
-    // The template is a constant known to parse; fall back to the default style otherwise.
-    if let Ok(style) = ProgressStyle::with_template("{msg} {bar:40} {pos}/{len} [{elapsed}<{eta}]")
-    {
-        pb.set_style(style);
+/// `baseline` with `opts`' k, horizon (else the protocol's future) and, for nn, the protocol's
+/// observed steps, indexing the training set `opts.train` (read in parallel).
+pub fn build_baseline(
+    baseline: Baseline,
+    opts: &PredictorOptions,
+) -> anyhow::Result<BaselinePredictor> {
+    let at = BaselineOptions::at(opts.protocol);
+    let bopts = BaselineOptions {
+        k: opts.k,
+        horizon: opts.horizon.or(at.horizon),
+        exclude_same_track: opts.nn_exclude_same_track,
+        ..at
+    };
+    if baseline != Baseline::Nn {
+        return Ok(BaselinePredictor::build(baseline, &bopts, None, &|| {})?);
     }
-    pb.set_message(what.to_string());
-    pb
-}
-
-/// The nearest-neighbour baseline over the training set `train` (read in parallel).
-fn fit_nn(train: &Path, cfg: NnConfig) -> anyhow::Result<NearestNeighbor> {
+    let Some(train) = &opts.train else {
+        bail!("--model nn needs --train DIR (the training dataset to search)");
+    };
     let ds = Dataset::open(train).with_context(|| format!("{}: training set", train.display()))?;
     let ds = safety::check_members(ds, train, false)?;
-    let pb = progress(ds.len(), "indexing training set");
-    let scenarios: Vec<_> = (0..ds.len())
-        .into_par_iter()
-        .map(|i| {
-            let s = ds.load(i).with_context(|| {
-                format!(
-                    "{}: loading training scenario",
-                    ds.entries[i].scenario_path.display()
-                )
-            });
-            pb.inc(1);
-            s
-        })
-        .collect::<anyhow::Result<_>>()?;
+    let pb = crate::progress::bar(ds.len() as u64, "indexing training set");
+    let nn = BaselinePredictor::build(baseline, &bopts, Some(&ds), &|| pb.inc(1))
+        .with_context(|| format!("{}: training set", train.display()))?;
     pb.finish_and_clear();
-    let (nn, skipped) = NearestNeighbor::fit(&scenarios, cfg)
-        .with_context(|| format!("{}: indexing the training set", train.display()))?;
-    tracing::info!(
-        entries = nn.index.len(),
-        skipped,
-        "nearest-neighbour index built from {}",
-        train.display()
-    );
+    if let BaselinePredictor::Nn { model, skipped } = &nn {
+        tracing::info!(
+            entries = model.index.len(),
+            skipped,
+            "nearest-neighbour index built from {}",
+            train.display()
+        );
+    }
     Ok(nn)
 }
 
@@ -294,7 +255,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let (predictor, protocol) = load_predictor_and_protocol(&args.model, &opts)?;
     let mut writer = PredictionWriter::create(&args.out)
         .with_context(|| format!("{}: creating the prediction file", args.out.display()))?;
-    let pb = progress(ds.len(), "predicting");
+    let pb = crate::progress::bar(ds.len() as u64, "predicting");
     let indices: Vec<usize> = (0..ds.len()).collect();
     for chunk in indices.chunks(CHUNK) {
         let preds: Vec<anyhow::Result<_>> = chunk

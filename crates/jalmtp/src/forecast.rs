@@ -4,12 +4,14 @@
 use std::path::{Path, PathBuf};
 
 use jalmtp_data::{DataError, Dataset, Scenario};
-use jalmtp_eval::baselines::{ConstantVelocity, LaneCv, NearestNeighbor, NnConfig};
-use jalmtp_eval::{EvalError, Prediction, Predictor};
+use jalmtp_eval::baselines::{Baseline, ConstantVelocity, LaneCv};
+use jalmtp_eval::{Prediction, Predictor};
 use jalmtp_model::DeviceSpec;
 use jalmtp_model::inference::ModelPredictor;
 use jalmtp_model::training::TrainError;
 use rayon::prelude::*;
+
+use crate::pipeline::{self, BaselineOptions, BaselinePredictor, PipelineError};
 
 /// Errors of [`Forecaster`]; each names what it is about and keeps its cause as `source`.
 #[derive(Debug, thiserror::Error)]
@@ -68,29 +70,10 @@ pub enum ForecastError {
         #[source]
         source: DataError,
     },
-    /// A baseline could not forecast a scenario.
-    #[error("scenario {scenario}: forecasting with {model}")]
-    Baseline {
-        /// The scenario id.
-        scenario: String,
-        /// The baseline (`cv`, `lane-cv`, `nn`).
-        model: String,
-        /// The cause.
-        #[source]
-        source: EvalError,
-    },
-    /// A training scenario of the nearest-neighbour baseline could not be read or indexed.
-    #[error("nearest-neighbour training set")]
-    Index(#[source] EvalError),
-    /// A training scenario of the nearest-neighbour baseline could not be read.
-    #[error("nearest-neighbour training scenario {path}")]
-    IndexRead {
-        /// The scenario file.
-        path: PathBuf,
-        /// The cause.
-        #[source]
-        source: DataError,
-    },
+    /// A baseline could not be built (an unreadable training scenario of the nearest
+    /// neighbour, a training set it cannot index) or could not forecast a scenario.
+    #[error(transparent)]
+    Baseline(#[from] PipelineError),
 }
 
 /// Result alias of this module.
@@ -139,12 +122,8 @@ impl Forecast {
 enum Engine {
     /// A trained JAL-MTP or LaneGCN.
     Model(Box<ModelPredictor>),
-    /// Constant velocity (K = 1).
-    Cv(ConstantVelocity),
-    /// Lane-following constant velocity.
-    LaneCv(LaneCv),
-    /// Nearest neighbour on a training set.
-    Nn(Box<NearestNeighbor>),
+    /// cv, lane-cv or nn, as the pipeline builds them by name.
+    Baseline(BaselinePredictor),
 }
 
 /// Forecasts the focal agent of scenarios with a trained JAL-MTP or LaneGCN, or a baseline.
@@ -208,29 +187,24 @@ impl Forecaster {
 
     /// The constant-velocity baseline (one trajectory, the scenario's future length).
     pub fn constant_velocity() -> Self {
-        Self::new(Engine::Cv(ConstantVelocity::default()))
+        Self::new(Engine::Baseline(BaselinePredictor::Cv(
+            ConstantVelocity::default(),
+        )))
     }
 
     /// The lane-following constant-velocity baseline (K = 6 by default).
     pub fn lane_cv() -> Self {
-        Self::new(Engine::LaneCv(LaneCv::default()))
+        Self::new(Engine::Baseline(BaselinePredictor::LaneCv(
+            LaneCv::default(),
+        )))
     }
 
     /// The nearest-neighbour baseline over every scenario of `train` (K = 6 by default);
     /// scenarios too short to index are skipped, an unreadable one is an error.
     pub fn nearest_neighbor(train: &Dataset) -> Result<Self> {
-        let cfg = NnConfig::default();
-        let scenarios: Vec<Scenario> = (0..train.len())
-            .into_par_iter()
-            .map(|i| {
-                train.load(i).map_err(|source| ForecastError::IndexRead {
-                    path: train.entries[i].scenario_path.clone(),
-                    source,
-                })
-            })
-            .collect::<Result<_>>()?;
-        let (nn, _) = NearestNeighbor::fit(&scenarios, cfg).map_err(ForecastError::Index)?;
-        Ok(Self::new(Engine::Nn(Box::new(nn))))
+        let opts = BaselineOptions::default();
+        let nn = BaselinePredictor::build(Baseline::Nn, &opts, Some(train), &|| {})?;
+        Ok(Self::new(Engine::Baseline(nn)))
     }
 
     fn new(engine: Engine) -> Self {
@@ -263,20 +237,22 @@ impl Forecaster {
                     source,
                 }
             })?)),
-            Engine::Cv(c) if k == 1 => Engine::Cv(c),
-            Engine::Cv(_) => {
+            Engine::Baseline(BaselinePredictor::Cv(c)) if k == 1 => {
+                Engine::Baseline(BaselinePredictor::Cv(c))
+            }
+            Engine::Baseline(BaselinePredictor::Cv(_)) => {
                 return Err(ForecastError::Option {
                     option: "k",
                     message: format!("constant velocity forecasts one trajectory, not {k}"),
                 });
             }
-            Engine::LaneCv(mut l) => {
+            Engine::Baseline(BaselinePredictor::LaneCv(mut l)) => {
                 l.config.k = baseline_k(k)?;
-                Engine::LaneCv(l)
+                Engine::Baseline(BaselinePredictor::LaneCv(l))
             }
-            Engine::Nn(mut n) => {
-                n.config.k = baseline_k(k)?;
-                Engine::Nn(n)
+            Engine::Baseline(BaselinePredictor::Nn { mut model, skipped }) => {
+                model.config.k = baseline_k(k)?;
+                Engine::Baseline(BaselinePredictor::Nn { model, skipped })
             }
         };
         Ok(self)
@@ -303,9 +279,7 @@ impl Forecaster {
     pub fn k(&self) -> usize {
         match &self.engine {
             Engine::Model(m) => m.k(),
-            Engine::Cv(_) => 1,
-            Engine::LaneCv(l) => l.config.k,
-            Engine::Nn(n) => n.config.k,
+            Engine::Baseline(b) => b.k(),
         }
     }
 
@@ -327,9 +301,7 @@ impl Forecaster {
     pub fn predictor(&self) -> &dyn Predictor {
         match &self.engine {
             Engine::Model(m) => m.as_ref(),
-            Engine::Cv(c) => c,
-            Engine::LaneCv(l) => l,
-            Engine::Nn(n) => n.as_ref(),
+            Engine::Baseline(b) => b.predictor(),
         }
     }
 
@@ -352,20 +324,15 @@ impl Forecaster {
     }
 
     fn predict_all(&self, scenarios: &[Scenario]) -> Result<Vec<Forecast>> {
-        let Engine::Model(model) = &self.engine else {
-            let p = self.predictor();
-            return scenarios
-                .par_iter()
-                .map(|s| {
-                    p.predict(s)
-                        .map(|p| Forecast::from_prediction(p, Vec::new()))
-                        .map_err(|source| ForecastError::Baseline {
-                            scenario: s.id.clone(),
-                            model: p.name().to_string(),
-                            source,
-                        })
-                })
-                .collect();
+        let model = match &self.engine {
+            Engine::Model(model) => model,
+            Engine::Baseline(b) => {
+                let preds = pipeline::predict_all(b, scenarios, &|| {})?;
+                return Ok(preds
+                    .into_iter()
+                    .map(|p| Forecast::from_prediction(p, Vec::new()))
+                    .collect());
+            }
         };
         let Some(cfg) = model.feature_config() else {
             return Self::predict_lanegcn(model, scenarios);

@@ -21,8 +21,10 @@
 //! The workspace's crates are re-exported so users depend on one name: [`data`] (formats,
 //! scenario model, lane graph, proposals, features), [`sim`] (the traffic simulator),
 //! [`eval`] (metrics, prediction files, baselines), [`model`] (the network and its training)
-//! and [`plot`] (scene, horizon and training-curve figures). [`experiment`] runs the paper's
-//! Tables I-III end to end (`jalmtp experiment paper`).
+//! and [`plot`] (scene, horizon and training-curve figures). [`pipeline`] is the one home of
+//! the stages every caller shares (the baselines by name, a dataset in memory, a predictor over
+//! it, the standard score); [`experiment`] runs the paper's Tables I-III end to end
+//! (`jalmtp experiment paper`). The `jalmtp` command line is the `jalmtp-cli` crate.
 #![warn(missing_docs)]
 
 mod forecast;
@@ -36,6 +38,7 @@ pub use jalmtp_plot as plot;
 pub use jalmtp_sim as sim;
 
 pub mod experiment;
+pub mod pipeline;
 
 /// The README's Rust examples, compiled and run by `cargo test --doc`.
 #[cfg(doctest)]

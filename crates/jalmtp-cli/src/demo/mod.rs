@@ -11,9 +11,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, bail};
-use indicatif::{ProgressBar, ProgressStyle};
 use jalmtp_data::{Dataset, Protocol};
-use jalmtp_eval::{GroundTruth, ground_truth};
 use jalmtp_model::JalMtpConfig;
 use jalmtp_model::training::{JalMtpRunConfig, LrSchedule, TrainConfig};
 
@@ -213,16 +211,6 @@ fn stage(n: usize, what: &str) -> Instant {
     Instant::now()
 }
 
-pub(super) fn bar(len: u64, what: &str) -> ProgressBar {
-    let pb = ProgressBar::new(len);
-    if let Ok(style) = ProgressStyle::with_template("{msg} {bar:40} {pos}/{len} [{elapsed}<{eta}]")
-    {
-        pb.set_style(style);
-    }
-    pb.set_message(what.to_string());
-    pb
-}
-
 /// The folders of a demo under its `--out`.
 pub(super) struct Dirs {
     train: PathBuf,
@@ -261,10 +249,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     timings.push(("simulate", t.elapsed().as_secs_f64()));
     let val_ds = Dataset::open(&dirs.val).with_context(|| format!("{}", dirs.val.display()))?;
     let val = stages::load_all(&val_ds, "loading validation set")?;
-    let gts: Vec<GroundTruth> = val
-        .iter()
-        .map(|s| ground_truth(s).with_context(|| format!("scenario {}: ground truth", s.id)))
-        .collect::<anyhow::Result<_>>()?;
+    let gts = jalmtp::pipeline::ground_truths(&val).context("validation set")?;
 
     let t = stage(2, "baselines on the validation set (cv, lane-cv, nn)");
     let mut models = stages::run_baselines(&plan, &dirs, &val)?;

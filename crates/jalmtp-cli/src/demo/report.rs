@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use jalmtp_data::Scenario;
 use jalmtp_eval::io::read_predictions;
-use jalmtp_eval::{EvalConfig, GroundTruth, MetricsReport, Prediction, evaluate};
+use jalmtp_eval::{EvalConfig, GroundTruth, MetricsReport, Prediction};
 use jalmtp_model::training::TrainOutcome;
 use jalmtp_plot::{
     CalibrationPlot, CalibrationSeries, CurvesPlot, HorizonPlot, HorizonSeries, ImageFormat,
@@ -14,8 +14,9 @@ use jalmtp_plot::{
 };
 use rayon::prelude::*;
 
-use super::{Dirs, Plan, bar};
+use super::{Dirs, Plan};
 use crate::plot::{calibration_series, horizon_series, target_proposals};
+use crate::progress::bar;
 
 /// One model's scores, in the order of the table.
 #[derive(Debug, Clone, serde::Serialize)]
@@ -65,12 +66,10 @@ pub(super) fn evaluate_models(
     horizon: usize,
     scenarios: usize,
 ) -> anyhow::Result<Vec<ModelResult>> {
-    let cfg = EvalConfig::default();
     let mut results = Vec::new();
     for (name, path) in models {
         let p = read_predictions(path).with_context(|| format!("{}", path.display()))?;
-        let report = evaluate(gts.iter().cloned(), p, &cfg, path)
-            .with_context(|| format!("{}: evaluating", path.display()))?;
+        let report = jalmtp::pipeline::score(gts, p, path)?;
         results.push(ModelResult {
             name: name.clone(),
             predictions: path.clone(),
@@ -80,7 +79,7 @@ pub(super) fn evaluate_models(
     println!(
         "\n{scenarios} validation scenarios, horizon {:.1} s, miss threshold {} m:\n\n{}",
         jalmtp_data::time::seconds(horizon),
-        cfg.miss_threshold,
+        EvalConfig::default().miss_threshold,
         results_table(&results, horizon)
     );
     Ok(results)

@@ -13,23 +13,15 @@ use jalmtp_model::training::{TrainOptions, TrainOutcome, train_jalmtp};
 use jalmtp_sim::{SimConfig, write_dataset};
 use rayon::prelude::*;
 
-use super::{Dirs, Plan, bar};
-use crate::predict::{PredictorOptions, load_predictor};
+use super::{Dirs, Plan};
+use crate::predict::{PredictorOptions, build_baseline};
+use crate::progress::bar;
 
 /// Loads every scenario of `ds` in parallel (the validation set is small; it is reused by
 /// every predictor, the evaluation and the plots).
 pub(super) fn load_all(ds: &Dataset, what: &str) -> anyhow::Result<Vec<Scenario>> {
     let pb = bar(ds.len() as u64, what);
-    let out = (0..ds.len())
-        .into_par_iter()
-        .map(|i| {
-            let s = ds
-                .load(i)
-                .with_context(|| format!("{}", ds.entries[i].scenario_path.display()));
-            pb.inc(1);
-            s
-        })
-        .collect::<anyhow::Result<Vec<_>>>();
+    let out = jalmtp::pipeline::load_all(ds, &|| pb.inc(1)).context(what.to_string());
     pb.finish_and_clear();
     out
 }
@@ -95,20 +87,13 @@ pub(super) fn run_baselines(
         ..PredictorOptions::default()
     };
     let mut models: NamedFiles = Vec::new();
-    for name in Baseline::ALL.map(Baseline::name) {
-        let predictor = load_predictor(name, &opts)?;
+    for baseline in Baseline::ALL {
+        let name = baseline.name();
+        let predictor = build_baseline(baseline, &opts)?;
         let pb = bar(val.len() as u64, &format!("predicting {name}"));
-        let preds = val
-            .par_iter()
-            .map(|s| {
-                let p = predictor
-                    .predict(s)
-                    .with_context(|| format!("scenario {}: predicting with {name}", s.id));
-                pb.inc(1);
-                p
-            })
-            .collect::<anyhow::Result<Vec<_>>>()?;
+        let preds = jalmtp::pipeline::predict_all(&predictor, val, &|| pb.inc(1));
         pb.finish_and_clear();
+        let preds = preds?;
         let path = dirs.pred.join(format!("{name}.jsonl"));
         write_predictions(&path, &preds)?;
         models.push((name.to_string(), path));

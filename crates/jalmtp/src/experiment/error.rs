@@ -70,6 +70,15 @@ pub enum ExperimentError {
         #[source]
         source: jalmtp_eval::EvalError,
     },
+    /// A shared pipeline stage failed (reading a set, a baseline, predicting, scoring).
+    #[error("{what}: {source}")]
+    Pipeline {
+        /// Which set or model.
+        what: String,
+        /// The underlying error (boxed: it is the largest, and every result carries the size).
+        #[source]
+        source: Box<crate::pipeline::PipelineError>,
+    },
     /// A figure could not be drawn.
     #[error("{path}: {source}")]
     Plot {

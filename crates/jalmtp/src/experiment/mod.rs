@@ -30,8 +30,8 @@ use std::path::{Path, PathBuf};
 
 use jalmtp_data::features::ActorMapConfig;
 use jalmtp_data::{Dataset, Protocol, Scenario};
-use jalmtp_eval::baselines::{Baseline, ConstantVelocity, LaneCv, NearestNeighbor, NnConfig};
-use jalmtp_eval::{EvalConfig, GroundTruth, MetricsReport, Prediction, Predictor};
+use jalmtp_eval::baselines::Baseline;
+use jalmtp_eval::{GroundTruth, MetricsReport, Prediction};
 use jalmtp_model::inference::ModelPredictor;
 use jalmtp_model::training::{
     JalMtpRunConfig, LaneGcnRunConfig, LrSchedule, Network, NetworkRunConfig, RunConfig, RunDir,
@@ -39,7 +39,8 @@ use jalmtp_model::training::{
 };
 use jalmtp_model::{DeviceSpec, JalMtpConfig, LaneGcnConfig, Selection};
 use jalmtp_sim::{SimConfig, write_dataset};
-use rayon::prelude::*;
+
+use crate::pipeline::{self, BaselineOptions, BaselinePredictor, PipelineError};
 
 pub use claims::{Aggregates, ClaimResult, Verdict};
 pub use error::{ExperimentError, Result};
@@ -520,16 +521,12 @@ fn split(
     open_dataset(&dir, name)
 }
 
-fn load_all(ds: &Dataset, what: &str) -> Result<Vec<Scenario>> {
-    (0..ds.len())
-        .into_par_iter()
-        .map(|i| {
-            ds.load(i).map_err(|source| ExperimentError::Data {
-                what: format!("{what} scenario {}", ds.entries[i].scenario_path.display()),
-                source,
-            })
-        })
-        .collect()
+/// `source` as an experiment error about `what` (a set or a model).
+fn pipeline_error(what: &str) -> impl FnOnce(PipelineError) -> ExperimentError + '_ {
+    move |source| ExperimentError::Pipeline {
+        what: what.to_string(),
+        source: Box::new(source),
+    }
 }
 
 fn splits(out: &Path, s: &Settings, observer: &mut dyn Observer) -> Result<Splits> {
@@ -556,16 +553,8 @@ fn splits(out: &Path, s: &Settings, observer: &mut dyn Observer) -> Result<Split
         &sim,
         observer,
     )?;
-    let test = load_all(&test_ds, "test")?;
-    let test_gt = test
-        .iter()
-        .map(|sc| {
-            jalmtp_eval::ground_truth(sc).map_err(|source| ExperimentError::Eval {
-                what: format!("test scenario {}: ground truth", sc.id),
-                source,
-            })
-        })
-        .collect::<Result<Vec<_>>>()?;
+    let test = pipeline::load_all(&test_ds, &|| {}).map_err(pipeline_error("test set"))?;
+    let test_gt = pipeline::ground_truths(&test).map_err(pipeline_error("test set"))?;
     Ok(Splits {
         train,
         val,
@@ -576,24 +565,7 @@ fn splits(out: &Path, s: &Settings, observer: &mut dyn Observer) -> Result<Split
 
 /// Scores `preds` on the test set with the standard evaluation (K = 1 and 6, every second).
 fn score(gt: &[GroundTruth], preds: &[Prediction], source: &Path) -> Result<MetricsReport> {
-    let preds = preds.iter().cloned().map(Ok);
-    jalmtp_eval::evaluate(gt.iter().cloned(), preds, &EvalConfig::default(), source).map_err(|e| {
-        ExperimentError::Eval {
-            what: format!("scoring {}", source.display()),
-            source: e,
-        }
-    })
-}
-
-fn predict_all(p: &dyn Predictor, test: &[Scenario], name: &str) -> Result<Vec<Prediction>> {
-    test.par_iter()
-        .map(|s| {
-            p.predict(s).map_err(|source| ExperimentError::Eval {
-                what: format!("{name}: predicting test scenario {}", s.id),
-                source,
-            })
-        })
-        .collect()
+    pipeline::score(gt, preds.iter().cloned().map(Ok), source).map_err(pipeline_error("test set"))
 }
 
 /// The baselines' test-set reports, computed once per folder.
@@ -603,6 +575,12 @@ fn baselines(
     sp: &Splits,
     observer: &mut dyn Observer,
 ) -> Result<Vec<(String, MetricsReport)>> {
+    // Each scenario's own future; nn compares the protocol's observed steps. Train and test are
+    // separate simulations: a shared track id is chance, so it is not excluded.
+    let opts = BaselineOptions {
+        obs_steps: Some(s.protocol.obs_len()),
+        ..BaselineOptions::default()
+    };
     let mut res = Vec::new();
     for baseline in Baseline::ALL {
         let name = baseline.name();
@@ -612,25 +590,10 @@ fn baselines(
             continue;
         }
         observer.stage(&format!("baseline {name} on the test set"));
-        let preds = match baseline {
-            Baseline::Cv => predict_all(&ConstantVelocity::default(), &sp.test, name)?,
-            Baseline::LaneCv => predict_all(&LaneCv::default(), &sp.test, name)?,
-            Baseline::Nn => {
-                let cfg = NnConfig {
-                    // Train and test are separate simulations: a shared track id is chance.
-                    exclude_same_track: false,
-                    obs_steps: s.protocol.obs_len(),
-                    ..NnConfig::default()
-                };
-                let train = load_all(&sp.train, "train")?;
-                let (nn, _) =
-                    NearestNeighbor::fit(&train, cfg).map_err(|source| ExperimentError::Eval {
-                        what: "nn: indexing the training set".into(),
-                        source,
-                    })?;
-                predict_all(&nn, &sp.test, name)?
-            }
-        };
+        let predictor = BaselinePredictor::build(baseline, &opts, Some(&sp.train), &|| {})
+            .map_err(pipeline_error(name))?;
+        let preds =
+            pipeline::predict_all(&predictor, &sp.test, &|| {}).map_err(pipeline_error(name))?;
         let report = score(&sp.test_gt, &preds, &path)?;
         write_json(&path, &report)?;
         res.push((name.to_string(), report));
