@@ -9,7 +9,7 @@
 #
 # Prepare on the CPU machine (the GPU machine has no cargo and no network; CUDA does not build,
 # README "Training on a GPU", so the GPU runs the wgpu backend):
-#   cargo build --release -p jalmtp --features wgpu
+#   cargo build --release -p jalmtp-cli --features wgpu
 #   mkdir -p target/gpu && strip -o target/gpu/jalmtp target/release/jalmtp     # must fit the 64 MiB carried
 # then carry target/gpu (and the Vulkan loader packages, if the machine lacks libvulkan: unpack
 # every .deb of a folder given as VULKAN_DEBS with `dpkg -x`), and run there, in the repository

@@ -13,7 +13,7 @@ out=${1:-learning-out}
 minutes=${2:-25}
 n_train=${3:-3000}
 bin=target/release/jalmtp
-cargo build --release -p jalmtp
+cargo build --release -p jalmtp-cli
 mkdir -p "$out"
 [ -d "$out/train" ] || $bin simulate --out "$out/train" --scenarios "$n_train" --seed 10 --quiet
 [ -d "$out/val" ] || $bin simulate --out "$out/val" --scenarios 300 --seed 11 --quiet

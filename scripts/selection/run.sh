@@ -10,7 +10,7 @@ out=${1:-selection-out}
 steps=${2:-400}
 bin=target/release/jalmtp
 real=../shared/data/av2-real-dev
-cargo build --release -p jalmtp
+cargo build --release -p jalmtp-cli
 mkdir -p "$out"
 [ -d "$out/train" ] || $bin simulate --out "$out/train" --scenarios 3000 --seed 1
 [ -d "$out/val" ] || $bin simulate --out "$out/val" --scenarios 300 --seed 2

@@ -16,8 +16,8 @@ use jalmtp_model::{Inputs, JalMtp, JalMtpConfig, Trainer};
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 /// The binary's allocator setting too: freed memory stays mapped unless the environment sets
-/// `MIMALLOC_PURGE_DELAY` (a copy of `keep_freed_memory` in `crates/jalmtp/src/main.rs`, whose
-/// test pins option 15 as `purge_delay`; an example cannot call into the binary).
+/// `MIMALLOC_PURGE_DELAY` (a copy of `keep_freed_memory` in `crates/jalmtp-cli/src/main.rs`,
+/// whose test pins option 15 as `purge_delay`; an example cannot call into the binary).
 fn keep_freed_memory() {
     if std::env::var_os("MIMALLOC_PURGE_DELAY").is_none() {
         // SAFETY: sets a process-global integer option.
