@@ -5,7 +5,7 @@
 // success, a destroyed input or an error that does not name its file.
 //
 // `fuzz_campaign_short` (a few hundred runs) is part of the suite; the full campaign is
-// `cargo test --release -p jalmtp --test cli fuzz_campaign_full -- --ignored --nocapture`
+// `cargo test --release -p jalmtp-cli --test cli fuzz_campaign_full -- --ignored --nocapture`
 // (JALMTP_FUZZ_PER_KIND sets the random mutations per input kind, default 200). Both print
 // the table BENCHMARKS.md reproduces and fail on any crash, hang, silent success, destroyed
 // input or unnamed error.
