@@ -257,7 +257,7 @@ pub fn predict_all(
 
 /// Scores `predictions` against `ground_truth` with the standard evaluation
 /// ([`EvalConfig::default`]: K = 1 and 6, a row every second, the 2 m miss threshold), through
-/// [`jalmtp_eval::evaluate`]; `source` names where the predictions came from.
+/// [`jalmtp_eval::evaluate()`]; `source` names where the predictions came from.
 pub fn score(
     ground_truth: &[GroundTruth],
     predictions: impl IntoIterator<Item = jalmtp_eval::Result<Prediction>>,
