@@ -209,6 +209,20 @@ fn budget_label(x: f64) -> String {
     }
 }
 
+/// A log axis's tick label: only at 1, 2 and 5 times a power of ten, so the ticks between
+/// them (3k, 4k, ... 9k) do not run into each other.
+fn tick_label(x: f64) -> String {
+    let mantissa = x / 10f64.powf(x.log10().floor());
+    if [1.0, 2.0, 5.0, 10.0]
+        .iter()
+        .any(|m| (mantissa - m).abs() < 1e-6)
+    {
+        budget_label(x)
+    } else {
+        String::new()
+    }
+}
+
 fn draw_metric<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     table: &SweepTable,
@@ -242,7 +256,7 @@ fn draw_metric<DB: DrawingBackend>(
     chart
         .configure_mesh()
         .x_desc(&table.x_name)
-        .x_label_formatter(&|x| budget_label(*x))
+        .x_label_formatter(&|x| tick_label(*x))
         .label_style((FONT, 13))
         .axis_desc_style((FONT, 14))
         .light_line_style(RGBColor(245, 245, 245))
@@ -322,6 +336,9 @@ mod tests {
         assert_eq!(budget_label(1200.0), "1.2k");
         assert_eq!(budget_label(10000.0), "10k");
         assert_eq!(budget_label(0.5), "0.5");
+        assert_eq!(tick_label(2000.0), "2k");
+        assert_eq!(tick_label(500.0), "500");
+        assert_eq!(tick_label(7000.0), "");
     }
 
     #[test]
