@@ -64,6 +64,16 @@ pub(crate) struct Line<'a> {
 
 /// Axis range covering `values` with 5% padding; a constant gets +-1 so the axis is not empty.
 fn range(values: impl Iterator<Item = f64>, from_zero: bool) -> Option<(f64, f64)> {
+    padded_range(values, from_zero, 0.05)
+}
+
+/// Axis range covering the finite `values`, widened by `pad` of their span each side (not
+/// below zero when `from_zero` and every value is non-negative); a constant gets +-1.
+pub(crate) fn padded_range(
+    values: impl Iterator<Item = f64>,
+    from_zero: bool,
+    pad: f64,
+) -> Option<(f64, f64)> {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for v in values.filter(|v| v.is_finite()) {
         lo = lo.min(v);
@@ -78,7 +88,7 @@ fn range(values: impl Iterator<Item = f64>, from_zero: bool) -> Option<(f64, f64
     if hi - lo < 1e-12 {
         return Some((lo - 1.0, hi + 1.0));
     }
-    let pad = 0.05 * (hi - lo);
+    let pad = pad * (hi - lo);
     Some((
         if from_zero && lo == 0.0 {
             0.0

@@ -15,7 +15,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use crate::error::{PlotError, Result};
-use crate::lines::{draw_legend, draw_marked_line};
+use crate::lines::{draw_legend, draw_marked_line, padded_range};
 use crate::table::{numeric_cell, read_table};
 use crate::{FONT, Figure, PALETTE};
 
@@ -178,23 +178,6 @@ impl Figure for SweepPlot<'_> {
     }
 }
 
-/// Range of finite `values` padded by 8% (a constant gets +-1 so the axis is not empty).
-fn padded(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
-    let (lo, hi) = values
-        .filter(|v| v.is_finite())
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
-            (lo.min(v), hi.max(v))
-        });
-    if lo > hi {
-        return None;
-    }
-    if hi - lo < 1e-12 {
-        return Some((lo - 1.0, hi + 1.0));
-    }
-    let pad = 0.08 * (hi - lo);
-    Some((lo - pad, hi + pad))
-}
-
 /// A budget as a short tick label: 400, 1.2k, 10k.
 fn budget_label(x: f64) -> String {
     if x >= 1000.0 {
@@ -243,7 +226,8 @@ fn draw_metric<DB: DrawingBackend>(
         .series
         .iter()
         .flat_map(|s| s.values[m].iter().flatten().copied());
-    let Some((y0, y1)) = padded(ys) else {
+    // 8% rather than the line charts' 5%: room for the dots at the extremes.
+    let Some((y0, y1)) = padded_range(ys, false, 0.08) else {
         return Err(PlotError::invalid(format!("{name}: nothing to plot")));
     };
     let mut chart = ChartBuilder::on(area)
