@@ -42,21 +42,30 @@ POINTS = [
     ("seed 1: 1,200 steps", "s1-1200", 1, 1200, 3000),
     ("seed 1: 3,600 steps", "s1-3600", 1, 3600, 3000),
     ("seed 1: 10,000 steps", "s1-10000", 1, 10000, 3000),
+    # The shipped weights: rebuild.sh's fresh 3,600-step run (the s2-3600 point above resumed
+    # the 1,200-step run, which validated at step 1,200 too, so it chose among other checkpoints).
+    ("shipped: 3,600 steps, one fresh run (rebuild.sh)", "shipped-3600", 2, 3600, -1),
 ]
+# The baselines on the same test sets (no training): scores/base-NAME.txt.
+BASELINES = [("constant velocity (cv)", "base-cv"), ("lane-following cv (lane-cv)", "base-lane-cv")]
 METRICS = [("minFDE6", "minFDE6"), ("MR6", "MR6"), ("minFDE1", "minFDE1"),
            ("brier-minFDE6", "brier6"), ("top-1 ECE", "ece")]
 
 print("| pre-training (seed 2 unless said) | then | dev minFDE6 | dev MR6 | dev minFDE1 "
       "| dev brier-minFDE6 | dev ECE | sim minFDE6 | sim minFDE1 |")
 print("| --- | --- | --: | --: | --: | --: | --: | --: | --: |")
-for label, run, *_ in POINTS:
-    for suffix, then in (("", "simulator only"), ("-ft", "+ recipe")):
+ROWS = [(label, run, (("", "simulator only"), ("-ft", "+ recipe"))) for label, run, *_ in POINTS]
+ROWS += [(label, run, (("", "-"),)) for label, run in BASELINES]
+for label, run, variants in ROWS:
+    for suffix, then in variants:
         d = load(run + suffix)
         if not d or "A" not in d or "S" not in d:
             continue
         a, s = d["A"], d["S"]
+        # cv's one forecast has probability 1: eval reports no calibration (scored as 0).
+        ece = "-" if run == "base-cv" else f"{a['ece']:.3f}"
         print(f"| {label} | {then} | {a['minFDE6']:.3f} | {a['MR6']:.3f} | {a['minFDE1']:.3f} "
-              f"| {a['brier6']:.3f} | {a['ece']:.3f} | {s['minFDE6']:.3f} | {s['minFDE1']:.3f} |")
+              f"| {a['brier6']:.3f} | {ece} | {s['minFDE6']:.3f} | {s['minFDE1']:.3f} |")
 
 
 def write_curve(path, x_name, rows):
