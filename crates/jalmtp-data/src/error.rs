@@ -77,6 +77,19 @@ impl DataError {
         }
     }
 
+    /// Shorthand for [`DataError::Malformed`].
+    pub fn malformed(
+        path: impl Into<PathBuf>,
+        format: &'static str,
+        message: impl Into<String>,
+    ) -> Self {
+        DataError::Malformed {
+            path: path.into(),
+            format,
+            message: message.into(),
+        }
+    }
+
     /// Shorthand for [`DataError::Io`].
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         DataError::Io {

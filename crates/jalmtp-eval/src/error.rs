@@ -11,24 +11,6 @@ pub type Result<T, E = EvalError> = std::result::Result<T, E>;
 /// What went wrong while scoring, reading or writing predictions, or predicting.
 #[derive(Debug, thiserror::Error)]
 pub enum EvalError {
-    /// The file could not be opened, read or written.
-    #[error("{path}: {source}")]
-    Io {
-        /// File at fault.
-        path: PathBuf,
-        /// Underlying error.
-        source: std::io::Error,
-    },
-    /// The file is not valid in its container format (JSON lines, parquet).
-    #[error("{path}: malformed {format}: {message}")]
-    Malformed {
-        /// File at fault.
-        path: PathBuf,
-        /// Container format, e.g. "parquet".
-        format: &'static str,
-        /// What the parser said (with the line or row where known).
-        message: String,
-    },
     /// A required column is absent.
     #[error("{path}: missing column `{column}`")]
     MissingColumn {
@@ -66,7 +48,10 @@ pub enum EvalError {
     /// A metric was asked for with unusable arguments (K = 0, horizon 0 or beyond the data).
     #[error("invalid metric arguments: {0}")]
     Config(String),
-    /// Reading or processing the dataset failed.
+    /// A file could not be read or written, is not valid in its container format (JSON lines,
+    /// parquet), or the dataset could not be processed. File errors share the data layer's
+    /// variants ([`DataError::Io`], [`DataError::Malformed`]) so that both crates report them
+    /// with one message shape.
     #[error(transparent)]
     Data(#[from] DataError),
     /// A predictor (e.g. a learned model from another crate) failed.
@@ -96,24 +81,18 @@ impl EvalError {
         }
     }
 
-    /// Shorthand for [`EvalError::Io`].
+    /// A file that could not be opened, read or written ([`DataError::Io`]).
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
-        EvalError::Io {
-            path: path.into(),
-            source,
-        }
+        EvalError::Data(DataError::io(path, source))
     }
 
-    /// Shorthand for [`EvalError::Malformed`].
+    /// A file that is not valid in its container format ([`DataError::Malformed`]); the
+    /// message says what the parser said, with the line or row where known.
     pub fn malformed(
         path: impl Into<PathBuf>,
         format: &'static str,
         message: impl Into<String>,
     ) -> Self {
-        EvalError::Malformed {
-            path: path.into(),
-            format,
-            message: message.into(),
-        }
+        EvalError::Data(DataError::malformed(path, format, message))
     }
 }

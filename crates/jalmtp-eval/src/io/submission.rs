@@ -375,7 +375,7 @@ mod tests {
         std::fs::write(&path, b"not a parquet file").unwrap();
         assert!(matches!(
             read_submission(&path),
-            Err(EvalError::Malformed { .. })
+            Err(EvalError::Data(jalmtp_data::DataError::Malformed { .. }))
         ));
         // A parquet file without the trajectory columns.
         let schema = Arc::new(Schema::new(vec![Field::new(
