@@ -568,50 +568,28 @@ pub fn verify_manifest(weights: &Path) -> Result<()> {
 /// first tensor with a NaN or an infinity (NaN weights give NaN or silently wrong forecasts).
 /// A file that does not parse is left to the loader, whose error says so.
 pub fn check_finite_weights(bytes: &[u8], path: &Path) -> Result<()> {
-    let Some(len) = bytes.get(..8).and_then(|b| <[u8; 8]>::try_from(b).ok()) else {
+    use safetensors::{Dtype, SafeTensors};
+    let Ok(file) = SafeTensors::deserialize(bytes) else {
         return Ok(());
     };
-    let Some(header_end) = usize::try_from(u64::from_le_bytes(len))
-        .ok()
-        .and_then(|n| n.checked_add(8))
-        .filter(|&e| e <= bytes.len())
-    else {
-        return Ok(());
-    };
-    let Ok(header) = serde_json::from_slice::<serde_json::Value>(&bytes[8..header_end]) else {
-        return Ok(());
-    };
-    let Some(tensors) = header.as_object() else {
-        return Ok(());
-    };
-    let data = &bytes[header_end..];
-    for (name, t) in tensors {
-        let (Some(dtype), Some([Some(a), Some(b)])) = (
-            t.get("dtype").and_then(|d| d.as_str()),
-            t.get("data_offsets")
-                .and_then(|o| o.as_array())
-                .map(|o| [o.first(), o.get(1)].map(|v| v.and_then(|v| v.as_u64()))),
-        ) else {
-            continue;
-        };
-        let (Ok(a), Ok(b)) = (usize::try_from(a), usize::try_from(b)) else {
-            continue;
-        };
-        let Some(raw) = data.get(a..b) else {
-            continue;
-        };
-        let bad = match dtype {
-            "F32" => raw
+    // By name, so that the tensor named is the same on every run (the header's map has no
+    // order of its own).
+    let mut tensors = file.tensors();
+    tensors.sort_unstable_by(|a, b| a.0.cmp(&b.0));
+    for (name, view) in tensors {
+        let raw = view.data();
+        let bad = match view.dtype() {
+            Dtype::F32 => raw
                 .chunks_exact(4)
                 .position(|c| !f32::from_le_bytes([c[0], c[1], c[2], c[3]]).is_finite()),
-            "F64" => raw.chunks_exact(8).position(|c| {
+            Dtype::F64 => raw.chunks_exact(8).position(|c| {
                 !f64::from_le_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]).is_finite()
             }),
             // Exponent bits all ones: infinity or NaN.
-            "F16" => raw
+            Dtype::F16 => raw
                 .chunks_exact(2)
                 .position(|c| u16::from_le_bytes([c[0], c[1]]) & 0x7c00 == 0x7c00),
-            "BF16" => raw
+            Dtype::BF16 => raw
                 .chunks_exact(2)
                 .position(|c| u16::from_le_bytes([c[0], c[1]]) & 0x7f80 == 0x7f80),
             _ => None,
