@@ -150,6 +150,112 @@ pub(super) fn on_own_pool<R: Send>(f: impl FnOnce() -> R + Send) -> R {
         .install(f)
 }
 
+/// The agent frame of the networks' tiny items: an origin away from (0, 0) and a turned
+/// heading, so that a forecast left in the local frame shows.
+pub(super) const TINY_FRAME: jalmtp_data::features::AgentFrame =
+    jalmtp_data::features::AgentFrame {
+        origin: [10.0, 20.0],
+        heading: 0.5,
+    };
+
+/// The training part of the networks' tiny runs (`tests_jalmtp`, `tests_lanegcn`): `epochs`
+/// epochs of batches of 4.
+pub(super) fn tiny_training(epochs: usize, seed: u64) -> TrainConfig {
+    TrainConfig {
+        epochs: Some(epochs),
+        batch_size: 4,
+        seed,
+        ..TrainConfig::default()
+    }
+}
+
+/// `len` synthetic items of a network's tiny test set, item `i` made by `make(i, &config)`.
+pub(super) struct Synthetic<C, I> {
+    pub len: usize,
+    pub config: C,
+    pub make: fn(usize, &C) -> I,
+}
+
+impl<C: Send + Sync + 'static, I: Send + 'static> ItemSource for Synthetic<C, I> {
+    type Item = I;
+    fn len(&self) -> usize {
+        self.len
+    }
+    fn get(&self, i: usize) -> std::result::Result<I, ItemError> {
+        Ok((self.make)(i, &self.config))
+    }
+}
+
+/// Fits `task` into `dir` on 8 training and 4 validation items of `make` (batches of 4, each
+/// loader collating with a `collate()` of its own), the networks' tiny runs; `config_json` is
+/// saved as the run's `config.json`.
+pub(super) fn fit_synthetic<T, C, I, K>(
+    task: T,
+    training: TrainConfig,
+    config_json: String,
+    dir: &Path,
+    resume: bool,
+    (config, make): (C, fn(usize, &C) -> I),
+    collate: impl Fn() -> K,
+) -> Result<TrainOutcome>
+where
+    T: Task,
+    C: Clone + Send + Sync + 'static,
+    I: Send + 'static,
+    K: Fn(Vec<I>) -> std::result::Result<T::Batch, String> + Send + Sync + 'static,
+{
+    let t = TrainLoop::new(
+        task,
+        training,
+        RunDir::new(dir),
+        config_json,
+        Device::flex(),
+    );
+    let source = |len| Synthetic {
+        len,
+        config: config.clone(),
+        make,
+    };
+    let tr = BatchLoader::new(source(8), 4, collate());
+    let va = BatchLoader::new(source(4), 4, collate());
+    t.fit(&tr, &va, resume, &mut ())
+}
+
+/// The checks both networks' tiny runs share: two epochs of two batches take 4 steps with a
+/// finite loss and validation minFDE, and one epoch resumed for a second ends on the same
+/// weights, to the bit, as two straight. `train(dir, epochs, resume)` runs one; `then` gets
+/// the straight run's folder and outcome for the network's own checks. All under the RNG lock
+/// and, for the bit-for-bit comparison, on a rayon pool of its own (see [`on_own_pool`]).
+pub(super) fn trains_and_resumes_exactly(
+    train: fn(&Path, usize, bool) -> TrainOutcome,
+    then: impl FnOnce(&Path, &TrainOutcome) + Send,
+) {
+    let _rng = crate::rng_lock();
+    on_own_pool(|| {
+        let straight = tempfile::tempdir().unwrap();
+        let out = train(straight.path(), 2, false);
+        assert_eq!(out.state.step, 4);
+        let r = &out.records[0];
+        assert!(r.train_loss.is_finite());
+        assert!(r.val_min_fde6.is_some_and(f64::is_finite));
+
+        let split = tempfile::tempdir().unwrap();
+        train(split.path(), 1, false);
+        train(split.path(), 2, true);
+        let w = |d: &Path| fs::read(RunDir::new(d).last().model_path()).unwrap();
+        assert_eq!(w(split.path()), w(straight.path()));
+        then(straight.path(), &out);
+    });
+}
+
+/// The option an [`TrainError::InvalidOption`] names; panics on any other error.
+pub(super) fn invalid_option(e: TrainError) -> &'static str {
+    match e {
+        TrainError::InvalidOption { option, .. } => option,
+        other => panic!("expected InvalidOption, got {other:?}"),
+    }
+}
+
 #[test]
 fn two_epochs_equal_one_epoch_resume_one_epoch_bit_for_bit() {
     let _rng = crate::rng_lock();

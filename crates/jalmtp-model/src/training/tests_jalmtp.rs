@@ -5,8 +5,7 @@
 use std::fs;
 use std::path::Path;
 
-use burn::tensor::Device;
-use jalmtp_data::features::{AgentFrame, FeatureBatch, ScenarioFeatures};
+use jalmtp_data::features::{FeatureBatch, ScenarioFeatures};
 
 use super::*;
 use crate::inference::ModelPredictor;
@@ -58,10 +57,7 @@ fn item(i: usize, c: &JalMtpConfig) -> ScenarioFeatures {
     ScenarioFeatures {
         scenario_id: format!("s{i}"),
         track_id: "focal".into(),
-        frame: AgentFrame {
-            origin: [10.0, 20.0],
-            heading: 0.5,
-        },
+        frame: super::tests::TINY_FRAME,
         history,
         history_mask: vec![1.0; tp],
         future: Some(future),
@@ -76,18 +72,6 @@ fn item(i: usize, c: &JalMtpConfig) -> ScenarioFeatures {
             .map(|j| f32::from(u8::from(j % 3 == 0)))
             .collect(),
         relation_offset: (0..n * h * m * 2).map(|j| (j % 5) as f32 * 0.2).collect(),
-    }
-}
-
-struct Synthetic(usize, JalMtpConfig);
-
-impl ItemSource for Synthetic {
-    type Item = ScenarioFeatures;
-    fn len(&self) -> usize {
-        self.0
-    }
-    fn get(&self, i: usize) -> std::result::Result<ScenarioFeatures, ItemError> {
-        Ok(item(i, &self.1))
     }
 }
 
@@ -114,57 +98,50 @@ fn stack(items: Vec<ScenarioFeatures>) -> std::result::Result<FeatureBatch, Stri
 }
 
 fn run_cfg(epochs: usize) -> JalMtpRunConfig {
-    let training = TrainConfig {
-        epochs: Some(epochs),
-        batch_size: 4,
-        seed: 11,
-        ..TrainConfig::default()
-    };
-    JalMtpRunConfig::for_model(tiny(), training)
+    JalMtpRunConfig::for_model(tiny(), super::tests::tiny_training(epochs, 11))
+}
+
+/// Fits the run of `cfg` into `dir`, its config saved as `config_json`.
+fn fit(
+    cfg: &JalMtpRunConfig,
+    config_json: String,
+    dir: &Path,
+    resume: bool,
+) -> Result<TrainOutcome> {
+    super::tests::fit_synthetic(
+        JalMtpTask::new(cfg.model.clone(), cfg.inference),
+        cfg.training.clone(),
+        config_json,
+        dir,
+        resume,
+        (tiny(), item),
+        || stack,
+    )
 }
 
 fn train(dir: &Path, epochs: usize, resume: bool) -> TrainOutcome {
     let cfg = run_cfg(epochs);
     cfg.validate().unwrap();
-    let json = serde_json::to_string_pretty(&cfg).unwrap();
-    let t = TrainLoop::new(
-        JalMtpTask::new(cfg.model.clone(), cfg.inference),
-        cfg.training.clone(),
-        RunDir::new(dir),
-        json,
-        Device::flex(),
-    );
-    let tr = BatchLoader::new(Synthetic(8, tiny()), 4, stack);
-    let va = BatchLoader::new(Synthetic(4, tiny()), 4, stack);
-    t.fit(&tr, &va, resume, &mut ()).unwrap()
+    fit(
+        &cfg,
+        serde_json::to_string_pretty(&cfg).unwrap(),
+        dir,
+        resume,
+    )
+    .unwrap()
 }
 
 #[test]
 fn jalmtp_trains_and_resumes_exactly() {
-    let _rng = crate::rng_lock();
-    // Bit-for-bit comparison: a rayon pool of its own (see `on_own_pool`).
-    super::tests::on_own_pool(trains_and_resumes_exactly)
-}
+    super::tests::trains_and_resumes_exactly(train, |straight, out| {
+        let r = &out.records[0];
+        assert!(r.train_loss_reg.is_some() && r.train_loss_wp.is_some());
 
-fn trains_and_resumes_exactly() {
-    let straight = tempfile::tempdir().unwrap();
-    let out = train(straight.path(), 2, false);
-    assert_eq!(out.state.step, 4);
-    let r = &out.records[0];
-    assert!(r.train_loss.is_finite());
-    assert!(r.train_loss_reg.is_some() && r.train_loss_wp.is_some());
-    assert!(r.val_min_fde6.is_some_and(f64::is_finite));
-
-    let split = tempfile::tempdir().unwrap();
-    train(split.path(), 1, false);
-    train(split.path(), 2, true);
-    let w = |d: &Path| fs::read(RunDir::new(d).last().model_path()).unwrap();
-    assert_eq!(w(split.path()), w(straight.path()));
-
-    // The run folder loads as a predictor with the config beside the weights.
-    let p = ModelPredictor::load(straight.path()).unwrap();
-    assert_eq!(p.jalmtp_config(), Some(&run_cfg(2)));
-    assert!(p.weights().ends_with("best/model.safetensors"));
+        // The run folder loads as a predictor with the config beside the weights.
+        let p = ModelPredictor::load(straight).unwrap();
+        assert_eq!(p.jalmtp_config(), Some(&run_cfg(2)));
+        assert!(p.weights().ends_with("best/model.safetensors"));
+    });
 }
 
 #[test]
@@ -197,10 +174,7 @@ fn errors_are_typed_and_keep_their_source() {
     let dir = tempfile::tempdir().unwrap();
     train(dir.path(), 1, false);
     // Options out of range name the option.
-    let option = |e: TrainError| match e {
-        TrainError::InvalidOption { option, .. } => option,
-        other => panic!("expected InvalidOption, got {other:?}"),
-    };
+    let option = super::tests::invalid_option;
     let p = || ModelPredictor::load(dir.path()).unwrap();
     assert_eq!(option(p().with_k(0).err().unwrap()), "k");
     assert_eq!(option(p().with_k(5).err().unwrap()), "k", "N x K = 4");
@@ -211,16 +185,12 @@ fn errors_are_typed_and_keep_their_source() {
     assert!(p().with_k(4).is_ok());
     // A second fresh run into the same folder is refused as RunExists.
     let cfg = run_cfg(1);
-    let t = TrainLoop::new(
-        JalMtpTask::new(cfg.model.clone(), cfg.inference),
-        cfg.training.clone(),
-        RunDir::new(dir.path()),
+    match fit(
+        &cfg,
         serde_json::to_string(&cfg).unwrap(),
-        Device::flex(),
-    );
-    let tr = BatchLoader::new(Synthetic(8, tiny()), 4, stack);
-    let va = BatchLoader::new(Synthetic(4, tiny()), 4, stack);
-    match t.fit(&tr, &va, false, &mut ()) {
+        dir.path(),
+        false,
+    ) {
         Err(TrainError::RunExists { path }) => assert_eq!(path, dir.path()),
         other => panic!("expected RunExists, got {:?}", other.map(|o| o.state.step)),
     }

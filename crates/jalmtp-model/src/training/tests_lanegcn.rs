@@ -6,7 +6,7 @@ use std::fs;
 use std::path::Path;
 
 use burn::tensor::Device;
-use jalmtp_data::features::{ActorMapConfig, ActorMapFeatures, AgentFrame};
+use jalmtp_data::features::{ActorMapConfig, ActorMapFeatures};
 
 use super::*;
 use crate::inference::{ModelPredictor, store_temperature};
@@ -49,10 +49,7 @@ fn item(i: usize, c: &LaneGcnConfig) -> ActorMapFeatures {
     ActorMapFeatures {
         scenario_id: format!("s{i}"),
         track_id: "focal".into(),
-        frame: AgentFrame {
-            origin: [10.0, 20.0],
-            heading: 0.5,
-        },
+        frame: super::tests::TINY_FRAME,
         actor_ids: vec!["focal".into(), "other".into()],
         actors,
         actor_ctrs: ctrs,
@@ -68,93 +65,59 @@ fn item(i: usize, c: &LaneGcnConfig) -> ActorMapFeatures {
     }
 }
 
-struct Synthetic(usize, LaneGcnConfig);
-
-impl ItemSource for Synthetic {
-    type Item = ActorMapFeatures;
-    fn len(&self) -> usize {
-        self.0
-    }
-    fn get(&self, i: usize) -> std::result::Result<ActorMapFeatures, ItemError> {
-        Ok(item(i, &self.1))
-    }
-}
-
 fn run_cfg(epochs: usize) -> LaneGcnRunConfig {
-    let training = TrainConfig {
-        epochs: Some(epochs),
-        batch_size: 4,
-        seed: 13,
-        ..TrainConfig::default()
-    };
-    LaneGcnRunConfig::for_model(tiny(), training)
+    LaneGcnRunConfig::for_model(tiny(), super::tests::tiny_training(epochs, 13))
 }
 
 fn train(dir: &Path, epochs: usize, resume: bool) -> TrainOutcome {
     let cfg = run_cfg(epochs);
     NetworkRunConfig::validate(&cfg).unwrap();
-    let json = serde_json::to_string_pretty(&cfg).unwrap();
-    let t = TrainLoop::new(
+    super::tests::fit_synthetic(
         LaneGcnTask::new(cfg.model.clone()),
         cfg.training.clone(),
-        RunDir::new(dir),
-        json,
-        Device::flex(),
-    );
-    let feats = features(&tiny());
-    let tr = BatchLoader::new(Synthetic(8, tiny()), 4, collate_actor_maps(feats.clone()));
-    let va = BatchLoader::new(Synthetic(4, tiny()), 4, collate_actor_maps(feats));
-    t.fit(&tr, &va, resume, &mut ()).unwrap()
+        serde_json::to_string_pretty(&cfg).unwrap(),
+        dir,
+        resume,
+        (tiny(), item),
+        || collate_actor_maps(features(&tiny())),
+    )
+    .unwrap()
 }
 
 #[test]
 fn lanegcn_trains_and_resumes_exactly() {
-    let _rng = crate::rng_lock();
-    super::tests::on_own_pool(trains_and_resumes_exactly)
-}
+    super::tests::trains_and_resumes_exactly(train, |straight, out| {
+        let r = &out.records[0];
+        assert!(r.train_loss_reg.is_some() && r.train_loss_traj.is_some());
+        assert!(r.train_loss_lane.is_none() && r.train_loss_wp.is_none());
+        // The loss falls on this easy data.
+        assert!(
+            out.records[1].train_loss < out.records[0].train_loss,
+            "{:?}",
+            out.records
+        );
 
-fn trains_and_resumes_exactly() {
-    let straight = tempfile::tempdir().unwrap();
-    let out = train(straight.path(), 2, false);
-    assert_eq!(out.state.step, 4);
-    let r = &out.records[0];
-    assert!(r.train_loss.is_finite());
-    assert!(r.train_loss_reg.is_some() && r.train_loss_traj.is_some());
-    assert!(r.train_loss_lane.is_none() && r.train_loss_wp.is_none());
-    assert!(r.val_min_fde6.is_some_and(f64::is_finite));
-    // The loss falls on this easy data.
-    assert!(
-        out.records[1].train_loss < out.records[0].train_loss,
-        "{:?}",
-        out.records
-    );
-
-    let split = tempfile::tempdir().unwrap();
-    train(split.path(), 1, false);
-    train(split.path(), 2, true);
-    let w = |d: &Path| fs::read(RunDir::new(d).last().model_path()).unwrap();
-    assert_eq!(w(split.path()), w(straight.path()));
-
-    // The run folder loads as a LaneGCN predictor; the temperature fit rewrites best/.
-    let p = ModelPredictor::load(straight.path()).unwrap();
-    assert_eq!(p.network(), Network::LaneGcn);
-    assert_eq!(p.lanegcn_config(), Some(&run_cfg(2)));
-    assert!(p.jalmtp_config().is_none());
-    assert_eq!((p.k(), p.max_k()), (3, 3));
-    let feats: Vec<ActorMapFeatures> = (0..4).map(|i| item(i, &tiny())).collect();
-    let preds = p.predict_actor_maps(&feats).unwrap();
-    assert_eq!(preds.len(), 4);
-    assert_eq!(preds[0].trajectories.len(), 3);
-    assert_eq!(preds[0].trajectories[0].len(), 4);
-    let s: f64 = preds[0].probabilities.iter().sum();
-    assert!((s - 1.0).abs() < 1e-9);
-    // Map frame: origin (10, 20), so no forecast starts at the local origin.
-    assert!(preds[0].trajectories[0][0][0] > 5.0);
-    let best = RunDir::new(straight.path()).best().dir;
-    store_temperature(&best, 0.5).unwrap();
-    let p = ModelPredictor::load(straight.path()).unwrap();
-    assert_eq!(p.lanegcn_config().unwrap().model.score_temperature, 0.5);
-    verify_manifest(&best.join(CHECKPOINT_MODEL)).unwrap();
+        // The run folder loads as a LaneGCN predictor; the temperature fit rewrites best/.
+        let p = ModelPredictor::load(straight).unwrap();
+        assert_eq!(p.network(), Network::LaneGcn);
+        assert_eq!(p.lanegcn_config(), Some(&run_cfg(2)));
+        assert!(p.jalmtp_config().is_none());
+        assert_eq!((p.k(), p.max_k()), (3, 3));
+        let feats: Vec<ActorMapFeatures> = (0..4).map(|i| item(i, &tiny())).collect();
+        let preds = p.predict_actor_maps(&feats).unwrap();
+        assert_eq!(preds.len(), 4);
+        assert_eq!(preds[0].trajectories.len(), 3);
+        assert_eq!(preds[0].trajectories[0].len(), 4);
+        let s: f64 = preds[0].probabilities.iter().sum();
+        assert!((s - 1.0).abs() < 1e-9);
+        // Map frame: origin (10, 20), so no forecast starts at the local origin.
+        assert!(preds[0].trajectories[0][0][0] > 5.0);
+        let best = RunDir::new(straight).best().dir;
+        store_temperature(&best, 0.5).unwrap();
+        let p = ModelPredictor::load(straight).unwrap();
+        assert_eq!(p.lanegcn_config().unwrap().model.score_temperature, 0.5);
+        verify_manifest(&best.join(CHECKPOINT_MODEL)).unwrap();
+    });
 }
 
 #[test]
@@ -163,10 +126,7 @@ fn options_and_features_of_the_other_network_are_typed_errors() {
     let dir = tempfile::tempdir().unwrap();
     train(dir.path(), 1, false);
     let p = || ModelPredictor::load(dir.path()).unwrap();
-    let option = |e: TrainError| match e {
-        TrainError::InvalidOption { option, .. } => option,
-        other => panic!("expected InvalidOption, got {other:?}"),
-    };
+    let option = super::tests::invalid_option;
     assert_eq!(option(p().with_k(4).err().unwrap()), "k", "3 modes");
     assert!(p().with_k(2).is_ok());
     let nms = crate::inference::selection::Selection::Nms { radius: 2.0 };
