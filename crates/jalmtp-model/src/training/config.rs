@@ -262,6 +262,32 @@ struct ModelOut<'a, M, I> {
     inference: &'a I,
 }
 
+impl<M, F, I> RunConfig<M, F, I> {
+    /// Errors unless the network's `(observed, future)` steps are its protocol's, naming each
+    /// length that differs and the protocol's (a run of no protocol passes).
+    pub(super) fn check_protocol_lengths(
+        &self,
+        (obs_len, fut_len): (usize, usize),
+    ) -> super::error::Result<()> {
+        let Some(p) = self.protocol else {
+            return Ok(());
+        };
+        let bad: Vec<String> = [
+            ("model.obs_len", obs_len, p.obs_len()),
+            ("model.fut_len", fut_len, p.fut_len()),
+        ]
+        .iter()
+        .filter(|(_, a, b)| a != b)
+        .map(|(n, a, b)| format!("{n} {a}, but protocol {p} has {b}"))
+        .collect();
+        if bad.is_empty() {
+            Ok(())
+        } else {
+            Err(super::error::TrainError::ConfigMismatch { fields: bad })
+        }
+    }
+}
+
 impl<M, F, I> serde::Serialize for RunConfig<M, F, I>
 where
     M: serde::Serialize,

@@ -16,7 +16,7 @@ use super::checkpoint::{
 use super::config::TrainConfig;
 use super::error::{Result, TrainError};
 use super::jalmtp::{JalMtpRunConfig, JalMtpTask};
-use super::lanegcn::{LANEGCN_DERIVED_KEYS, LaneGcnRunConfig, LaneGcnTask, collate_actor_maps};
+use super::lanegcn::{LaneGcnRunConfig, LaneGcnTask, collate_actor_maps};
 use super::loader::{BatchLoader, Mix};
 use super::network::{Network, NetworkRunConfig};
 use super::options::{TrainOptions, TrainReport};
@@ -245,15 +245,29 @@ pub(super) fn interpolate_best<T: Task>(
 /// run from ([`TrainOptions::init_weights`]); the score temperature is reset to 1, as a new
 /// run fits its own.
 pub fn init_from(path: &Path) -> Result<(JalMtpRunConfig, PathBuf)> {
+    let (mut cfg, weights) = init_run_from(path, ModelPredictor::jalmtp_config)?;
+    cfg.inference.score_temperature = 1.0;
+    Ok((cfg, weights))
+}
+
+/// The run config of the run folder or checkpoint `path`, as `config_of` reads it from the
+/// loaded predictor (`None`: a run of another network than `C`'s), and its weights file: what
+/// [`init_from`] and [`init_lanegcn_from`] share.
+fn init_run_from<C: NetworkRunConfig>(
+    path: &Path,
+    config_of: impl Fn(&ModelPredictor) -> Option<&C>,
+) -> Result<(C, PathBuf)> {
     let p = ModelPredictor::load(path)?;
-    let mut cfg = p.jalmtp_config().cloned().ok_or(TrainError::WrongNetwork {
-        what: "--init with a JAL-MTP config",
-        needed: super::Network::JalMtp.name(),
+    let mut cfg = config_of(&p).cloned().ok_or(TrainError::WrongNetwork {
+        what: match C::NETWORK {
+            Network::JalMtp => "--init with a JAL-MTP config",
+            Network::LaneGcn => "--init with a LaneGCN config",
+        },
+        needed: C::NETWORK.name(),
         found: p.network().name(),
     })?;
-    cfg.inference.score_temperature = 1.0;
     // How the init run started (from other weights) is not how a run from it starts.
-    cfg.training.init_interpolation = None;
+    cfg.training_mut().init_interpolation = None;
     Ok((cfg, p.weights().to_path_buf()))
 }
 
@@ -313,197 +327,132 @@ pub(super) fn check_fits(
     Ok(())
 }
 
-impl super::network::NetworkRunConfig for JalMtpRunConfig {
-    const NETWORK: super::network::Network = super::network::Network::JalMtp;
+/// [`NetworkRunConfig`] for a [`RunConfig`](super::config::RunConfig) of a network: what reads
+/// the same fields whatever the network is written once here; each network names its own
+/// `read_over_value`, `read_saved`, `validate`, `batch_parts`, `init_from` and `train`.
+macro_rules! network_run_config {
+    ($config:ty, $network:expr, {
+        read_over_value: $read_over_value:expr,
+        read_saved: $read_saved:expr,
+        validate: $validate:expr,
+        batch_parts: $batch_parts:expr,
+        init_from: $init_from:expr,
+        train: $train:expr $(,)?
+    }) => {
+        impl NetworkRunConfig for $config {
+            const NETWORK: Network = $network;
 
-    fn for_protocol(protocol: jalmtp_data::Protocol) -> Self {
-        JalMtpRunConfig::for_protocol(protocol)
-    }
+            fn for_protocol(protocol: Protocol) -> Self {
+                <$config>::for_protocol(protocol)
+            }
 
-    fn with_protocol(self, protocol: jalmtp_data::Protocol) -> Self {
-        JalMtpRunConfig::with_protocol(self, protocol)
-    }
+            fn with_protocol(self, protocol: Protocol) -> Self {
+                <$config>::with_protocol(self, protocol)
+            }
 
-    fn protocol(&self) -> Option<jalmtp_data::Protocol> {
-        self.protocol
-    }
+            fn protocol(&self) -> Option<Protocol> {
+                self.protocol
+            }
 
-    fn lengths(&self) -> (usize, usize) {
-        (self.model.obs_len, self.model.fut_len)
-    }
+            fn lengths(&self) -> (usize, usize) {
+                (self.model.obs_len, self.model.fut_len)
+            }
 
-    fn read_over_value(
-        value: serde_json::Value,
-        path: &Path,
-        base: &Self,
-        protocol: Option<jalmtp_data::Protocol>,
-    ) -> Result<Self> {
-        JalMtpRunConfig::overlay_json(value, path, base, protocol)
-    }
+            fn read_over_value(
+                value: serde_json::Value,
+                path: &Path,
+                base: &Self,
+                protocol: Option<Protocol>,
+            ) -> Result<Self> {
+                $read_over_value(value, path, base, protocol)
+            }
 
-    fn read_saved(path: &Path) -> Result<Self> {
-        JalMtpRunConfig::read_saved(path)
-    }
+            fn read_saved(path: &Path) -> Result<Self> {
+                $read_saved(path)
+            }
 
-    fn validate(&self) -> Result<()> {
-        JalMtpRunConfig::validate(self)
-    }
+            fn validate(&self) -> Result<()> {
+                $validate(self)
+            }
 
-    fn training(&self) -> &super::TrainConfig {
-        &self.training
-    }
+            fn training(&self) -> &TrainConfig {
+                &self.training
+            }
 
-    fn training_mut(&mut self) -> &mut super::TrainConfig {
-        &mut self.training
-    }
+            fn training_mut(&mut self) -> &mut TrainConfig {
+                &mut self.training
+            }
 
-    fn same_model_and_features(&self, other: &Self) -> bool {
-        self.protocol == other.protocol
-            && self.model == other.model
-            && self.features == other.features
-    }
+            fn same_model_and_features(&self, other: &Self) -> bool {
+                self.protocol == other.protocol
+                    && self.model == other.model
+                    && self.features == other.features
+            }
 
-    fn weight_shape_differences(&self, other: &Self) -> Vec<String> {
-        self.model.weight_shape_differences(&other.model)
-    }
+            fn weight_shape_differences(&self, other: &Self) -> Vec<String> {
+                self.model.weight_shape_differences(&other.model)
+            }
 
-    fn batch_parts(&self, device: &burn::tensor::Device) -> Option<usize> {
-        Some(self.training.parts_on(device))
-    }
+            fn batch_parts(&self, device: &Device) -> Option<usize> {
+                $batch_parts(self, device)
+            }
 
-    fn init_from(path: &Path) -> Result<(Self, PathBuf)> {
-        init_from(path)
-    }
+            fn init_from(path: &Path) -> Result<(Self, PathBuf)> {
+                $init_from(path)
+            }
 
-    fn train(
-        &self,
-        train: Dataset,
-        val: Dataset,
-        out: &Path,
-        options: &TrainOptions,
-        observer: &mut dyn TrainObserver,
-    ) -> Result<TrainReport> {
-        train_jalmtp(self, train, val, out, options, observer)
-    }
+            fn train(
+                &self,
+                (train, val): (Dataset, Dataset),
+                out: &Path,
+                options: &TrainOptions,
+                observer: &mut dyn TrainObserver,
+            ) -> Result<TrainReport> {
+                $train(self, train, val, out, options, observer)
+            }
+        }
+    };
 }
 
-impl NetworkRunConfig for LaneGcnRunConfig {
-    const NETWORK: Network = Network::LaneGcn;
+network_run_config!(JalMtpRunConfig, Network::JalMtp, {
+    read_over_value: JalMtpRunConfig::overlay_json,
+    read_saved: JalMtpRunConfig::read_saved,
+    validate: JalMtpRunConfig::validate,
+    batch_parts: jalmtp_batch_parts,
+    init_from: init_from,
+    train: train_jalmtp,
+});
 
-    fn for_protocol(protocol: Protocol) -> Self {
-        LaneGcnRunConfig::for_protocol(protocol)
-    }
+network_run_config!(LaneGcnRunConfig, Network::LaneGcn, {
+    read_over_value: LaneGcnRunConfig::overlay_json,
+    read_saved: read_saved_lanegcn,
+    validate: LaneGcnRunConfig::check,
+    batch_parts: lanegcn_batch_parts,
+    init_from: init_lanegcn_from,
+    train: train_lanegcn,
+});
 
-    fn with_protocol(self, protocol: Protocol) -> Self {
-        LaneGcnRunConfig::with_protocol(self, protocol)
-    }
+/// JAL-MTP's batch parts on `device`: `training.parts`, else the machine's.
+fn jalmtp_batch_parts(config: &JalMtpRunConfig, device: &Device) -> Option<usize> {
+    Some(config.training.parts_on(device))
+}
 
-    fn protocol(&self) -> Option<Protocol> {
-        self.protocol
-    }
+/// None: LaneGCN computes each batch's gradients in one graph whatever `training.parts` says.
+fn lanegcn_batch_parts(_: &LaneGcnRunConfig, _: &Device) -> Option<usize> {
+    None
+}
 
-    fn lengths(&self) -> (usize, usize) {
-        (self.model.obs_len, self.model.fut_len)
-    }
+/// A LaneGCN run config that jalmtp saved at `path`.
+fn read_saved_lanegcn(path: &Path) -> Result<LaneGcnRunConfig> {
+    LaneGcnRunConfig::from_saved_json(super::network::read_json(path)?, path)
+}
 
-    fn read_over_value(
-        mut value: serde_json::Value,
-        path: &Path,
-        base: &Self,
-        protocol: Option<Protocol>,
-    ) -> Result<Self> {
-        let json_error = |source| TrainError::Json {
-            path: path.to_path_buf(),
-            source,
-        };
-        if !value.is_object() {
-            return Err(json_error(serde::de::Error::custom(format!(
-                "expected an object with any of protocol, model, features, training; got {value}"
-            ))));
-        }
-        // `jalmtp train --model lanegcn --config ft.json` with a config that only sets the
-        // training part: the model part is LaneGCN's (a JAL-MTP one is refused).
-        if value.get("model").and_then(|m| m.get("network")).is_some() {
-            Self::ensure_lanegcn(&value, path)?;
-        }
-        if let Some((key, from)) = LANEGCN_DERIVED_KEYS
-            .into_iter()
-            .find(|(key, _)| super::jalmtp::get_path(&value, key).is_some())
-        {
-            return Err(TrainError::DerivedKey {
-                path: path.to_path_buf(),
-                key,
-                from,
-            });
-        }
-        let chosen = super::jalmtp::take_protocol(&mut value, path, protocol, base.protocol)?;
-        let base = match chosen {
-            Some(p) => base.clone().with_protocol(p),
-            None => base.clone(),
-        };
-        let mut merged = serde_json::to_value(&base).map_err(json_error)?;
-        jalmtp_data::overlay::overlay(&mut merged, &value);
-        let mut cfg: Self = serde_json::from_value(merged).map_err(json_error)?;
-        cfg.protocol = chosen;
-        Ok(cfg)
-    }
-
-    fn read_saved(path: &Path) -> Result<Self> {
-        Self::from_saved_json(super::network::read_json(path)?, path)
-    }
-
-    fn validate(&self) -> Result<()> {
-        self.check()
-    }
-
-    fn training(&self) -> &TrainConfig {
-        &self.training
-    }
-
-    fn training_mut(&mut self) -> &mut TrainConfig {
-        &mut self.training
-    }
-
-    fn same_model_and_features(&self, other: &Self) -> bool {
-        self.protocol == other.protocol
-            && self.model == other.model
-            && self.features == other.features
-    }
-
-    fn weight_shape_differences(&self, other: &Self) -> Vec<String> {
-        self.model.weight_shape_differences(&other.model)
-    }
-
-    fn batch_parts(&self, _device: &Device) -> Option<usize> {
-        None
-    }
-
-    fn init_from(path: &Path) -> Result<(Self, PathBuf)> {
-        let p = crate::inference::ModelPredictor::load(path)?;
-        let mut cfg = p
-            .lanegcn_config()
-            .cloned()
-            .ok_or(TrainError::WrongNetwork {
-                what: "--init with a LaneGCN config",
-                needed: Network::LaneGcn.name(),
-                found: p.network().name(),
-            })?;
-        cfg.model.score_temperature = 1.0;
-        // How the init run started (from other weights) is not how a run from it starts.
-        cfg.training.init_interpolation = None;
-        Ok((cfg, p.weights().to_path_buf()))
-    }
-
-    fn train(
-        &self,
-        train: Dataset,
-        val: Dataset,
-        out: &Path,
-        options: &TrainOptions,
-        observer: &mut dyn TrainObserver,
-    ) -> Result<TrainReport> {
-        train_lanegcn(self, train, val, out, options, observer)
-    }
+/// [`init_from`] for LaneGCN: the run config and weights file of a LaneGCN run folder or
+/// checkpoint, the score temperature reset to 1.
+fn init_lanegcn_from(path: &Path) -> Result<(LaneGcnRunConfig, PathBuf)> {
+    let (mut cfg, weights) = init_run_from(path, ModelPredictor::lanegcn_config)?;
+    cfg.model.score_temperature = 1.0;
+    Ok((cfg, weights))
 }
 
 /// Trains LaneGCN with `config` on `train`, validating on `val` each epoch, into the run

@@ -59,21 +59,7 @@ impl JalMtpRunConfig {
         self.model.validate()?;
         self.inference.validate()?;
         self.training.validate()?;
-        if let Some(p) = self.protocol {
-            let m = &self.model;
-            let bad: Vec<String> = [
-                ("model.obs_len", m.obs_len, p.obs_len()),
-                ("model.fut_len", m.fut_len, p.fut_len()),
-            ]
-            .iter()
-            .filter(|(_, a, b)| a != b)
-            .map(|(n, a, b)| format!("{n} {a}, but protocol {p} has {b}"))
-            .collect();
-            if !bad.is_empty() {
-                return Err(TrainError::ConfigMismatch { fields: bad });
-            }
-        }
-        Ok(())
+        self.check_protocol_lengths((self.model.obs_len, self.model.fut_len))
     }
 
     /// Today's defaults at `protocol`: the default network (docs/SPEC.md) at the protocol's
@@ -211,49 +197,23 @@ impl JalMtpRunConfig {
 
     /// [`Self::read_over`] of JSON already parsed from `path` (named in errors).
     pub fn overlay_json(
-        mut value: serde_json::Value,
+        value: serde_json::Value,
         path: &Path,
         base: &Self,
         protocol: Option<jalmtp_data::Protocol>,
     ) -> Result<Self> {
-        let json_error = |source| TrainError::Json {
-            path: path.to_path_buf(),
-            source,
-        };
-        if !value.is_object() {
-            return Err(json_error(serde::de::Error::custom(format!(
-                "expected an object with any of protocol, model, features, training; got {value}"
-            ))));
-        }
-        ensure_jalmtp(&value, path)?;
-        if let Some(m) = value.get("model") {
-            crate::network::config::refuse_moved_keys(m).map_err(|source| {
-                TrainError::MovedKey {
-                    path: path.to_path_buf(),
-                    source,
-                }
-            })?;
-        }
-        if let Some((key, from)) = DERIVED_KEYS
-            .into_iter()
-            .find(|(key, _)| get_path(&value, key).is_some())
-        {
-            return Err(TrainError::DerivedKey {
-                path: path.to_path_buf(),
-                key,
-                from,
-            });
-        }
-        let chosen = take_protocol(&mut value, path, protocol, base.protocol)?;
-        let base = match chosen {
-            Some(p) => base.clone().with_protocol(p),
-            None => base.clone(),
-        };
-        let mut merged = serde_json::to_value(&base).map_err(json_error)?;
-        jalmtp_data::overlay::overlay(&mut merged, &value);
-        let mut cfg: Self = serde_json::from_value(merged).map_err(json_error)?;
-        cfg.protocol = chosen;
-        Ok(cfg)
+        super::network::merge_over(value, path, base, protocol, &DERIVED_KEYS, |value| {
+            ensure_jalmtp(value, path)?;
+            match value.get("model") {
+                Some(m) => crate::network::config::refuse_moved_keys(m).map_err(|source| {
+                    TrainError::MovedKey {
+                        path: path.to_path_buf(),
+                        source,
+                    }
+                }),
+                None => Ok(()),
+            }
+        })
     }
 
     /// Reads a hand-written run config file over today's defaults at `protocol` (the flag),

@@ -86,21 +86,32 @@ impl LaneGcnRunConfig {
         self.model.validate()?;
         self.feature_config().validate()?;
         self.training.validate()?;
-        let m = &self.model;
-        if let Some(p) = self.protocol {
-            let bad: Vec<String> = [
-                ("model.obs_len", m.obs_len, p.obs_len()),
-                ("model.fut_len", m.fut_len, p.fut_len()),
-            ]
-            .iter()
-            .filter(|(_, a, b)| a != b)
-            .map(|(n, a, b)| format!("{n} {a}, but protocol {p} has {b}"))
-            .collect();
-            if !bad.is_empty() {
-                return Err(TrainError::ConfigMismatch { fields: bad });
-            }
-        }
-        Ok(())
+        self.check_protocol_lengths((self.model.obs_len, self.model.fut_len))
+    }
+
+    /// A hand-written LaneGCN run config's JSON `value` (read from `path`) over `base`
+    /// ([`NetworkRunConfig::read_over_value`](super::NetworkRunConfig::read_over_value)).
+    pub(super) fn overlay_json(
+        value: serde_json::Value,
+        path: &Path,
+        base: &Self,
+        protocol: Option<Protocol>,
+    ) -> Result<Self> {
+        super::network::merge_over(
+            value,
+            path,
+            base,
+            protocol,
+            &LANEGCN_DERIVED_KEYS,
+            |value| {
+                // `jalmtp train --model lanegcn --config ft.json` with a config that only sets
+                // the training part: the model part is LaneGCN's (a JAL-MTP one is refused).
+                if value.get("model").and_then(|m| m.get("network")).is_some() {
+                    Self::ensure_lanegcn(value, path)?;
+                }
+                Ok(())
+            },
+        )
     }
 
     /// Errors unless `value` (read from `path`) is a LaneGCN run config.

@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 
 use jalmtp_data::{Dataset, Protocol};
 
-use super::config::TrainConfig;
+use super::config::{RunConfig, TrainConfig};
 use super::error::{Result, TrainError};
 use super::options::{TrainOptions, TrainReport};
 use super::train_loop::TrainObserver;
@@ -113,15 +113,64 @@ pub trait NetworkRunConfig: Clone + PartialEq + serde::Serialize + Sized {
     /// The run config and weights file of a run folder or checkpoint to start a new run from
     /// (`--init`), the score temperature reset to 1 and no init interpolation of its own.
     fn init_from(path: &Path) -> Result<(Self, PathBuf)>;
-    /// Trains with this config (the one entry per network: loaders, loop, temperature fit).
+    /// Trains with this config on `data` (training, validation) into the run folder `out` (the
+    /// one entry per network: loaders, loop, temperature fit).
     fn train(
         &self,
-        train: Dataset,
-        val: Dataset,
+        data: (Dataset, Dataset),
         out: &Path,
         options: &TrainOptions,
         observer: &mut dyn TrainObserver,
     ) -> Result<TrainReport>;
+}
+
+/// A hand-written run config's JSON `value` (read from `path`, named in errors) merged field by
+/// field over `base`, what both networks' [`NetworkRunConfig::read_over_value`] do: refused
+/// unless it is an object that passes the network's own `checks` and sets none of its
+/// `derived` keys (those that follow from another setting, each with where it comes from). The
+/// protocol is `protocol` (the command's flag), else the file's, else `base`'s, and sets the
+/// lengths before the merge.
+pub(super) fn merge_over<M, F, I>(
+    mut value: serde_json::Value,
+    path: &Path,
+    base: &RunConfig<M, F, I>,
+    protocol: Option<Protocol>,
+    derived: &[(&'static str, &'static str)],
+    checks: impl FnOnce(&serde_json::Value) -> Result<()>,
+) -> Result<RunConfig<M, F, I>>
+where
+    RunConfig<M, F, I>: NetworkRunConfig + serde::de::DeserializeOwned,
+{
+    let json_error = |source| TrainError::Json {
+        path: path.to_path_buf(),
+        source,
+    };
+    if !value.is_object() {
+        return Err(json_error(serde::de::Error::custom(format!(
+            "expected an object with any of protocol, model, features, training; got {value}"
+        ))));
+    }
+    checks(&value)?;
+    if let Some(&(key, from)) = derived
+        .iter()
+        .find(|(key, _)| super::jalmtp::get_path(&value, key).is_some())
+    {
+        return Err(TrainError::DerivedKey {
+            path: path.to_path_buf(),
+            key,
+            from,
+        });
+    }
+    let chosen = super::jalmtp::take_protocol(&mut value, path, protocol, base.protocol)?;
+    let base = match chosen {
+        Some(p) => base.clone().with_protocol(p),
+        None => base.clone(),
+    };
+    let mut merged = serde_json::to_value(&base).map_err(json_error)?;
+    jalmtp_data::overlay::overlay(&mut merged, &value);
+    let mut cfg: RunConfig<M, F, I> = serde_json::from_value(merged).map_err(json_error)?;
+    cfg.protocol = chosen;
+    Ok(cfg)
 }
 
 /// The JSON in the file at `path`.
