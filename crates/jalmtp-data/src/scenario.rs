@@ -243,6 +243,34 @@ pub struct Scenario {
 }
 
 impl Scenario {
+    /// A scenario made in memory ([`SourceFormat::Memory`]: the simulator's, the tests'):
+    /// `tracks` on `map`, the focal one at `focal_index`, the first `num_observed` of
+    /// `num_timesteps` steps observed; both timestamps 0 and no AV2 map or slice id (set the
+    /// fields after where they are known).
+    pub fn in_memory(
+        id: impl Into<String>,
+        city: impl Into<String>,
+        tracks: Vec<Track>,
+        focal_index: usize,
+        (num_observed, num_timesteps): (usize, usize),
+        map: Arc<VectorMap>,
+    ) -> Scenario {
+        Scenario {
+            id: id.into(),
+            city: city.into(),
+            tracks,
+            focal_index,
+            num_observed,
+            num_timesteps,
+            start_timestamp_ns: 0.0,
+            end_timestamp_ns: 0.0,
+            map_id: None,
+            slice_id: None,
+            source: SourceFormat::Memory,
+            map,
+        }
+    }
+
     /// The focal track.
     pub fn focal(&self) -> &Track {
         &self.tracks[self.focal_index]

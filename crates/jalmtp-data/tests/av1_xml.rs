@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use jalmtp_data::formats::av1_xml::{read_vector_map_xml, write_vector_map_xml};
 use jalmtp_data::formats::av2_map::read_log_map;
 use jalmtp_data::map::TurnDirection;
-use jalmtp_data::{DataError, LaneSegment, LaneType, VectorMap};
+use jalmtp_data::{DataError, LaneSegment, VectorMap};
 
 fn data_dir() -> PathBuf {
     PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data"))
@@ -13,20 +13,11 @@ fn data_dir() -> PathBuf {
 
 fn av1_lane(id: u64, centerline: Vec<[f64; 2]>) -> LaneSegment {
     LaneSegment {
-        id,
-        is_intersection: false,
-        lane_type: LaneType::Vehicle,
-        centerline,
-        left_boundary: Vec::new(),
-        right_boundary: Vec::new(),
         left_mark_type: "UNKNOWN".into(),
         right_mark_type: "UNKNOWN".into(),
-        successors: Vec::new(),
-        predecessors: Vec::new(),
-        left_neighbor: None,
-        right_neighbor: None,
         turn_direction: Some(TurnDirection::None),
         has_traffic_control: Some(false),
+        ..LaneSegment::vehicle(id, centerline)
     }
 }
 

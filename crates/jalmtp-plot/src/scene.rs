@@ -631,8 +631,8 @@ fn draw_target<'a, DB: DrawingBackend + 'a>(
 pub(crate) mod tests {
     use std::sync::Arc;
 
-    use jalmtp_data::map::{LaneSegment, LaneType, Point3, VectorMap};
-    use jalmtp_data::scenario::{ObjectState, ObjectType, SourceFormat, Track, TrackCategory};
+    use jalmtp_data::map::{LaneSegment, Point3, VectorMap};
+    use jalmtp_data::scenario::{ObjectState, ObjectType, Track, TrackCategory};
 
     use super::*;
     use crate::render_rgb;
@@ -658,20 +658,11 @@ pub(crate) mod tests {
                 .collect::<Vec<_>>()
         };
         LaneSegment {
-            id,
-            is_intersection: false,
-            lane_type: LaneType::Vehicle,
-            centerline: line(0.0).iter().map(|p| p.xy()).collect(),
             left_boundary: line(1.75),
             right_boundary: line(-1.75),
             left_mark_type: String::new(),
             right_mark_type: String::new(),
-            successors: vec![],
-            predecessors: vec![],
-            left_neighbor: None,
-            right_neighbor: None,
-            turn_direction: None,
-            has_traffic_control: None,
+            ..LaneSegment::vehicle(id, line(0.0).iter().map(|p| p.xy()).collect())
         }
     }
 
@@ -704,19 +695,17 @@ pub(crate) mod tests {
             "t",
         )
         .unwrap();
+        let tracks = vec![other, target];
         Scenario {
-            id: "straight-0001".into(),
-            city: "nowhere".into(),
-            tracks: vec![other, target],
-            focal_index: 1,
-            num_observed: n_obs,
-            num_timesteps: n,
-            start_timestamp_ns: 0.0,
             end_timestamp_ns: 4.9e9,
-            map_id: None,
-            slice_id: None,
-            source: SourceFormat::Memory,
-            map: Arc::new(map),
+            ..Scenario::in_memory(
+                "straight-0001",
+                "nowhere",
+                tracks,
+                1,
+                (n_obs, n),
+                Arc::new(map),
+            )
         }
     }
 

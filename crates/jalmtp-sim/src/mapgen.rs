@@ -8,7 +8,7 @@
 
 use std::f64::consts::PI;
 
-use jalmtp_data::map::{DrivableArea, LaneSegment, LaneType, Point3};
+use jalmtp_data::map::{DrivableArea, LaneSegment, Point3};
 use jalmtp_data::{LaneId, VectorMap};
 use rand::Rng;
 
@@ -196,20 +196,12 @@ impl Builder {
         let id = self.next_id;
         self.next_id += 1;
         self.lanes.push(LaneSegment {
-            id,
             is_intersection,
-            lane_type: LaneType::Vehicle,
-            centerline: center,
             left_boundary: left.into_iter().map(p3).collect(),
             right_boundary: right.into_iter().map(p3).collect(),
             left_mark_type: marks.0.to_string(),
             right_mark_type: marks.1.to_string(),
-            successors: Vec::new(),
-            predecessors: Vec::new(),
-            left_neighbor: None,
-            right_neighbor: None,
-            turn_direction: None,
-            has_traffic_control: None,
+            ..LaneSegment::vehicle(id, center)
         });
         id
     }

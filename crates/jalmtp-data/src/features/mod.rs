@@ -649,4 +649,4 @@ fn rollout(track: &Track, t0: usize, first: usize, steps: usize, span: usize) ->
 }
 
 #[cfg(test)]
-mod tests;
+pub(crate) mod tests;

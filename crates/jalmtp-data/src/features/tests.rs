@@ -2,12 +2,13 @@
 
 use super::*;
 use crate::map::graph::tests::{lane, map};
-use crate::scenario::{SourceFormat, TrackCategory};
+use crate::scenario::TrackCategory;
 
 const TOL: f32 = 1e-4;
 
-/// A track with one state per timestep in `steps`, `pos(t)` giving the position.
-fn track(
+/// A track with one state per timestep in `steps`, `pos(t)` giving the position, the steps
+/// before `num_observed` observed (also the actor-map tests' tracks).
+pub(crate) fn track(
     id: &str,
     object_type: ObjectType,
     steps: impl IntoIterator<Item = usize>,
@@ -37,20 +38,7 @@ fn scenario(
     num_timesteps: usize,
     m: Arc<VectorMap>,
 ) -> Scenario {
-    Scenario {
-        id: "s".into(),
-        city: "test".into(),
-        tracks,
-        focal_index: 0,
-        num_observed,
-        num_timesteps,
-        start_timestamp_ns: 0.0,
-        end_timestamp_ns: 0.0,
-        map_id: None,
-        slice_id: None,
-        source: SourceFormat::Memory,
-        map: m,
-    }
+    Scenario::in_memory("s", "test", tracks, 0, (num_observed, num_timesteps), m)
 }
 
 /// Focal drives +x at 10 m/s (1 m per step) on a straight +x lane, at x = t - 19, so it is at

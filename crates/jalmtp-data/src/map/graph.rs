@@ -165,7 +165,7 @@ impl LaneGraph {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::map::{LaneId, LaneSegment, LaneType};
+    use crate::map::{LaneId, LaneSegment};
 
     /// A lane with a centerline and topology, for in-memory test maps.
     pub(crate) fn lane(
@@ -175,20 +175,9 @@ pub(crate) mod tests {
         predecessors: Vec<LaneId>,
     ) -> LaneSegment {
         LaneSegment {
-            id,
-            is_intersection: false,
-            lane_type: LaneType::Vehicle,
-            centerline,
-            left_boundary: Vec::new(),
-            right_boundary: Vec::new(),
-            left_mark_type: "NONE".into(),
-            right_mark_type: "NONE".into(),
             successors,
             predecessors,
-            left_neighbor: None,
-            right_neighbor: None,
-            turn_direction: None,
-            has_traffic_control: None,
+            ..LaneSegment::vehicle(id, centerline)
         }
     }
 

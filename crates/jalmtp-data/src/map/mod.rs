@@ -89,6 +89,30 @@ pub struct LaneSegment {
     pub has_traffic_control: Option<bool>,
 }
 
+impl LaneSegment {
+    /// A vehicle lane along `centerline` outside intersections, with no boundaries, marks
+    /// (`"NONE"`), topology or AV1 attributes: the start of a lane built in memory (the
+    /// simulator's maps, the tests'), the fields it has set after.
+    pub fn vehicle(id: LaneId, centerline: Vec<[f64; 2]>) -> LaneSegment {
+        LaneSegment {
+            id,
+            is_intersection: false,
+            lane_type: LaneType::Vehicle,
+            centerline,
+            left_boundary: Vec::new(),
+            right_boundary: Vec::new(),
+            left_mark_type: "NONE".into(),
+            right_mark_type: "NONE".into(),
+            successors: Vec::new(),
+            predecessors: Vec::new(),
+            left_neighbor: None,
+            right_neighbor: None,
+            turn_direction: None,
+            has_traffic_control: None,
+        }
+    }
+}
+
 /// Drivable area polygon (AV2 `drivable_areas`).
 #[derive(Debug, Clone, PartialEq)]
 pub struct DrivableArea {

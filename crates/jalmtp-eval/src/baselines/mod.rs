@@ -82,7 +82,6 @@ mod name_tests {
 pub(crate) mod test_util {
     use std::sync::Arc;
 
-    use jalmtp_data::scenario::SourceFormat;
     use jalmtp_data::{ObjectState, ObjectType, Scenario, Track, TrackCategory, VectorMap};
 
     /// A one-track scenario (focal id "focal", empty map) whose positions fill the timesteps
@@ -110,25 +109,14 @@ pub(crate) mod test_util {
                 velocity: None,
             })
             .collect();
-        Scenario {
-            id: "scn".into(),
-            city: "test".into(),
-            tracks: vec![Track {
-                id: "focal".into(),
-                object_type: ObjectType::Vehicle,
-                category: TrackCategory::Focal,
-                states,
-            }],
-            focal_index: 0,
-            num_observed,
-            num_timesteps,
-            start_timestamp_ns: 0.0,
-            end_timestamp_ns: 0.0,
-            map_id: None,
-            slice_id: None,
-            source: SourceFormat::Memory,
-            map: Arc::new(map),
-        }
+        let focal = Track {
+            id: "focal".into(),
+            object_type: ObjectType::Vehicle,
+            category: TrackCategory::Focal,
+            states,
+        };
+        let steps = (num_observed, num_timesteps);
+        Scenario::in_memory("scn", "test", vec![focal], 0, steps, Arc::new(map))
     }
 
     /// [`scenario_with_map`] with an empty map.

@@ -617,7 +617,6 @@ pub fn compare(datasets: &[DatasetStats]) -> Vec<StatRow> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use jalmtp_data::scenario::SourceFormat;
     use jalmtp_data::{ObjectState, TrackCategory, VectorMap};
 
     fn track(id: &str, kind: ObjectType, pts: &[(usize, [f64; 2])], obs: usize) -> Track {
@@ -669,19 +668,10 @@ mod tests {
             &(0..25).map(|t| (t, [0.0, 0.0])).collect::<Vec<_>>(),
             obs,
         );
+        let tracks = vec![focal, ped];
         Scenario {
-            id: "s".into(),
-            city: "c".into(),
-            tracks: vec![focal, ped],
-            focal_index: 0,
-            num_observed: obs,
-            num_timesteps: len,
-            start_timestamp_ns: 0.0,
             end_timestamp_ns: 4.9e9,
-            map_id: None,
-            slice_id: None,
-            source: SourceFormat::Memory,
-            map: empty_map(),
+            ..Scenario::in_memory("s", "c", tracks, 0, (obs, len), empty_map())
         }
     }
 

@@ -4,32 +4,10 @@
 use std::sync::Arc;
 
 use super::*;
+use crate::features::tests::track;
 use crate::map::VectorMap;
 use crate::map::graph::tests::{lane, map};
-use crate::scenario::{ObjectType, SourceFormat, TrackCategory};
-
-fn track(
-    id: &str,
-    object_type: ObjectType,
-    steps: impl IntoIterator<Item = usize>,
-    pos: impl Fn(usize) -> [f64; 2],
-) -> Track {
-    Track {
-        id: id.into(),
-        object_type,
-        category: TrackCategory::Scored,
-        states: steps
-            .into_iter()
-            .map(|t| ObjectState {
-                timestep: t,
-                observed: t < 20,
-                position: pos(t),
-                heading: Some(0.0),
-                velocity: None,
-            })
-            .collect(),
-    }
-}
+use crate::scenario::ObjectType;
 
 /// Lane 1 along +x from -20 to 20 (two segments), its successor lane 2 to x = 40, lane 3
 /// parallel 3.5 m to the left of lane 1 (its left neighbour; lane 1 is lane 3's right one).
@@ -62,32 +40,24 @@ fn lanes() -> Arc<VectorMap> {
 /// from step 15; another car is seen at 0..=10 and 16..=19 (a gap); a cone and a car 150 m away
 /// are not actors.
 fn scene() -> Scenario {
-    Scenario {
-        id: "s".into(),
-        city: "test".into(),
-        tracks: vec![
-            track("focal", ObjectType::Vehicle, 0..50, |t| {
-                [t as f64 - 19.0, 0.0]
-            }),
-            track("gap", ObjectType::Vehicle, (0..=10).chain(16..50), |t| {
-                [-10.0 + 0.5 * t as f64, 3.5]
-            }),
-            track("ahead", ObjectType::Vehicle, 15..40, |t| {
-                [t as f64 - 14.0, 0.0]
-            }),
-            track("cone", ObjectType::Static, 0..50, |_| [1.0, 1.0]),
-            track("far", ObjectType::Vehicle, 0..50, |_| [150.0, 0.0]),
-        ],
-        focal_index: 0,
-        num_observed: 20,
-        num_timesteps: 50,
-        start_timestamp_ns: 0.0,
-        end_timestamp_ns: 0.0,
-        map_id: None,
-        slice_id: None,
-        source: SourceFormat::Memory,
-        map: lanes(),
-    }
+    let tracks = vec![
+        track("focal", ObjectType::Vehicle, 0..50, 20, |t| {
+            [t as f64 - 19.0, 0.0]
+        }),
+        track(
+            "gap",
+            ObjectType::Vehicle,
+            (0..=10).chain(16..50),
+            20,
+            |t| [-10.0 + 0.5 * t as f64, 3.5],
+        ),
+        track("ahead", ObjectType::Vehicle, 15..40, 20, |t| {
+            [t as f64 - 14.0, 0.0]
+        }),
+        track("cone", ObjectType::Static, 0..50, 20, |_| [1.0, 1.0]),
+        track("far", ObjectType::Vehicle, 0..50, 20, |_| [150.0, 0.0]),
+    ];
+    Scenario::in_memory("s", "test", tracks, 0, (20, 50), lanes())
 }
 
 fn cfg() -> ActorMapConfig {
