@@ -255,13 +255,7 @@ fn run_model(a: ModelArgs) -> anyhow::Result<()> {
     };
     let t = jalmtp_model::bench::measure_on(&device, &spec.to_string(), &cfg, sizes)
         .with_context(|| format!("benchmarking the network on {spec}"))?;
-    if a.json {
-        let mut v = serde_json::to_value(t)?;
-        v["protocol"] = protocol.name().into();
-        println!("{v}");
-        return Ok(());
-    }
-    println!(
+    let heading = format!(
         "network d = {}, {} parameters, protocol {}, {}, {} threads, {} parts (medians)",
         a.hidden,
         t.params,
@@ -270,24 +264,7 @@ fn run_model(a: ModelArgs) -> anyhow::Result<()> {
         t.threads,
         t.parts
     );
-    println!("| measurement | value |");
-    println!("| --- | --: |");
-    println!("| forward + top-6, B = 1 | {:.2} ms |", t.forward_b1_ms);
-    println!(
-        "| forward + top-6, B = {} | {:.1} ms ({:.0} scenarios/s) |",
-        t.batch,
-        t.forward_b32_ms,
-        t.batch as f64 * 1e3 / t.forward_b32_ms
-    );
-    println!(
-        "| training step, B = {} | {:.1} ms ({:.1} scenarios/s) |",
-        t.batch, t.train_step_b32_ms, t.train_scenarios_per_s
-    );
-    if a.threads > 1 {
-        println!();
-        print_scaling(&a, t)?;
-    }
-    Ok(())
+    print_model_timings(&a, protocol, t, &heading)
 }
 
 /// `jalmtp bench model --model lanegcn[-cpu]`: LaneGCN at `protocol` on the first `--batch`
@@ -362,15 +339,9 @@ fn run_lanegcn(a: &ModelArgs, protocol: jalmtp_data::Protocol) -> anyhow::Result
         a.train_steps,
     )
     .with_context(|| format!("benchmarking LaneGCN on {spec}"))?;
-    if a.json {
-        let mut v = serde_json::to_value(t)?;
-        v["protocol"] = protocol.name().into();
-        println!("{v}");
-        return Ok(());
-    }
     let nodes: usize = items.iter().map(|f| f.num_nodes()).sum();
     let actors: usize = items.iter().map(|f| f.num_actors()).sum();
-    println!(
+    let heading = format!(
         "LaneGCN {} channels, {} parameters, protocol {}, {}, {} threads; {} scenarios of {} ({:.0} lane nodes, {:.0} actors each; medians)",
         cfg.model.map_channels,
         t.params,
@@ -382,6 +353,26 @@ fn run_lanegcn(a: &ModelArgs, protocol: jalmtp_data::Protocol) -> anyhow::Result
         nodes as f64 / n as f64,
         actors as f64 / n as f64
     );
+    print_model_timings(a, protocol, t, &heading)
+}
+
+/// Prints the model benchmark `t` at `protocol`: under `--json` one JSON line (with the
+/// protocol), else `heading` and the table of measurements, then, with `--threads` above 1,
+/// the thread-scaling table. Both networks' benchmarks print through it, so their tables keep
+/// one layout.
+fn print_model_timings(
+    a: &ModelArgs,
+    protocol: jalmtp_data::Protocol,
+    t: jalmtp_model::bench::ModelTimings,
+    heading: &str,
+) -> anyhow::Result<()> {
+    if a.json {
+        let mut v = serde_json::to_value(t)?;
+        v["protocol"] = protocol.name().into();
+        println!("{v}");
+        return Ok(());
+    }
+    println!("{heading}");
     println!("| measurement | value |");
     println!("| --- | --: |");
     println!("| forward + top-6, B = 1 | {:.2} ms |", t.forward_b1_ms);

@@ -96,6 +96,31 @@ pub struct ModelTimings {
     pub parts: usize,
 }
 
+impl ModelTimings {
+    /// The medians `[forward at batch 1, forward at batch B, training step]` (ms) of a run on
+    /// the device `name` with this rayon pool's threads, at batch `batch`, of a network of
+    /// `params` parameters whose training batches were split into `parts`.
+    fn measured(
+        name: &str,
+        [forward_b1_ms, forward_b32_ms, train_step_b32_ms]: [f64; 3],
+        batch: usize,
+        params: usize,
+        parts: usize,
+    ) -> Self {
+        ModelTimings {
+            forward_b1_ms,
+            forward_b32_ms,
+            train_step_b32_ms,
+            train_scenarios_per_s: batch as f64 * 1e3 / train_step_b32_ms,
+            batch,
+            params,
+            device: name.to_string(),
+            threads: rayon::current_num_threads(),
+            parts,
+        }
+    }
+}
+
 /// What [`measure_on`] times: the batch size, the repetitions, the batch parts.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BenchSizes {
@@ -172,17 +197,15 @@ pub fn measure_on(
         tr.step(&x)?;
         sync(&ad)
     })?;
-    Ok(ModelTimings {
-        forward_b1_ms,
-        forward_b32_ms,
-        train_step_b32_ms,
-        train_scenarios_per_s: batch as f64 * 1e3 / train_step_b32_ms,
+    let medians = [forward_b1_ms, forward_b32_ms, train_step_b32_ms];
+    let params = crate::num_params(&model);
+    Ok(ModelTimings::measured(
+        name,
+        medians,
         batch,
-        params: crate::num_params(&model),
-        device: name.to_string(),
-        threads: rayon::current_num_threads(),
-        parts: tr.parts(),
-    })
+        params,
+        tr.parts(),
+    ))
 }
 
 /// Times LaneGCN (`cfg`: its run config) on `items` (real or simulated scenarios' inputs, at
@@ -250,15 +273,7 @@ pub fn measure_lanegcn(
         net = Some(optim.step(cfg.training.lr, m, grads));
         sync(&ad)
     })?;
-    Ok(ModelTimings {
-        forward_b1_ms,
-        forward_b32_ms,
-        train_step_b32_ms,
-        train_scenarios_per_s: batch as f64 * 1e3 / train_step_b32_ms,
-        batch,
-        params: burn::module::Module::num_params(&model),
-        device: name.to_string(),
-        threads: rayon::current_num_threads(),
-        parts: 1,
-    })
+    let medians = [forward_b1_ms, forward_b32_ms, train_step_b32_ms];
+    let params = burn::module::Module::num_params(&model);
+    Ok(ModelTimings::measured(name, medians, batch, params, 1))
 }
