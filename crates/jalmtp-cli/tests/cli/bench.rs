@@ -2,23 +2,28 @@
 
 use crate::common::*;
 
+/// The smallest benchmark: batches of 2, one repetition, one training step.
+const QUICK: [&str; 6] = ["--batch", "2", "--reps", "1", "--train-steps", "1"];
+
+/// `jalmtp bench model` plus `flags`.
+fn bench_model<'a>(flags: &[&'a str]) -> Vec<&'a str> {
+    let mut a = vec!["bench", "model"];
+    a.extend_from_slice(flags);
+    a
+}
+
+/// `jalmtp bench model --model lanegcn-cpu` plus `flags`.
+fn lanegcn<'a>(flags: &[&'a str]) -> Vec<&'a str> {
+    bench_model(&[&["--model", "lanegcn-cpu"], flags].concat())
+}
+
 /// `--threads 2` prints the benchmark and the scaling at 1 and 2 threads, each run in a process
 /// of its own with one part per thread; `--json` is one object for the threads asked.
 #[test]
 fn bench_model_prints_the_scaling() {
-    let tiny = [
-        "bench",
-        "model",
-        "--hidden",
-        "4",
-        "--batch",
-        "2",
-        "--reps",
-        "1",
-        "--train-steps",
-        "1",
-    ];
-    let mut a = tiny.to_vec();
+    let mut tiny = bench_model(&["--hidden", "4"]);
+    tiny.extend(QUICK);
+    let mut a = tiny.clone();
     a.extend(["--threads", "2"]);
     let out = ok(&jalmtp(&a));
     assert!(out.contains("cpu, 2 threads, 2 parts"), "{out}");
@@ -30,7 +35,7 @@ fn bench_model_prints_the_scaling() {
     assert_eq!(rows.len(), 2, "{out}");
     assert!(rows[0].contains("1.00x"), "{out}");
 
-    let mut a = tiny.to_vec();
+    let mut a = tiny;
     a.extend(["--threads", "1", "--json", "--parts", "2"]);
     let json: serde_json::Value = serde_json::from_str(ok(&jalmtp(&a)).trim()).unwrap();
     assert_eq!(
@@ -46,19 +51,9 @@ fn bench_model_prints_the_scaling() {
 /// JAL-MTP's `--parts` are clear errors.
 #[test]
 fn bench_model_times_lanegcn() {
-    let o = ok(&jalmtp(&[
-        "bench",
-        "model",
-        "--model",
-        "lanegcn-cpu",
-        "--batch",
-        "2",
-        "--reps",
-        "1",
-        "--train-steps",
-        "1",
-        "--json",
-    ]));
+    let mut a = lanegcn(&QUICK);
+    a.push("--json");
+    let o = ok(&jalmtp(&a));
     let v: serde_json::Value = serde_json::from_str(o.trim()).unwrap();
     assert!(v["train_step_b32_ms"].as_f64().unwrap() > 0.0, "{v}");
     assert_eq!(v["batch"], 2);
@@ -72,24 +67,8 @@ fn bench_model_times_lanegcn() {
         "the CPU preset: {v}"
     );
     let d = small_dataset(2);
-    let e = err(&jalmtp(&[
-        "bench",
-        "model",
-        "--model",
-        "lanegcn-cpu",
-        "--batch",
-        "3",
-        "--data",
-        s(d.path()),
-    ]));
+    let e = err(&jalmtp(&lanegcn(&["--batch", "3", "--data", s(d.path())])));
     assert!(e.contains("fewer than --batch 3"), "{e}");
-    let e = err(&jalmtp(&[
-        "bench",
-        "model",
-        "--model",
-        "lanegcn-cpu",
-        "--parts",
-        "2",
-    ]));
+    let e = err(&jalmtp(&lanegcn(&["--parts", "2"])));
     assert!(e.contains("LaneGCN computes each batch"), "{e}");
 }

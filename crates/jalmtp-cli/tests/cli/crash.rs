@@ -3,7 +3,7 @@
 // uninterrupted run, byte for byte (ARCHITECTURE.md, "Bad input").
 
 use crate::common::*;
-use crate::train::{last_state, simulate, tiny_config, train};
+use crate::train::{last_state, simulated, train};
 use std::fs;
 use std::path::Path;
 use std::process::{Child, Command};
@@ -66,10 +66,7 @@ fn kill_in_checkpoint(child: &mut Child, extra: u64, run: &Path) -> (bool, bool)
 
 #[test]
 fn killed_training_resumes_to_the_weights_of_an_uninterrupted_run() {
-    let d = tempfile::tempdir().unwrap();
-    let data = d.path().join("sim");
-    simulate(&data, "8", "11");
-    let cfg = tiny_config(d.path());
+    let (d, data, cfg) = simulated("8", "11");
     // 8 scenarios in batches of 4: 2 steps per epoch, a checkpoint after each of 3 epochs.
     // The parts are fixed (the machine's would be 1 on one thread, 2 on two): the runs below
     // alternate between 1 and 2 threads and must still end on the same weights.

@@ -3,7 +3,7 @@
 // checkpoint predicting on the CPU within float rounding of the device's forecasts.
 
 use crate::common::*;
-use crate::train::{simulate, tiny_config, train};
+use crate::train::{simulated, train};
 use std::fs;
 
 /// The forecasts of a predictions file, every coordinate in file order.
@@ -23,10 +23,7 @@ fn coordinates(path: &std::path::Path) -> Vec<f64> {
 
 #[test]
 fn train_predict_eval_on_wgpu() {
-    let d = tempfile::tempdir().unwrap();
-    let data = d.path().join("sim");
-    simulate(&data, "8", "2");
-    let cfg = tiny_config(d.path());
+    let (d, data, cfg) = simulated("8", "2");
     let run = d.path().join("run");
     let o = train(
         &[&data],

@@ -121,16 +121,7 @@ fn a_run_saved_before_the_protocol_predicts_as_before() {
     }
     // It is an Argoverse 1 run: 110-step data is refused, naming both protocols.
     let sim = out.path().join("sim-av2");
-    ok(&jalmtp(&[
-        "simulate",
-        "--protocol",
-        "av2",
-        "--out",
-        s(&sim),
-        "--scenarios",
-        "1",
-        "--quiet",
-    ]));
+    crate::train::simulate_with(&sim, &["--protocol", "av2", "--scenarios", "1", "--quiet"]);
     let e = err(&predict(
         s(&fixture),
         &sim,
@@ -151,18 +142,16 @@ fn a_run_saved_before_the_protocol_predicts_as_before() {
 fn the_av2_protocol_trains_predicts_and_refuses_av1_data() {
     let d = tempfile::tempdir().unwrap();
     let sim = d.path().join("sim");
-    ok(&jalmtp(&[
-        "simulate",
+    let flags = [
         "--protocol",
         "av2",
-        "--out",
-        s(&sim),
         "--scenarios",
         "4",
         "--seed",
         "3",
         "--quiet",
-    ]));
+    ];
+    crate::train::simulate_with(&sim, &flags);
     let ds = jalmtp::data::Dataset::open(&sim).unwrap();
     let sc = ds.load(0).unwrap();
     assert_eq!((sc.num_timesteps, sc.num_observed), (110, 50));

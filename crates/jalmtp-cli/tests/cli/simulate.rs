@@ -73,32 +73,21 @@ fn simulate_rejects_bad_config() {
 fn the_protocol_and_hand_set_lengths_exclude_each_other() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("o");
-    let (good, _, e) = outcome(&[
-        "simulate",
-        "--out",
-        s(&out),
-        "--protocol",
-        "av2",
-        "--obs",
-        "20",
-        "--quiet",
-    ]);
+    // `jalmtp simulate --out OUT --protocol av2 ... --quiet` with the flags `between`.
+    let av2 = |between: &[&str]| {
+        let mut a = vec!["simulate", "--out", s(&out), "--protocol", "av2"];
+        a.extend_from_slice(between);
+        a.push("--quiet");
+        outcome(&a)
+    };
+    let (good, _, e) = av2(&["--obs", "20"]);
     assert!(
         !good && e.contains("--protocol") && e.contains("--obs"),
         "{e}"
     );
     let cfg = dir.path().join("c.json");
     std::fs::write(&cfg, r#"{"num_future": 30}"#).unwrap();
-    let (good, _, e) = outcome(&[
-        "simulate",
-        "--out",
-        s(&out),
-        "--protocol",
-        "av2",
-        "--config",
-        s(&cfg),
-        "--quiet",
-    ]);
+    let (good, _, e) = av2(&["--config", s(&cfg)]);
     assert!(
         !good && e.contains("num_future") && e.contains("--protocol av2"),
         "{e}"

@@ -19,6 +19,16 @@ pub(crate) fn tiny_config(dir: &Path) -> PathBuf {
     path
 }
 
+/// A temporary folder with `scenarios` simulated scenarios of seed `seed` in `sim/` and the
+/// tiny config: the folder, the data and the config.
+pub(crate) fn simulated(scenarios: &str, seed: &str) -> (tempfile::TempDir, PathBuf, PathBuf) {
+    let d = tempfile::tempdir().unwrap();
+    let data = d.path().join("sim");
+    simulate(&data, scenarios, seed);
+    let cfg = tiny_config(d.path());
+    (d, data, cfg)
+}
+
 /// `jalmtp train --data DATA --val DATA --out RUN` plus `extra` flags; the failure's stderr.
 fn train_fails(data: &Path, run: &Path, extra: &[&str]) -> String {
     let mut a = vec![
@@ -77,10 +87,7 @@ fn malformed_and_inconsistent_configs_are_named() {
 /// Needs the simulator, the readers and the feature extraction from `main`.
 #[test]
 fn trains_on_simulated_data_and_resumes() {
-    let d = tempfile::tempdir().unwrap();
-    let data = d.path().join("sim");
-    simulate(&data, "8", "1");
-    let cfg = tiny_config(d.path());
+    let (d, data, cfg) = simulated("8", "1");
     let run = d.path().join("run");
     let steps = |n: &'static str, resume: bool| {
         let mut a = vec!["--epochs", "1", "--max-steps", n, "--threads", "2"];
@@ -110,15 +117,14 @@ pub(crate) fn last_state(run: &Path) -> serde_json::Value {
 }
 
 pub(crate) fn simulate(out: &Path, n: &str, seed: &str) {
-    let o = jalmtp(&[
-        "simulate",
-        "--out",
-        s(out),
-        "--scenarios",
-        n,
-        "--seed",
-        seed,
-    ]);
+    simulate_with(out, &["--scenarios", n, "--seed", seed]);
+}
+
+/// `jalmtp simulate --out OUT` plus `flags`, which must succeed.
+pub(crate) fn simulate_with(out: &Path, flags: &[&str]) {
+    let mut a = vec!["simulate", "--out", s(out)];
+    a.extend_from_slice(flags);
+    let o = jalmtp(&a);
     assert!(o.status.success(), "simulate failed: {}", stderr(&o));
 }
 
@@ -150,10 +156,7 @@ pub(crate) fn train(
 /// one does (a `--parts` that disagrees with the run's is refused).
 #[test]
 fn weights_do_not_depend_on_the_thread_count_and_resume_across_them() {
-    let d = tempfile::tempdir().unwrap();
-    let data = d.path().join("sim");
-    simulate(&data, "8", "3");
-    let cfg = tiny_config(d.path());
+    let (d, data, cfg) = simulated("8", "3");
     let weights = |run: &Path| fs::read(run.join("last/model.safetensors")).unwrap();
     let (one, two, split) = (
         d.path().join("one"),
@@ -164,83 +167,43 @@ fn weights_do_not_depend_on_the_thread_count_and_resume_across_them() {
         let text = fs::read_to_string(run.join("config.json")).unwrap();
         serde_json::from_str::<serde_json::Value>(&text).unwrap()["training"]["parts"].clone()
     };
-    for (run, threads) in [(&one, "1"), (&two, "2")] {
-        let o = train(
-            &[&data],
-            run,
-            &cfg,
-            &[
-                "--max-steps",
-                "4",
-                "--epochs",
-                "2",
-                "--threads",
-                threads,
-                "--parts",
-                "2",
-            ],
-        );
+    // `jalmtp train` on the data into `run` with the flags `args` (split at spaces).
+    let train_with =
+        |run: &Path, args: &str| train(&[&data], run, &cfg, &args.split(' ').collect::<Vec<_>>());
+    let trained = |run: &Path, args: &str| {
+        let o = train_with(run, args);
         assert!(o.status.success(), "{}", stderr(&o));
+        o
+    };
+    for (run, threads) in [(&one, "1"), (&two, "2")] {
+        trained(
+            run,
+            &format!("--max-steps 4 --epochs 2 --threads {threads} --parts 2"),
+        );
         assert_eq!(parts(run), 2);
     }
     assert!(
         weights(&one) == weights(&two),
         "1 vs 2 threads: weights differ"
     );
-    let o = train(
-        &[&data],
-        &split,
-        &cfg,
-        &["--max-steps", "2", "--epochs", "2", "--threads", "2"],
-    );
-    assert!(o.status.success(), "{}", stderr(&o));
+    trained(&split, "--max-steps 2 --epochs 2 --threads 2");
     assert_eq!(parts(&split), 2, "the machine's: one part per thread");
-    let e = err(&train(
-        &[&data],
+    let e = err(&train_with(
         &split,
-        &cfg,
-        &[
-            "--max-steps",
-            "4",
-            "--epochs",
-            "2",
-            "--resume",
-            "--parts",
-            "3",
-        ],
+        "--max-steps 4 --epochs 2 --resume --parts 3",
     ));
     assert!(
         e.contains("--parts 3: the run was started with 2 parts"),
         "{e}"
     );
-    let o = train(
-        &[&data],
-        &split,
-        &cfg,
-        &[
-            "--max-steps",
-            "4",
-            "--epochs",
-            "2",
-            "--threads",
-            "1",
-            "--resume",
-        ],
-    );
-    assert!(o.status.success(), "{}", stderr(&o));
+    trained(&split, "--max-steps 4 --epochs 2 --threads 1 --resume");
     assert!(
         weights(&split) == weights(&one),
         "resumed on 1 thread after 2: weights differ"
     );
     assert_eq!(parts(&split), 2, "the resumed run keeps its parts");
     let single = d.path().join("single");
-    let o = train(
-        &[&data],
-        &single,
-        &cfg,
-        &["--max-steps", "1", "--epochs", "1", "--threads", "1"],
-    );
-    assert!(o.status.success(), "{}", stderr(&o));
+    let o = trained(&single, "--max-steps 1 --epochs 1 --threads 1");
     assert_eq!(parts(&single), 1, "one thread: one part");
     assert!(
         stderr(&o).contains("training on cpu, 1 parts per batch"),
@@ -491,38 +454,33 @@ fn lanegcn_trains_resumes_predicts_and_compares() {
             .contains("network")
     );
     let plots = d.path().join("plots");
-    let o = ok(&jalmtp(&[
-        "plot",
-        "--compare",
-        "--lanegcn",
-        s(&straight),
-        "--jalmtp",
-        s(&jal),
-        "--data",
-        s(&data),
-        "--out",
-        s(&plots),
-        "--width",
-        "600",
-        "--height",
-        "500",
-    ]));
+    // `jalmtp plot --compare` of the two runs on the data, plus `extra` flags.
+    let compare = |lanegcn: &Path, jal: &Path, extra: &[&str]| {
+        let mut a = vec![
+            "plot",
+            "--compare",
+            "--lanegcn",
+            s(lanegcn),
+            "--jalmtp",
+            s(jal),
+            "--data",
+            s(&data),
+            "--out",
+            s(&plots),
+        ];
+        a.extend_from_slice(extra);
+        jalmtp(&a)
+    };
+    let o = ok(&compare(
+        &straight,
+        &jal,
+        &["--width", "600", "--height", "500"],
+    ));
     let png = fs::read(plots.join("compare.png")).unwrap();
     let rows = o.lines().filter(|l| l.contains(": sim-")).count() as u32;
     assert!(rows >= 1, "{o}");
     assert_eq!(png_size(&png), (3 * 300, rows * 250), "{o}");
-    let e = err(&jalmtp(&[
-        "plot",
-        "--compare",
-        "--lanegcn",
-        s(&jal),
-        "--jalmtp",
-        s(&jal),
-        "--data",
-        s(&data),
-        "--out",
-        s(&plots),
-    ]));
+    let e = err(&compare(&jal, &jal, &[]));
     assert!(e.contains("a jalmtp run, not lanegcn"), "{e}");
 
     // Fine-tuning a LaneGCN as a JAL-MTP is fine-tuned: two folders at shares, WiSE-FT at the
@@ -603,10 +561,7 @@ fn safetensors_floats(path: &Path) -> std::collections::BTreeMap<String, Vec<f32
 /// predicts; without --init, or out of (0, 1], it is refused.
 #[test]
 fn interpolate_mixes_the_best_weights_with_the_init_weights() {
-    let d = tempfile::tempdir().unwrap();
-    let data = d.path().join("sim");
-    simulate(&data, "4", "5");
-    let cfg = tiny_config(d.path());
+    let (d, data, cfg) = simulated("4", "5");
     let first = d.path().join("first");
     let o = train(
         &[&data],
