@@ -119,36 +119,19 @@ fn run(name: &str) {
 
     // Whole network.
     let out = model.forward(&x);
-    note(check(
-        "trajectories",
-        out.trajectories.clone(),
-        &o["trajectories"],
-        atol,
-    ));
-    note(check(
-        "waypoints",
-        out.waypoints.clone(),
-        &o["waypoints"],
-        atol,
-    ));
-    note(check(
-        "encoder_waypoints",
-        out.encoder_waypoints.clone(),
-        &o["encoder_waypoints"],
-        atol,
-    ));
-    note(check(
-        "lane_logits",
-        out.lane_logits.clone(),
-        &o["lane_logits"],
-        atol,
-    ));
-    note(check(
-        "traj_logits",
-        out.traj_logits.clone(),
-        &o["traj_logits"],
-        atol,
-    ));
+    // Each output against the twin's of the same name (a macro: the outputs' ranks differ).
+    macro_rules! check_outputs {
+        ($($field:ident),*) => {$(
+            note(check(stringify!($field), out.$field.clone(), &o[stringify!($field)], atol));
+        )*};
+    }
+    check_outputs!(
+        trajectories,
+        waypoints,
+        encoder_waypoints,
+        lane_logits,
+        traj_logits
+    );
     // The twin keeps the paper's plain top-k at temperature 1.
     let top = jalmtp_model::inference::select(&out, cfg.modes, jalmtp_model::Selection::TopK, 1.0)
         .unwrap();

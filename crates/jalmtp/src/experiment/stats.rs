@@ -83,31 +83,19 @@ mod tests {
         assert_eq!(SeedSpread::of(&[1.0]).unwrap().text(), "1.000 (1 seed)");
     }
 
+    fn spread(mean: f64, spread: f64, n: usize) -> SeedSpread {
+        SeedSpread { mean, spread, n }
+    }
+
     #[test]
     fn a_difference_inside_the_spread_is_not_resolved() {
-        let a = SeedSpread {
-            mean: 1.0,
-            spread: 0.1,
-            n: 2,
-        };
-        let b = SeedSpread {
-            mean: 1.15,
-            spread: 0.1,
-            n: 2,
-        };
+        let a = spread(1.0, 0.1, 2);
+        let b = spread(1.15, 0.1, 2);
         assert_eq!(compare(&a, &b), Comparison::NotResolved);
-        let c = SeedSpread {
-            mean: 1.25,
-            spread: 0.1,
-            n: 2,
-        };
+        let c = spread(1.25, 0.1, 2);
         assert_eq!(compare(&a, &c), Comparison::Lower);
         assert_eq!(compare(&c, &a), Comparison::Higher);
-        let one = SeedSpread {
-            mean: 9.0,
-            spread: 0.0,
-            n: 1,
-        };
+        let one = spread(9.0, 0.0, 1);
         assert_eq!(compare(&a, &one), Comparison::NotResolved);
     }
 }
