@@ -338,17 +338,12 @@ impl Forecaster {
             return Self::predict_lanegcn(model, scenarios);
         };
         // A scenario of the other protocol is refused by the model, naming both.
-        let feats = scenarios
-            .par_iter()
-            .map(|s| {
-                model
-                    .featurize(s)
-                    .map_err(|e| featurize_error(model, &s.id, e))
-            })
-            .collect::<Result<Vec<_>>>()?;
-        let preds = model
-            .predict_features(&feats)
-            .map_err(|source| model_error(model, source))?;
+        let (feats, preds) = featurize_and_predict(
+            model,
+            scenarios,
+            ModelPredictor::featurize,
+            ModelPredictor::predict_features,
+        )?;
         let nodes = cfg.proposals.nodes;
         Ok(preds
             .into_iter()
@@ -369,22 +364,34 @@ impl Forecaster {
 
     /// LaneGCN's forecasts (it reads the whole local map, so there are no proposals).
     fn predict_lanegcn(model: &ModelPredictor, scenarios: &[Scenario]) -> Result<Vec<Forecast>> {
-        let feats = scenarios
-            .par_iter()
-            .map(|s| {
-                model
-                    .featurize_actor_map(s)
-                    .map_err(|e| featurize_error(model, &s.id, e))
-            })
-            .collect::<Result<Vec<_>>>()?;
-        let preds = model
-            .predict_actor_maps(&feats)
-            .map_err(|source| model_error(model, source))?;
+        let (_, preds) = featurize_and_predict(
+            model,
+            scenarios,
+            ModelPredictor::featurize_actor_map,
+            ModelPredictor::predict_actor_maps,
+        )?;
         Ok(preds
             .into_iter()
             .map(|p| Forecast::from_prediction(p, Vec::new()))
             .collect())
     }
+}
+
+/// The network's inputs of every scenario (`featurize`, in parallel) and `predict`'s forecasts
+/// of them, in order: both networks' path, each with its own inputs. The first scenario that
+/// fails is the error.
+fn featurize_and_predict<F: Send>(
+    model: &ModelPredictor,
+    scenarios: &[Scenario],
+    featurize: impl Fn(&ModelPredictor, &Scenario) -> std::result::Result<F, TrainError> + Sync,
+    predict: impl Fn(&ModelPredictor, &[F]) -> std::result::Result<Vec<Prediction>, TrainError>,
+) -> Result<(Vec<F>, Vec<Prediction>)> {
+    let feats = scenarios
+        .par_iter()
+        .map(|s| featurize(model, s).map_err(|e| featurize_error(model, &s.id, e)))
+        .collect::<Result<Vec<_>>>()?;
+    let preds = predict(model, &feats).map_err(|source| model_error(model, source))?;
+    Ok((feats, preds))
 }
 
 /// The error of featurising scenario `id` for `model`: the features' own (naming the file and
