@@ -54,6 +54,12 @@ pub fn err(o: &Output) -> String {
     stderr(o)
 }
 
+/// The words of `flags`, a command line written as one string (for flags and values without
+/// spaces; paths go in with [`s`]).
+pub fn words(flags: &str) -> Vec<&str> {
+    flags.split_whitespace().collect()
+}
+
 pub fn s(p: &Path) -> &str {
     p.to_str().expect("utf-8 path")
 }

@@ -188,43 +188,20 @@ fn paper_experiment_refuses_bad_flags_and_foreign_folders() {
     assert!(e.contains("not an experiment folder"), "{e}");
     assert!(dir.path().join("thesis.tex").is_file());
     let out = dir.path().join("new");
-    let e = err(&jalmtp(&[
-        "experiment",
-        "paper",
-        "--table",
-        "4",
-        "--out",
-        s(&out),
-    ]));
+    // `jalmtp experiment paper FLAGS --out NEW`, which must fail; its stderr.
+    let refused = |flags: &str| {
+        let mut a = vec!["experiment", "paper"];
+        a.extend(words(flags));
+        a.extend(["--out", s(&out)]);
+        err(&jalmtp(&a))
+    };
+    let e = refused("--table 4");
     assert!(e.contains("--table 4"), "{e}");
-    let e = err(&jalmtp(&[
-        "experiment",
-        "paper",
-        "--seeds",
-        "0",
-        "--out",
-        s(&out),
-    ]));
+    let e = refused("--seeds 0");
     assert!(e.contains("seeds"), "{e}");
-    let e = err(&jalmtp(&[
-        "experiment",
-        "paper",
-        "--steps-per-model",
-        "3",
-        "--minutes-per-model",
-        "1",
-        "--out",
-        s(&out),
-    ]));
+    let e = refused("--steps-per-model 3 --minutes-per-model 1");
     assert!(e.contains("cannot be used with"), "{e}");
-    let e = err(&jalmtp(&[
-        "experiment",
-        "paper",
-        "--test",
-        "/no/such",
-        "--out",
-        s(&out),
-    ]));
+    let e = refused("--test /no/such");
     assert!(e.contains("--test /no/such"), "{e}");
     assert!(!out.exists(), "nothing written for refused flags");
 }

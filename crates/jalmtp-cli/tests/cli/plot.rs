@@ -44,17 +44,21 @@ fn curves_bad_input_is_a_clear_error() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("plots");
     let missing = dir.path().join("nope.csv");
-    let o = jalmtp(&["plot", "--curves", s(&missing), "--out", s(&out)]);
-    assert!(!o.status.success());
-    assert!(stderr(&o).contains("nope.csv"), "{}", stderr(&o));
+    let e = err(&jalmtp(&[
+        "plot",
+        "--curves",
+        s(&missing),
+        "--out",
+        s(&out),
+    ]));
+    assert!(e.contains("nope.csv"), "{e}");
 
     let empty = dir.path().join("metrics.csv");
     std::fs::write(&empty, "epoch,train_loss\n").unwrap();
-    let o = jalmtp(&["plot", "--curves", s(&empty), "--out", s(&out)]);
-    assert!(!o.status.success());
-    assert!(stderr(&o).contains("no data rows"), "{}", stderr(&o));
+    let e = err(&jalmtp(&["plot", "--curves", s(&empty), "--out", s(&out)]));
+    assert!(e.contains("no data rows"), "{e}");
 
-    let o = jalmtp(&[
+    let e = err(&jalmtp(&[
         "plot",
         "--curves",
         s(&empty),
@@ -62,13 +66,8 @@ fn curves_bad_input_is_a_clear_error() {
         s(&out),
         "--format",
         "gif",
-    ]);
-    assert!(!o.status.success());
-    assert!(
-        stderr(&o).contains("unknown image format"),
-        "{}",
-        stderr(&o)
-    );
+    ]));
+    assert!(e.contains("unknown image format"), "{e}");
 }
 
 #[test]
@@ -104,15 +103,13 @@ fn sweep_png_named_after_the_table_and_clear_errors() {
 fn nothing_to_plot_and_bad_horizon_input() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("plots");
-    let o = jalmtp(&["plot", "--out", s(&out)]);
-    assert!(!o.status.success());
-    assert!(stderr(&o).contains("nothing to plot"), "{}", stderr(&o));
+    let e = err(&jalmtp(&["plot", "--out", s(&out)]));
+    assert!(e.contains("nothing to plot"), "{e}");
 
     let f = dir.path().join("a.jsonl");
     std::fs::write(&f, "").unwrap();
-    let o = jalmtp(&["plot", "--horizon", s(&f), "--out", s(&out)]);
-    assert!(!o.status.success());
-    assert!(stderr(&o).contains("needs --data"), "{}", stderr(&o));
+    let e = err(&jalmtp(&["plot", "--horizon", s(&f), "--out", s(&out)]));
+    assert!(e.contains("needs --data"), "{e}");
     // An empty prediction file covers none of the dataset's scenarios: named, not plotted.
     let data = shared_data().join("av2-real-dev");
     let o = jalmtp(&[

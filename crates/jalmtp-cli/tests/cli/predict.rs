@@ -142,31 +142,14 @@ fn a_run_saved_before_the_protocol_predicts_as_before() {
 fn the_av2_protocol_trains_predicts_and_refuses_av1_data() {
     let d = tempfile::tempdir().unwrap();
     let sim = d.path().join("sim");
-    let flags = [
-        "--protocol",
-        "av2",
-        "--scenarios",
-        "4",
-        "--seed",
-        "3",
-        "--quiet",
-    ];
+    let flags = words("--protocol av2 --scenarios 4 --seed 3 --quiet");
     crate::train::simulate_with(&sim, &flags);
     let ds = jalmtp::data::Dataset::open(&sim).unwrap();
     let sc = ds.load(0).unwrap();
     assert_eq!((sc.num_timesteps, sc.num_observed), (110, 50));
     let cfg = crate::train::tiny_config(d.path());
     let run = d.path().join("run");
-    let steps = [
-        "--protocol",
-        "av2",
-        "--epochs",
-        "1",
-        "--max-steps",
-        "2",
-        "--threads",
-        "2",
-    ];
+    let steps = words("--protocol av2 --epochs 1 --max-steps 2 --threads 2");
     ok(&crate::train::train(&[&sim], &run, &cfg, &steps));
     let saved: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(run.join("best/config.json")).unwrap())
