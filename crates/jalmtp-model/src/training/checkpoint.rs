@@ -237,21 +237,30 @@ pub fn load_model_weights_from_bytes<M: Module>(
 pub fn load_checkpoint_state(ckpt: &Checkpoint) -> Result<TrainState> {
     let path = ckpt.state_path();
     let text = fs::read_to_string(&path).map_err(|e| TrainError::io(&path, e))?;
-    let state: TrainState = serde_json::from_str(&text).map_err(|source| TrainError::Json {
-        path: path.clone(),
-        source,
-    })?;
-    if state.format_version != TrainState::FORMAT_VERSION {
-        return Err(TrainError::checkpoint(
-            &path,
-            format!(
-                "state format_version {} is not supported (expected {})",
-                state.format_version,
-                TrainState::FORMAT_VERSION
-            ),
-        ));
-    }
+    let state: TrainState = parse_json(&text, &path)?;
+    let versions = (state.format_version, TrainState::FORMAT_VERSION);
+    check_format_version(&path, "state format_version", versions)?;
     Ok(state)
+}
+
+/// `text`, read from `path` (named in the error), as the JSON of a `T`.
+fn parse_json<T: serde::de::DeserializeOwned>(text: &str, path: &Path) -> Result<T> {
+    serde_json::from_str(text).map_err(|source| TrainError::Json {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// Errors unless a checkpoint file's `(found, expected)` format versions agree, naming the
+/// file and its `field`: a file of another layout is refused, not misread.
+fn check_format_version(path: &Path, field: &str, (found, expected): (u32, u32)) -> Result<()> {
+    if found == expected {
+        return Ok(());
+    }
+    Err(TrainError::checkpoint(
+        path,
+        format!("{field} {found} is not supported (expected {expected})"),
+    ))
 }
 
 /// Environment variable of the crash tests: milliseconds to sleep after each file and each
@@ -403,10 +412,7 @@ pub fn rewrite_checkpoint_file(dir: &Path, name: &str, bytes: &[u8]) -> Result<(
 pub fn rewrite_checkpoint_files(dir: &Path, edits: &[(&str, &[u8])]) -> Result<()> {
     let path = dir.join(CHECKPOINT_MANIFEST);
     let manifest = match fs::read_to_string(&path) {
-        Ok(text) => serde_json::from_str::<Manifest>(&text).map_err(|source| TrainError::Json {
-            path: path.clone(),
-            source,
-        })?,
+        Ok(text) => parse_json::<Manifest>(&text, &path)?,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
             for (name, bytes) in edits {
                 write_atomic(&dir.join(name), bytes)?;
@@ -521,20 +527,9 @@ pub fn verify_manifest(weights: &Path) -> Result<()> {
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
         Err(e) => return Err(TrainError::io(&path, e)),
     };
-    let manifest: Manifest = serde_json::from_str(&text).map_err(|source| TrainError::Json {
-        path: path.clone(),
-        source,
-    })?;
-    if manifest.format_version != Manifest::FORMAT_VERSION {
-        return Err(TrainError::checkpoint(
-            &path,
-            format!(
-                "format_version {} is not supported (expected {})",
-                manifest.format_version,
-                Manifest::FORMAT_VERSION
-            ),
-        ));
-    }
+    let manifest: Manifest = parse_json(&text, &path)?;
+    let versions = (manifest.format_version, Manifest::FORMAT_VERSION);
+    check_format_version(&path, "format_version", versions)?;
     let weights_name = weights
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
