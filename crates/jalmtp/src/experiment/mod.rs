@@ -529,27 +529,12 @@ fn pipeline_error(what: &str) -> impl FnOnce(PipelineError) -> ExperimentError +
 fn splits(out: &Path, s: &Settings, observer: &mut dyn Observer) -> Result<Splits> {
     let [train_seed, val_seed, test_seed] = s.split_seeds();
     let sim = SimConfig::default().with_protocol(s.protocol);
-    let train = split(
-        out,
-        &s.data,
-        ("train", train_seed, s.train_scenarios),
-        &sim,
-        observer,
-    )?;
-    let val = split(
-        out,
-        &s.val,
-        ("val", val_seed, s.val_scenarios),
-        &sim,
-        observer,
-    )?;
-    let test_ds = split(
-        out,
-        &s.test,
-        ("test", test_seed, s.test_scenarios),
-        &sim,
-        observer,
-    )?;
+    // Each set: the one given, else simulated (name, seed, scenarios) into the folder.
+    let mut set =
+        |given: &Option<PathBuf>, which: (&str, u64, u64)| split(out, given, which, &sim, observer);
+    let train = set(&s.data, ("train", train_seed, s.train_scenarios))?;
+    let val = set(&s.val, ("val", val_seed, s.val_scenarios))?;
+    let test_ds = set(&s.test, ("test", test_seed, s.test_scenarios))?;
     let test = pipeline::load_all(&test_ds, &|| {}).map_err(pipeline_error("test set"))?;
     let test_gt = pipeline::ground_truths(&test).map_err(pipeline_error("test set"))?;
     Ok(Splits {
