@@ -11,7 +11,7 @@
 # av2-real-dev is never trained or chosen on: it is the held-out score.
 #   scripts/pretrained/rebuild.sh [OUT_DIR] [BIN] [STEPS]
 # STEPS other than 3600 is another budget of the same pipeline (its hash is not the shipped one).
-# About 50 min on 2 idle cores. Resumable: a finished step is skipped.
+# About 15 min on 2 idle cores. Resumable: a finished step is skipped.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 out=${1:-pretrained-rebuild}

@@ -206,6 +206,17 @@ fn tick_label(x: f64) -> String {
     }
 }
 
+/// The 1-2-5 ticks of a log axis over `lo..hi`, as the axis's only key points: plotters' own
+/// log key points skip some of them (no 500 on a 300..13,000 axis) and crowd the grid with
+/// lines near each power of ten.
+fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
+    let (first, last) = (lo.log10().floor() as i32, hi.log10().ceil() as i32);
+    (first..=last)
+        .flat_map(|e| [1.0, 2.0, 5.0].map(|m| m * 10f64.powi(e)))
+        .filter(|v| (lo..=hi).contains(v))
+        .collect()
+}
+
 fn draw_metric<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     table: &SweepTable,
@@ -235,7 +246,10 @@ fn draw_metric<DB: DrawingBackend>(
         .margin(12)
         .x_label_area_size(40)
         .y_label_area_size(60)
-        .build_cartesian_2d((x0..x1).log_scale(), y0..y1)
+        .build_cartesian_2d(
+            (x0..x1).log_scale().with_key_points(log_ticks(x0, x1)),
+            y0..y1,
+        )
         .map_err(PlotError::draw)?;
     chart
         .configure_mesh()
@@ -323,6 +337,8 @@ mod tests {
         assert_eq!(tick_label(2000.0), "2k");
         assert_eq!(tick_label(500.0), "500");
         assert_eq!(tick_label(7000.0), "");
+        assert_eq!(log_ticks(300.0, 13_000.0), [500.0, 1000.0, 2000.0, 5000.0, 10_000.0]);
+        assert_eq!(log_ticks(1000.0, 1000.0), [1000.0]);
     }
 
     #[test]
