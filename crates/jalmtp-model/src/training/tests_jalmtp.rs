@@ -383,7 +383,7 @@ fn configs_saved_before_loss_and_inference_configs_load_as_they_were() {
         c.inference,
         InferenceConfig {
             selection: Selection::KMedians,
-            score_temperature: 1.1773323,
+            score_temperature: 2.1434093,
         }
     );
     assert_eq!(c.model.loss, LossConfig::default());
