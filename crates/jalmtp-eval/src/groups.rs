@@ -248,4 +248,32 @@ mod tests {
             ]
         );
     }
+
+    #[test]
+    fn groups_of_the_hand_built_scenario() {
+        // The scenario of the statistics' tests (`stats/mod.rs`), whose measures the groups read.
+        use crate::stats::tests::scenario;
+        let s = scenario();
+        assert_eq!(group_of(&s, GroupBy::Speed), "speed >= 10 m/s");
+        assert_eq!(group_of(&s, GroupBy::Manoeuvre), "braking");
+        assert_eq!(group_of(&s, GroupBy::City), "c");
+        // Slower history: 10 m/s scaled to 1.5 m/s puts it in the slowest group.
+        let mut slow = scenario();
+        for st in &mut slow.tracks[0].states {
+            st.position[0] *= 0.15;
+        }
+        assert_eq!(group_of(&slow, GroupBy::Speed), "speed < 2 m/s");
+        // A constant-speed focal that turns by 90 degrees over the future is a turn.
+        let mut turn = scenario();
+        for st in &mut turn.tracks[0].states {
+            let t = st.timestep;
+            st.position = if t < 20 {
+                [t as f64, 0.0]
+            } else {
+                let a = (t - 19) as f64 / 30.0 * std::f64::consts::FRAC_PI_2;
+                [19.0 + 10.0 * a.sin(), 10.0 - 10.0 * a.cos()]
+            };
+        }
+        assert_eq!(group_of(&turn, GroupBy::Manoeuvre), "turn");
+    }
 }

@@ -116,22 +116,4 @@ mod tests {
         let p = ConstantVelocity::default().predict(&s).unwrap();
         assert!(p.trajectories[0].iter().all(|q| *q == [2.0, 3.0]));
     }
-
-    #[test]
-    fn focal_absent_at_the_last_observed_step_is_refused() {
-        // States at 15..=18 of 20 observed: the learned model refuses such a scenario, and
-        // so do the baselines.
-        let mut s = scenario_from_positions(&[[0.0, 0.0]; 5], 20, 30);
-        s.tracks[0].states.pop();
-        let e = ConstantVelocity::default()
-            .predict(&s)
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("absent at the last observed timestep 19"), "{e}");
-        let e = crate::baselines::LaneCv::default()
-            .predict(&s)
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("absent at the last observed timestep 19"), "{e}");
-    }
 }

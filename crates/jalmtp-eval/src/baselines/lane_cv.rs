@@ -301,4 +301,21 @@ mod tests {
         assert!(lane_cv_trajectories(&hist(), 20, 5, &props, &bad).is_err());
         assert!(lane_cv_trajectories(&[], 20, 5, &props, &LaneCvConfig::default()).is_err());
     }
+
+    #[test]
+    fn focal_absent_at_the_last_observed_step_is_refused() {
+        // States at 15..=18 of 20 observed: the learned model refuses such a scenario, and
+        // so do the baselines (here, not in `cv.rs`, so that `cv` does not import `lane_cv`).
+        use crate::baselines::cv::ConstantVelocity;
+        use crate::baselines::test_util::scenario_from_positions;
+        let mut s = scenario_from_positions(&[[0.0, 0.0]; 5], 20, 30);
+        s.tracks[0].states.pop();
+        let e = ConstantVelocity::default()
+            .predict(&s)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("absent at the last observed timestep 19"), "{e}");
+        let e = LaneCv::default().predict(&s).unwrap_err().to_string();
+        assert!(e.contains("absent at the last observed timestep 19"), "{e}");
+    }
 }

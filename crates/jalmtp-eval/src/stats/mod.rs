@@ -330,7 +330,7 @@ pub fn measure(scenario: &Scenario, graph: &LaneGraph) -> ScenarioStats {
 
 /// [`measure`] without the map statistics (`lane_distance`, `lane_change`, `proposals` stay
 /// `None`), so no lane graph is built: what grouping scenarios by motion needs
-/// ([`crate::groups`]).
+/// (`groups.rs`, `jalmtp eval --by`).
 pub fn measure_motion(scenario: &Scenario) -> ScenarioStats {
     measure_with(scenario, None)
 }
@@ -615,7 +615,7 @@ pub fn compare(datasets: &[DatasetStats]) -> Vec<StatRow> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use jalmtp_data::{ObjectState, TrackCategory, VectorMap};
 
@@ -643,7 +643,7 @@ mod tests {
 
     /// Focal at 10 m/s along +x for 20 observed steps, then brakes to a stop at 2 m/s^2 over
     /// the first 5 s of future... with a 30-step (3 s) future.
-    fn scenario() -> Scenario {
+    pub(crate) fn scenario() -> Scenario {
         let obs = 20;
         let len = 50;
         let mut pts = Vec::new();
@@ -673,33 +673,6 @@ mod tests {
             end_timestamp_ns: 4.9e9,
             ..Scenario::in_memory("s", "c", tracks, 0, (obs, len), empty_map())
         }
-    }
-
-    #[test]
-    fn groups_of_the_hand_built_scenario() {
-        use crate::groups::{GroupBy, group_of};
-        let s = scenario();
-        assert_eq!(group_of(&s, GroupBy::Speed), "speed >= 10 m/s");
-        assert_eq!(group_of(&s, GroupBy::Manoeuvre), "braking");
-        assert_eq!(group_of(&s, GroupBy::City), "c");
-        // Slower history: 10 m/s scaled to 1.5 m/s puts it in the slowest group.
-        let mut slow = scenario();
-        for st in &mut slow.tracks[0].states {
-            st.position[0] *= 0.15;
-        }
-        assert_eq!(group_of(&slow, GroupBy::Speed), "speed < 2 m/s");
-        // A constant-speed focal that turns by 90 degrees over the future is a turn.
-        let mut turn = scenario();
-        for st in &mut turn.tracks[0].states {
-            let t = st.timestep;
-            st.position = if t < 20 {
-                [t as f64, 0.0]
-            } else {
-                let a = (t - 19) as f64 / 30.0 * std::f64::consts::FRAC_PI_2;
-                [19.0 + 10.0 * a.sin(), 10.0 - 10.0 * a.cos()]
-            };
-        }
-        assert_eq!(group_of(&turn, GroupBy::Manoeuvre), "turn");
     }
 
     #[test]
