@@ -162,7 +162,7 @@ pub fn run(a: &CompareArgs<'_>) -> anyhow::Result<()> {
             break;
         }
         let Ok(s) = ds.load(i) else { continue };
-        let proposals = super::plot::target_proposals(&s, &features);
+        let proposals = crate::proposals::target_proposals(&s, &features);
         let Some(kind) = scene_kind(&s, &proposals) else {
             continue;
         };

@@ -13,13 +13,11 @@
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 
 use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
-use jalmtp_data::features::{FeatureConfig, propose_for_focal};
-use jalmtp_data::map::LaneGraph;
-use jalmtp_data::{Dataset, Scenario};
+use jalmtp_data::Dataset;
+use jalmtp_data::features::FeatureConfig;
 use jalmtp_eval::io::read_predictions as read_prediction_file;
 use jalmtp_eval::{CalibrationReport, EvalConfig, MetricsReport, evaluate};
 use jalmtp_plot::{
@@ -451,7 +449,7 @@ fn run_scenes(args: &Args) -> anyhow::Result<()> {
         let proposals = if args.no_proposals {
             Vec::new()
         } else {
-            target_proposals(&scenario, &FeatureConfig::default())
+            crate::proposals::target_proposals(&scenario, &FeatureConfig::default())
         };
         let mut plot = ScenePlot::new(&scenario)
             .config(config.clone())
@@ -472,24 +470,6 @@ fn run_scenes(args: &Args) -> anyhow::Result<()> {
     bar.finish_and_clear();
     println!("wrote {} image(s) to {}", chosen.len(), args.out.display());
     Ok(())
-}
-
-/// The target's lane proposals (resampled nodes, map frame) exactly as the model computes
-/// them with `features` (`features::propose_for_focal`: same history window and heading); none
-/// when the scenario cannot be featurised (e.g. the focal agent unseen at the last observed
-/// step), as the model would refuse it too.
-pub(crate) fn target_proposals(
-    scenario: &Scenario,
-    features: &FeatureConfig,
-) -> Vec<Vec<[f64; 2]>> {
-    let graph = LaneGraph::new(Arc::clone(&scenario.map));
-    match propose_for_focal(scenario, &graph, features) {
-        Ok(p) => p.lanes.into_iter().map(|l| l.nodes).collect(),
-        Err(e) => {
-            tracing::warn!(scenario = %scenario.id, error = %e, "no lane proposals to draw");
-            Vec::new()
-        }
-    }
 }
 
 #[cfg(test)]

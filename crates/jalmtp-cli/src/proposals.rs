@@ -1,14 +1,16 @@
-//! `jalmtp proposals`: lane proposals of every scenario's focal agent as JSON lines.
+//! `jalmtp proposals`: lane proposals of every scenario's focal agent as JSON lines; and
+//! [`target_proposals`], one scenario's as the model computes them, which the figures of
+//! `jalmtp plot`, `plot --compare` and the demo draw.
 
 use std::io::Write;
 use std::path::PathBuf;
 use std::sync::Arc;
 
 use anyhow::{Context, bail};
-use jalmtp_data::Dataset;
 use jalmtp_data::atomic::AtomicFile;
 use jalmtp_data::features::{FeatureConfig, propose_for_focal};
 use jalmtp_data::map::LaneGraph;
+use jalmtp_data::{Dataset, Scenario};
 use rayon::prelude::*;
 
 /// Arguments of `jalmtp proposals`.
@@ -119,4 +121,22 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "proposals written"
     );
     Ok(())
+}
+
+/// The target's lane proposals (resampled nodes, map frame) exactly as the model computes
+/// them with `features` (`features::propose_for_focal`: same history window and heading); none
+/// when the scenario cannot be featurised (e.g. the focal agent unseen at the last observed
+/// step), as the model would refuse it too.
+pub(crate) fn target_proposals(
+    scenario: &Scenario,
+    features: &FeatureConfig,
+) -> Vec<Vec<[f64; 2]>> {
+    let graph = LaneGraph::new(Arc::clone(&scenario.map));
+    match propose_for_focal(scenario, &graph, features) {
+        Ok(p) => p.lanes.into_iter().map(|l| l.nodes).collect(),
+        Err(e) => {
+            tracing::warn!(scenario = %scenario.id, error = %e, "no lane proposals to draw");
+            Vec::new()
+        }
+    }
 }

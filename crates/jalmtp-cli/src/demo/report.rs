@@ -15,8 +15,9 @@ use jalmtp_plot::{
 use rayon::prelude::*;
 
 use super::{Dirs, Plan};
-use crate::plot::{calibration_series, horizon_series, target_proposals};
+use crate::plot::{calibration_series, horizon_series};
 use crate::progress::bar;
+use crate::proposals::target_proposals;
 
 /// One model's scores, in the order of the table.
 #[derive(Debug, Clone, serde::Serialize)]
