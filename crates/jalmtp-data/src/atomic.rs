@@ -172,7 +172,7 @@ mod tests {
     }
 
     // Replacing and leaving no temporary file: the checkpoint writer's test
-    // (`training::checkpoint`, through this function).
+    // (`jalmtp_model::run_folder`'s checkpoints, through this function).
     #[test]
     fn durable_write_fsyncs_the_right_folder_and_fails_on_a_missing_one() {
         let dir = tempfile::tempdir().unwrap();

@@ -9,10 +9,14 @@
 //! - [`inference`]: forecasting with a trained network: featurisation, the trained forecaster
 //!   [`inference::ModelPredictor`] (implements `jalmtp_eval::Predictor`), the [`Selection`]
 //!   rules and the run's [`InferenceConfig`], the score temperature and the conversion back to the map frame.
+//! - [`run_folder`]: the run folder and checkpoint format both of the next two use: paths,
+//!   `config.json`'s network, weights (de)serialisation, manifests, the metrics log and the
+//!   error type; it imports neither.
 //! - [`training`]: one optimiser step ([`Trainer`]), the loop (`training::TrainLoop`) with
-//!   its loader, run folders and checkpoints, and the one training entry per network.
+//!   its loader, and the one training entry per network; it writes run folders through
+//!   [`run_folder`] and validates through [`inference`].
 //! - [`parity`]: test support, the PyTorch twin's fixture format (weights + config alone; runs
-//!   write `training::Checkpoint` folders, which prediction loads).
+//!   write `run_folder::Checkpoint` folders, which prediction loads).
 //!
 //! The public API, in the order a trainer uses it: [`JalMtpConfig`] -> [`JalMtp::new`] ->
 //! [`Inputs::from_batch`] -> [`JalMtp::forward`] -> [`loss()`] / [`InferenceConfig::select`];
@@ -37,6 +41,7 @@ pub mod network;
 mod parallel;
 pub mod parity;
 pub mod pretrained;
+pub mod run_folder;
 pub mod training;
 
 pub use burn;

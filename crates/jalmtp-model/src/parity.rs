@@ -5,7 +5,7 @@
 //! the config that made them.
 //!
 //! This is the network alone, not a training checkpoint. A training
-//! run's checkpoints are folders (`training::Checkpoint`: `model.safetensors` beside the
+//! run's checkpoints are folders (`run_folder::Checkpoint`: `model.safetensors` beside the
 //! run's `config.json`, plus the optimizer and loop state); that is the one layout
 //! `ModelPredictor`, `jalmtp predict` and `jalmtp::Forecaster` load.
 
@@ -61,7 +61,7 @@ pub fn load_weights(model: &mut JalMtp, weights: &Path) -> Result<()> {
         return Err(err(weights, "no such file"));
     }
     let bytes = std::fs::read(weights).map_err(|e| err(weights, e))?;
-    crate::training::check_finite_weights(&bytes, weights).map_err(|e| err(weights, e))?;
+    crate::run_folder::check_finite_weights(&bytes, weights).map_err(|e| err(weights, e))?;
     let mut store = SafetensorsStore::from_file(weights).validate(true);
     let res = model.load_from(&mut store).map_err(|e| err(weights, e))?;
     if !res.errors.is_empty() {

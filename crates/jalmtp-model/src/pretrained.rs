@@ -11,7 +11,7 @@ use std::path::Path;
 
 use crate::DeviceSpec;
 use crate::inference::ModelPredictor;
-use crate::training::{FileHash, Manifest, TrainError};
+use crate::run_folder::{FileHash, Manifest, TrainError};
 
 /// A checkpoint compiled into the binary.
 #[derive(Debug)]
@@ -131,7 +131,7 @@ mod tests {
         let p = AV1.load_on(DeviceSpec::Cpu).unwrap();
         assert_eq!(p.fut_len(), 30);
         // The shipped config predates LaneGCN (no `model.network`): it is JAL-MTP's.
-        assert_eq!(p.network(), crate::training::Network::JalMtp);
+        assert_eq!(p.network(), crate::run_folder::Network::JalMtp);
         let config = std::str::from_utf8(AV1.config).unwrap();
         assert!(!config.contains("\"network\""), "{config}");
     }

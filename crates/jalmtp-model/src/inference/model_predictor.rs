@@ -19,11 +19,11 @@ use super::featurize::{featurize, featurize_actor_map};
 use super::selection::Selection;
 use crate::lanegcn::{LaneGcn, LaneGcnInputs};
 use crate::network::{Inputs, JalMtp};
-use crate::training::{
-    CHECKPOINT_CONFIG, CHECKPOINT_MODEL, JalMtpRunConfig, LaneGcnRunConfig, Network,
-    NetworkRunConfig, Result, RunDir, TrainError, load_model_weights,
-    load_model_weights_from_bytes, read_json, tensor_values,
+use crate::run_folder::{
+    CHECKPOINT_CONFIG, CHECKPOINT_MODEL, Network, Result, RunDir, TrainError, load_model_weights,
+    load_model_weights_from_bytes, read_json,
 };
+use crate::training::{JalMtpRunConfig, LaneGcnRunConfig, NetworkRunConfig, tensor_values};
 
 /// Scenarios per forward pass in batched prediction.
 pub(super) const PREDICT_BATCH: usize = 32;

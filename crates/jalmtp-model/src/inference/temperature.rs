@@ -16,7 +16,8 @@ use super::config::InferenceConfig;
 use super::featurize::{featurize, featurize_actor_map};
 use super::model_predictor::{Net, PREDICT_BATCH, RunConfigOf, read_config};
 use super::selection::probabilities;
-use crate::training::{CHECKPOINT_CONFIG, NetworkRunConfig, Result, RunDir, TrainError};
+use crate::run_folder::{CHECKPOINT_CONFIG, Result, RunDir, TrainError, rewrite_checkpoint_file};
+use crate::training::NetworkRunConfig;
 
 /// One scenario's sample for the temperature fit: the kept forecasts' raw probabilities and
 /// the index of the one that ends nearest the ground truth.
@@ -248,7 +249,7 @@ pub fn store_temperature(checkpoint: &Path, temperature: f32) -> Result<()> {
         path: path.clone(),
         source,
     })?;
-    crate::training::rewrite_checkpoint_file(checkpoint, CHECKPOINT_CONFIG, json.as_bytes())
+    rewrite_checkpoint_file(checkpoint, CHECKPOINT_CONFIG, json.as_bytes())
 }
 
 #[cfg(test)]

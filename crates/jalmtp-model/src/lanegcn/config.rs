@@ -8,7 +8,7 @@ use crate::error::{ModelError, Result};
 use crate::network::config::MAX_STEPS;
 
 /// The `model.network` tag of a LaneGCN run config. A run config without one is JAL-MTP's
-/// (every run folder written before LaneGCN existed); see [`crate::training::Network`].
+/// (every run folder written before LaneGCN existed); see [`crate::run_folder::Network`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum LaneGcnTag {

@@ -299,12 +299,12 @@ fn weights_round_trip_and_param_count() {
     let _rng = crate::rng_lock();
     let dev = Device::flex();
     let m = LaneGcn::new(&LaneGcnConfig::tiny(), &dev).unwrap();
-    let bytes = crate::training::model_to_safetensors(&m).unwrap();
+    let bytes = crate::run_folder::model_to_safetensors(&m).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("w.safetensors");
     std::fs::write(&p, bytes).unwrap();
     let other = LaneGcn::new(&LaneGcnConfig::tiny(), &dev).unwrap();
-    let loaded = crate::training::load_model_weights(other, &p).unwrap();
+    let loaded = crate::run_folder::load_model_weights(other, &p).unwrap();
     let x = LaneGcnInputs::from_batch(&batch(&LaneGcnConfig::tiny()), &LaneGcnConfig::tiny(), &dev)
         .unwrap();
     let a = m.forward(&x).reg.try_into_vec_as::<f32>().unwrap();

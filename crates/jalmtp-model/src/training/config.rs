@@ -1,6 +1,7 @@
 //! The training configuration and the run configuration saved as `RUN_DIR/config.json`.
 
 use super::schedule::LrSchedule;
+use crate::run_folder::TrainConfigError;
 
 /// Hyper-parameters of a training run (defaults: docs/SPEC.md#sizes-and-defaults).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -87,16 +88,6 @@ impl Default for TrainConfig {
             init_interpolation: None,
         }
     }
-}
-
-/// A training config value out of range; `field` is the `training` key to fix.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("invalid training config: {message}")]
-pub struct TrainConfigError {
-    /// The offending field (`batch_size`, `lr`, ...).
-    pub field: &'static str,
-    /// What is wrong, naming the field and the value.
-    pub message: String,
 }
 
 impl TrainConfig {
@@ -268,7 +259,7 @@ impl<M, F, I> RunConfig<M, F, I> {
     pub(super) fn check_protocol_lengths(
         &self,
         (obs_len, fut_len): (usize, usize),
-    ) -> super::error::Result<()> {
+    ) -> crate::run_folder::Result<()> {
         let Some(p) = self.protocol else {
             return Ok(());
         };
@@ -283,7 +274,7 @@ impl<M, F, I> RunConfig<M, F, I> {
         if bad.is_empty() {
             Ok(())
         } else {
-            Err(super::error::TrainError::ConfigMismatch { fields: bad })
+            Err(crate::run_folder::TrainError::ConfigMismatch { fields: bad })
         }
     }
 }

@@ -9,22 +9,21 @@ use std::path::{Path, PathBuf};
 use burn::tensor::Device;
 use jalmtp_data::{Dataset, Protocol};
 
-use super::checkpoint::{
-    CHECKPOINT_MODEL, check_finite_weights, interpolate_weights, load_model_weights,
-    model_to_safetensors, rewrite_checkpoint_files, write_atomic,
-};
 use super::config::TrainConfig;
-use super::error::{Result, TrainError};
 use super::jalmtp::{JalMtpRunConfig, JalMtpTask};
 use super::lanegcn::{LaneGcnRunConfig, LaneGcnTask, collate_actor_maps};
 use super::loader::{BatchLoader, Mix};
-use super::network::{Network, NetworkRunConfig};
+use super::network::NetworkRunConfig;
 use super::options::{TrainOptions, TrainReport};
-use super::run::RunDir;
 use super::sources::{DatasetSource, Featurizer};
 use super::train_loop::{Task, TrainLoop, TrainObserver};
 use crate::inference::ModelPredictor;
 use crate::inference::temperature::fit_best_temperature;
+use crate::run_folder::{
+    CHECKPOINT_MODEL, Network, Result, RunDir, TrainError, check_finite_weights,
+    interpolate_weights, load_model_weights, model_to_safetensors, read_json,
+    rewrite_checkpoint_files, write_atomic,
+};
 
 /// The copy of the `--init` weights a run with `training.init_interpolation` keeps in its
 /// folder, so that a resumed run (and anyone checking it) interpolates with the same weights.
@@ -444,7 +443,7 @@ fn lanegcn_batch_parts(_: &LaneGcnRunConfig, _: &Device) -> Option<usize> {
 
 /// A LaneGCN run config that jalmtp saved at `path`.
 fn read_saved_lanegcn(path: &Path) -> Result<LaneGcnRunConfig> {
-    LaneGcnRunConfig::from_saved_json(super::network::read_json(path)?, path)
+    LaneGcnRunConfig::from_saved_json(read_json(path)?, path)
 }
 
 /// [`init_from`] for LaneGCN: the run config and weights file of a LaneGCN run folder or

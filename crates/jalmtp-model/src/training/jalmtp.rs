@@ -9,13 +9,14 @@ use jalmtp_data::Scenario;
 use jalmtp_data::features::{self, FeatureBatch, FeatureConfig, ScenarioFeatures};
 
 use super::config::RunConfig;
-use super::error::{Result, TrainError};
+use super::network::get_path;
 use super::sources::{DatasetSource, Featurizer};
 use super::train_loop::{LossParts, StepGrads, Task, model_device};
 use super::val::ValPredictions;
 use crate::inference::{InferenceConfig, featurize};
 use crate::network::config::JalMtpConfig;
 use crate::network::{Inputs, JalMtp};
+use crate::run_folder::{Network, Result, TrainError, read_json};
 
 /// The run config of a JAL-MTP training run (`RUN_DIR/config.json`).
 pub type JalMtpRunConfig = RunConfig<JalMtpConfig>;
@@ -38,14 +39,6 @@ pub const DERIVED_KEYS: [(&str, &str); 9] = [
         "protocol (the future's length at 10 Hz)",
     ),
 ];
-
-/// The value at a dotted `key` of a JSON object, if any.
-pub(super) fn get_path<'a>(
-    value: &'a serde_json::Value,
-    key: &str,
-) -> Option<&'a serde_json::Value> {
-    key.split('.').try_fold(value, |v, k| v.get(k))
-}
 
 impl Default for JalMtpRunConfig {
     fn default() -> Self {
@@ -116,7 +109,7 @@ impl JalMtpRunConfig {
     /// the sizes and the proposals' horizon) must agree with the model and is then dropped;
     /// a config without `protocol` gets the one of its lengths.
     pub fn read_saved(path: &Path) -> Result<Self> {
-        Self::from_saved_json(super::network::read_json(path)?, path)
+        Self::from_saved_json(read_json(path)?, path)
     }
 
     /// [`Self::read_saved`] of JSON already parsed from `path` (named in errors).
@@ -192,7 +185,7 @@ impl JalMtpRunConfig {
         base: &Self,
         protocol: Option<jalmtp_data::Protocol>,
     ) -> Result<Self> {
-        Self::overlay_json(super::network::read_json(path)?, path, base, protocol)
+        Self::overlay_json(read_json(path)?, path, base, protocol)
     }
 
     /// [`Self::read_over`] of JSON already parsed from `path` (named in errors).
@@ -226,36 +219,6 @@ impl JalMtpRunConfig {
     }
 }
 
-/// Takes the `protocol` key out of a hand-written run config's JSON `value` (read from
-/// `path`) and returns the run's protocol: `flag` (the command's), else the file's, else
-/// `base`'s; a flag and a file that disagree are refused, naming both.
-pub(super) fn take_protocol(
-    value: &mut serde_json::Value,
-    path: &Path,
-    flag: Option<jalmtp_data::Protocol>,
-    base: Option<jalmtp_data::Protocol>,
-) -> Result<Option<jalmtp_data::Protocol>> {
-    let file: Option<jalmtp_data::Protocol> =
-        match value.as_object_mut().and_then(|o| o.remove("protocol")) {
-            Some(v) => Some(
-                serde_json::from_value(v).map_err(|source| TrainError::Json {
-                    path: path.to_path_buf(),
-                    source,
-                })?,
-            ),
-            None => None,
-        };
-    match (flag, file) {
-        (Some(flag), Some(file)) if flag != file => Err(TrainError::ProtocolConflict {
-            path: path.to_path_buf(),
-            flag,
-            file,
-        }),
-        (Some(p), _) | (None, Some(p)) => Ok(Some(p)),
-        (None, None) => Ok(base),
-    }
-}
-
 /// Removes the value at a dotted `key` of a JSON object (nothing when absent).
 fn remove_path(value: &mut serde_json::Value, key: &str) {
     let (parent, last) = match key.rsplit_once('.') {
@@ -271,8 +234,8 @@ fn remove_path(value: &mut serde_json::Value, key: &str) {
 /// `"jalmtp"`): JAL-MTP's model config ignores keys it does not know, so a LaneGCN config would
 /// otherwise read as a default JAL-MTP.
 fn ensure_jalmtp(value: &serde_json::Value, path: &Path) -> Result<()> {
-    let network = super::network::Network::of_config(value, path)?;
-    if network != super::network::Network::JalMtp {
+    let network = Network::of_config(value, path)?;
+    if network != Network::JalMtp {
         return Err(TrainError::WrongNetwork {
             what: "a JAL-MTP run config",
             needed: "jalmtp",

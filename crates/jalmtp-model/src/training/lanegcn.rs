@@ -14,13 +14,12 @@ use jalmtp_data::features::{
 use jalmtp_data::{Protocol, Scenario};
 
 use super::config::{NoInference, RunConfig, TrainConfig};
-use super::error::{Result, TrainError};
-use super::network::Network;
 use super::sources::{DatasetSource, Featurizer, InMemorySource};
 use super::train_loop::{LossParts, Task, model_device};
 use super::val::ValPredictions;
 use crate::inference::featurize_actor_map;
 use crate::lanegcn::{LaneGcn, LaneGcnConfig, LaneGcnInputs, lanegcn_loss};
+use crate::run_folder::{Network, Result, TrainError};
 
 /// The run config of a LaneGCN training run (`RUN_DIR/config.json`, `model.network` =
 /// `"lanegcn"`).

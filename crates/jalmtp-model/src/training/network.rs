@@ -1,60 +1,16 @@
-//! Which network a run config describes, and what every command needs of a run config, so one
-//! code path serves JAL-MTP and LaneGCN.
-//!
-//! A run config's network is its `model.network` key: absent (every run folder written before
-//! LaneGCN existed, and every JAL-MTP run since) or `"jalmtp"` is JAL-MTP, `"lanegcn"` is
-//! LaneGCN. JAL-MTP's config is written exactly as before, so old run folders load and resume
-//! unchanged.
+//! What every command needs of a run config ([`NetworkRunConfig`]), so one code path serves
+//! JAL-MTP and LaneGCN, and the field-by-field `--config` overlay both networks' configs use.
+//! Which network a run config describes is [`Network`] (`crate::run_folder`, the run folder's
+//! format).
 
 use std::path::{Path, PathBuf};
 
 use jalmtp_data::{Dataset, Protocol};
 
 use super::config::{RunConfig, TrainConfig};
-use super::error::{Result, TrainError};
 use super::options::{TrainOptions, TrainReport};
 use super::train_loop::TrainObserver;
-
-/// The networks jalmtp trains.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Network {
-    /// JAL-MTP (docs/SPEC.md), the default.
-    #[serde(rename = "jalmtp")]
-    JalMtp,
-    /// LaneGCN (Liang et al., ECCV 2020).
-    #[serde(rename = "lanegcn")]
-    LaneGcn,
-}
-
-impl Network {
-    /// `"jalmtp"` or `"lanegcn"`, as configs and flags spell it.
-    pub fn name(self) -> &'static str {
-        match self {
-            Network::JalMtp => "jalmtp",
-            Network::LaneGcn => "lanegcn",
-        }
-    }
-
-    /// The network of a run config's JSON (`model.network`; absent: JAL-MTP); `path` names the
-    /// file in the error for any other value.
-    pub fn of_config(value: &serde_json::Value, path: &Path) -> Result<Network> {
-        match value.get("model").and_then(|m| m.get("network")) {
-            None => Ok(Network::JalMtp),
-            Some(serde_json::Value::String(s)) if s == "jalmtp" => Ok(Network::JalMtp),
-            Some(serde_json::Value::String(s)) if s == "lanegcn" => Ok(Network::LaneGcn),
-            Some(other) => Err(TrainError::UnknownNetwork {
-                path: path.to_path_buf(),
-                value: other.to_string(),
-            }),
-        }
-    }
-
-    /// The network of the run config file at `path`.
-    pub fn of_config_file(path: &Path) -> Result<Network> {
-        Self::of_config(&read_json(path)?, path)
-    }
-}
+use crate::run_folder::{Network, Result, TrainError, read_json};
 
 /// What `jalmtp train`, the demo and the experiment need of a network's run config.
 pub trait NetworkRunConfig: Clone + PartialEq + serde::Serialize + Sized {
@@ -153,7 +109,7 @@ where
     checks(&value)?;
     if let Some(&(key, from)) = derived
         .iter()
-        .find(|(key, _)| super::jalmtp::get_path(&value, key).is_some())
+        .find(|(key, _)| get_path(&value, key).is_some())
     {
         return Err(TrainError::DerivedKey {
             path: path.to_path_buf(),
@@ -161,7 +117,7 @@ where
             from,
         });
     }
-    let chosen = super::jalmtp::take_protocol(&mut value, path, protocol, base.protocol)?;
+    let chosen = take_protocol(&mut value, path, protocol, base.protocol)?;
     let base = match chosen {
         Some(p) => base.clone().with_protocol(p),
         None => base.clone(),
@@ -173,36 +129,40 @@ where
     Ok(cfg)
 }
 
-/// The JSON in the file at `path`.
-pub(crate) fn read_json(path: &Path) -> Result<serde_json::Value> {
-    let text = std::fs::read_to_string(path).map_err(|e| TrainError::io(path, e))?;
-    serde_json::from_str(&text).map_err(|source| TrainError::Json {
-        path: path.to_path_buf(),
-        source,
-    })
+/// Takes the `protocol` key out of a hand-written run config's JSON `value` (read from
+/// `path`) and returns the run's protocol: `flag` (the command's), else the file's, else
+/// `base`'s; a flag and a file that disagree are refused, naming both.
+fn take_protocol(
+    value: &mut serde_json::Value,
+    path: &Path,
+    flag: Option<jalmtp_data::Protocol>,
+    base: Option<jalmtp_data::Protocol>,
+) -> Result<Option<jalmtp_data::Protocol>> {
+    let file: Option<jalmtp_data::Protocol> =
+        match value.as_object_mut().and_then(|o| o.remove("protocol")) {
+            Some(v) => Some(
+                serde_json::from_value(v).map_err(|source| TrainError::Json {
+                    path: path.to_path_buf(),
+                    source,
+                })?,
+            ),
+            None => None,
+        };
+    match (flag, file) {
+        (Some(flag), Some(file)) if flag != file => Err(TrainError::ProtocolConflict {
+            path: path.to_path_buf(),
+            flag,
+            file,
+        }),
+        (Some(p), _) | (None, Some(p)) => Ok(Some(p)),
+        (None, None) => Ok(base),
+    }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_network_is_read_from_the_model_part() {
-        let p = Path::new("config.json");
-        let of = |s: &str| Network::of_config(&serde_json::from_str(s).unwrap(), p);
-        assert_eq!(of("{}").unwrap(), Network::JalMtp);
-        assert_eq!(of(r#"{"model": {"hidden": 8}}"#).unwrap(), Network::JalMtp);
-        assert_eq!(
-            of(r#"{"model": {"network": "jalmtp"}}"#).unwrap(),
-            Network::JalMtp
-        );
-        assert_eq!(
-            of(r#"{"model": {"network": "lanegcn"}}"#).unwrap(),
-            Network::LaneGcn
-        );
-        let e = of(r#"{"model": {"network": "tpcn"}}"#)
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("config.json") && e.contains("tpcn"), "{e}");
-    }
+/// The value at a dotted `key` of a JSON object, if any.
+pub(super) fn get_path<'a>(
+    value: &'a serde_json::Value,
+    key: &str,
+) -> Option<&'a serde_json::Value> {
+    key.split('.').try_fold(value, |v, k| v.get(k))
 }

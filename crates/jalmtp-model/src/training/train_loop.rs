@@ -8,17 +8,15 @@ use burn::module::Module;
 use burn::optim::{GradientsParams, ModuleOptimizer};
 use burn::tensor::{Device, Tensor};
 
-use super::checkpoint::{
-    TrainState, load_checkpoint_state, load_model_weights, save_checkpoint, stable_param_ids,
-};
 use super::clip::clip_global_norm;
 use super::config::TrainConfig;
-use super::error::{Result, TrainError};
 use super::loader::{BatchLoader, ItemSource};
-use super::metrics::EpochRecord;
-use super::run::RunDir;
 use super::val::ValPredictions;
 use super::val::{ValAccumulator, ValMetrics};
+use crate::run_folder::{
+    EpochRecord, Result, RunDir, TrainError, TrainState, load_checkpoint_state, load_model_weights,
+    save_checkpoint, stable_param_ids, write_atomic,
+};
 
 /// The loss of one batch: the total to minimise and its parts for the log (eqs. 9-12 + L_wp
 /// for JAL-MTP; a task without some part leaves it `None`).
@@ -317,7 +315,7 @@ impl<T: Task> TrainLoop<T> {
         }
         std::fs::create_dir_all(&self.run.root).map_err(|e| TrainError::io(&self.run.root, e))?;
         let started = self.start(resume)?;
-        super::checkpoint::write_atomic(&self.run.config_path(), self.config_json.as_bytes())?;
+        write_atomic(&self.run.config_path(), self.config_json.as_bytes())?;
         Ok(started)
     }
 

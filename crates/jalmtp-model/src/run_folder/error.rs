@@ -1,4 +1,6 @@
-//! Typed errors of the training machinery.
+//! Typed errors of run folders, training and prediction with a learned model: [`TrainError`]
+//! (one enum for all three, since a run folder is written by training and read by prediction)
+//! and [`TrainConfigError`], a `training` value out of range.
 
 use std::path::PathBuf;
 
@@ -45,7 +47,7 @@ pub enum TrainError {
     Features(#[from] jalmtp_data::DataError),
     /// A training config value is out of range (the error names the field).
     #[error(transparent)]
-    TrainConfig(#[from] super::config::TrainConfigError),
+    TrainConfig(#[from] TrainConfigError),
     /// Sizes of a run config disagree: the model's lengths and its protocol's, or (in a
     /// config saved before the features derived from the model) the features' sizes and the
     /// model's. Each entry names the field and both values (`max_lanes: model 6 vs
@@ -204,7 +206,7 @@ pub enum TrainError {
         epoch: usize,
         /// The value.
         value: f64,
-        /// Ids of the batch's items ([`super::ItemSource::id`]: scenario ids for JAL-MTP).
+        /// Ids of the batch's items (the training loader's `ItemSource::id`: scenario ids for JAL-MTP).
         scenarios: Vec<String>,
     },
     /// A dataset to train or validate on holds no scenario.
@@ -266,3 +268,13 @@ impl TrainError {
 
 /// Result alias of this module.
 pub type Result<T> = std::result::Result<T, TrainError>;
+
+/// A training config value out of range; `field` is the `training` key to fix.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("invalid training config: {message}")]
+pub struct TrainConfigError {
+    /// The offending field (`batch_size`, `lr`, ...).
+    pub field: &'static str,
+    /// What is wrong, naming the field and the value.
+    pub message: String,
+}
