@@ -337,7 +337,10 @@ mod tests {
         assert_eq!(tick_label(2000.0), "2k");
         assert_eq!(tick_label(500.0), "500");
         assert_eq!(tick_label(7000.0), "");
-        assert_eq!(log_ticks(300.0, 13_000.0), [500.0, 1000.0, 2000.0, 5000.0, 10_000.0]);
+        assert_eq!(
+            log_ticks(300.0, 13_000.0),
+            [500.0, 1000.0, 2000.0, 5000.0, 10_000.0]
+        );
         assert_eq!(log_ticks(1000.0, 1000.0), [1000.0]);
     }
 
