@@ -41,6 +41,7 @@ pub mod network;
 mod parallel;
 pub mod parity;
 pub mod pretrained;
+pub mod run_config;
 pub mod run_folder;
 pub mod training;
 

@@ -4,6 +4,10 @@
 //! candidates and how their scores become probabilities ([`selection`], [`select()`]), with
 //! the rule and the score temperature of a run ([`InferenceConfig`]), the temperature's fit
 //! ([`temperature`]), and the conversion back to the map frame (`frame.rs`).
+//!
+//! The run configs it loads, [`InferenceConfig`] and the rules' [`Selection`] with their
+//! spellings are `crate::run_config`'s (re-exported here under their old paths), so it imports
+//! `run_config` and `run_folder` but never `training`, which imports it.
 
 pub mod config;
 pub mod featurize;

@@ -19,11 +19,11 @@ use super::featurize::{featurize, featurize_actor_map};
 use super::selection::Selection;
 use crate::lanegcn::{LaneGcn, LaneGcnInputs};
 use crate::network::{Inputs, JalMtp};
+use crate::run_config::{JalMtpRunConfig, LaneGcnRunConfig};
 use crate::run_folder::{
     CHECKPOINT_CONFIG, CHECKPOINT_MODEL, Network, Result, RunDir, TrainError, load_model_weights,
-    load_model_weights_from_bytes, read_json,
+    load_model_weights_from_bytes, read_json, tensor_values,
 };
-use crate::training::{JalMtpRunConfig, LaneGcnRunConfig, NetworkRunConfig, tensor_values};
 
 /// Scenarios per forward pass in batched prediction.
 pub(super) const PREDICT_BATCH: usize = 32;
@@ -113,7 +113,7 @@ fn parse_config(value: serde_json::Value, path: &Path) -> Result<RunConfigOf> {
     };
     let checked = match &cfg {
         RunConfigOf::JalMtp(c) => c.validate(),
-        RunConfigOf::LaneGcn(c) => NetworkRunConfig::validate(c),
+        RunConfigOf::LaneGcn(c) => c.check(),
     };
     checked.map_err(|e| TrainError::CheckpointConfig {
         path: path.to_path_buf(),

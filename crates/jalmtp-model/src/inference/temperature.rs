@@ -17,7 +17,6 @@ use super::featurize::{featurize, featurize_actor_map};
 use super::model_predictor::{Net, PREDICT_BATCH, RunConfigOf, read_config};
 use super::selection::probabilities;
 use crate::run_folder::{CHECKPOINT_CONFIG, Result, RunDir, TrainError, rewrite_checkpoint_file};
-use crate::training::NetworkRunConfig;
 
 /// One scenario's sample for the temperature fit: the kept forecasts' raw probabilities and
 /// the index of the one that ends nearest the ground truth.
@@ -241,7 +240,7 @@ pub fn store_temperature(checkpoint: &Path, temperature: f32) -> Result<()> {
         }
         RunConfigOf::LaneGcn(mut cfg) => {
             cfg.model.score_temperature = temperature;
-            NetworkRunConfig::validate(&cfg).map_err(invalid)?;
+            cfg.check().map_err(invalid)?;
             serde_json::to_string_pretty(&cfg)
         }
     }

@@ -278,3 +278,15 @@ pub struct TrainConfigError {
     /// What is wrong, naming the field and the value.
     pub message: String,
 }
+
+/// The values of an output tensor (`what`: which one, for the error) as `f32`.
+pub(crate) fn tensor_values(
+    data: burn::tensor::TensorData,
+    what: &'static str,
+) -> Result<Vec<f32>> {
+    data.try_to_vec::<f32>()
+        .map_err(|e| TrainError::TensorRead {
+            what,
+            message: format!("{e:?}"),
+        })
+}

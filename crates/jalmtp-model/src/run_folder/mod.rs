@@ -5,9 +5,10 @@
 //! ([`model_to_safetensors`], [`load_model_weights`]), the metrics log, which network a
 //! `config.json` describes ([`Network`]) and the one error type of all of it ([`TrainError`]).
 //!
-//! It imports neither `inference` nor `training`: `inference` loads run folders through it, and
-//! `training` writes them through it (and validates through `inference`), so no module imports
-//! back. `training` re-exports every public name under its old path.
+//! It imports none of `run_config`, `inference` and `training`: `run_config` reads a saved
+//! `config.json` through it, `inference` loads run folders through it, and `training` writes
+//! them through it (and validates through `inference`), so no module imports back. `training`
+//! re-exports every public name under its old path.
 
 mod checkpoint;
 mod config;
@@ -30,3 +31,4 @@ pub use run::RunDir;
 
 pub(crate) use checkpoint::{rewrite_checkpoint_file, rewrite_checkpoint_files};
 pub(crate) use config::read_json;
+pub(crate) use error::tensor_values;

@@ -9,7 +9,6 @@ use std::path::{Path, PathBuf};
 use burn::tensor::Device;
 use jalmtp_data::{Dataset, Protocol};
 
-use super::config::TrainConfig;
 use super::jalmtp::{JalMtpRunConfig, JalMtpTask};
 use super::lanegcn::{LaneGcnRunConfig, LaneGcnTask, collate_actor_maps};
 use super::loader::{BatchLoader, Mix};
@@ -19,6 +18,7 @@ use super::sources::{DatasetSource, Featurizer};
 use super::train_loop::{Task, TrainLoop, TrainObserver};
 use crate::inference::ModelPredictor;
 use crate::inference::temperature::fit_best_temperature;
+use crate::run_config::TrainConfig;
 use crate::run_folder::{
     CHECKPOINT_MODEL, Network, Result, RunDir, TrainError, check_finite_weights,
     interpolate_weights, load_model_weights, model_to_safetensors, read_json,
@@ -326,7 +326,7 @@ pub(super) fn check_fits(
     Ok(())
 }
 
-/// [`NetworkRunConfig`] for a [`RunConfig`](super::config::RunConfig) of a network: what reads
+/// [`NetworkRunConfig`] for a [`RunConfig`](crate::run_config::RunConfig) of a network: what reads
 /// the same fields whatever the network is written once here; each network names its own
 /// `read_over_value`, `read_saved`, `validate`, `batch_parts`, `init_from` and `train`.
 macro_rules! network_run_config {

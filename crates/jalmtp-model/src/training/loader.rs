@@ -94,23 +94,8 @@ impl Mix {
     /// The mix of parts of `lens` items at `shares`: one share per part, finite and >= 0, not
     /// all 0; a part with share 0 is left out of training. Errors say what is wrong.
     pub fn new(lens: &[usize], shares: &[f64]) -> Result<Mix, String> {
-        if lens.len() != shares.len() {
-            return Err(format!(
-                "{} share(s) for {} training part(s) (one per --data folder)",
-                shares.len(),
-                lens.len()
-            ));
-        }
-        if let Some(s) = shares.iter().find(|s| !(s.is_finite() && **s >= 0.0)) {
-            return Err(format!("shares must be finite and >= 0, got {s}"));
-        }
+        crate::run_config::check_shares(lens, shares)?;
         let sum: f64 = shares.iter().sum();
-        if sum <= 0.0 {
-            return Err("shares must not all be 0".into());
-        }
-        if let Some(i) = (0..lens.len()).find(|&i| lens[i] == 0 && shares[i] > 0.0) {
-            return Err(format!("part {i} has a share but no items"));
-        }
         let total: usize = lens.iter().sum();
         // Largest-remainder rounding: the counts sum to `total` exactly.
         let exact: Vec<f64> = shares.iter().map(|s| s / sum * total as f64).collect();

@@ -2,8 +2,10 @@
 //! gradient clipping, one optimiser step on JAL-MTP ([`Trainer`], `step.rs`), a streaming data
 //! loader, the loop with exact resume ([`TrainLoop`], `train_loop.rs`) and the one entry per
 //! network (`entry.rs`). The run folder it writes (config, metrics log, checkpoints written
-//! atomically, the error type) is `crate::run_folder`'s format, re-exported here under the
-//! names it always had; validation and the temperature fit go through `crate::inference`.
+//! atomically, the error type) is `crate::run_folder`'s format, and the run config saved in it
+//! (`RunConfig`, `TrainConfig`, the schedule, each network's run config with its checks) is
+//! `crate::run_config`'s, both re-exported here under the names they always had; validation and
+//! the temperature fit go through `crate::inference`.
 //!
 //! The loop is generic over a [`Task`] (model init, loss, top-K prediction), so it is tested on
 //! a tiny network of its own and drives JAL-MTP and LaneGCN through their tasks the same way;
@@ -11,11 +13,9 @@
 //! commands need of either.
 
 mod clip;
-mod config;
 mod entry;
 mod loader;
 mod options;
-mod schedule;
 mod sources;
 mod step;
 mod train_loop;
@@ -28,6 +28,7 @@ mod tests_jalmtp;
 #[cfg(test)]
 mod tests_lanegcn;
 
+pub use crate::run_config::{LrSchedule, NoInference, RunConfig, TrainConfig};
 pub use crate::run_folder::{
     CHECKPOINT_CONFIG, CHECKPOINT_MANIFEST, CHECKPOINT_MODEL, CHECKPOINT_OPTIMIZER,
     CHECKPOINT_PAUSE_ENV, CHECKPOINT_STATE, Checkpoint, EpochRecord, FileHash, Manifest,
@@ -37,11 +38,9 @@ pub use crate::run_folder::{
     verify_manifest, write_atomic,
 };
 pub use clip::clip_global_norm;
-pub use config::{NoInference, RunConfig, TrainConfig};
 pub use entry::{FINETUNED_WEIGHTS, INIT_WEIGHTS, init_from, train_jalmtp, train_lanegcn};
 pub use loader::{BatchLoader, ItemError, ItemSource, LoadedBatch, Mix, epoch_permutation};
 pub use options::{TrainOptions, TrainReport};
-pub use schedule::LrSchedule;
 pub use step::{DEFAULT_PARTS, StepLoss, Trainer, gradients, gradients_in_parts};
 pub use train_loop::{
     LossParts, StepGrads, StepInfo, Task, TrainLoop, TrainObserver, TrainOutcome,
@@ -58,5 +57,3 @@ pub use lanegcn::{
 };
 pub use network::NetworkRunConfig;
 pub use sources::{DatasetSource, Featurizer, InMemorySource};
-
-pub(crate) use jalmtp::tensor_values;

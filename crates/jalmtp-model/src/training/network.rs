@@ -7,9 +7,9 @@ use std::path::{Path, PathBuf};
 
 use jalmtp_data::{Dataset, Protocol};
 
-use super::config::{RunConfig, TrainConfig};
 use super::options::{TrainOptions, TrainReport};
 use super::train_loop::TrainObserver;
+use crate::run_config::{RunConfig, TrainConfig, get_path};
 use crate::run_folder::{Network, Result, TrainError, read_json};
 
 /// What `jalmtp train`, the demo and the experiment need of a network's run config.
@@ -51,7 +51,8 @@ pub trait NetworkRunConfig: Clone + PartialEq + serde::Serialize + Sized {
     }
     /// A config jalmtp saved (a run folder's or a checkpoint's `config.json`).
     fn read_saved(path: &Path) -> Result<Self>;
-    /// Each part's checks and the model-features-protocol agreement.
+    /// Each part's checks and the model-features-protocol agreement (each run config's own
+    /// `validate` / `check`, in `crate::run_config`, what `inference` checks a loaded config with).
     fn validate(&self) -> Result<()>;
     /// The training part.
     fn training(&self) -> &TrainConfig;
@@ -157,12 +158,4 @@ fn take_protocol(
         (Some(p), _) | (None, Some(p)) => Ok(Some(p)),
         (None, None) => Ok(base),
     }
-}
-
-/// The value at a dotted `key` of a JSON object, if any.
-pub(super) fn get_path<'a>(
-    value: &'a serde_json::Value,
-    key: &str,
-) -> Option<&'a serde_json::Value> {
-    key.split('.').try_fold(value, |v, k| v.get(k))
 }

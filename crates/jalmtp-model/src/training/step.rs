@@ -4,10 +4,10 @@ use burn::optim::{GradientsAccumulator, GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
 
 use super::clip::clip_global_norm;
-use super::config::TrainConfig;
 use crate::error::{ModelError, Result};
 use crate::network::loss::{loss_part, scenarios_with_ground_truth};
 use crate::network::{Inputs, JalMtp};
+use crate::run_config::TrainConfig;
 
 /// Loss values of one step (before the update).
 #[derive(Debug, Clone, Copy, PartialEq)]

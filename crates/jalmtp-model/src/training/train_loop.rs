@@ -9,10 +9,10 @@ use burn::optim::{GradientsParams, ModuleOptimizer};
 use burn::tensor::{Device, Tensor};
 
 use super::clip::clip_global_norm;
-use super::config::TrainConfig;
 use super::loader::{BatchLoader, ItemSource};
 use super::val::ValPredictions;
 use super::val::{ValAccumulator, ValMetrics};
+use crate::run_config::TrainConfig;
 use crate::run_folder::{
     EpochRecord, Result, RunDir, TrainError, TrainState, load_checkpoint_state, load_model_weights,
     save_checkpoint, stable_param_ids, write_atomic,

@@ -1,5 +1,6 @@
 //! The training configuration and the run configuration saved as `RUN_DIR/config.json`.
 
+use super::inference::InferenceConfig;
 use super::schedule::LrSchedule;
 use crate::run_folder::TrainConfigError;
 
@@ -48,7 +49,7 @@ pub struct TrainConfig {
     /// batch smaller than `parts` is split into one part per scenario.
     ///
     /// `None` (the default): the machine's, [`TrainConfig::machine_parts`], fixed when the run
-    /// starts. [`super::train_jalmtp`] writes the number into the run's `config.json`, so a
+    /// starts. `training::train_jalmtp` writes the number into the run's `config.json`, so a
     /// resumed run, or the same config on a machine with more cores, keeps it.
     pub parts: Option<usize>,
     /// Shares of each epoch drawn from each training folder, one per `--data` folder in order
@@ -92,7 +93,7 @@ impl Default for TrainConfig {
 
 impl TrainConfig {
     /// Adam with this config's betas and epsilon (the learning rate is given per step, the
-    /// clipping applied before it: [`super::clip_global_norm`]).
+    /// clipping applied before it: `training::clip_global_norm`).
     pub fn adam(&self) -> burn::optim::ModuleOptimizer {
         burn::optim::AdamConfig::new()
             .with_beta_1(self.beta1)
@@ -161,7 +162,7 @@ impl TrainConfig {
             return bad("parts", "parts must be >= 1".into());
         }
         if let Some(shares) = &self.data_shares
-            && let Err(message) = super::loader::Mix::new(&vec![1; shares.len()], shares)
+            && let Err(message) = check_shares(&vec![1; shares.len()], shares)
         {
             return bad("data_shares", message);
         }
@@ -185,6 +186,30 @@ impl TrainConfig {
     }
 }
 
+/// Errors unless `shares` fit training parts of `lens` items, what `training::Mix` draws each
+/// epoch by: one share per part, finite and >= 0, not all 0, and none for a part with no items.
+/// The message says what is wrong.
+pub(crate) fn check_shares(lens: &[usize], shares: &[f64]) -> Result<(), String> {
+    if lens.len() != shares.len() {
+        return Err(format!(
+            "{} share(s) for {} training part(s) (one per --data folder)",
+            shares.len(),
+            lens.len()
+        ));
+    }
+    if let Some(s) = shares.iter().find(|s| !(s.is_finite() && **s >= 0.0)) {
+        return Err(format!("shares must be finite and >= 0, got {s}"));
+    }
+    let sum: f64 = shares.iter().sum();
+    if sum <= 0.0 {
+        return Err("shares must not all be 0".into());
+    }
+    if let Some(i) = (0..lens.len()).find(|&i| lens[i] == 0 && shares[i] > 0.0) {
+        return Err(format!("part {i} has a share but no items"));
+    }
+    Ok(())
+}
+
 /// Everything that made a run, saved as `config.json` beside the weights: the protocol, the
 /// model config, the feature settings, the training config and how the trained network's
 /// final forecasts are chosen (one struct, so a checkpoint can always be reloaded with the
@@ -196,7 +221,7 @@ impl TrainConfig {
 /// settings (the default; its sizes and the proposals' horizon are not stored but derived from
 /// the model, `JalMtpRunConfig::feature_config`) or LaneGCN's actor and lane-node settings (its
 /// lengths and dilations likewise the model's, `LaneGcnRunConfig::feature_config`). `I` is
-/// JAL-MTP's [`InferenceConfig`](crate::inference::InferenceConfig) (LaneGCN has none:
+/// JAL-MTP's [`InferenceConfig`] (LaneGCN has none:
 /// [`NoInference`]).
 ///
 /// On disk (`config.json`) the inference settings sit in the `model` object beside the
@@ -204,11 +229,7 @@ impl TrainConfig {
 /// folder, checkpoint and hand-written config has them (the private `RunConfigFile` is that
 /// layout).
 #[derive(Debug, Clone, PartialEq)]
-pub struct RunConfig<
-    M,
-    F = jalmtp_data::features::FeatureSettings,
-    I = crate::inference::InferenceConfig,
-> {
+pub struct RunConfig<M, F = jalmtp_data::features::FeatureSettings, I = InferenceConfig> {
     /// The benchmark protocol whose lengths the network has; `None` only for networks built
     /// in code with lengths of no protocol (tests with a few steps). A config saved before the
     /// field existed gets the protocol of its lengths on load.
@@ -256,7 +277,7 @@ struct ModelOut<'a, M, I> {
 impl<M, F, I> RunConfig<M, F, I> {
     /// Errors unless the network's `(observed, future)` steps are its protocol's, naming each
     /// length that differs and the protocol's (a run of no protocol passes).
-    pub(super) fn check_protocol_lengths(
+    pub(crate) fn check_protocol_lengths(
         &self,
         (obs_len, fut_len): (usize, usize),
     ) -> crate::run_folder::Result<()> {
