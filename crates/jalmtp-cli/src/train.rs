@@ -579,7 +579,7 @@ fn train_with<C: NetworkRunConfig>(
     };
     let mut progress = Progress::since(started);
     let report = cfg
-        .train((train_ds, val_ds), &args.out, &options, &mut progress)
+        .train(train_ds, val_ds, &args.out, &options, &mut progress)
         .with_context(|| format!("training into {}", args.out.display()))?;
     if let Some(a) = report.interpolated {
         eprintln!(

@@ -402,7 +402,8 @@ macro_rules! network_run_config {
 
             fn train(
                 &self,
-                (train, val): (Dataset, Dataset),
+                train: Dataset,
+                val: Dataset,
                 out: &Path,
                 options: &TrainOptions,
                 observer: &mut dyn TrainObserver,

@@ -70,11 +70,12 @@ pub trait NetworkRunConfig: Clone + PartialEq + serde::Serialize + Sized {
     /// The run config and weights file of a run folder or checkpoint to start a new run from
     /// (`--init`), the score temperature reset to 1 and no init interpolation of its own.
     fn init_from(path: &Path) -> Result<(Self, PathBuf)>;
-    /// Trains with this config on `data` (training, validation) into the run folder `out` (the
+    /// Trains with this config on `train`, validating on `val`, into the run folder `out` (the
     /// one entry per network: loaders, loop, temperature fit).
     fn train(
         &self,
-        data: (Dataset, Dataset),
+        train: Dataset,
+        val: Dataset,
         out: &Path,
         options: &TrainOptions,
         observer: &mut dyn TrainObserver,

@@ -693,7 +693,7 @@ fn fit_run<C: NetworkRunConfig>(
             });
         }
     }
-    run.train((sp.train.clone(), sp.val.clone()), dir, options, observer)
+    run.train(sp.train.clone(), sp.val.clone(), dir, options, observer)
         .map(|r| r.outcome)
         .map_err(|source| ExperimentError::Train {
             what: what(),
