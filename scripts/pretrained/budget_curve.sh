@@ -38,20 +38,22 @@ ft() { # PRE SEED
   $bin train --init "runs/$1" --config ft.json --data ft-train --val ft-val --out "runs/$n" \
     --max-steps 150 --minutes 6000 --seed "$2" --parts 2 --interpolate 0.3 > "logs/$n.log" 2>&1 \
     && touch "runs/$n.done"; }
-score() { # RUN: one line per test set
-  local o=scores/$1.txt; [ -s "$o" ] && return; : > "$o.tmp"
+score() { # NAME [MODEL, default runs/NAME]: one line per test set
+  local o=scores/$1.txt m=${2:-runs/$1}; [ -s "$o" ] && return; : > "$o.tmp"
   for t in A:$data/av2-real-dev B:$data/av2-real-train S:sim-test; do
     local k=${t%%:*} ds=${t#*:}
-    $bin predict --model "runs/$1" --data "$ds" --out "logs/$1-$k.jsonl" > /dev/null 2>&1 \
+    $bin predict --model "$m" --data "$ds" --out "logs/$1-$k.jsonl" > /dev/null 2>&1 \
       || { echo "$k predict failed" >> "$o.tmp"; continue; }
     $bin eval --data "$ds" --predictions "logs/$1-$k.jsonl" --json 2>/dev/null | python3 -c "
 import json,sys; r=json.load(sys.stdin); rows={(x['k'],x['horizon_steps']):x for x in r['rows']}; H=max(h for _,h in rows)
 a=rows[(1,H)]; b=rows[(6,H)]; c=r.get('calibration') or {}
-print('$k', f\"minFDE1 {a['minFDE']:.3f} minADE1 {a['minADE']:.3f} minFDE6 {b['minFDE']:.3f} MR6 {b['MR']:.3f} brier6 {b['brier-minFDE']:.3f} ece {c.get('ece',0):.3f} n {r['num_scenarios']}\")" >> "$o.tmp"
+print('$k', f\"minFDE1 {a['minFDE']:.3f} minADE1 {a['minADE']:.3f} minFDE6 {b['minFDE']:.3f} MR6 {b['MR']:.3f} brier6 {b['brier-minFDE']:.3f} ece {c.get('ece',float('nan')):.3f} n {r['num_scenarios']}\")" >> "$o.tmp"
   done; mv "$o.tmp" "$o"; }
 point() { ft "$1" "$2"; score "$1"; score "$1-ft"; }
 split_real_train "$data/av2-real-train" .
 sim sim-3k 3000 1; sim sim-val 300 2; sim sim-test 300 3
+# The baselines on the same test sets (no training).
+score base-cv cv; score base-lane-cv lane-cv
 for seed in 2 1; do
   pre s$seed-1200 1200 $seed - sim-3k; point s$seed-1200 $seed
   pre s$seed-400 400 $seed - sim-3k; point s$seed-400 $seed

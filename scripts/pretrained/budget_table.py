@@ -9,6 +9,7 @@ writes OUT_DIR/budget_steps.csv and OUT_DIR/budget_scenes.csv, the tables `jalmt
 run has not finished is left out.
 """
 import csv
+import math
 import os
 import sys
 
@@ -62,8 +63,8 @@ for label, run, variants in ROWS:
         if not d or "A" not in d or "S" not in d:
             continue
         a, s = d["A"], d["S"]
-        # cv's one forecast has probability 1: eval reports no calibration (scored as 0).
-        ece = "-" if run == "base-cv" else f"{a['ece']:.3f}"
+        # nan: eval reported no calibration.
+        ece = "-" if math.isnan(a["ece"]) else f"{a['ece']:.3f}"
         print(f"| {label} | {then} | {a['minFDE6']:.3f} | {a['MR6']:.3f} | {a['minFDE1']:.3f} "
               f"| {a['brier6']:.3f} | {ece} | {s['minFDE6']:.3f} | {s['minFDE1']:.3f} |")
 
