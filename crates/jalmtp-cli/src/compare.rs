@@ -23,7 +23,7 @@ use jalmtp_eval::Prediction;
 use jalmtp_model::Selection;
 use jalmtp_model::inference::ModelPredictor;
 use jalmtp_model::training::Network;
-use jalmtp_plot::{ComparePlot, CompareRow, ImageFormat, PredictionSet, save};
+use jalmtp_plot::{ComparePlot, CompareRow, ImageFormat, save};
 
 /// The scene kinds of the paper's figure, in the order the rules are tried.
 pub const KINDS: [&str; 4] = ["deceleration", "turn", "intersection", "fork"];
@@ -83,13 +83,6 @@ pub fn scene_kind(s: &Scenario, proposals: &[Vec<[f64; 2]>]) -> Option<&'static 
         .enumerate()
         .any(|(i, a)| ends[i + 1..].iter().any(|b| geometry::dist(*a, *b) > 5.0));
     (turn < 45.0 && apart).then_some("fork")
-}
-
-fn set(p: &Prediction) -> PredictionSet {
-    PredictionSet {
-        trajectories: p.trajectories.clone(),
-        probabilities: p.probabilities.clone(),
-    }
 }
 
 fn load(path: &Path, want: Network, flag: &str) -> anyhow::Result<ModelPredictor> {
@@ -162,7 +155,7 @@ pub fn run(a: &CompareArgs<'_>) -> anyhow::Result<()> {
             break;
         }
         let Ok(s) = ds.load(i) else { continue };
-        let proposals = crate::proposals::target_proposals(&s, &features);
+        let proposals = crate::proposals::focal_proposals(&s, &features);
         let Some(kind) = scene_kind(&s, &proposals) else {
             continue;
         };
@@ -183,27 +176,25 @@ pub fn run(a: &CompareArgs<'_>) -> anyhow::Result<()> {
         );
     }
     let scenes: Vec<Scenario> = picked.iter().map(|p| p.scenario.clone()).collect();
-    let predict = |m: &ModelPredictor, what: &str| -> anyhow::Result<Vec<PredictionSet>> {
+    let predict = |m: &ModelPredictor, what: &str| -> anyhow::Result<Vec<Prediction>> {
         m.predict_many(&scenes)
             .into_iter()
             .zip(&scenes)
-            .map(|(p, s)| {
-                p.map(|p| set(&p))
-                    .with_context(|| format!("{what}: scenario {}", s.id))
-            })
+            .map(|(p, s)| p.with_context(|| format!("{what}: scenario {}", s.id)))
             .collect()
     };
     let lane_sets = predict(&lane, "LaneGCN")?;
     // Candidates on padded lanes have probability ~0: not drawn.
-    let all_sets: Vec<PredictionSet> = predict(&all, "JAL-MTP candidates")?
+    let all_sets: Vec<Prediction> = predict(&all, "JAL-MTP candidates")?
         .into_iter()
         .map(|p| {
             let keep: Vec<usize> = (0..p.probabilities.len())
                 .filter(|&k| p.probabilities[k] > 1e-6)
                 .collect();
-            PredictionSet {
+            Prediction {
                 trajectories: keep.iter().map(|&k| p.trajectories[k].clone()).collect(),
                 probabilities: keep.iter().map(|&k| p.probabilities[k]).collect(),
+                ..p
             }
         })
         .collect();

@@ -19,10 +19,10 @@ use indicatif::{ProgressBar, ProgressStyle};
 use jalmtp_data::Dataset;
 use jalmtp_data::features::FeatureConfig;
 use jalmtp_eval::io::read_predictions as read_prediction_file;
-use jalmtp_eval::{CalibrationReport, EvalConfig, MetricsReport, evaluate};
+use jalmtp_eval::{CalibrationReport, EvalConfig, MetricsReport, Prediction, evaluate};
 use jalmtp_plot::{
     CalibrationPlot, CalibrationSeries, CurvesPlot, HorizonPlot, HorizonSeries, ImageFormat,
-    PredictionSet, ReliabilityBin, SceneConfig, ScenePlot, SweepPlot, SweepTable, TrainingLog,
+    ReliabilityBin, SceneConfig, ScenePlot, SweepPlot, SweepTable, TrainingLog, check_drawable,
     save,
 };
 use rayon::prelude::*;
@@ -75,7 +75,7 @@ pub struct Args {
     /// Scene image height, pixels.
     #[arg(long, default_value_t = 900)]
     pub height: u32,
-    /// Do not draw the target's lane proposals.
+    /// Do not draw the focal agent's lane proposals.
     #[arg(long)]
     pub no_proposals: bool,
     /// Draw the paper's qualitative figure: for one scene of each kind (turn, fork,
@@ -273,20 +273,16 @@ pub(crate) fn horizon_series(name: String, report: &MetricsReport, k: usize) -> 
 }
 
 /// Reads a prediction file (JSON lines or an AV2 submission parquet, by its extension, through
-/// jalmtp-eval's readers as `eval` does) into `scenario_id -> (track_id, predictions)`. A
+/// jalmtp-eval's readers as `eval` does) into `scenario_id -> prediction`. A
 /// repeated scenario id is an error (which one would be plotted?).
-fn read_predictions(path: &Path) -> anyhow::Result<HashMap<String, (String, PredictionSet)>> {
+fn read_predictions(path: &Path) -> anyhow::Result<HashMap<String, Prediction>> {
     let mut out = HashMap::new();
     let records = read_prediction_file(path)
         .with_context(|| format!("opening prediction file {}", path.display()))?;
     for (i, p) in records.enumerate() {
         // The reader's error already names the file and the line.
         let p = p?;
-        let set = PredictionSet {
-            trajectories: p.trajectories,
-            probabilities: p.probabilities,
-        };
-        set.validate().with_context(|| {
+        check_drawable(&p).with_context(|| {
             format!(
                 "{}: record {}: scenario {}: bad trajectories/probabilities",
                 path.display(),
@@ -294,15 +290,12 @@ fn read_predictions(path: &Path) -> anyhow::Result<HashMap<String, (String, Pred
                 p.scenario_id
             )
         })?;
-        if out
-            .insert(p.scenario_id.clone(), (p.track_id, set))
-            .is_some()
-        {
+        let id = p.scenario_id.clone();
+        if out.insert(id.clone(), p).is_some() {
             bail!(
-                "{}: record {}: scenario {} appears twice",
+                "{}: record {}: scenario {id} appears twice",
                 path.display(),
-                i + 1,
-                p.scenario_id
+                i + 1
             );
         }
     }
@@ -431,16 +424,17 @@ fn run_scenes(args: &Args) -> anyhow::Result<()> {
         })?;
         let pred = match &predictions {
             Some(map) => match map.get(&scenario.id) {
-                Some((track, set)) => {
-                    if *track != scenario.focal().id {
+                Some(p) => {
+                    if p.track_id != scenario.focal().id {
                         bail!(
-                            "scenario {}: predictions are for track {track}, but the focal \
+                            "scenario {}: predictions are for track {}, but the focal \
                              track is {}",
                             scenario.id,
+                            p.track_id,
                             scenario.focal().id
                         );
                     }
-                    Some(set)
+                    Some(p)
                 }
                 None => None,
             },
@@ -449,7 +443,7 @@ fn run_scenes(args: &Args) -> anyhow::Result<()> {
         let proposals = if args.no_proposals {
             Vec::new()
         } else {
-            crate::proposals::target_proposals(&scenario, &FeatureConfig::default())
+            crate::proposals::focal_proposals(&scenario, &FeatureConfig::default())
         };
         let mut plot = ScenePlot::new(&scenario)
             .config(config.clone())
@@ -491,8 +485,8 @@ mod tests {
         let good = r#"{"scenario_id":"s1","track_id":"t","trajectories":[[[0,0],[1,1]]],"probabilities":[1.0]}"#;
         std::fs::write(&p, format!("{good}\n\n")).unwrap();
         let m = read_predictions(&p).unwrap();
-        assert_eq!(m["s1"].0, "t");
-        assert_eq!(m["s1"].1.trajectories[0][1], [1.0, 1.0]);
+        assert_eq!(m["s1"].track_id, "t");
+        assert_eq!(m["s1"].trajectories[0][1], [1.0, 1.0]);
 
         std::fs::write(&p, format!("{good}\n{good}\n")).unwrap();
         let e = format!("{:#}", read_predictions(&p).unwrap_err());

@@ -1,5 +1,5 @@
 //! `jalmtp proposals`: lane proposals of every scenario's focal agent as JSON lines; and
-//! [`target_proposals`], one scenario's as the model computes them, which the figures of
+//! [`focal_proposals`], one scenario's as the model computes them, which the figures of
 //! `jalmtp plot`, `plot --compare` and the demo draw.
 
 use std::io::Write;
@@ -123,14 +123,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The target's lane proposals (resampled nodes, map frame) exactly as the model computes
+/// The focal agent's lane proposals (resampled nodes, map frame) exactly as the model computes
 /// them with `features` (`features::propose_for_focal`: same history window and heading); none
 /// when the scenario cannot be featurised (e.g. the focal agent unseen at the last observed
 /// step), as the model would refuse it too.
-pub(crate) fn target_proposals(
-    scenario: &Scenario,
-    features: &FeatureConfig,
-) -> Vec<Vec<[f64; 2]>> {
+pub(crate) fn focal_proposals(scenario: &Scenario, features: &FeatureConfig) -> Vec<Vec<[f64; 2]>> {
     let graph = LaneGraph::new(Arc::clone(&scenario.map));
     match propose_for_focal(scenario, &graph, features) {
         Ok(p) => p.lanes.into_iter().map(|l| l.nodes).collect(),

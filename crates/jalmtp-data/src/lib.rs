@@ -2,7 +2,7 @@
 //! graph, lane proposals and agent-centric features.
 //!
 //! Data flows one way: `formats` turn files into [`Scenario`] and [`VectorMap`] values; `map`
-//! indexes lanes and proposes candidate centerlines; `features` turns a scenario and its
+//! indexes lanes and proposes the lanes an agent may follow; `features` turns a scenario and its
 //! proposals into framework-free arrays for the model, the baselines and the simulator checks.
 #![warn(missing_docs)]
 

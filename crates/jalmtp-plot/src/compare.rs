@@ -8,7 +8,9 @@ use plotters::prelude::*;
 
 use crate::Figure;
 use crate::error::{PlotError, Result};
-use crate::scene::{Panel, PredictionSet, SceneConfig, ScenePlot, min_fde};
+use jalmtp_eval::Prediction;
+
+use crate::scene::{Panel, SceneConfig, ScenePlot, check_drawable, min_fde};
 
 /// One scene of the comparison.
 #[derive(Debug, Clone)]
@@ -18,11 +20,11 @@ pub struct CompareRow<'a> {
     /// The scenario.
     pub scenario: &'a Scenario,
     /// LaneGCN's forecasts.
-    pub lanegcn: &'a PredictionSet,
+    pub lanegcn: &'a Prediction,
     /// JAL-MTP's N x K candidates.
-    pub candidates: &'a PredictionSet,
+    pub candidates: &'a Prediction,
     /// JAL-MTP's final forecasts.
-    pub ours: &'a PredictionSet,
+    pub ours: &'a Prediction,
     /// JAL-MTP's lane proposals (the reachable lanes), map frame.
     pub proposals: Vec<Vec<[f64; 2]>>,
 }
@@ -36,7 +38,7 @@ pub struct ComparePlot<'a> {
 
 impl<'a> ComparePlot<'a> {
     /// The figure of `rows`, each panel `panel_size` pixels (width, height). Errors without a
-    /// row or when a prediction set fails [`PredictionSet::validate`].
+    /// row or when a prediction set fails [`check_drawable`].
     pub fn new(rows: Vec<CompareRow<'a>>, panel_size: (u32, u32)) -> Result<Self> {
         if rows.is_empty() {
             return Err(PlotError::invalid("a comparison needs at least one scene"));
@@ -47,7 +49,7 @@ impl<'a> ComparePlot<'a> {
                 ("candidates", r.candidates),
                 ("final", r.ours),
             ] {
-                p.validate().map_err(|e| {
+                check_drawable(p).map_err(|e| {
                     PlotError::invalid(format!("scenario {} ({what}): {e}", r.scenario.id))
                 })?;
             }
@@ -74,11 +76,11 @@ impl<'a> ComparePlot<'a> {
             .filter(|s| s.timestep >= r.scenario.num_observed)
             .map(|s| s.position)
             .collect();
-        let fde = |p: &PredictionSet| match min_fde(p, &truth) {
+        let fde = |p: &Prediction| match min_fde(p, &truth) {
             Some(v) => format!("minFDE {v:.2} m"),
             None => "minFDE n/a".to_string(),
         };
-        let scene = |p: &'a PredictionSet| {
+        let scene = |p: &'a Prediction| {
             ScenePlot::new(r.scenario)
                 .config(config.clone())
                 .predictions_unchecked(p)
@@ -140,8 +142,10 @@ mod tests {
     use crate::render_rgb;
     use crate::scene::tests::straight_scenario;
 
-    fn set(n: usize, dy: f64) -> PredictionSet {
-        PredictionSet {
+    fn set(n: usize, dy: f64) -> Prediction {
+        Prediction {
+            scenario_id: "straight-0001".into(),
+            track_id: "focal".into(),
             trajectories: (0..n)
                 .map(|k| {
                     (1..=30)
@@ -181,9 +185,10 @@ mod tests {
             });
             assert!(orange, "panel {cell} draws no forecast");
         }
-        let bad = PredictionSet {
+        let bad = Prediction {
             trajectories: vec![vec![[f64::NAN, 0.0]]],
             probabilities: vec![1.0],
+            ..six.clone()
         };
         let e = ComparePlot::new(vec![CompareRow { ours: &bad, ..row }], (300, 260))
             .unwrap_err()

@@ -2,7 +2,7 @@
 //!
 //! - [`scene::ScenePlot`]: one scenario in the style of JAL-MTP's qualitative figure (lanes,
 //!   agents' histories, ground truth, the K predictions with their probabilities, the lane
-//!   proposals), framed on the target with an equal aspect ratio;
+//!   proposals), framed on the focal agent with an equal aspect ratio;
 //! - [`horizon::HorizonPlot`]: minADE / minFDE by prediction horizon, one line per model;
 //! - [`curves::CurvesPlot`]: training curves from a run's `metrics.csv`;
 //! - [`compare::ComparePlot`]: the paper's qualitative figure, LaneGCN beside JAL-MTP's N x K
@@ -42,7 +42,7 @@ pub use curves::{CurvesPlot, TrainingLog};
 pub use error::{PlotError, Result};
 pub use histogram::{HistogramPlot, HistogramSeries};
 pub use horizon::{HorizonPlot, HorizonSeries};
-pub use scene::{PredictionSet, SceneConfig, ScenePlot};
+pub use scene::{SceneConfig, ScenePlot, check_drawable};
 pub use sweep::{SweepPlot, SweepTable};
 
 /// Image file format.

@@ -2,6 +2,7 @@
 //! proposals, in the style of JAL-MTP's qualitative figure.
 
 use jalmtp_data::Scenario;
+use jalmtp_eval::Prediction;
 use plotters::coord::Shift;
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
@@ -11,48 +12,34 @@ use crate::error::{PlotError, Result};
 use crate::lines::draw_legend;
 use crate::{FONT, Figure};
 
-/// K predicted trajectories of the target (map frame, metres) with their probabilities. Kept
-/// here, framework-free, so plotting does not depend on the model or the eval crate.
-#[derive(Debug, Clone, PartialEq, Default)]
-pub struct PredictionSet {
-    /// K trajectories, each one point per future timestep.
-    pub trajectories: Vec<Vec<[f64; 2]>>,
-    /// One probability per trajectory (not required to sum to 1; only their ratio is drawn).
-    pub probabilities: Vec<f64>,
-}
-
-impl PredictionSet {
-    /// Checks what the drawing relies on: as many probabilities as trajectories, no empty
-    /// trajectory, finite coordinates, finite non-negative probabilities.
-    pub fn validate(&self) -> Result<()> {
-        if self.trajectories.len() != self.probabilities.len() {
-            return Err(PlotError::invalid(format!(
-                "{} trajectories but {} probabilities",
-                self.trajectories.len(),
-                self.probabilities.len()
-            )));
-        }
-        for (k, t) in self.trajectories.iter().enumerate() {
-            if t.is_empty() {
-                return Err(PlotError::invalid(format!("trajectory {k} is empty")));
-            }
-            if !t.iter().flatten().all(|v| v.is_finite()) {
-                return Err(PlotError::invalid(format!(
-                    "trajectory {k} has a non-finite coordinate"
-                )));
-            }
-        }
-        if let Some(p) = self
-            .probabilities
-            .iter()
-            .find(|p| !p.is_finite() || **p < 0.0)
-        {
-            return Err(PlotError::invalid(format!(
-                "probability {p} is negative or not finite"
-            )));
-        }
-        Ok(())
+/// Checks what drawing a [`Prediction`] relies on: as many probabilities as trajectories, no
+/// empty trajectory, finite coordinates, finite non-negative probabilities. The probabilities
+/// need not sum to 1 (only their ratio is drawn), so a filtered set of candidates draws too.
+pub fn check_drawable(prediction: &Prediction) -> Result<()> {
+    let (trajectories, probabilities) = (&prediction.trajectories, &prediction.probabilities);
+    if trajectories.len() != probabilities.len() {
+        return Err(PlotError::invalid(format!(
+            "{} trajectories but {} probabilities",
+            trajectories.len(),
+            probabilities.len()
+        )));
     }
+    for (k, t) in trajectories.iter().enumerate() {
+        if t.is_empty() {
+            return Err(PlotError::invalid(format!("trajectory {k} is empty")));
+        }
+        if !t.iter().flatten().all(|v| v.is_finite()) {
+            return Err(PlotError::invalid(format!(
+                "trajectory {k} has a non-finite coordinate"
+            )));
+        }
+    }
+    if let Some(p) = probabilities.iter().find(|p| !p.is_finite() || **p < 0.0) {
+        return Err(PlotError::invalid(format!(
+            "probability {p} is negative or not finite"
+        )));
+    }
+    Ok(())
 }
 
 /// minFDE_K: the smallest distance between a trajectory's last point and the last ground-truth
@@ -60,7 +47,7 @@ impl PredictionSet {
 /// a trajectory's length differs from the ground truth's: comparing endpoints at different
 /// horizons would print a wrong number. The distance is the metrics' own
 /// ([`jalmtp_eval::metrics::fde`]), so the title and `jalmtp eval` agree.
-pub fn min_fde(predictions: &PredictionSet, ground_truth: &[[f64; 2]]) -> Option<f64> {
+pub fn min_fde(predictions: &Prediction, ground_truth: &[[f64; 2]]) -> Option<f64> {
     ground_truth.last()?;
     if predictions
         .trajectories
@@ -83,9 +70,9 @@ pub struct SceneConfig {
     pub width: u32,
     /// Image height, pixels.
     pub height: u32,
-    /// Metres added around the target's history, future and predictions.
+    /// Metres added around the focal agent's history, future and predictions.
     pub margin_m: f64,
-    /// Smallest visible extent along either axis, metres (a parked target still shows its
+    /// Smallest visible extent along either axis, metres (a parked focal agent still shows its
     /// lanes).
     pub min_extent_m: f64,
 }
@@ -106,7 +93,7 @@ impl Default for SceneConfig {
 #[derive(Debug, Clone)]
 pub struct ScenePlot<'a> {
     scenario: &'a Scenario,
-    predictions: Option<&'a PredictionSet>,
+    predictions: Option<&'a Prediction>,
     proposals: Vec<Vec<[f64; 2]>>,
     min_fde: Option<f64>,
     config: SceneConfig,
@@ -135,7 +122,7 @@ pub(crate) struct Panel {
 const CENTERLINE: RGBColor = RGBColor(190, 190, 190);
 const BOUNDARY: RGBColor = RGBColor(225, 225, 225);
 const SOCIAL: RGBColor = RGBColor(80, 80, 80);
-const TARGET: RGBColor = RGBColor(31, 90, 200);
+const FOCAL: RGBColor = RGBColor(31, 90, 200);
 const TRUTH: RGBColor = RGBColor(30, 160, 60);
 const PREDICTION: RGBColor = RGBColor(235, 90, 20);
 const PROPOSAL: RGBColor = RGBColor(150, 70, 190);
@@ -159,10 +146,9 @@ impl<'a> ScenePlot<'a> {
         self
     }
 
-    /// Adds the target's predictions; errors when they fail [`PredictionSet::validate`].
-    pub fn predictions(mut self, predictions: &'a PredictionSet) -> Result<Self> {
-        predictions
-            .validate()
+    /// Adds the focal agent's predictions; errors when they fail [`check_drawable`].
+    pub fn predictions(mut self, predictions: &'a Prediction) -> Result<Self> {
+        check_drawable(predictions)
             .map_err(|e| PlotError::invalid(format!("scenario {}: {e}", self.scenario.id)))?;
         self.predictions = Some(predictions);
         Ok(self)
@@ -182,7 +168,7 @@ impl<'a> ScenePlot<'a> {
     }
 
     /// Adds predictions already checked by the caller ([`crate::compare::ComparePlot::new`]).
-    pub(crate) fn predictions_unchecked(mut self, predictions: &'a PredictionSet) -> Self {
+    pub(crate) fn predictions_unchecked(mut self, predictions: &'a Prediction) -> Self {
         self.predictions = Some(predictions);
         self
     }
@@ -199,12 +185,12 @@ impl<'a> ScenePlot<'a> {
         self
     }
 
-    /// The target's observed positions, oldest first.
+    /// The focal agent's observed positions, oldest first.
     fn history(&self) -> Vec<[f64; 2]> {
         observed(self.scenario, self.scenario.focal_index)
     }
 
-    /// The target's ground-truth future positions.
+    /// The focal agent's ground-truth future positions.
     fn future(&self) -> Vec<[f64; 2]> {
         let s = self.scenario;
         s.focal()
@@ -233,7 +219,7 @@ impl<'a> ScenePlot<'a> {
         format!("scenario {}   minFDE {fde}", self.scenario.id)
     }
 
-    /// The points the view must show: target history, future and predictions.
+    /// The points the view must show: focal history, future and predictions.
     pub(crate) fn focus_points(&self) -> Vec<[f64; 2]> {
         if let Some(v) = &self.panel.view_points {
             return v.clone();
@@ -368,7 +354,7 @@ impl Figure for ScenePlot<'_> {
         let start = history.last().copied();
         self.draw_future(&mut chart, view, start, &future)?;
 
-        draw_target(&mut chart, view, &history)?;
+        draw_focal(&mut chart, view, &history)?;
 
         if !self.panel.no_legend {
             draw_legend(&mut chart, SeriesLabelPosition::UpperLeft, 14)?;
@@ -381,7 +367,7 @@ impl Figure for ScenePlot<'_> {
 type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 
 impl ScenePlot<'_> {
-    /// Lane boundaries and centerlines, then the target's lane proposals.
+    /// Lane boundaries and centerlines, then the focal agent's lane proposals.
     fn draw_map<'a, DB: DrawingBackend + 'a>(
         &self,
         chart: &mut Chart<'a, DB>,
@@ -414,7 +400,7 @@ impl ScenePlot<'_> {
             }
         }
 
-        // Lane proposals of the target: thin dashed.
+        // Lane proposals of the focal agent: thin dashed.
         let mut labelled = false;
         for prop in &self.proposals {
             for piece in clip_polyline(prop, &view)
@@ -493,7 +479,7 @@ impl ScenePlot<'_> {
         Ok(())
     }
 
-    /// The ground-truth future and the predictions, each joined to the target's current
+    /// The ground-truth future and the predictions, each joined to the focal agent's current
     /// position `start`.
     fn draw_future<'a, DB: DrawingBackend + 'a>(
         &self,
@@ -502,7 +488,7 @@ impl ScenePlot<'_> {
         start: Option<[f64; 2]>,
         future: &[[f64; 2]],
     ) -> Result<()> {
-        // Future lines start at the target's current position so they join its history.
+        // Future lines start at the focal agent's current position so they join its history.
         let joined = |poly: &[[f64; 2]]| -> Vec<[f64; 2]> {
             start.into_iter().chain(poly.iter().copied()).collect()
         };
@@ -574,7 +560,7 @@ impl ScenePlot<'_> {
                         });
                     }
                 }
-                // Invariant: validate() rejected empty trajectories.
+                // Invariant: check_drawable rejected empty trajectories.
                 let end = traj[traj.len() - 1];
                 if view.contains(end) && !self.panel.faint {
                     chart
@@ -598,8 +584,8 @@ impl ScenePlot<'_> {
     }
 }
 
-/// The target's history on top of everything, with its t = 0 dot.
-fn draw_target<'a, DB: DrawingBackend + 'a>(
+/// The focal agent's history on top of everything, with its t = 0 dot.
+fn draw_focal<'a, DB: DrawingBackend + 'a>(
     chart: &mut Chart<'a, DB>,
     view: Rect,
     history: &[[f64; 2]],
@@ -608,12 +594,12 @@ fn draw_target<'a, DB: DrawingBackend + 'a>(
     let mut labelled = false;
     for piece in clip_polyline(history, &view) {
         let series = chart
-            .draw_series(segments(&piece, TARGET.stroke_width(3)))
+            .draw_series(segments(&piece, FOCAL.stroke_width(3)))
             .map_err(PlotError::draw)?;
         if !labelled {
             labelled = true;
-            series.label("target history").legend(|(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], TARGET.stroke_width(3))
+            series.label("focal agent history").legend(|(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], FOCAL.stroke_width(3))
             });
         }
     }
@@ -621,7 +607,7 @@ fn draw_target<'a, DB: DrawingBackend + 'a>(
         && view.contains(p)
     {
         chart
-            .draw_series([Circle::new((p[0], p[1]), 5, TARGET.filled())])
+            .draw_series([Circle::new((p[0], p[1]), 5, FOCAL.filled())])
             .map_err(PlotError::draw)?;
     }
     Ok(())
@@ -666,12 +652,12 @@ pub(crate) mod tests {
         }
     }
 
-    /// A straight road along +x: the target drives at 10 m/s on y = 0 (20 observed, 30 future
+    /// A straight road along +x: the focal agent drives at 10 m/s on y = 0 (20 observed, 30 future
     /// steps), one social agent on y = 3.5 some metres ahead.
     pub(crate) fn straight_scenario() -> Scenario {
         let n_obs = 20;
         let n = 50;
-        let target = Track {
+        let focal = Track {
             id: "focal".into(),
             object_type: ObjectType::Vehicle,
             category: TrackCategory::Focal,
@@ -695,7 +681,7 @@ pub(crate) mod tests {
             "t",
         )
         .unwrap();
-        let tracks = vec![other, target];
+        let tracks = vec![other, focal];
         Scenario {
             end_timestamp_ns: 4.9e9,
             ..Scenario::in_memory(
@@ -710,8 +696,10 @@ pub(crate) mod tests {
     }
 
     /// Two straight predictions of 30 steps ending at (30, -1) and (25, 1) (truth: (30, 0)).
-    pub(crate) fn two_predictions() -> PredictionSet {
-        PredictionSet {
+    pub(crate) fn two_predictions() -> Prediction {
+        Prediction {
+            scenario_id: "straight-0001".into(),
+            track_id: "focal".into(),
             trajectories: vec![
                 (1..=30).map(|k| [k as f64, -1.0]).collect(),
                 (1..=30).map(|k| [k as f64 * 25.0 / 30.0, 1.0]).collect(),
@@ -729,16 +717,18 @@ pub(crate) mod tests {
         assert_eq!(gt[29], [30.0, 0.0]);
         let p = two_predictions();
         assert_eq!(min_fde(&p, &gt), Some(1.0));
-        let far = PredictionSet {
+        let far = Prediction {
             trajectories: vec![p.trajectories[1].clone()],
             probabilities: vec![1.0],
+            ..p.clone()
         };
         // Endpoint (25, 1) vs (30, 0): sqrt(26).
         assert!((min_fde(&far, &gt).unwrap() - 26f64.sqrt()).abs() < 1e-12);
         // Length mismatch and missing truth: no number rather than a wrong one.
-        let short = PredictionSet {
+        let short = Prediction {
             trajectories: vec![vec![[0.0, 0.0]; 10]],
             probabilities: vec![1.0],
+            ..p.clone()
         };
         assert_eq!(min_fde(&short, &gt), None);
         assert_eq!(min_fde(&p, &[]), None);
@@ -836,7 +826,7 @@ pub(crate) mod tests {
             }
             n
         };
-        // Blue target history, green truth, orange predictions, purple proposals: each layer
+        // Blue focal history, green truth, orange predictions, purple proposals: each layer
         // leaves pixels of its own hue (blended colours are allowed a tolerance).
         let near = |c: RGBColor, tol: i32| {
             move |p: [u8; 3]| {
@@ -845,7 +835,7 @@ pub(crate) mod tests {
                     && (p[2] as i32 - c.2 as i32).abs() <= tol
             }
         };
-        assert!(count(&near(TARGET, 10)) > 200, "target history missing");
+        assert!(count(&near(FOCAL, 10)) > 200, "focal history missing");
         assert!(count(&near(TRUTH, 10)) > 200, "ground truth missing");
         assert!(count(&near(PREDICTION, 10)) > 100, "predictions missing");
         assert!(count(&near(PROPOSAL, 40)) > 20, "proposals missing");

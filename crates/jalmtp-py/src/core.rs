@@ -6,6 +6,7 @@
 
 use std::path::Path;
 
+use jalmtp::pipeline;
 use jalmtp_data::features::{self, FeatureBatch, FeatureConfig, ScenarioFeatures};
 use jalmtp_data::{Dataset, Scenario};
 use jalmtp_eval::{EvalConfig, GroundTruth, MetricsAccumulator, MetricsReport, Prediction};
@@ -25,6 +26,9 @@ pub enum Error {
     /// Loading or running a trained model failed.
     #[error(transparent)]
     Model(#[from] jalmtp_model::training::TrainError),
+    /// Reading ground truth or scoring failed (the scenario or file named).
+    #[error(transparent)]
+    Pipeline(#[from] jalmtp::pipeline::PipelineError),
     /// The simulator failed or its config is invalid.
     #[error(transparent)]
     Sim(#[from] jalmtp_sim::SimError),
@@ -171,21 +175,10 @@ pub fn stack_features(
     })
 }
 
-/// Focal futures of every scenario of `ds`, read in parallel, as `jalmtp eval` reads them;
-/// errors name the scenario file.
+/// Focal futures of every scenario of `ds`, read in parallel, as `jalmtp eval` reads them
+/// ([`jalmtp::pipeline::read_ground_truths`]); errors name the scenario file.
 pub fn load_ground_truth(ds: &Dataset) -> Result<Vec<GroundTruth>> {
-    if ds.is_empty() {
-        return Err(Error::Invalid("the dataset has no scenario".into()));
-    }
-    (0..ds.len())
-        .into_par_iter()
-        .map(|i| {
-            let path = &ds.entries[i].scenario_path;
-            let s = ds.load(i)?;
-            jalmtp_eval::ground_truth(&s)
-                .map_err(|e| Error::Invalid(format!("{}: ground truth: {e}", path.display())))
-        })
-        .collect()
+    Ok(pipeline::read_ground_truths(ds, &|| {})?)
 }
 
 /// The evaluation config of `jalmtp eval --k K` (rows for K = 1 and K).
@@ -210,8 +203,8 @@ pub fn eval_config(
     })
 }
 
-/// Scores `predictions` against the ground truth of `ds` as `jalmtp eval` does; `source`
-/// names the predictions in messages.
+/// Scores `predictions` against the ground truth of `ds` as `jalmtp eval` does
+/// ([`jalmtp::pipeline::score_with`]); `source` names the predictions in messages.
 pub fn evaluate(
     ds: &Dataset,
     predictions: impl IntoIterator<Item = jalmtp_eval::Result<Prediction>>,
@@ -219,7 +212,7 @@ pub fn evaluate(
     source: &Path,
 ) -> Result<MetricsReport> {
     let gts = load_ground_truth(ds)?;
-    Ok(jalmtp_eval::evaluate(gts, predictions, cfg, source)?)
+    Ok(pipeline::score_with(&gts, predictions, cfg, source)?)
 }
 
 /// Metrics of plain arrays: `forecasts` `[N, K, T, 2]`, `probabilities` `[N, K]`,

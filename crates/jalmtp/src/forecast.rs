@@ -79,41 +79,24 @@ pub enum ForecastError {
 /// Result alias of this module.
 pub type Result<T, E = ForecastError> = std::result::Result<T, E>;
 
-/// One scenario's forecast for its focal agent.
+/// One scenario's forecast for its focal agent: the [`Prediction`] the writers and metrics
+/// take, and the lanes the network was given.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Forecast {
-    /// The scenario id.
-    pub scenario_id: String,
-    /// The focal track id.
-    pub track_id: String,
-    /// `[K, T, 2]`: K trajectories of T future steps (10 Hz after the last observed one), map
-    /// frame, metres, most probable first for the learned model.
-    pub trajectories: Vec<Vec<[f64; 2]>>,
-    /// `[K]` probabilities summing to 1.
-    pub probabilities: Vec<f64>,
+    /// The K trajectories (`[K, T, 2]`, 10 Hz after the last observed step, map frame,
+    /// metres, most probable first for the learned model) and their probabilities (sum 1),
+    /// with the scenario and focal track ids.
+    pub prediction: Prediction,
     /// The lane proposals JAL-MTP was given (`[N][H]` points, map frame); empty for LaneGCN
     /// (it reads the whole local map) and the baselines.
     pub proposals: Vec<Vec<[f64; 2]>>,
 }
 
 impl Forecast {
-    fn from_prediction(p: Prediction, proposals: Vec<Vec<[f64; 2]>>) -> Self {
+    fn without_proposals(prediction: Prediction) -> Self {
         Forecast {
-            scenario_id: p.scenario_id,
-            track_id: p.track_id,
-            trajectories: p.trajectories,
-            probabilities: p.probabilities,
-            proposals,
-        }
-    }
-
-    /// The same forecast as jalmtp-eval's [`Prediction`] (what the writers and metrics take).
-    pub fn to_prediction(&self) -> Prediction {
-        Prediction {
-            scenario_id: self.scenario_id.clone(),
-            track_id: self.track_id.clone(),
-            trajectories: self.trajectories.clone(),
-            probabilities: self.probabilities.clone(),
+            prediction,
+            proposals: Vec::new(),
         }
     }
 }
@@ -132,7 +115,7 @@ enum Engine {
 /// let forecaster = jalmtp::Forecaster::load("demo-out/run")?.with_k(3)?;
 /// let ds = jalmtp::data::Dataset::open(std::path::Path::new("../shared/data/av2-real-dev"))?;
 /// let forecast = forecaster.predict(&ds.load(0)?)?;
-/// assert!(forecast.trajectories.len() <= 3);
+/// assert!(forecast.prediction.trajectories.len() <= 3);
 /// # Ok::<(), Box<dyn std::error::Error>>(())
 /// ```
 pub struct Forecaster {
@@ -328,10 +311,7 @@ impl Forecaster {
             Engine::Model(model) => model,
             Engine::Baseline(b) => {
                 let preds = pipeline::predict_all(b, scenarios, &|| {})?;
-                return Ok(preds
-                    .into_iter()
-                    .map(|p| Forecast::from_prediction(p, Vec::new()))
-                    .collect());
+                return Ok(preds.into_iter().map(Forecast::without_proposals).collect());
             }
         };
         let Some(cfg) = model.feature_config() else {
@@ -357,7 +337,10 @@ impl Forecaster {
                     .filter_map(|(n, _)| f.lanes.get(n * nodes * 2..(n + 1) * nodes * 2))
                     .map(|lane| f.frame.trajectory_to_global(lane))
                     .collect();
-                Forecast::from_prediction(p, proposals)
+                Forecast {
+                    prediction: p,
+                    proposals,
+                }
             })
             .collect())
     }
@@ -370,10 +353,7 @@ impl Forecaster {
             ModelPredictor::featurize_actor_map,
             ModelPredictor::predict_actor_maps,
         )?;
-        Ok(preds
-            .into_iter()
-            .map(|p| Forecast::from_prediction(p, Vec::new()))
-            .collect())
+        Ok(preds.into_iter().map(Forecast::without_proposals).collect())
     }
 }
 

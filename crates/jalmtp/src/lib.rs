@@ -10,8 +10,8 @@
 //! let dev = Dataset::open(std::path::Path::new("../shared/data/av2-real-dev"))?;
 //! let forecaster = Forecaster::lane_cv().with_k(3)?; // or Forecaster::load("run-dir")?
 //! let forecast = forecaster.predict(&dev.load(0)?)?;
-//! assert!(forecast.trajectories.len() <= 3);
-//! assert!((forecast.probabilities.iter().sum::<f64>() - 1.0).abs() < 1e-9);
+//! assert!(forecast.prediction.trajectories.len() <= 3);
+//! assert!((forecast.prediction.probabilities.iter().sum::<f64>() - 1.0).abs() < 1e-9);
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 //!

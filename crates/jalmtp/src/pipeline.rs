@@ -39,6 +39,9 @@ pub enum PipelineError {
         #[source]
         source: EvalError,
     },
+    /// A dataset holds no scenario (nothing to score against).
+    #[error("the dataset has no scenario")]
+    NoScenario,
     /// The nearest-neighbour baseline was asked for without a training set.
     #[error("the nearest-neighbour baseline needs a training set")]
     NoTrainingSet,
@@ -90,15 +93,36 @@ pub fn load_all(ds: &Dataset, progress: Progress) -> Result<Vec<Scenario>> {
 
 /// The focal agent's future of every scenario, in order.
 pub fn ground_truths(scenarios: &[Scenario]) -> Result<Vec<GroundTruth>> {
-    scenarios
-        .iter()
-        .map(|s| {
-            jalmtp_eval::ground_truth(s).map_err(|source| PipelineError::GroundTruth {
-                scenario: s.id.clone(),
+    scenarios.iter().map(ground_truth_of).collect()
+}
+
+/// The focal agent's future of every scenario of `ds`, read in parallel and in order without
+/// keeping the scenarios (what scoring a prediction file needs); errors name the scenario
+/// file, or the scenario whose focal agent has no future.
+/// An empty dataset is an error too: there would be nothing to score against.
+pub fn read_ground_truths(ds: &Dataset, progress: Progress) -> Result<Vec<GroundTruth>> {
+    if ds.is_empty() {
+        return Err(PipelineError::NoScenario);
+    }
+    (0..ds.len())
+        .into_par_iter()
+        .map(|i| {
+            let s = ds.load(i).map_err(|source| PipelineError::Read {
+                path: ds.entries[i].scenario_path.clone(),
                 source,
-            })
+            })?;
+            let g = ground_truth_of(&s);
+            progress();
+            g
         })
         .collect()
+}
+
+fn ground_truth_of(s: &Scenario) -> Result<GroundTruth> {
+    jalmtp_eval::ground_truth(s).map_err(|source| PipelineError::GroundTruth {
+        scenario: s.id.clone(),
+        source,
+    })
 }
 
 /// How the baselines are configured; what a baseline does not use it ignores.
@@ -263,15 +287,21 @@ pub fn score(
     predictions: impl IntoIterator<Item = jalmtp_eval::Result<Prediction>>,
     source: &Path,
 ) -> Result<MetricsReport> {
-    jalmtp_eval::evaluate(
-        ground_truth.iter().cloned(),
-        predictions,
-        &EvalConfig::default(),
-        source,
-    )
-    .map_err(|e| PipelineError::Score {
-        path: source.to_path_buf(),
-        source: e,
+    score_with(ground_truth, predictions, &EvalConfig::default(), source)
+}
+
+/// [`score`] with another evaluation config (other K, horizon or miss threshold).
+pub fn score_with(
+    ground_truth: &[GroundTruth],
+    predictions: impl IntoIterator<Item = jalmtp_eval::Result<Prediction>>,
+    config: &EvalConfig,
+    source: &Path,
+) -> Result<MetricsReport> {
+    jalmtp_eval::evaluate(ground_truth.iter().cloned(), predictions, config, source).map_err(|e| {
+        PipelineError::Score {
+            path: source.to_path_buf(),
+            source: e,
+        }
     })
 }
 
@@ -330,5 +360,55 @@ mod tests {
         preds.pop();
         let e = score(&gts, preds.into_iter().map(Ok), Path::new("cv.jsonl")).unwrap_err();
         assert!(e.to_string().contains("cv.jsonl"), "{e}");
+    }
+
+    #[test]
+    fn ground_truths_read_from_disk_match_those_of_loaded_scenarios() {
+        let ds = dev();
+        let loaded = ground_truths(&load_all(&ds, &|| {}).unwrap()).unwrap();
+        let done = std::sync::atomic::AtomicUsize::new(0);
+        let read = read_ground_truths(&ds, &|| {
+            done.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        })
+        .unwrap();
+        assert_eq!(read, loaded);
+        assert_eq!(done.into_inner(), ds.len());
+        // score_with another K scores rows for that K, and only those the config asks for.
+        let cv = BaselinePredictor::build(Baseline::Cv, &BaselineOptions::default(), None, &|| {})
+            .unwrap();
+        let preds = predict_all(&cv, &load_all(&ds, &|| {}).unwrap(), &|| {}).unwrap();
+        let one = EvalConfig {
+            ks: vec![1],
+            max_k: 1,
+            ..EvalConfig::default()
+        };
+        let r = score_with(&read, preds.into_iter().map(Ok), &one, Path::new("cv")).unwrap();
+        assert!(r.rows.iter().all(|row| row.k == 1) && !r.rows.is_empty());
+    }
+
+    #[test]
+    fn an_unreadable_or_empty_dataset_is_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let src = dev();
+        let first = &src.entries[0];
+        let bad = dir.path().join(first.scenario_path.file_name().unwrap());
+        std::fs::write(&bad, b"not parquet").unwrap();
+        std::fs::copy(
+            &first.map_path,
+            dir.path().join(first.map_path.file_name().unwrap()),
+        )
+        .unwrap();
+        let ds = Dataset::open(dir.path()).unwrap();
+        match read_ground_truths(&ds, &|| {}) {
+            Err(PipelineError::Read { path, .. }) => assert_eq!(path, bad),
+            other => panic!(
+                "expected a read error naming {}, got {other:?}",
+                bad.display()
+            ),
+        }
+        let mut empty = src.clone();
+        empty.entries.clear();
+        let e = read_ground_truths(&empty, &|| {}).unwrap_err();
+        assert!(matches!(e, PipelineError::NoScenario), "{e}");
     }
 }

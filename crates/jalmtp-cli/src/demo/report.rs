@@ -10,14 +10,14 @@ use jalmtp_eval::{EvalConfig, GroundTruth, MetricsReport, Prediction};
 use jalmtp_model::training::TrainOutcome;
 use jalmtp_plot::{
     CalibrationPlot, CalibrationSeries, CurvesPlot, HorizonPlot, HorizonSeries, ImageFormat,
-    PredictionSet, SceneConfig, ScenePlot, TrainingLog, save,
+    SceneConfig, ScenePlot, TrainingLog, save,
 };
 use rayon::prelude::*;
 
 use super::{Dirs, Plan};
 use crate::plot::{calibration_series, horizon_series};
 use crate::progress::bar;
-use crate::proposals::target_proposals;
+use crate::proposals::focal_proposals;
 
 /// One model's scores, in the order of the table.
 #[derive(Debug, Clone, serde::Serialize)]
@@ -146,14 +146,10 @@ pub(super) fn draw_plots(
         .zip(preds)
         .take(n_scenes)
         .map(|(s, p)| -> anyhow::Result<PathBuf> {
-            let set = PredictionSet {
-                trajectories: p.trajectories.clone(),
-                probabilities: p.probabilities.clone(),
-            };
             let plot = ScenePlot::new(s)
                 .config(scene_cfg.clone())
-                .proposals(target_proposals(s, &plan.run.feature_config()))
-                .predictions(&set)
+                .proposals(focal_proposals(s, &plan.run.feature_config()))
+                .predictions(p)
                 .with_context(|| format!("scenario {}: predictions to plot", s.id))?;
             let file = plot_dir.join(format!("scene_{}.png", s.id));
             save(&plot, &file, ImageFormat::Png)

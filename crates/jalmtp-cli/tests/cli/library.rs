@@ -28,7 +28,8 @@ fn train_tiny(data: &Dataset, run: &Path) {
 }
 
 /// The same forecast up to float rounding of a different batch split (1e-4 m, 1e-5).
-fn assert_close(a: &Forecast, b: &Forecast) {
+fn assert_close(fa: &Forecast, fb: &Forecast) {
+    let (a, b) = (&fa.prediction, &fb.prediction);
     assert_eq!(
         (&a.scenario_id, a.trajectories.len()),
         (&b.scenario_id, b.trajectories.len())
@@ -44,7 +45,7 @@ fn assert_close(a: &Forecast, b: &Forecast) {
     for (p, q) in a.probabilities.iter().zip(&b.probabilities) {
         assert!((p - q).abs() < 1e-5, "{p} vs {q}");
     }
-    assert_eq!(a.proposals, b.proposals);
+    assert_eq!(fa.proposals, fb.proposals);
 }
 
 #[test]
@@ -63,7 +64,8 @@ fn a_trained_checkpoint_forecasts_the_real_dev_scenarios() {
     let fc = fc.with_k(3).unwrap().with_threads(2).unwrap();
     let all = fc.predict_batch(&scenarios).unwrap();
     assert_eq!(all.len(), scenarios.len());
-    for (f, s) in all.iter().zip(&scenarios) {
+    for (forecast, s) in all.iter().zip(&scenarios) {
+        let f = &forecast.prediction;
         assert_eq!(f.scenario_id, s.id);
         assert_eq!(f.track_id, s.focal().id);
         assert_eq!(f.trajectories.len(), 3);
@@ -85,8 +87,8 @@ fn a_trained_checkpoint_forecasts_the_real_dev_scenarios() {
             s.id,
             f.trajectories[0][0]
         );
-        assert!(!f.proposals.is_empty() && f.proposals.len() <= 2);
-        let nearest = f
+        assert!(!forecast.proposals.is_empty() && forecast.proposals.len() <= 2);
+        let nearest = forecast
             .proposals
             .iter()
             .flatten()
@@ -113,7 +115,7 @@ fn a_trained_checkpoint_forecasts_the_real_dev_scenarios() {
     }
     // The model's own Predictor gives the same numbers.
     let p = fc.predictor().predict(&scenarios[0]).unwrap();
-    assert_eq!(p, fc.predict(&scenarios[0]).unwrap().to_prediction());
+    assert_eq!(p, fc.predict(&scenarios[0]).unwrap().prediction);
     // K beyond the N x K = 4 candidates is refused with the model's reason as source.
     let e = Forecaster::load(run.path())
         .unwrap()
@@ -157,7 +159,13 @@ fn baselines_forecast_through_the_same_calls() {
     let cv = Forecaster::constant_velocity();
     assert_eq!((cv.name(), cv.k()), ("cv", 1));
     let f = cv.predict(&scenarios[0]).unwrap();
-    assert_eq!((f.trajectories.len(), f.probabilities[0]), (1, 1.0));
+    assert_eq!(
+        (
+            f.prediction.trajectories.len(),
+            f.prediction.probabilities[0]
+        ),
+        (1, 1.0)
+    );
     assert!(f.proposals.is_empty());
     let option = |e: ForecastError| match e {
         ForecastError::Option { option, .. } => option,
@@ -174,8 +182,8 @@ fn baselines_forecast_through_the_same_calls() {
     );
     let lane = Forecaster::lane_cv().with_k(4).unwrap();
     for f in lane.predict_batch(&scenarios).unwrap() {
-        assert_eq!(f.trajectories.len(), 4);
-        assert!((f.probabilities.iter().sum::<f64>() - 1.0).abs() < 1e-9);
+        assert_eq!(f.prediction.trajectories.len(), 4);
+        assert!((f.prediction.probabilities.iter().sum::<f64>() - 1.0).abs() < 1e-9);
     }
     let nn = Forecaster::nearest_neighbor(&ds)
         .unwrap()
@@ -186,7 +194,7 @@ fn baselines_forecast_through_the_same_calls() {
         nn.predict_batch(&scenarios)
             .unwrap()
             .iter()
-            .all(|f| f.trajectories.len() <= 2)
+            .all(|f| f.prediction.trajectories.len() <= 2)
     );
     assert!(matches!(
         Forecaster::load("/no/such/run"),

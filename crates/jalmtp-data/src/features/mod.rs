@@ -1,7 +1,7 @@
 //! Agent-centric features as `docs/SPEC.md#frame-and-inputs` defines them, in plain arrays (no
 //! deep-learning framework), so the model, the baselines and the checks share one implementation.
 //!
-//! Frame: origin at the target's last observed position, x-axis along its heading. All arrays
+//! Frame: origin at the focal agent's last observed position, x-axis along its heading. All arrays
 //! are row-major `f32` with the shape given in each field's doc.
 
 use std::sync::Arc;
@@ -34,7 +34,7 @@ pub struct FeatureConfig {
     pub fut_len: usize,
     /// Social agents kept `M`.
     pub max_agents: usize,
-    /// Social agents must be within this distance of the target at t = 0, metres.
+    /// Social agents must be within this distance of the focal agent at t = 0, metres.
     pub agent_radius: f64,
     /// Lane node and agent are related when the rollout passes within this distance, metres.
     pub relation_radius: f64,
@@ -83,7 +83,7 @@ pub struct FeatureSizes {
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct FeatureSettings {
-    /// Social agents must be within this distance of the target at t = 0, metres.
+    /// Social agents must be within this distance of the focal agent at t = 0, metres.
     pub agent_radius: f64,
     /// Observed displacements averaged for the heading.
     pub heading_steps: usize,
@@ -168,7 +168,7 @@ impl FeatureConfig {
 /// Rigid transform between the map frame and an agent-centric frame.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct AgentFrame {
-    /// Origin in the map frame (target's last observed position), metres.
+    /// Origin in the map frame (the focal agent's last observed position), metres.
     pub origin: [f64; 2],
     /// Heading of the local x-axis in the map frame, radians.
     pub heading: f64,
@@ -238,7 +238,7 @@ pub struct ScenarioFeatures {
     pub lanes: Vec<f32>,
     /// Lane validity `[N]`.
     pub lanes_mask: Vec<f32>,
-    /// True when the only proposal is virtual (no lane near the target).
+    /// True when the only proposal is virtual (no lane near the focal agent).
     pub lanes_virtual: bool,
     /// S2L relation mask `[N, H, M]`: 1 where agent m's rollout passes within the relation
     /// radius of node h of lane n.
@@ -275,7 +275,7 @@ pub const MAX_ROLLOUT_ACCEL: f64 = 4.0;
 /// - Frame heading: [`estimate_heading`] over the focal's observed window with the track's
 ///   heading field at t = 0 as hint (motion, then lane direction, then heading field).
 /// - Social agents: tracks of a [`is_social_type`] type (any category), observed at t = 0,
-///   within `agent_radius` of the target, nearest first (ties by track order), at most
+///   within `agent_radius` of the focal agent, nearest first (ties by track order), at most
 ///   `max_agents`.
 /// - Rollouts: constant acceleration from finite differences over `heading_steps`-step spans
 ///   (velocity only with two observed states in the window, the velocity field or rest with

@@ -1,5 +1,5 @@
 //! Vector map: lane segments with centerlines and topology, drivable areas, crossings; the lane
-//! graph with its spatial index; lane proposals for a target agent.
+//! graph with its spatial index; lane proposals for a focal agent.
 //!
 //! One type serves both datasets: Argoverse 2 lanes carry left/right boundaries (the centerline
 //! is computed from them as the official API does), Argoverse 1 lanes carry only a centerline

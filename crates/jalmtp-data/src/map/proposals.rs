@@ -1,4 +1,4 @@
-//! Lane proposals (candidate centerlines) for a target agent, after the Argoverse map API's
+//! Lane proposals (candidate centerlines) for a focal agent, after the Argoverse map API's
 //! `get_candidate_centerlines_for_traj`, made deterministic and ranked.
 //!
 //! The algorithm, step by step (official names in brackets):
@@ -105,7 +105,9 @@ impl Default for ProposalConfig {
     }
 }
 
-/// One candidate centerline.
+/// One lane proposal: a centerline the agent may follow (a "candidate centerline" in the
+/// Argoverse map API's words; in jalmtp a "candidate" is one of the network's N x K
+/// trajectories).
 #[derive(Debug, Clone, PartialEq)]
 pub struct LaneProposal {
     /// Lane segments it follows, in driving order (empty for a virtual proposal).
@@ -177,8 +179,8 @@ pub fn estimate_heading(
         .or(hint.map(|h| (h, HeadingSource::Hint)))
 }
 
-/// Proposes candidate centerlines for an agent with observed positions `history` (map frame,
-/// oldest first, at least one point). The heading comes from [`estimate_heading`] without a hint;
+/// Proposes lanes (the API's candidate centerlines) for an agent with observed positions
+/// `history` (map frame, oldest first, at least one point). The heading comes from [`estimate_heading`] without a hint;
 /// see [`propose_with_heading`]. Non-finite positions are skipped; with no finite position at
 /// all the result is a virtual proposal at the origin along +x (callers such as
 /// [`crate::features::extract`] reject such input before asking).

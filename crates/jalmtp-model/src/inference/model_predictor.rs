@@ -173,10 +173,7 @@ impl ModelPredictor {
         device: &Device,
     ) -> Result<Self> {
         let config_path = origin.join(CHECKPOINT_CONFIG);
-        let value = serde_json::from_slice(config_json).map_err(|source| TrainError::Json {
-            path: config_path.clone(),
-            source,
-        })?;
+        let value = serde_json::from_slice(config_json).map_err(TrainError::json(&config_path))?;
         let config = parse_config(value, &config_path)?;
         let weights_path = origin.join(CHECKPOINT_MODEL);
         let from = WeightsFrom::Bytes(weights, &weights_path);
@@ -507,7 +504,7 @@ impl ModelPredictor {
     }
 
     /// Forecasts for already extracted JAL-MTP features, one forward pass per
-    /// [`PREDICT_BATCH`] scenarios; trajectories in the map frame. A LaneGCN reads other
+    /// `PREDICT_BATCH` (32) scenarios; trajectories in the map frame. A LaneGCN reads other
     /// features ([`Self::predict_actor_maps`]): [`TrainError::WrongNetwork`].
     pub fn predict_features(&self, feats: &[ScenarioFeatures]) -> Result<Vec<Prediction>> {
         let (model, config, features) = self.jalmtp("predicting from lane-proposal features")?;
@@ -524,7 +521,7 @@ impl ModelPredictor {
     }
 
     /// Forecasts for already extracted LaneGCN inputs, one forward pass per
-    /// [`PREDICT_BATCH`] scenarios; trajectories in the map frame. A JAL-MTP:
+    /// `PREDICT_BATCH` (32) scenarios; trajectories in the map frame. A JAL-MTP:
     /// [`TrainError::WrongNetwork`].
     pub fn predict_actor_maps(&self, feats: &[ActorMapFeatures]) -> Result<Vec<Prediction>> {
         let (model, config) = self.lanegcn("predicting from actor and lane-node inputs")?;

@@ -244,10 +244,7 @@ pub fn store_temperature(checkpoint: &Path, temperature: f32) -> Result<()> {
             serde_json::to_string_pretty(&cfg)
         }
     }
-    .map_err(|source| TrainError::Json {
-        path: path.clone(),
-        source,
-    })?;
+    .map_err(TrainError::json(&path))?;
     rewrite_checkpoint_file(checkpoint, CHECKPOINT_CONFIG, json.as_bytes())
 }
 

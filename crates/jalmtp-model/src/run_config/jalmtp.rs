@@ -109,15 +109,11 @@ impl JalMtpRunConfig {
     /// [`Self::read_saved`] of JSON already parsed from `path` (named in errors).
     pub(crate) fn from_saved_json(mut value: serde_json::Value, path: &Path) -> Result<Self> {
         ensure_jalmtp(&value, path)?;
-        let json_error = |source| TrainError::Json {
-            path: path.to_path_buf(),
-            source,
-        };
         if let Some(m) = value.get_mut("model") {
             crate::network::config::fill_saved_defaults(m);
         }
         let old_features = value.as_object_mut().and_then(|o| o.remove("features"));
-        let mut cfg: Self = serde_json::from_value(value).map_err(json_error)?;
+        let mut cfg: Self = serde_json::from_value(value).map_err(TrainError::json(path))?;
         if let Some(mut f) = old_features {
             cfg.features = cfg.settings_of_saved_features(&mut f, path)?;
         }
@@ -135,10 +131,7 @@ impl JalMtpRunConfig {
         path: &Path,
     ) -> Result<jalmtp_data::features::FeatureSettings> {
         let derived =
-            serde_json::to_value(self.feature_config()).map_err(|source| TrainError::Json {
-                path: path.to_path_buf(),
-                source,
-            })?;
+            serde_json::to_value(self.feature_config()).map_err(TrainError::json(path))?;
         let mut bad = Vec::new();
         for (key, from) in DERIVED_KEYS {
             let Some(rel) = key.strip_prefix("features.") else {
@@ -163,10 +156,7 @@ impl JalMtpRunConfig {
                 source: Box::new(TrainError::ConfigMismatch { fields: bad }),
             });
         }
-        serde_json::from_value(std::mem::take(features)).map_err(|source| TrainError::Json {
-            path: path.to_path_buf(),
-            source,
-        })
+        serde_json::from_value(std::mem::take(features)).map_err(TrainError::json(path))
     }
 }
 

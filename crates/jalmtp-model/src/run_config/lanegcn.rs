@@ -97,12 +97,8 @@ impl LaneGcnRunConfig {
     /// they derived from the model, must agree with the model and they are dropped).
     pub(crate) fn from_saved_json(mut value: serde_json::Value, path: &Path) -> Result<Self> {
         Self::ensure_lanegcn(&value, path)?;
-        let json_error = |source| TrainError::Json {
-            path: path.to_path_buf(),
-            source,
-        };
         let [obs, fut, scales] = saved_sizes(&mut value);
-        let mut cfg: Self = serde_json::from_value(value).map_err(json_error)?;
+        let mut cfg: Self = serde_json::from_value(value).map_err(TrainError::json(path))?;
         let derived = cfg.model.actor_map_sizes();
         let bad: Vec<String> = [
             ("features.obs_len", obs, derived.obs_len, "model.obs_len"),

@@ -245,10 +245,7 @@ pub fn load_checkpoint_state(ckpt: &Checkpoint) -> Result<TrainState> {
 
 /// `text`, read from `path` (named in the error), as the JSON of a `T`.
 fn parse_json<T: serde::de::DeserializeOwned>(text: &str, path: &Path) -> Result<T> {
-    serde_json::from_str(text).map_err(|source| TrainError::Json {
-        path: path.to_path_buf(),
-        source,
-    })
+    serde_json::from_str(text).map_err(TrainError::json(path))
 }
 
 /// Errors unless a checkpoint file's `(found, expected)` format versions agree, naming the
@@ -296,11 +293,8 @@ fn write_checkpoint_files(dir: &Path, files: &[(&str, &[u8])]) -> Result<()> {
         write_atomic(&staging.join(name), bytes)?;
         crash_test_pause();
     }
-    let manifest_json =
-        serde_json::to_string_pretty(&Manifest::of(files)).map_err(|source| TrainError::Json {
-            path: staging.join(CHECKPOINT_MANIFEST),
-            source,
-        })?;
+    let manifest_json = serde_json::to_string_pretty(&Manifest::of(files))
+        .map_err(TrainError::json(staging.join(CHECKPOINT_MANIFEST)))?;
     write_atomic(&staging.join(CHECKPOINT_MANIFEST), manifest_json.as_bytes())?;
     crash_test_pause();
     // Swap: dir -> .dir.old, staging -> dir, drop old. A crash between the two renames leaves
@@ -335,10 +329,8 @@ pub fn save_checkpoint<M: Module>(
     let opt = optim.into_bytes().map_err(|e| {
         TrainError::checkpoint(dir, format!("cannot serialise optimizer state: {e}"))
     })?;
-    let state_json = serde_json::to_string_pretty(state).map_err(|source| TrainError::Json {
-        path: dir.join(CHECKPOINT_STATE),
-        source,
-    })?;
+    let state_json = serde_json::to_string_pretty(state)
+        .map_err(TrainError::json(dir.join(CHECKPOINT_STATE)))?;
     write_checkpoint_files(
         dir,
         &[

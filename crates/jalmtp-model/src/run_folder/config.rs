@@ -55,10 +55,7 @@ impl Network {
 /// The JSON in the file at `path`.
 pub(crate) fn read_json(path: &Path) -> Result<serde_json::Value> {
     let text = std::fs::read_to_string(path).map_err(|e| TrainError::io(path, e))?;
-    serde_json::from_str(&text).map_err(|source| TrainError::Json {
-        path: path.to_path_buf(),
-        source,
-    })
+    serde_json::from_str(&text).map_err(TrainError::json(path))
 }
 
 #[cfg(test)]

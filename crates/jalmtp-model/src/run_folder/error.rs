@@ -257,6 +257,16 @@ impl TrainError {
         }
     }
 
+    /// What turns a serde error about the JSON file `path` into [`TrainError::Json`], for
+    /// `map_err` (by reference where one file has several fallible steps).
+    pub fn json(path: impl Into<PathBuf>) -> impl Fn(serde_json::Error) -> Self {
+        let path = path.into();
+        move |source| TrainError::Json {
+            path: path.clone(),
+            source,
+        }
+    }
+
     /// A checkpoint error for `path`.
     pub fn checkpoint(path: impl Into<PathBuf>, message: impl Into<String>) -> Self {
         TrainError::Checkpoint {

@@ -138,10 +138,8 @@ impl<M, F, C> NetworkTraining<M, F, C> {
             out = %out.display(),
             "training {}", self.name
         );
-        let json = serde_json::to_string_pretty(config).map_err(|source| TrainError::Json {
-            path: RunDir::new(out).config_path(),
-            source,
-        })?;
+        let json = serde_json::to_string_pretty(config)
+            .map_err(TrainError::json(RunDir::new(out).config_path()))?;
         let mut trainer = TrainLoop::new(
             (self.make_task)(),
             t.clone(),

@@ -24,7 +24,7 @@ impl JalMtpRunConfig {
     /// field by field over `base`'s (what the file leaves out keeps `base`'s value). The
     /// protocol is `protocol` (the command's flag), else the file's `protocol`, else
     /// `base`'s, and sets the lengths; a flag and a file that disagree are refused, and so
-    /// are keys that follow from another setting ([`DERIVED_KEYS`]) and moved model keys.
+    /// are keys that follow from another setting ([`crate::run_config::DERIVED_KEYS`]) and moved model keys.
     pub fn read_over(
         path: &Path,
         base: &Self,

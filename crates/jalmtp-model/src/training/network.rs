@@ -99,10 +99,7 @@ pub(super) fn merge_over<M, F, I>(
 where
     RunConfig<M, F, I>: NetworkRunConfig + serde::de::DeserializeOwned,
 {
-    let json_error = |source| TrainError::Json {
-        path: path.to_path_buf(),
-        source,
-    };
+    let json_error = TrainError::json(path);
     if !value.is_object() {
         return Err(json_error(serde::de::Error::custom(format!(
             "expected an object with any of protocol, model, features, training; got {value}"
@@ -124,9 +121,9 @@ where
         Some(p) => base.clone().with_protocol(p),
         None => base.clone(),
     };
-    let mut merged = serde_json::to_value(&base).map_err(json_error)?;
+    let mut merged = serde_json::to_value(&base).map_err(&json_error)?;
     jalmtp_data::overlay::overlay(&mut merged, &value);
-    let mut cfg: RunConfig<M, F, I> = serde_json::from_value(merged).map_err(json_error)?;
+    let mut cfg: RunConfig<M, F, I> = serde_json::from_value(merged).map_err(&json_error)?;
     cfg.protocol = chosen;
     Ok(cfg)
 }
@@ -142,12 +139,7 @@ fn take_protocol(
 ) -> Result<Option<jalmtp_data::Protocol>> {
     let file: Option<jalmtp_data::Protocol> =
         match value.as_object_mut().and_then(|o| o.remove("protocol")) {
-            Some(v) => Some(
-                serde_json::from_value(v).map_err(|source| TrainError::Json {
-                    path: path.to_path_buf(),
-                    source,
-                })?,
-            ),
+            Some(v) => Some(serde_json::from_value(v).map_err(TrainError::json(path))?),
             None => None,
         };
     match (flag, file) {

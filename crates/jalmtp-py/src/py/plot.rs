@@ -5,7 +5,8 @@ use std::sync::Arc;
 
 use jalmtp_data::features::{FeatureConfig, propose_for_focal};
 use jalmtp_data::map::LaneGraph;
-use jalmtp_plot::{ImageFormat, PredictionSet, SceneConfig, ScenePlot, save};
+use jalmtp_eval::Prediction;
+use jalmtp_plot::{ImageFormat, SceneConfig, ScenePlot, save};
 use pyo3::prelude::*;
 
 use super::data::PyScenario;
@@ -13,12 +14,12 @@ use super::eval::{f64_array, predictions_from_dict};
 use super::to_py;
 use crate::core::Error;
 
-/// The target's predictions for `scenario` out of `predictions`: the dict `Forecaster.predict`
+/// The focal agent's predictions for `scenario` out of `predictions`: the dict `Forecaster.predict`
 /// returns (the row of this scenario) or a pair `(trajectories [K, T, 2], probabilities [K])`.
-fn prediction_set(
+fn prediction_for(
     scenario: &jalmtp_data::Scenario,
     predictions: &Bound<'_, PyAny>,
-) -> PyResult<PredictionSet> {
+) -> PyResult<Prediction> {
     if predictions.hasattr("keys")? {
         let all = predictions_from_dict(predictions)?;
         let p = all
@@ -38,10 +39,7 @@ fn prediction_set(
                 scenario.focal().id
             ))));
         }
-        return Ok(PredictionSet {
-            trajectories: p.trajectories,
-            probabilities: p.probabilities,
-        });
+        return Ok(p);
     }
     let (tr, pr): (Bound<'_, PyAny>, Bound<'_, PyAny>) = predictions.extract()?;
     let (ts, t) = f64_array(&tr, "trajectories")?;
@@ -51,7 +49,9 @@ fn prediction_set(
             "predictions: trajectories {ts:?} and probabilities {ps:?}; expected [K, T, 2] and [K]"
         ))));
     }
-    Ok(PredictionSet {
+    Ok(Prediction {
+        scenario_id: scenario.id.clone(),
+        track_id: scenario.focal().id.clone(),
         trajectories: t
             .chunks_exact(ts[1] * 2)
             .map(|c| c.chunks_exact(2).map(|q| [q[0], q[1]]).collect())
@@ -60,7 +60,7 @@ fn prediction_set(
     })
 }
 
-/// Draws ``scenario`` (lanes, agents, the target's history and ground truth, its lane
+/// Draws ``scenario`` (lanes, agents, the focal agent's history and ground truth, its lane
 /// proposals and optional predictions) and writes it to ``path``, a ``.png`` or ``.svg``
 /// (the format follows the extension), as ``jalmtp plot scenes`` does.
 ///
@@ -81,7 +81,7 @@ fn plot_scene(
 ) -> PyResult<()> {
     let s = Arc::clone(&scenario.inner);
     let set = match predictions {
-        Some(p) if !p.is_none() => Some(prediction_set(&s, p)?),
+        Some(p) if !p.is_none() => Some(prediction_for(&s, p)?),
         _ => None,
     };
     py.detach(move || -> Result<(), Error> {
