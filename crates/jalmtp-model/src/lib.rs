@@ -52,7 +52,7 @@ pub use inference::{InferenceConfig, SELECTION_SPELLINGS, Selected, Selection};
 pub use lanegcn::{LaneGcn, LaneGcnConfig};
 pub use network::loss;
 pub use network::{
-    Inputs, JalMtp, JalMtpConfig, LaneAttention, LossConfig, LossOutput, Output, Social,
+    Inputs, JalMtp, JalMtpConfig, LaneAttention, LossConfig, LossOutput, LossTerms, Output, Social,
 };
 pub use training::{NoInference, StepLoss, Trainer};
 

@@ -143,10 +143,10 @@ fn one_training_step_on_wgpu_equals_the_cpu() {
             let (lb, gb) = gradients_in_parts(&on_gpu, &x.to_device(&gpu), parts).unwrap();
             for (what, u, v) in [
                 ("total", la.total, lb.total),
-                ("reg", la.reg, lb.reg),
-                ("lane_cls", la.lane, lb.lane),
-                ("traj_cls", la.traj, lb.traj),
-                ("waypoint", la.wp, lb.wp),
+                ("reg", la.terms.reg, lb.terms.reg),
+                ("lane_cls", la.terms.lane, lb.terms.lane),
+                ("traj_cls", la.terms.traj, lb.terms.traj),
+                ("waypoint", la.terms.wp, lb.terms.wp),
             ] {
                 let e = err(&[u], &[v], GRAD_TOL);
                 assert!(e <= 1.0, "{name} parts {parts} loss {what}: {u} vs {v}");

@@ -88,11 +88,19 @@ fn loss_hand_computed() {
     let l = loss(&out, &x, &cfg).unwrap();
     let get = |v: &Tensor<1>| v.clone().into_scalar::<f32>();
     let ln2 = std::f32::consts::LN_2;
-    assert!((get(&l.reg) - 0.5).abs() < 1e-6, "reg {}", get(&l.reg));
-    assert!((get(&l.lane) - ln2).abs() < 1e-6);
-    assert!((get(&l.traj) - ln2).abs() < 1e-6);
+    assert!(
+        (get(&l.terms.reg) - 0.5).abs() < 1e-6,
+        "reg {}",
+        get(&l.terms.reg)
+    );
+    assert!((get(&l.terms.lane) - ln2).abs() < 1e-6);
+    assert!((get(&l.terms.traj) - ln2).abs() < 1e-6);
     // (0 + 2 x (0 + 1)) / (1 + 2 x 2) = 0.4
-    assert!((get(&l.wp) - 0.4).abs() < 1e-6, "wp {}", get(&l.wp));
+    assert!(
+        (get(&l.terms.wp) - 0.4).abs() < 1e-6,
+        "wp {}",
+        get(&l.terms.wp)
+    );
     assert!((get(&l.total) - (0.9 + 2.0 * ln2)).abs() < 1e-5);
 }
 
@@ -265,7 +273,7 @@ fn training_reduces_loss_on_fixed_batch() {
         last = tr.step(&x).unwrap();
     }
     assert!(last.total < 0.9 * first.total, "{first:?} -> {last:?}");
-    assert!(last.wp < first.wp, "waypoint branch trains");
+    assert!(last.terms.wp < first.terms.wp, "waypoint branch trains");
 }
 
 /// The worst gradient difference of each parameter, relative to `rel` of the tensor's largest
@@ -341,10 +349,10 @@ fn split_batch_gradients_match_the_whole_batch() {
         let close = |a: f32, b: f32| (a - b).abs() <= 1e-5 * (1.0 + a.abs());
         assert!(
             close(whole.total, split.total)
-                && close(whole.reg, split.reg)
-                && close(whole.lane, split.lane)
-                && close(whole.traj, split.traj)
-                && close(whole.wp, split.wp),
+                && close(whole.terms.reg, split.terms.reg)
+                && close(whole.terms.lane, split.terms.lane)
+                && close(whole.terms.traj, split.terms.traj)
+                && close(whole.terms.wp, split.terms.wp),
             "{whole:?} vs {split:?}"
         );
         let errs = grad_errors(&model, &g1, &g2, 1e-3);
@@ -395,10 +403,10 @@ fn best_lane_decoding_matches_all_lanes() {
         let v = |t: &Tensor<1>| t.clone().into_scalar::<f32>();
         for (name, a, b) in [
             ("total", &la.total, &lb.total),
-            ("reg", &la.reg, &lb.reg),
-            ("lane_cls", &la.lane, &lb.lane),
-            ("traj_cls", &la.traj, &lb.traj),
-            ("waypoint", &la.wp, &lb.wp),
+            ("reg", &la.terms.reg, &lb.terms.reg),
+            ("lane_cls", &la.terms.lane, &lb.terms.lane),
+            ("traj_cls", &la.terms.traj, &lb.terms.traj),
+            ("waypoint", &la.terms.wp, &lb.terms.wp),
         ] {
             let (a, b) = (v(a), v(b));
             assert!(
@@ -506,7 +514,7 @@ fn trajectory_selector_learns_when_modes_differ() {
                     - m.iter().fold(f32::MAX, |a, &v| a.min(v))
             })
             .fold(0.0f32, f32::max);
-        (last.traj, spread)
+        (last.terms.traj, spread)
     };
     let (with, with_spread) = run(true);
     let (without, without_spread) = run(false);

@@ -169,10 +169,10 @@ fn run(name: &str) {
     let l = loss(&out, &x, &cfg).unwrap();
     for (k, t) in [
         ("total", &l.total),
-        ("reg", &l.reg),
-        ("lane_cls", &l.lane),
-        ("traj_cls", &l.traj),
-        ("waypoint", &l.wp),
+        ("reg", &l.terms.reg),
+        ("lane_cls", &l.terms.lane),
+        ("traj_cls", &l.terms.traj),
+        ("waypoint", &l.terms.wp),
     ] {
         let want = golden["loss"][k].as_f64().unwrap() as f32;
         let got = t.clone().into_scalar::<f32>();

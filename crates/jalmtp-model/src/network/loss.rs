@@ -23,19 +23,68 @@ use super::model::Output;
 use super::targets::lane_distance;
 use crate::error::{ModelError, Result};
 
-/// Loss terms, each a scalar tensor `[1]` averaged over scenarios with ground truth.
+/// The four terms of the loss, one `T` each: scalar tensors here, their values in the
+/// training step ([`crate::StepLoss`]) and the loop (`Option<f64>`, `None` for a term a network
+/// does not have: LaneGCN has no lane or waypoint term). The log's `train_loss_<term>` columns
+/// take these names.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LossTerms<T> {
+    /// `L_reg`.
+    pub reg: T,
+    /// `L_lanecls` (zero with selectors off).
+    pub lane: T,
+    /// `L_trajcls` (zero with selectors off; LaneGCN's mode classification).
+    pub traj: T,
+    /// `L_wp`.
+    pub wp: T,
+}
+
+impl<T> LossTerms<T> {
+    /// Each term through `f`.
+    pub fn map<U>(self, mut f: impl FnMut(T) -> U) -> LossTerms<U> {
+        LossTerms {
+            reg: f(self.reg),
+            lane: f(self.lane),
+            traj: f(self.traj),
+            wp: f(self.wp),
+        }
+    }
+
+    /// Each term through the fallible `f`; the first error is the result.
+    pub fn try_map<U, E>(
+        self,
+        mut f: impl FnMut(T) -> std::result::Result<U, E>,
+    ) -> std::result::Result<LossTerms<U>, E> {
+        Ok(LossTerms {
+            reg: f(self.reg)?,
+            lane: f(self.lane)?,
+            traj: f(self.traj)?,
+            wp: f(self.wp)?,
+        })
+    }
+
+    /// The terms in a fixed order: reg, lane, traj, wp.
+    pub fn into_array(self) -> [T; 4] {
+        [self.reg, self.lane, self.traj, self.wp]
+    }
+}
+
+impl<T: std::ops::AddAssign> std::ops::AddAssign for LossTerms<T> {
+    fn add_assign(&mut self, other: Self) {
+        self.reg += other.reg;
+        self.lane += other.lane;
+        self.traj += other.traj;
+        self.wp += other.wp;
+    }
+}
+
+/// The loss of a batch, each a scalar tensor `[1]` averaged over scenarios with ground truth.
 #[derive(Debug, Clone)]
 pub struct LossOutput {
     /// Weighted sum of the terms.
     pub total: Tensor<1>,
-    /// `L_reg`.
-    pub reg: Tensor<1>,
-    /// `L_lanecls` (zero with selectors off); `LossParts::lane` and `train_loss_lane` in the log.
-    pub lane: Tensor<1>,
-    /// `L_trajcls` (zero with selectors off).
-    pub traj: Tensor<1>,
-    /// `L_wp`.
-    pub wp: Tensor<1>,
+    /// The terms.
+    pub terms: LossTerms<Tensor<1>>,
 }
 
 fn pick<const D: usize>(t: Tensor<D>, best: &Tensor<2, Int>) -> Tensor<D> {
@@ -178,9 +227,12 @@ pub fn loss_part(
     let avg = |t: Tensor<1>| (t * weight.clone()).sum();
     Ok(LossOutput {
         total: avg(per),
-        reg: avg(reg),
-        lane: avg(lane_cls),
-        traj: avg(traj_cls),
-        wp: avg(waypoint),
+        terms: LossTerms {
+            reg,
+            lane: lane_cls,
+            traj: traj_cls,
+            wp: waypoint,
+        }
+        .map(avg),
     })
 }

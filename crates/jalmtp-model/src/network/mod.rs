@@ -21,6 +21,6 @@ pub mod targets;
 
 pub use config::{JalMtpConfig, LaneAttention, LossConfig, Social};
 pub use inputs::Inputs;
-pub use loss::{LossOutput, loss};
+pub use loss::{LossOutput, LossTerms, loss};
 pub use model::{JalMtp, Output};
 pub use targets::lane_distance;

@@ -24,7 +24,8 @@ impl JalMtpRunConfig {
     /// field by field over `base`'s (what the file leaves out keeps `base`'s value). The
     /// protocol is `protocol` (the command's flag), else the file's `protocol`, else
     /// `base`'s, and sets the lengths; a flag and a file that disagree are refused, and so
-    /// are keys that follow from another setting ([`crate::run_config::DERIVED_KEYS`]) and moved model keys.
+    /// are keys that follow from another setting ([`crate::run_config::DERIVED_KEYS`]) and
+    /// moved model keys.
     pub fn read_over(
         path: &Path,
         base: &Self,
@@ -123,10 +124,7 @@ impl Task for JalMtpTask {
         let l = crate::network::loss::loss(&out, &x, &self.config)?;
         Ok(LossParts {
             total: l.total,
-            reg: values(l.reg),
-            lane: values(l.lane),
-            traj: values(l.traj),
-            wp: values(l.wp),
+            terms: l.terms.map(values),
         })
     }
 
@@ -137,10 +135,7 @@ impl Task for JalMtpTask {
         Ok(StepGrads {
             grads,
             loss: l.total as f64,
-            reg: Some(l.reg as f64),
-            lane: Some(l.lane as f64),
-            traj: Some(l.traj as f64),
-            wp: Some(l.wp as f64),
+            terms: l.terms.map(|v| Some(v as f64)),
         })
     }
 

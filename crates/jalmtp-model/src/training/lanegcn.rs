@@ -17,6 +17,7 @@ use super::train_loop::{LossParts, Task, model_device};
 use super::val::ValPredictions;
 use crate::inference::featurize_actor_map;
 use crate::lanegcn::{LaneGcn, LaneGcnConfig, LaneGcnInputs, lanegcn_loss};
+use crate::network::LossTerms;
 pub use crate::run_config::{LANEGCN_DERIVED_KEYS, LaneGcnRunConfig};
 use crate::run_folder::Result;
 
@@ -100,10 +101,12 @@ impl Task for LaneGcnTask {
         let l = lanegcn_loss(&out.reg, &out.cls, &x, &self.config)?;
         Ok(LossParts {
             total: l.total,
-            reg: Some(l.reg),
-            lane: None,
-            traj: Some(l.cls),
-            wp: None,
+            terms: LossTerms {
+                reg: Some(l.reg),
+                lane: None,
+                traj: Some(l.cls),
+                wp: None,
+            },
         })
     }
 

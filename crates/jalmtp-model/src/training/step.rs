@@ -6,7 +6,7 @@ use burn::prelude::*;
 use super::clip::clip_global_norm;
 use crate::error::{ModelError, Result};
 use crate::network::loss::{loss_part, scenarios_with_ground_truth};
-use crate::network::{Inputs, JalMtp};
+use crate::network::{Inputs, JalMtp, LossTerms};
 use crate::run_config::TrainConfig;
 
 /// Loss values of one step (before the update).
@@ -14,14 +14,8 @@ use crate::run_config::TrainConfig;
 pub struct StepLoss {
     /// Total loss.
     pub total: f32,
-    /// `L_reg`.
-    pub reg: f32,
-    /// `L_lanecls`.
-    pub lane: f32,
-    /// `L_trajcls`.
-    pub traj: f32,
-    /// `L_wp`.
-    pub wp: f32,
+    /// The terms.
+    pub terms: LossTerms<f32>,
 }
 
 /// A model on an autodiff device and its Adam state: one optimizer step of a training run
@@ -137,10 +131,7 @@ pub fn gradients_in_parts(
             let l = loss_part(&out, &xp, cfg, count)?;
             let values = StepLoss {
                 total: scalar(l.total.clone())?,
-                reg: scalar(l.reg)?,
-                lane: scalar(l.lane)?,
-                traj: scalar(l.traj)?,
-                wp: scalar(l.wp)?,
+                terms: l.terms.try_map(scalar)?,
             };
             if !values.total.is_finite() {
                 return Ok((values, GradientsParams::new()));
@@ -156,19 +147,13 @@ pub fn gradients_in_parts(
     }
     let mut total = StepLoss {
         total: 0.0,
-        reg: 0.0,
-        lane: 0.0,
-        traj: 0.0,
-        wp: 0.0,
+        terms: LossTerms::default(),
     };
     let mut acc = GradientsAccumulator::<JalMtp>::new();
     for r in results {
         let (v, g) = r?;
         total.total += v.total;
-        total.reg += v.reg;
-        total.lane += v.lane;
-        total.traj += v.traj;
-        total.wp += v.wp;
+        total.terms += v.terms;
         acc.accumulate(model, g);
     }
     if !total.total.is_finite() {

@@ -9,6 +9,7 @@ use burn::nn::{Linear, LinearConfig, Relu};
 use burn::tensor::{Device, Tensor, TensorData};
 
 use super::*;
+use crate::network::LossTerms;
 
 const TP: usize = 4;
 const TF: usize = 3;
@@ -82,10 +83,10 @@ impl Task for Toy {
         let reg = total.clone().into_scalar::<f64>();
         Ok(LossParts {
             total,
-            reg: Some(reg),
-            lane: None,
-            traj: None,
-            wp: None,
+            terms: LossTerms {
+                reg: Some(reg),
+                ..LossTerms::default()
+            },
         })
     }
     fn predict(&self, m: &Mlp, b: &Batch) -> Result<ValPredictions> {

@@ -12,6 +12,7 @@ use super::clip::clip_global_norm;
 use super::loader::{BatchLoader, ItemSource};
 use super::val::ValPredictions;
 use super::val::{ValAccumulator, ValMetrics};
+use crate::network::LossTerms;
 use crate::run_config::TrainConfig;
 use crate::run_folder::{
     EpochRecord, Result, RunDir, TrainError, TrainState, load_checkpoint_state, load_model_weights,
@@ -24,14 +25,8 @@ use crate::run_folder::{
 pub struct LossParts {
     /// Scalar total loss `[1]`, on the autodiff device.
     pub total: Tensor<1>,
-    /// Regression loss value.
-    pub reg: Option<f64>,
-    /// Lane-classification loss value.
-    pub lane: Option<f64>,
-    /// Trajectory-classification loss value.
-    pub traj: Option<f64>,
-    /// Waypoint loss value.
-    pub wp: Option<f64>,
+    /// The terms' values.
+    pub terms: LossTerms<Option<f64>>,
 }
 
 /// The device `model`'s parameters live on (a task's loss builds its inputs there).
@@ -76,10 +71,7 @@ pub trait Task: Send + Sync + 'static {
         Ok(StepGrads {
             grads,
             loss,
-            reg: parts.reg,
-            lane: parts.lane,
-            traj: parts.traj,
-            wp: parts.wp,
+            terms: parts.terms,
         })
     }
 }
@@ -91,14 +83,8 @@ pub struct StepGrads {
     pub grads: GradientsParams,
     /// Total loss value.
     pub loss: f64,
-    /// Regression loss value.
-    pub reg: Option<f64>,
-    /// Lane-classification loss value.
-    pub lane: Option<f64>,
-    /// Trajectory-classification loss value.
-    pub traj: Option<f64>,
-    /// Waypoint loss value.
-    pub wp: Option<f64>,
+    /// The terms' values.
+    pub terms: LossTerms<Option<f64>>,
 }
 
 /// Progress of one optimizer step (for progress bars).
@@ -471,10 +457,8 @@ struct EpochTally {
 
 impl EpochTally {
     fn add(&mut self, p: &StepGrads) {
-        for (i, v) in [Some(p.loss), p.reg, p.lane, p.traj, p.wp]
-            .into_iter()
-            .enumerate()
-        {
+        let [reg, lane, traj, wp] = p.terms.into_array();
+        for (i, v) in [Some(p.loss), reg, lane, traj, wp].into_iter().enumerate() {
             if let Some(v) = v {
                 self.sums[i] += v;
                 self.counts[i] += 1;
