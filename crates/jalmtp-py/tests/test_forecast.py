@@ -126,3 +126,42 @@ def test_pretrained_weights_forecast_real_scenes_with_no_training(small_dev, jal
     assert jalmtp.Forecaster.pretrained("pretrained:av1").horizon == 30
     with pytest.raises(jalmtp.JalmtpError, match="Argoverse 2"):
         jalmtp.Forecaster.pretrained("pretrained:av2")
+
+
+def test_baselines_forecast_as_jalmtp_predict(tmp_path, small_dev, jalmtp_bin):
+    """cv, lane-cv and nn by name (the pipeline's baselines) give what `jalmtp predict
+    --model NAME` writes, through the same predict / evaluate calls as a model."""
+    ds = jalmtp.Dataset(small_dev)
+    cases = [
+        ("lane-cv", jalmtp.Forecaster.baseline("lane-cv"), []),
+        ("cv", jalmtp.Forecaster.baseline("cv"), []),
+        ("nn", jalmtp.Forecaster.baseline("nn", train=small_dev, k=3, exclude_same_track=True),
+         ["--train", small_dev, "--nn-exclude-same-track"]),
+    ]
+    for name, fc, extra in cases:
+        assert (fc.network, fc.horizon, fc.config, fc.feature_config) == (name, None, None, None)
+        preds = fc.predict(ds)
+        k = {"cv": 1, "lane-cv": 6, "nn": 3}[name]
+        assert fc.k == k and preds["trajectories"].shape == (8, k, 30, 2), name
+        assert np.allclose(preds["probabilities"].sum(axis=1), 1.0, atol=1e-9)
+        cli_path = tmp_path / f"{name}.jsonl"
+        run([jalmtp_bin, "predict", "--model", name, "--data", small_dev, "--out", cli_path,
+             "--k", str(k), *extra])
+        cli = {c["scenario_id"]: c for c in
+               (json.loads(line) for line in cli_path.read_text().splitlines() if line)}
+        for i, sid in enumerate(preds["scenario_ids"]):
+            assert np.allclose(cli[sid]["trajectories"], preds["trajectories"][i], atol=1e-9)
+            assert np.allclose(cli[sid]["probabilities"], preds["probabilities"][i], atol=1e-12)
+        report = jalmtp.evaluate(ds, preds, k=k)
+        assert report["num_scenarios"] == 8
+    # Another k per call; the ranges and a missing training set are named.
+    lane = jalmtp.Forecaster.baseline("lane-cv")
+    assert lane.predict(ds[0], k=2)["trajectories"].shape == (1, 2, 30, 2)
+    with pytest.raises(jalmtp.JalmtpError, match="one trajectory"):
+        jalmtp.Forecaster.baseline("cv").predict(ds, k=2)
+    with pytest.raises(jalmtp.JalmtpError, match="1 to 1000"):
+        jalmtp.Forecaster.baseline("lane-cv", k=0)
+    with pytest.raises(jalmtp.JalmtpError, match="training set"):
+        jalmtp.Forecaster.baseline("nn")
+    with pytest.raises(jalmtp.JalmtpError, match="lane-cv"):
+        jalmtp.Forecaster.baseline("kalman")

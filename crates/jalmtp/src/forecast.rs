@@ -123,9 +123,6 @@ pub struct Forecaster {
     pool: Option<rayon::ThreadPool>,
 }
 
-/// Most forecasts per scenario a baseline may be asked for.
-const MAX_BASELINE_K: usize = 1000;
-
 impl Forecaster {
     /// Loads a trained JAL-MTP or LaneGCN: a run folder of `jalmtp train` (its best
     /// checkpoint, else the last), a checkpoint folder, or a `model.safetensors` with the
@@ -195,7 +192,8 @@ impl Forecaster {
     }
 
     /// Keeps `k` forecasts per scenario. The learned model takes `1..=N x K` (its lane x mode
-    /// candidates), lane-cv and nn `1..=1000`; constant velocity has only `k = 1`.
+    /// candidates), lane-cv and nn `1..=`[`pipeline::MAX_BASELINE_K`]; constant velocity has
+    /// only `k = 1`.
     pub fn with_k(mut self, k: usize) -> Result<Self> {
         if k == 0 {
             return Err(ForecastError::Option {
@@ -203,16 +201,6 @@ impl Forecaster {
                 message: "must be at least 1".into(),
             });
         }
-        let baseline_k = |k: usize| {
-            if k > MAX_BASELINE_K {
-                Err(ForecastError::Option {
-                    option: "k",
-                    message: format!("{k} exceeds the limit of {MAX_BASELINE_K}"),
-                })
-            } else {
-                Ok(k)
-            }
-        };
         self.engine = match self.engine {
             Engine::Model(m) => Engine::Model(Box::new(m.with_k(k).map_err(|source| {
                 ForecastError::Setting {
@@ -220,23 +208,13 @@ impl Forecaster {
                     source,
                 }
             })?)),
-            Engine::Baseline(BaselinePredictor::Cv(c)) if k == 1 => {
-                Engine::Baseline(BaselinePredictor::Cv(c))
-            }
-            Engine::Baseline(BaselinePredictor::Cv(_)) => {
-                return Err(ForecastError::Option {
+            Engine::Baseline(b) => Engine::Baseline(b.with_k(k).map_err(|e| match e {
+                PipelineError::BaselineK { reason, .. } => ForecastError::Option {
                     option: "k",
-                    message: format!("constant velocity forecasts one trajectory, not {k}"),
-                });
-            }
-            Engine::Baseline(BaselinePredictor::LaneCv(mut l)) => {
-                l.config.k = baseline_k(k)?;
-                Engine::Baseline(BaselinePredictor::LaneCv(l))
-            }
-            Engine::Baseline(BaselinePredictor::Nn { mut model, skipped }) => {
-                model.config.k = baseline_k(k)?;
-                Engine::Baseline(BaselinePredictor::Nn { model, skipped })
-            }
+                    message: format!("{k}: {reason}"),
+                },
+                other => ForecastError::Baseline(other),
+            })?),
         };
         Ok(self)
     }

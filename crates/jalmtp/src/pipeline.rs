@@ -39,6 +39,16 @@ pub enum PipelineError {
         #[source]
         source: EvalError,
     },
+    /// A baseline cannot keep this many trajectories.
+    #[error("{baseline}: k = {k}: {reason}")]
+    BaselineK {
+        /// The baseline.
+        baseline: Baseline,
+        /// The k asked for.
+        k: usize,
+        /// The allowed values.
+        reason: String,
+    },
     /// A dataset holds no scenario (nothing to score against).
     #[error("the dataset has no scenario")]
     NoScenario,
@@ -81,10 +91,7 @@ pub fn load_all(ds: &Dataset, progress: Progress) -> Result<Vec<Scenario>> {
     (0..ds.len())
         .into_par_iter()
         .map(|i| {
-            let s = ds.load(i).map_err(|source| PipelineError::Read {
-                path: ds.entries[i].scenario_path.clone(),
-                source,
-            });
+            let s = load(ds, i);
             progress();
             s
         })
@@ -98,8 +105,8 @@ pub fn ground_truths(scenarios: &[Scenario]) -> Result<Vec<GroundTruth>> {
 
 /// The focal agent's future of every scenario of `ds`, read in parallel and in order without
 /// keeping the scenarios (what scoring a prediction file needs); errors name the scenario
-/// file, or the scenario whose focal agent has no future.
-/// An empty dataset is an error too: there would be nothing to score against.
+/// file, or the scenario whose focal agent has no future. An empty dataset is an error too:
+/// there would be nothing to score against.
 pub fn read_ground_truths(ds: &Dataset, progress: Progress) -> Result<Vec<GroundTruth>> {
     if ds.is_empty() {
         return Err(PipelineError::NoScenario);
@@ -107,15 +114,19 @@ pub fn read_ground_truths(ds: &Dataset, progress: Progress) -> Result<Vec<Ground
     (0..ds.len())
         .into_par_iter()
         .map(|i| {
-            let s = ds.load(i).map_err(|source| PipelineError::Read {
-                path: ds.entries[i].scenario_path.clone(),
-                source,
-            })?;
-            let g = ground_truth_of(&s);
+            let g = ground_truth_of(&load(ds, i)?);
             progress();
             g
         })
         .collect()
+}
+
+/// Scenario `i` of `ds`; the error names its file.
+fn load(ds: &Dataset, i: usize) -> Result<Scenario> {
+    ds.load(i).map_err(|source| PipelineError::Read {
+        path: ds.entries[i].scenario_path.clone(),
+        source,
+    })
 }
 
 fn ground_truth_of(s: &Scenario) -> Result<GroundTruth> {
@@ -176,7 +187,11 @@ impl BaselineOptions {
     }
 }
 
+/// The most trajectories lane-cv and nn keep per scenario.
+pub const MAX_BASELINE_K: usize = 1000;
+
 /// A baseline built from its name ([`Baseline`]), ready to forecast.
+#[derive(Debug, Clone)]
 pub enum BaselinePredictor {
     /// Constant velocity (one trajectory).
     Cv(ConstantVelocity),
@@ -234,6 +249,41 @@ impl BaselinePredictor {
             BaselinePredictor::LaneCv(l) => l.config.k,
             BaselinePredictor::Nn { model, .. } => model.config.k,
         }
+    }
+
+    /// Which baseline this is.
+    pub fn baseline(&self) -> Baseline {
+        match self {
+            BaselinePredictor::Cv(_) => Baseline::Cv,
+            BaselinePredictor::LaneCv(_) => Baseline::LaneCv,
+            BaselinePredictor::Nn { .. } => Baseline::Nn,
+        }
+    }
+
+    /// The same baseline keeping `k` trajectories per scenario: lane-cv and nn take
+    /// `1..=`[`MAX_BASELINE_K`] (nn keeps its index: no training scenario is read again),
+    /// constant velocity only 1.
+    pub fn with_k(mut self, k: usize) -> Result<Self> {
+        let baseline = self.baseline();
+        let refuse = |reason: String| PipelineError::BaselineK {
+            baseline,
+            k,
+            reason,
+        };
+        match &mut self {
+            BaselinePredictor::Cv(_) if k != 1 => {
+                return Err(refuse("constant velocity forecasts one trajectory".into()));
+            }
+            BaselinePredictor::Cv(_) => {}
+            _ if k == 0 || k > MAX_BASELINE_K => {
+                return Err(refuse(format!(
+                    "it keeps 1 to {MAX_BASELINE_K} trajectories"
+                )));
+            }
+            BaselinePredictor::LaneCv(l) => l.config.k = k,
+            BaselinePredictor::Nn { model, .. } => model.config.k = k,
+        }
+        Ok(self)
     }
 
     /// The baseline as jalmtp-eval's [`Predictor`].
@@ -348,6 +398,26 @@ mod tests {
         }
         let e = BaselinePredictor::build(Baseline::Nn, &opts, None, &|| {});
         assert!(matches!(e, Err(PipelineError::NoTrainingSet)));
+    }
+
+    #[test]
+    fn with_k_sets_each_baselines_k_or_names_the_range() {
+        let ds = dev();
+        let opts = BaselineOptions::default();
+        let build = |b| BaselinePredictor::build(b, &opts, Some(&ds), &|| {}).unwrap();
+        let s = ds.load(0).unwrap();
+        for b in [Baseline::LaneCv, Baseline::Nn] {
+            let three = build(b).with_k(3).unwrap();
+            assert_eq!((three.baseline(), three.k()), (b, 3));
+            assert!(three.predict(&s).unwrap().trajectories.len() <= 3);
+            for bad in [0, MAX_BASELINE_K + 1] {
+                let e = build(b).with_k(bad).unwrap_err().to_string();
+                assert!(e.contains(b.name()) && e.contains("1 to 1000"), "{e}");
+            }
+        }
+        assert_eq!(build(Baseline::Cv).with_k(1).unwrap().k(), 1);
+        let e = build(Baseline::Cv).with_k(6).unwrap_err().to_string();
+        assert!(e.contains("one trajectory"), "{e}");
     }
 
     #[test]

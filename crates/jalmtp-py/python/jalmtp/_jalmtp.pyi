@@ -66,7 +66,7 @@ class Dataset:
     def load_many(self, indices: Optional[Sequence[int]] = None) -> List[Scenario]: ...
 
 class Forecaster:
-    """A trained JAL-MTP or LaneGCN model."""
+    """A trained JAL-MTP or LaneGCN model, or a baseline (cv, lane-cv, nn)."""
 
     @staticmethod
     def load(
@@ -86,19 +86,33 @@ class Forecaster:
         device: str = "cpu",
     ) -> "Forecaster":
         """The weights compiled into the module (Argoverse 1 protocol; CC BY-NC-SA 4.0)."""
+    @staticmethod
+    def baseline(
+        name: str,
+        train: Optional[Union["Dataset", PathLike]] = None,
+        k: Optional[int] = None,
+        exclude_same_track: bool = False,
+        protocol: Optional[str] = None,
+    ) -> "Forecaster":
+        """``"cv"``, ``"lane-cv"`` or ``"nn"`` (which needs ``train``), as ``jalmtp predict
+        --model NAME`` builds them."""
     @property
     def max_k(self) -> int: ...
     @property
-    def horizon(self) -> int: ...
+    def k(self) -> int:
+        """Forecasts per scenario when ``predict`` is given no ``k``."""
+    @property
+    def horizon(self) -> Optional[int]:
+        """Predicted steps of a model; None for a baseline (each scenario's own future)."""
     @property
     def network(self) -> str:
-        """``"jalmtp"`` or ``"lanegcn"``."""
+        """``"jalmtp"``, ``"lanegcn"``, ``"cv"``, ``"lane-cv"`` or ``"nn"``."""
     @property
-    def feature_config(self) -> Dict[str, Any]: ...
+    def feature_config(self) -> Optional[Dict[str, Any]]: ...
     @property
-    def config(self) -> Dict[str, Any]: ...
+    def config(self) -> Optional[Dict[str, Any]]: ...
     def predict(
-        self, data: Data, indices: Optional[Sequence[int]] = None, k: int = 6
+        self, data: Data, indices: Optional[Sequence[int]] = None, k: Optional[int] = None
     ) -> Predictions:
         """``trajectories`` [N, k, T, 2] (map frame), ``probabilities`` [N, k], ids."""
 

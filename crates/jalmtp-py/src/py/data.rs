@@ -245,6 +245,18 @@ impl PyDataset {
         })
     }
 
+    /// A :class:`Dataset` or a dataset path given from Python, opened with the GIL released.
+    pub(crate) fn of(py: Python<'_>, data: &Bound<'_, PyAny>) -> PyResult<Arc<Dataset>> {
+        if let Ok(d) = data.extract::<PyRef<'_, PyDataset>>() {
+            return Ok(Arc::clone(&d.inner));
+        }
+        let path: PathBuf = data.extract()?;
+        Ok(py
+            .detach(move || PyDataset::open(path, None))
+            .map_err(to_py)?
+            .inner)
+    }
+
     /// `index` (negative from the end) as a position, or IndexError.
     pub(crate) fn position(&self, index: isize) -> PyResult<usize> {
         let n = self.inner.len() as isize;

@@ -91,15 +91,7 @@ fn evaluate<'py>(
     horizon_step: usize,
 ) -> PyResult<Bound<'py, PyAny>> {
     let cfg = core::eval_config(k, miss_threshold, horizon, horizon_step).map_err(to_py)?;
-    let ds = match data.extract::<PyRef<'_, PyDataset>>() {
-        Ok(d) => std::sync::Arc::clone(&d.inner),
-        Err(_) => {
-            let path: PathBuf = data.extract()?;
-            py.detach(move || PyDataset::open(path, None))
-                .map_err(to_py)?
-                .inner
-        }
-    };
+    let ds = PyDataset::of(py, data)?;
     let report = if let Ok(path) = predictions.extract::<PathBuf>() {
         py.detach(|| -> Result<_, Error> {
             let preds = read_predictions(&path)?;
