@@ -25,14 +25,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         for i in 0..n {
             let s = ds.load(i)?;
             let f = featurize_actor_map(&s, &cfg.feature_config())?;
-            let edges: usize = f.pre.iter().chain(&f.suc).map(Vec::len).sum::<usize>()
-                + f.left.len()
-                + f.right.len();
+            let nodes = &f.lane_nodes;
+            let edges: usize = nodes.edges().map(Vec::len).sum();
             rows.push([
                 f.num_actors(),
                 f.num_nodes(),
                 edges,
-                f.left.len() + f.right.len(),
+                nodes.left.len() + nodes.right.len(),
             ]);
         }
         let secs = t.elapsed().as_secs_f64();

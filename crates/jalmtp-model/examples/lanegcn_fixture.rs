@@ -50,6 +50,7 @@ fn write(
     std::fs::write(dir.join("weights.json"), serde_json::to_string_pretty(cfg)?)?;
     let (a, v) = (b.actor_offsets[b.batch_size], b.node_offsets[b.batch_size]);
     let (tp, tf) = (cfg.obs_len, cfg.fut_len);
+    let nodes = &b.lane_nodes;
     let inputs = json!({
         "scenario_ids": b.scenario_ids,
         "actor_offsets": b.actor_offsets,
@@ -58,13 +59,13 @@ fn write(
         "actor_ctrs": arr(&[a, 2], &b.actor_ctrs),
         "actor_future": arr(&[a, tf, 2], &b.actor_future),
         "actor_future_mask": arr(&[a, tf], &b.actor_future_mask),
-        "node_ctrs": arr(&[v, 2], &b.node_ctrs),
-        "node_feats": arr(&[v, 2], &b.node_feats),
-        "node_meta": arr(&[v, 4], &b.node_meta),
-        "pre": b.pre.iter().map(|e| edges(e)).collect::<Vec<_>>(),
-        "suc": b.suc.iter().map(|e| edges(e)).collect::<Vec<_>>(),
-        "left": edges(&b.left),
-        "right": edges(&b.right),
+        "node_ctrs": arr(&[v, 2], &nodes.ctrs),
+        "node_feats": arr(&[v, 2], &nodes.feats),
+        "node_meta": arr(&[v, 4], &nodes.meta),
+        "pre": nodes.pre.iter().map(|e| edges(e)).collect::<Vec<_>>(),
+        "suc": nodes.suc.iter().map(|e| edges(e)).collect::<Vec<_>>(),
+        "left": edges(&nodes.left),
+        "right": edges(&nodes.right),
     });
     std::fs::write(dir.join("inputs.json"), inputs.to_string())?;
     println!(

@@ -12,7 +12,7 @@ use burn::module::ParamId;
 use burn::optim::GradientsParams;
 use burn::prelude::*;
 use burn::store::ModuleSnapshot;
-use jalmtp_data::features::{ActorMapBatch, AgentFrame};
+use jalmtp_data::features::{ActorMapBatch, AgentFrame, LaneNodes};
 use jalmtp_model::lanegcn::{LaneGcnInputs, lanegcn_loss};
 use jalmtp_model::training::load_model_weights;
 use jalmtp_model::{LaneGcn, LaneGcnConfig};
@@ -79,13 +79,15 @@ fn batch(x: &Value) -> ActorMapBatch {
         actor_future: f("actor_future"),
         actor_future_mask: f("actor_future_mask"),
         node_offsets: usizes(&x["node_offsets"]),
-        node_ctrs: f("node_ctrs"),
-        node_feats: f("node_feats"),
-        node_meta: f("node_meta"),
-        pre: x["pre"].as_array().unwrap().iter().map(edges).collect(),
-        suc: x["suc"].as_array().unwrap().iter().map(edges).collect(),
-        left: edges(&x["left"]),
-        right: edges(&x["right"]),
+        lane_nodes: LaneNodes {
+            ctrs: f("node_ctrs"),
+            feats: f("node_feats"),
+            meta: f("node_meta"),
+            pre: x["pre"].as_array().unwrap().iter().map(edges).collect(),
+            suc: x["suc"].as_array().unwrap().iter().map(edges).collect(),
+            left: edges(&x["left"]),
+            right: edges(&x["right"]),
+        },
     }
 }
 

@@ -227,6 +227,120 @@ impl ActorMapConfig {
 /// Directed node pairs `[u, v]` (u receives from v), indices into the scenario's nodes.
 pub type Edges = Vec<[u32; 2]>;
 
+/// The lane-node graph of LaneGCN's inputs: `V` nodes (centerline segments, agent frame) with
+/// their relations. The edges index these nodes: one scenario's in [`ActorMapFeatures`], the
+/// concatenated scenarios' in [`ActorMapBatch`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct LaneNodes {
+    /// Node positions (segment midpoints) `[V, 2]`.
+    pub ctrs: Vec<f32>,
+    /// Node features (segment vectors) `[V, 2]`.
+    pub feats: Vec<f32>,
+    /// Node flags `[V, 4]`: left turn, right turn, traffic control, intersection.
+    pub meta: Vec<f32>,
+    /// Predecessor relations, one edge list per dilation (`num_scales`).
+    pub pre: Vec<Edges>,
+    /// Successor relations, one edge list per dilation.
+    pub suc: Vec<Edges>,
+    /// Left-neighbour relations.
+    pub left: Edges,
+    /// Right-neighbour relations.
+    pub right: Edges,
+}
+
+impl LaneNodes {
+    /// No node, and `num_scales` empty predecessor and successor lists.
+    pub fn empty(num_scales: usize) -> Self {
+        LaneNodes {
+            ctrs: Vec::new(),
+            feats: Vec::new(),
+            meta: Vec::new(),
+            pre: vec![Edges::new(); num_scales],
+            suc: vec![Edges::new(); num_scales],
+            left: Edges::new(),
+            right: Edges::new(),
+        }
+    }
+
+    /// Number of nodes `V` (read from `ctrs`).
+    pub fn len(&self) -> usize {
+        self.ctrs.len() / 2
+    }
+
+    /// Whether there is no node (no lane in range).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Every edge list: the predecessors per dilation, the successors per dilation, left,
+    /// right.
+    pub fn edges(&self) -> impl Iterator<Item = &Edges> {
+        self.pre
+            .iter()
+            .chain(&self.suc)
+            .chain([&self.left, &self.right])
+    }
+
+    /// `(field, got, want)` of each array against [`Self::len`] nodes and `num_scales`
+    /// dilations, under the flat names (`node_ctrs`, ..., `pre`) that error messages and the
+    /// parity fixture's JSON use.
+    fn shapes(&self, num_scales: usize) -> [(&'static str, usize, usize); 5] {
+        let v = self.len();
+        [
+            ("node_ctrs", self.ctrs.len(), v * 2),
+            ("node_feats", self.feats.len(), v * 2),
+            ("node_meta", self.meta.len(), v * 4),
+            ("pre", self.pre.len(), num_scales),
+            ("suc", self.suc.len(), num_scales),
+        ]
+    }
+
+    /// Appends `other` (shapes already checked by [`Self::shapes`]) after these nodes, its
+    /// edges shifted past them. Errors, naming scenario `id`, when an edge of `other` points
+    /// past `other`'s nodes or the nodes would outgrow `u32` indices; `self` is then partly
+    /// extended, so the caller drops it.
+    fn append(&mut self, other: &LaneNodes, id: &str) -> Result<()> {
+        let (base, v) = (self.len(), other.len());
+        let shift = |edges: &Edges, into: &mut Edges, field: &str| -> Result<()> {
+            for &[u, w] in edges {
+                if u as usize >= v || w as usize >= v {
+                    return Err(DataError::invalid(
+                        id,
+                        format!("actor-map field `{field}`: edge [{u}, {w}] past its {v} nodes"),
+                    ));
+                }
+                into.push([(u as usize + base) as u32, (w as usize + base) as u32]);
+            }
+            Ok(())
+        };
+        // Not in `edges()`'s order: of several bad edges, the one reported is the first by
+        // dilation, predecessors before successors.
+        let pre = self.pre.iter_mut().zip(&other.pre);
+        let suc = self.suc.iter_mut().zip(&other.suc);
+        for ((pre_into, pre), (suc_into, suc)) in pre.zip(suc) {
+            shift(pre, pre_into, "pre")?;
+            shift(suc, suc_into, "suc")?;
+        }
+        shift(&other.left, &mut self.left, "left")?;
+        shift(&other.right, &mut self.right, "right")?;
+        if base + v > u32::MAX as usize {
+            return Err(field_error(id, "node_ctrs", base + v, u32::MAX as usize));
+        }
+        self.ctrs.extend_from_slice(&other.ctrs);
+        self.feats.extend_from_slice(&other.feats);
+        self.meta.extend_from_slice(&other.meta);
+        Ok(())
+    }
+}
+
+/// The error of an actor-map array `field` of scenario `id` whose length is not the config's.
+fn field_error(id: &str, field: &str, got: usize, want: usize) -> DataError {
+    DataError::invalid(
+        id,
+        format!("actor-map field `{field}` has {got} values, the config needs {want}"),
+    )
+}
+
 /// LaneGCN's inputs of one scenario. `A` actors (focal first), `V` lane nodes, agent frame.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ActorMapFeatures {
@@ -246,20 +360,8 @@ pub struct ActorMapFeatures {
     pub actor_future: Option<Vec<f32>>,
     /// Future validity `[A, T_f]`.
     pub actor_future_mask: Option<Vec<f32>>,
-    /// Node positions (segment midpoints) `[V, 2]`.
-    pub node_ctrs: Vec<f32>,
-    /// Node features (segment vectors) `[V, 2]`.
-    pub node_feats: Vec<f32>,
-    /// Node flags `[V, 4]`: left turn, right turn, traffic control, intersection.
-    pub node_meta: Vec<f32>,
-    /// Predecessor relations, one edge list per dilation (`num_scales`).
-    pub pre: Vec<Edges>,
-    /// Successor relations, one edge list per dilation.
-    pub suc: Vec<Edges>,
-    /// Left-neighbour relations.
-    pub left: Edges,
-    /// Right-neighbour relations.
-    pub right: Edges,
+    /// The lane nodes of the local map and their relations.
+    pub lane_nodes: LaneNodes,
 }
 
 impl ActorMapFeatures {
@@ -270,7 +372,7 @@ impl ActorMapFeatures {
 
     /// Number of lane nodes `V` (may be 0: no lane in range).
     pub fn num_nodes(&self) -> usize {
-        self.node_ctrs.len() / 2
+        self.lane_nodes.len()
     }
 }
 
@@ -326,7 +428,7 @@ pub fn extract_actor_map(
         (None, None)
     };
     let nodes = lane_nodes(graph, &frame, cfg);
-    let relations = relations(graph, &nodes, cfg)
+    let lane_nodes = with_relations(graph, nodes, cfg)
         .map_err(|what| DataError::invalid(&scenario.id, format!("lane-node relations: {what}")))?;
     Ok(ActorMapFeatures {
         scenario_id: scenario.id.clone(),
@@ -340,13 +442,7 @@ pub fn extract_actor_map(
         actor_ctrs: ctrs,
         actor_future,
         actor_future_mask,
-        node_ctrs: nodes.ctrs,
-        node_feats: nodes.feats,
-        node_meta: nodes.meta,
-        pre: relations.pre,
-        suc: relations.suc,
-        left: relations.left,
-        right: relations.right,
+        lane_nodes,
     })
 }
 
@@ -483,18 +579,12 @@ fn lane_nodes(graph: &LaneGraph, frame: &AgentFrame, cfg: &ActorMapConfig) -> No
     nodes
 }
 
-struct Relations {
-    pre: Vec<Edges>,
-    suc: Vec<Edges>,
-    left: Edges,
-    right: Edges,
-}
-
-fn relations(
+/// The lane-node graph of `nodes`: their relations (see the module's doc) added.
+fn with_relations(
     graph: &LaneGraph,
-    nodes: &Nodes,
+    nodes: Nodes,
     cfg: &ActorMapConfig,
-) -> std::result::Result<Relations, String> {
+) -> std::result::Result<LaneNodes, String> {
     let v = nodes.starts.last().copied().unwrap_or(0);
     // Kept lane of each map lane index.
     let slot = |lane: usize| nodes.lanes.binary_search(&lane).ok();
@@ -544,9 +634,12 @@ fn relations(
         suc.push(edges);
         pre.push(reversed);
     }
-    let left = cross(graph, nodes, |l| graph.map().lanes[l].left_neighbor, cfg);
-    let right = cross(graph, nodes, |l| graph.map().lanes[l].right_neighbor, cfg);
-    Ok(Relations {
+    let left = cross(graph, &nodes, |l| graph.map().lanes[l].left_neighbor, cfg);
+    let right = cross(graph, &nodes, |l| graph.map().lanes[l].right_neighbor, cfg);
+    Ok(LaneNodes {
+        ctrs: nodes.ctrs,
+        feats: nodes.feats,
+        meta: nodes.meta,
         pre,
         suc,
         left,
@@ -655,20 +748,9 @@ pub struct ActorMapBatch {
     pub actor_future_mask: Vec<f32>,
     /// `[B + 1]`.
     pub node_offsets: Vec<usize>,
-    /// `[V, 2]`.
-    pub node_ctrs: Vec<f32>,
-    /// `[V, 2]`.
-    pub node_feats: Vec<f32>,
-    /// `[V, 4]`.
-    pub node_meta: Vec<f32>,
-    /// Per dilation, into the concatenated nodes.
-    pub pre: Vec<Edges>,
-    /// Per dilation, into the concatenated nodes.
-    pub suc: Vec<Edges>,
-    /// Into the concatenated nodes.
-    pub left: Edges,
-    /// Into the concatenated nodes.
-    pub right: Edges,
+    /// The scenarios' lane nodes concatenated (`V` = `node_offsets[B]`), the edges indexing
+    /// the concatenated nodes.
+    pub lane_nodes: LaneNodes,
 }
 
 impl ActorMapBatch {
@@ -700,30 +782,15 @@ pub fn stack_actor_maps(items: &[ActorMapFeatures], cfg: &ActorMapConfig) -> Res
         actor_future: Vec::new(),
         actor_future_mask: Vec::new(),
         node_offsets: vec![0],
-        node_ctrs: Vec::new(),
-        node_feats: Vec::new(),
-        node_meta: Vec::new(),
-        pre: vec![Edges::new(); scales],
-        suc: vec![Edges::new(); scales],
-        left: Edges::new(),
-        right: Edges::new(),
+        lane_nodes: LaneNodes::empty(scales),
     };
     for it in items {
-        let bad = |field: &str, got: usize, want: usize| {
-            DataError::invalid(
-                &it.scenario_id,
-                format!("actor-map field `{field}` has {got} values, the config needs {want}"),
-            )
-        };
-        let (a, v) = (it.num_actors(), it.num_nodes());
+        let bad =
+            |field: &str, got: usize, want: usize| field_error(&it.scenario_id, field, got, want);
+        let a = it.num_actors();
         let checks = [
             ("actor_ctrs", it.actor_ctrs.len(), a * 2),
             ("actors", it.actors.len(), a * tp * 3),
-            ("node_ctrs", it.node_ctrs.len(), v * 2),
-            ("node_feats", it.node_feats.len(), v * 2),
-            ("node_meta", it.node_meta.len(), v * 4),
-            ("pre", it.pre.len(), scales),
-            ("suc", it.suc.len(), scales),
         ];
         if a == 0 {
             return Err(DataError::invalid(
@@ -731,7 +798,7 @@ pub fn stack_actor_maps(items: &[ActorMapFeatures], cfg: &ActorMapConfig) -> Res
                 "actor-map features without an actor (the focal agent is actor 0)".to_string(),
             ));
         }
-        for (field, got, want) in checks {
+        for (field, got, want) in checks.into_iter().chain(it.lane_nodes.shapes(scales)) {
             if got != want {
                 return Err(bad(field, got, want));
             }
@@ -744,28 +811,7 @@ pub fn stack_actor_maps(items: &[ActorMapFeatures], cfg: &ActorMapConfig) -> Res
                 return Err(bad("actor_future_mask", m.len(), a * tf));
             }
         }
-        let base = out.node_offsets.last().copied().unwrap_or(0);
-        let shift = |edges: &Edges, into: &mut Edges, field: &str| -> Result<()> {
-            for &[u, w] in edges {
-                if u as usize >= v || w as usize >= v {
-                    return Err(DataError::invalid(
-                        &it.scenario_id,
-                        format!("actor-map field `{field}`: edge [{u}, {w}] past its {v} nodes"),
-                    ));
-                }
-                into.push([(u as usize + base) as u32, (w as usize + base) as u32]);
-            }
-            Ok(())
-        };
-        for s in 0..scales {
-            shift(&it.pre[s], &mut out.pre[s], "pre")?;
-            shift(&it.suc[s], &mut out.suc[s], "suc")?;
-        }
-        shift(&it.left, &mut out.left, "left")?;
-        shift(&it.right, &mut out.right, "right")?;
-        if base + v > u32::MAX as usize {
-            return Err(bad("node_ctrs", base + v, u32::MAX as usize));
-        }
+        out.lane_nodes.append(&it.lane_nodes, &it.scenario_id)?;
         out.scenario_ids.push(it.scenario_id.clone());
         out.track_ids.push(it.track_id.clone());
         out.frames.push(it.frame);
@@ -783,12 +829,9 @@ pub fn stack_actor_maps(items: &[ActorMapFeatures], cfg: &ActorMapConfig) -> Res
                     .extend(std::iter::repeat_n(0.0, a * tf));
             }
         }
-        out.node_ctrs.extend_from_slice(&it.node_ctrs);
-        out.node_feats.extend_from_slice(&it.node_feats);
-        out.node_meta.extend_from_slice(&it.node_meta);
         out.actor_offsets
             .push(out.actor_offsets.last().copied().unwrap_or(0) + a);
-        out.node_offsets.push(base + v);
+        out.node_offsets.push(out.lane_nodes.len());
     }
     Ok(out)
 }

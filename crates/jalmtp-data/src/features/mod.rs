@@ -20,7 +20,7 @@ pub mod actor_map;
 mod batch;
 
 pub use actor_map::{
-    ActorMapBatch, ActorMapConfig, ActorMapFeatures, ActorMapSettings, ActorMapSizes,
+    ActorMapBatch, ActorMapConfig, ActorMapFeatures, ActorMapSettings, ActorMapSizes, LaneNodes,
     extract_actor_map, stack_actor_maps,
 };
 pub use batch::{FeatureBatch, stack};

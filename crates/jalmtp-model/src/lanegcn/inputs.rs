@@ -179,30 +179,26 @@ impl LaneGcnInputs {
             [a, tf],
             device,
         )?;
+        let nodes = &batch.lane_nodes;
         for (field, got) in [
-            ("node_ctrs", batch.node_ctrs.len()),
-            ("node_feats", batch.node_feats.len()),
+            ("node_ctrs", nodes.ctrs.len()),
+            ("node_feats", nodes.feats.len()),
         ] {
             if got != v * 2 {
                 return Err(shape_err(field, v * 2, got));
             }
         }
-        if batch.node_meta.len() != v * 4 {
-            return Err(shape_err("node_meta", v * 4, batch.node_meta.len()));
+        if nodes.meta.len() != v * 4 {
+            return Err(shape_err("node_meta", v * 4, nodes.meta.len()));
         }
-        if batch.pre.len() != cfg.num_scales || batch.suc.len() != cfg.num_scales {
+        if nodes.pre.len() != cfg.num_scales || nodes.suc.len() != cfg.num_scales {
             return Err(shape_err(
                 "pre / suc",
                 cfg.num_scales,
-                batch.pre.len().min(batch.suc.len()),
+                nodes.pre.len().min(nodes.suc.len()),
             ));
         }
-        let edges = batch
-            .pre
-            .iter()
-            .chain(&batch.suc)
-            .chain([&batch.left, &batch.right]);
-        for e in edges {
+        for e in nodes.edges() {
             if let Some(bad) = e.iter().find(|p| p[0] as usize >= v || p[1] as usize >= v) {
                 return Err(ModelError::Config(format!(
                     "lane-node edge {bad:?} points past the batch's {v} nodes"
@@ -213,13 +209,13 @@ impl LaneGcnInputs {
             None
         } else {
             Some(MapGraph {
-                ctrs: tensor("node_ctrs", &batch.node_ctrs, [v, 2], device)?,
-                feats: tensor("node_feats", &batch.node_feats, [v, 2], device)?,
-                meta: tensor("node_meta", &batch.node_meta, [v, 4], device)?,
-                pre: batch.pre.iter().map(|e| Pairs::new(e, device)).collect(),
-                suc: batch.suc.iter().map(|e| Pairs::new(e, device)).collect(),
-                left: Pairs::new(&batch.left, device),
-                right: Pairs::new(&batch.right, device),
+                ctrs: tensor("node_ctrs", &nodes.ctrs, [v, 2], device)?,
+                feats: tensor("node_feats", &nodes.feats, [v, 2], device)?,
+                meta: tensor("node_meta", &nodes.meta, [v, 4], device)?,
+                pre: nodes.pre.iter().map(|e| Pairs::new(e, device)).collect(),
+                suc: nodes.suc.iter().map(|e| Pairs::new(e, device)).collect(),
+                left: Pairs::new(&nodes.left, device),
+                right: Pairs::new(&nodes.right, device),
             })
         };
         let within = |t: &[f32], to: &[usize], c: &[f32], co: &[usize], r: f32| {
@@ -228,7 +224,7 @@ impl LaneGcnInputs {
         let (ac, ao, nc, no) = (
             &batch.actor_ctrs,
             &batch.actor_offsets,
-            &batch.node_ctrs,
+            &nodes.ctrs,
             &batch.node_offsets,
         );
         Ok(LaneGcnInputs {

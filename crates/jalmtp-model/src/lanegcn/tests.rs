@@ -3,7 +3,7 @@
 //! `tests/lanegcn_parity.rs`.
 
 use burn::prelude::*;
-use jalmtp_data::features::{ActorMapBatch, AgentFrame};
+use jalmtp_data::features::{ActorMapBatch, AgentFrame, LaneNodes};
 
 use super::*;
 
@@ -55,13 +55,15 @@ pub(crate) fn batch(cfg: &LaneGcnConfig) -> ActorMapBatch {
         actor_future: future,
         actor_future_mask: mask,
         node_offsets: vec![0, 4, 4],
-        node_ctrs: vec![-2.0, 0.0, 2.0, 0.0, 6.0, 0.0, 2.0, 3.5],
-        node_feats: vec![4.0, 0.0, 4.0, 0.0, 4.0, 0.0, 4.0, 0.0],
-        node_meta: [0.0, 0.0, 0.0, 1.0].repeat(4),
-        pre,
-        suc,
-        left: vec![[1, 3]],
-        right: vec![[3, 1]],
+        lane_nodes: LaneNodes {
+            ctrs: vec![-2.0, 0.0, 2.0, 0.0, 6.0, 0.0, 2.0, 3.5],
+            feats: vec![4.0, 0.0, 4.0, 0.0, 4.0, 0.0, 4.0, 0.0],
+            meta: [0.0, 0.0, 0.0, 1.0].repeat(4),
+            pre,
+            suc,
+            left: vec![[1, 3]],
+            right: vec![[3, 1]],
+        },
     }
 }
 
@@ -87,13 +89,7 @@ fn shapes_and_finite_outputs_with_and_without_lane_nodes() {
     // No lane node in the whole batch: the map blocks are skipped, the rest runs.
     let mut nomap = batch(&cfg);
     nomap.node_offsets = vec![0, 0, 0];
-    nomap.node_ctrs.clear();
-    nomap.node_feats.clear();
-    nomap.node_meta.clear();
-    nomap.pre = vec![Vec::new(); cfg.num_scales];
-    nomap.suc = vec![Vec::new(); cfg.num_scales];
-    nomap.left.clear();
-    nomap.right.clear();
+    nomap.lane_nodes = LaneNodes::empty(cfg.num_scales);
     let x = LaneGcnInputs::from_batch(&nomap, &cfg, &dev).unwrap();
     assert!(x.graph.is_none() && x.a2m.is_none() && x.m2a.is_none());
     let out = model.forward(&x);
@@ -122,13 +118,7 @@ fn a_scenario_without_lane_nodes_forecasts_the_same_in_any_batch() {
         actor_future: both.actor_future[3 * tf * 2..].to_vec(),
         actor_future_mask: both.actor_future_mask[3 * tf..].to_vec(),
         node_offsets: vec![0, 0],
-        node_ctrs: Vec::new(),
-        node_feats: Vec::new(),
-        node_meta: Vec::new(),
-        pre: vec![Vec::new(); cfg.num_scales],
-        suc: vec![Vec::new(); cfg.num_scales],
-        left: Vec::new(),
-        right: Vec::new(),
+        lane_nodes: LaneNodes::empty(cfg.num_scales),
     };
     let x = LaneGcnInputs::from_batch(&both, &cfg, &dev).unwrap();
     let mask = x.m2a_without_map.clone().unwrap();
@@ -161,7 +151,7 @@ fn bad_batches_are_refused() {
     let dev = Device::flex();
     let cfg = LaneGcnConfig::tiny();
     let mut b = batch(&cfg);
-    b.left.push([0, 9]);
+    b.lane_nodes.left.push([0, 9]);
     let e = LaneGcnInputs::from_batch(&b, &cfg, &dev)
         .unwrap_err()
         .to_string();

@@ -6,7 +6,7 @@ use std::fs;
 use std::path::Path;
 
 use burn::tensor::Device;
-use jalmtp_data::features::{ActorMapConfig, ActorMapFeatures};
+use jalmtp_data::features::{ActorMapConfig, ActorMapFeatures, LaneNodes};
 
 use super::*;
 use crate::inference::{ModelPredictor, store_temperature};
@@ -55,13 +55,15 @@ fn item(i: usize, c: &LaneGcnConfig) -> ActorMapFeatures {
         actor_ctrs: ctrs,
         actor_future: Some(future),
         actor_future_mask: Some(vec![1.0; 2 * tf]),
-        node_ctrs: vec![-4.0, 0.0, 0.0, 0.0, 4.0, 0.0, 0.0, 3.5],
-        node_feats: vec![4.0, 0.0, 4.0, 0.0, 4.0, 0.0, 4.0, 0.0],
-        node_meta: vec![0.0; 16],
-        pre,
-        suc,
-        left: vec![[1, 3]],
-        right: vec![[3, 1]],
+        lane_nodes: LaneNodes {
+            ctrs: vec![-4.0, 0.0, 0.0, 0.0, 4.0, 0.0, 0.0, 3.5],
+            feats: vec![4.0, 0.0, 4.0, 0.0, 4.0, 0.0, 4.0, 0.0],
+            meta: vec![0.0; 16],
+            pre,
+            suc,
+            left: vec![[1, 3]],
+            right: vec![[3, 1]],
+        },
     }
 }
 

@@ -100,19 +100,20 @@ fn actors_focal_first_nearest_next_with_their_contiguous_runs() {
 
 #[test]
 fn nodes_and_relations_by_hand() {
-    let f = extract(&scene(), &cfg());
+    let f = extract(&scene(), &cfg()).lane_nodes;
+    assert_eq!(f.len(), 6);
     // Lanes in map order 1, 2, 3: nodes 0-1, 2-3, 4-5.
     assert_eq!(
-        f.node_ctrs,
+        f.ctrs,
         vec![
             -10.0, 0.0, 10.0, 0.0, 25.0, 0.0, 35.0, 0.0, -10.0, 3.5, 10.0, 3.5
         ]
     );
-    assert_eq!(&f.node_feats[..4], [20.0, 0.0, 20.0, 0.0]);
-    assert_eq!(&f.node_feats[4..6], [10.0, 0.0]);
-    assert_eq!(&f.node_meta[..4], [0.0, 0.0, 0.0, 0.0]);
+    assert_eq!(&f.feats[..4], [20.0, 0.0, 20.0, 0.0]);
+    assert_eq!(&f.feats[4..6], [10.0, 0.0]);
+    assert_eq!(&f.meta[..4], [0.0, 0.0, 0.0, 0.0]);
     assert_eq!(
-        &f.node_meta[16..20],
+        &f.meta[16..20],
         [0.0, 0.0, 0.0, 1.0],
         "lane 3 is in an intersection"
     );
@@ -132,13 +133,13 @@ fn left_relations_need_the_distance_and_the_direction() {
         cross_dist: 3.0,
         ..cfg()
     };
-    assert!(extract(&scene(), &c).left.is_empty());
+    assert!(extract(&scene(), &c).lane_nodes.left.is_empty());
     // A neighbour driving the other way is no relation.
     let mut s = scene();
     let mut m = (*s.map).clone();
     m.lanes[2].centerline.reverse();
     s.map = Arc::new(m);
-    let f = extract(&s, &cfg());
+    let f = extract(&s, &cfg()).lane_nodes;
     assert!(f.left.is_empty() && f.right.is_empty(), "{:?}", f.left);
 }
 
@@ -151,7 +152,7 @@ fn ranges_and_caps_keep_the_nearest() {
     };
     let f = extract(&scene(), &c);
     assert_eq!(f.num_nodes(), 4);
-    assert_eq!(f.suc[0], vec![[0, 1], [2, 3]]);
+    assert_eq!(f.lane_nodes.suc[0], vec![[0, 1], [2, 3]]);
     // At most 3 nodes: lanes 1 and 3 are both 0 m / 3.5 m away with 2 nodes each; 1 first.
     let c = ActorMapConfig {
         max_nodes: 3,
@@ -190,7 +191,8 @@ fn no_future_no_lane_and_bad_configs() {
     let f = extract(&s, &cfg());
     assert!(f.actor_future.is_none());
     assert_eq!(f.num_nodes(), 0);
-    assert!(f.suc.iter().all(Vec::is_empty) && f.left.is_empty());
+    assert_eq!(f.lane_nodes, LaneNodes::empty(2));
+    assert!(f.lane_nodes.is_empty());
     let g = LaneGraph::new(s.map.clone());
     for bad in [
         ActorMapConfig {
@@ -221,15 +223,32 @@ fn stacking_shifts_nodes_and_checks_shapes() {
     let b = stack_actor_maps(&[f.clone(), f.clone()], &c).unwrap();
     assert_eq!(b.actor_offsets, vec![0, 3, 6]);
     assert_eq!(b.node_offsets, vec![0, 6, 12]);
-    assert_eq!(b.suc[0][4], [6, 7]);
-    assert_eq!(b.left[2], [6, 10]);
+    assert_eq!(b.lane_nodes.len(), 12);
+    assert_eq!(b.lane_nodes.suc[0][4], [6, 7]);
+    assert_eq!(b.lane_nodes.left[2], [6, 10]);
     let (fut, mask) = b.focal_future(30);
     assert_eq!((fut.len(), mask.len()), (120, 60));
     assert_eq!(&fut[60..62], [1.0, 0.0]);
     let mut bad = f.clone();
-    bad.left.push([0, 6]);
+    bad.lane_nodes.left.push([0, 6]);
     let e = stack_actor_maps(&[bad], &c).unwrap_err().to_string();
-    assert!(e.contains("past its 6 nodes"), "{e}");
+    assert!(e.contains("`left`: edge [0, 6] past its 6 nodes"), "{e}");
+    // The errors name the arrays by their flat names, as the fixture's JSON does.
+    let mut bad = f.clone();
+    bad.lane_nodes.pre[1].push([7, 0]);
+    let e = stack_actor_maps(&[bad], &c).unwrap_err().to_string();
+    assert!(e.contains("`pre`: edge [7, 0]"), "{e}");
+    let mut bad = f.clone();
+    bad.lane_nodes.meta.pop();
+    let e = stack_actor_maps(&[bad], &c).unwrap_err().to_string();
+    assert!(
+        e.contains("`node_meta` has 23 values, the config needs 24"),
+        "{e}"
+    );
+    let mut bad = f.clone();
+    bad.lane_nodes.suc.pop();
+    let e = stack_actor_maps(&[bad], &c).unwrap_err().to_string();
+    assert!(e.contains("`suc` has 1 values"), "{e}");
     let mut bad = f;
     bad.actors.pop();
     let e = stack_actor_maps(&[bad], &c).unwrap_err().to_string();
