@@ -122,12 +122,12 @@ fn rank(name: &str) -> (usize, String) {
 pub struct GroupReport {
     /// Group name (`speed < 2 m/s`, `turn`, a city).
     pub group: String,
-    /// The group's metrics, as [`crate::evaluate`] reports them for the whole dataset.
+    /// The group's metrics, as [`crate::evaluate()`] reports them for the whole dataset.
     pub report: MetricsReport,
 }
 
 /// Scores `predictions` against `ground_truth` once per group: `groups` gives each ground
-/// truth's group (same order). The file-level checks are those of [`crate::evaluate`] (unknown,
+/// truth's group (same order). The file-level checks are those of [`crate::evaluate()`] (unknown,
 /// repeated and missing scenarios are errors); groups come back in report order.
 pub fn evaluate_groups(
     ground_truth: Vec<GroundTruth>,

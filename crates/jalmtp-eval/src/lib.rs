@@ -2,8 +2,8 @@
 //!
 //! The pipeline's last stage: a [`Predictor`] turns a scenario into a [`Prediction`]
 //! (K trajectories + probabilities in the map frame); [`io`] writes and reads them as JSON lines
-//! or the official AV2 submission parquet; [`evaluate`] checks a file against a dataset's
-//! [`ground_truth`] and streams it through the [`metrics`] accumulators.
+//! or the official AV2 submission parquet; [`evaluate()`] checks a file against a dataset's
+//! [`ground_truth()`] and streams it through the [`metrics`] accumulators.
 #![warn(missing_docs)]
 
 pub mod baselines;

@@ -372,7 +372,7 @@ impl SimConfig {
     const AV2_ARM_LENGTH: Range = [150.0, 220.0];
 
     /// This configuration at `protocol`'s window: its observed and future steps, and for
-    /// Argoverse 2 arms at least [`Self::AV2_ARM_LENGTH`] long. The traffic is left as it is,
+    /// Argoverse 2 arms at least `AV2_ARM_LENGTH` (150-220 m) long. The traffic is left as it is,
     /// so any preset can be simulated at either protocol.
     pub fn with_protocol(mut self, protocol: Protocol) -> Self {
         self.num_observed = protocol.obs_len();
