@@ -157,6 +157,11 @@ def test_baselines_forecast_as_jalmtp_predict(tmp_path, small_dev, jalmtp_bin):
     # Another k per call; the ranges and a missing training set are named.
     lane = jalmtp.Forecaster.baseline("lane-cv")
     assert lane.predict(ds[0], k=2)["trajectories"].shape == (1, 2, 30, 2)
+    # At a protocol: forecasts of its future's length; an unknown protocol is named.
+    av1 = jalmtp.Forecaster.baseline("lane-cv", protocol="av1")
+    assert av1.horizon == 30 and av1.predict(ds)["trajectories"].shape == (8, 6, 30, 2)
+    with pytest.raises(jalmtp.JalmtpError, match="protocol"):
+        jalmtp.Forecaster.baseline("cv", protocol="av3")
     with pytest.raises(jalmtp.JalmtpError, match="one trajectory"):
         jalmtp.Forecaster.baseline("cv").predict(ds, k=2)
     with pytest.raises(jalmtp.JalmtpError, match="1 to 1000"):

@@ -286,6 +286,15 @@ impl BaselinePredictor {
         Ok(self)
     }
 
+    /// Steps forecast; `None`: each scenario's own future.
+    pub fn horizon(&self) -> Option<usize> {
+        match self {
+            BaselinePredictor::Cv(c) => c.config.horizon,
+            BaselinePredictor::LaneCv(l) => l.config.horizon,
+            BaselinePredictor::Nn { model, .. } => model.config.horizon,
+        }
+    }
+
     /// The baseline as jalmtp-eval's [`Predictor`].
     pub fn predictor(&self) -> &dyn Predictor {
         match self {
@@ -416,6 +425,12 @@ mod tests {
             }
         }
         assert_eq!(build(Baseline::Cv).with_k(1).unwrap().k(), 1);
+        assert_eq!(build(Baseline::LaneCv).horizon(), None);
+        let av2 = BaselineOptions::at(Some(Protocol::Av2));
+        for b in Baseline::ALL {
+            let p = BaselinePredictor::build(b, &av2, Some(&ds), &|| {}).unwrap();
+            assert_eq!(p.horizon(), Some(60), "{b}");
+        }
         let e = build(Baseline::Cv).with_k(6).unwrap_err().to_string();
         assert!(e.contains("one trajectory"), "{e}");
     }

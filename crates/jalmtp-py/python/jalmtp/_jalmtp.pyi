@@ -103,7 +103,7 @@ class Forecaster:
         """Forecasts per scenario when ``predict`` is given no ``k``."""
     @property
     def horizon(self) -> Optional[int]:
-        """Predicted steps of a model; None for a baseline (each scenario's own future)."""
+        """Predicted steps; None for a baseline without a protocol (each scenario's own)."""
     @property
     def network(self) -> str:
         """``"jalmtp"``, ``"lanegcn"``, ``"cv"``, ``"lane-cv"`` or ``"nn"``."""

@@ -226,12 +226,13 @@ impl PyForecaster {
         }
     }
 
-    /// Predicted steps T of a model; None for a baseline (each scenario's own future).
+    /// Predicted steps T; None for a baseline built without a ``protocol`` (each scenario's
+    /// own future).
     #[getter]
     fn horizon(&self) -> Option<usize> {
         match &self.inner {
             Engine::Model(m) => Some(m.fut_len()),
-            Engine::Baseline(_) => None,
+            Engine::Baseline(b) => b.horizon(),
         }
     }
 
