@@ -236,3 +236,39 @@ pub fn loss_part(
         .map(avg),
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::LossTerms;
+
+    #[test]
+    fn loss_terms_map_sum_and_keep_their_order() {
+        let a = LossTerms {
+            reg: 1.0f32,
+            lane: 2.0,
+            traj: 3.0,
+            wp: 4.0,
+        };
+        assert_eq!(a.map(f64::from).into_array(), [1.0, 2.0, 3.0, 4.0]);
+        let mut sum = LossTerms::default();
+        sum += a;
+        sum += a.map(|v| v * 10.0);
+        assert_eq!(sum.into_array(), [11.0, 22.0, 33.0, 44.0]);
+        let halves: Result<LossTerms<f32>, String> = a.try_map(|v| Ok(v / 2.0));
+        assert_eq!(halves.unwrap().into_array(), [0.5, 1.0, 1.5, 2.0]);
+        // The first failing term is the error; the later ones are not tried.
+        let mut tried = Vec::new();
+        let e = a.try_map(|v| {
+            tried.push(v);
+            if v >= 2.0 {
+                Err(format!("term {v}"))
+            } else {
+                Ok(v)
+            }
+        });
+        assert_eq!(
+            (e.unwrap_err(), tried),
+            ("term 2".to_string(), vec![1.0, 2.0])
+        );
+    }
+}
