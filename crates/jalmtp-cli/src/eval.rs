@@ -11,7 +11,6 @@ use jalmtp_eval::{
     CalibrationReport, EvalConfig, GroundTruth, GroupBy, GroupReport, MetricsReport, Prediction,
     evaluate, evaluate_groups, ground_truth, group_of,
 };
-use rayon::prelude::*;
 
 /// Arguments of `jalmtp eval`.
 #[derive(Debug, clap::Args)]
@@ -202,21 +201,19 @@ fn load_truth(
         bail!("{}: no scenario found", data.display());
     }
     let pb = crate::progress::bar(ds.len() as u64, "reading ground truth");
-    let read = (0..ds.len())
-        .into_par_iter()
-        .map(|i| {
-            let path = &ds.entries[i].scenario_path;
-            let s = ds.load(i).with_context(|| format!("{}", path.display()))?;
+    let read = jalmtp::pipeline::read_each(
+        &ds,
+        |path, s| -> anyhow::Result<_> {
             if let Some(p) = protocol {
                 p.check_scenario(&s)
                     .with_context(|| format!("{}: --protocol", path.display()))?;
             }
             let g = ground_truth(&s).with_context(|| format!("{}: ground truth", path.display()));
             let groups: Vec<String> = by.iter().map(|&b| group_of(&s, b)).collect();
-            pb.inc(1);
             Ok((g?, Protocol::of_scenario(&s), groups))
-        })
-        .collect::<anyhow::Result<Vec<_>>>()?;
+        },
+        &|| pb.inc(1),
+    )?;
     pb.finish_and_clear();
     let first = read.first().and_then(|r| r.1);
     let all = read.iter().all(|r| r.1 == first);

@@ -88,12 +88,34 @@ pub type Progress<'a> = &'a (dyn Fn() + Sync);
 
 /// Loads every scenario of `ds` in parallel, in order; the first unreadable one is the error.
 pub fn load_all(ds: &Dataset, progress: Progress) -> Result<Vec<Scenario>> {
+    read_each(ds, |_, s| Ok(s), progress)
+}
+
+/// Reads every scenario of `ds` in parallel and keeps what `keep` makes of it (given the
+/// scenario's file, for its messages), in order; a scenario is dropped once `keep` returns, so
+/// the set is never in memory at once unless `keep` returns it. `progress` once per scenario
+/// kept; the first unreadable scenario ([`PipelineError::Read`]) or failing `keep` is the
+/// error.
+pub fn read_each<T, E>(
+    ds: &Dataset,
+    keep: impl Fn(&Path, Scenario) -> std::result::Result<T, E> + Sync,
+    progress: Progress,
+) -> std::result::Result<Vec<T>, E>
+where
+    T: Send,
+    E: From<PipelineError> + Send,
+{
     (0..ds.len())
         .into_par_iter()
         .map(|i| {
-            let s = load(ds, i);
+            let path = &ds.entries[i].scenario_path;
+            let s = ds.load(i).map_err(|source| PipelineError::Read {
+                path: path.clone(),
+                source,
+            })?;
+            let t = keep(path, s)?;
             progress();
-            s
+            Ok(t)
         })
         .collect()
 }
@@ -111,22 +133,7 @@ pub fn read_ground_truths(ds: &Dataset, progress: Progress) -> Result<Vec<Ground
     if ds.is_empty() {
         return Err(PipelineError::NoScenario);
     }
-    (0..ds.len())
-        .into_par_iter()
-        .map(|i| {
-            let g = ground_truth_of(&load(ds, i)?);
-            progress();
-            g
-        })
-        .collect()
-}
-
-/// Scenario `i` of `ds`; the error names its file.
-fn load(ds: &Dataset, i: usize) -> Result<Scenario> {
-    ds.load(i).map_err(|source| PipelineError::Read {
-        path: ds.entries[i].scenario_path.clone(),
-        source,
-    })
+    read_each(ds, |_, s| ground_truth_of(&s), progress)
 }
 
 fn ground_truth_of(s: &Scenario) -> Result<GroundTruth> {
@@ -260,26 +267,31 @@ impl BaselinePredictor {
         }
     }
 
-    /// The same baseline keeping `k` trajectories per scenario: lane-cv and nn take
-    /// `1..=`[`MAX_BASELINE_K`] (nn keeps its index: no training scenario is read again),
-    /// constant velocity only 1.
+    /// The most trajectories per scenario it can be asked for ([`Self::with_k`]): 1 for
+    /// constant velocity, [`MAX_BASELINE_K`] for lane-cv and nn.
+    pub fn max_k(&self) -> usize {
+        match self {
+            BaselinePredictor::Cv(_) => 1,
+            BaselinePredictor::LaneCv(_) | BaselinePredictor::Nn { .. } => MAX_BASELINE_K,
+        }
+    }
+
+    /// The same baseline keeping `k` trajectories per scenario, `1..=`[`Self::max_k`] (nn
+    /// keeps its index: no training scenario is read again).
     pub fn with_k(mut self, k: usize) -> Result<Self> {
-        let baseline = self.baseline();
-        let refuse = |reason: String| PipelineError::BaselineK {
-            baseline,
-            k,
-            reason,
-        };
+        if k == 0 || k > self.max_k() {
+            let reason = match &self {
+                BaselinePredictor::Cv(_) => "constant velocity forecasts one trajectory".into(),
+                _ => format!("it keeps 1 to {MAX_BASELINE_K} trajectories"),
+            };
+            return Err(PipelineError::BaselineK {
+                baseline: self.baseline(),
+                k,
+                reason,
+            });
+        }
         match &mut self {
-            BaselinePredictor::Cv(_) if k != 1 => {
-                return Err(refuse("constant velocity forecasts one trajectory".into()));
-            }
             BaselinePredictor::Cv(_) => {}
-            _ if k == 0 || k > MAX_BASELINE_K => {
-                return Err(refuse(format!(
-                    "it keeps 1 to {MAX_BASELINE_K} trajectories"
-                )));
-            }
             BaselinePredictor::LaneCv(l) => l.config.k = k,
             BaselinePredictor::Nn { model, .. } => model.config.k = k,
         }
@@ -425,6 +437,8 @@ mod tests {
             }
         }
         assert_eq!(build(Baseline::Cv).with_k(1).unwrap().k(), 1);
+        assert_eq!(build(Baseline::Cv).max_k(), 1);
+        assert_eq!(build(Baseline::Nn).max_k(), MAX_BASELINE_K);
         assert_eq!(build(Baseline::LaneCv).horizon(), None);
         let av2 = BaselineOptions::at(Some(Protocol::Av2));
         for b in Baseline::ALL {

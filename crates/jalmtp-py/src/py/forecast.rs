@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use jalmtp::pipeline::{self, BaselineOptions, BaselinePredictor, MAX_BASELINE_K};
+use jalmtp::pipeline::{self, BaselineOptions, BaselinePredictor};
 use jalmtp_eval::Prediction;
 use jalmtp_eval::baselines::Baseline;
 use jalmtp_model::DeviceSpec;
@@ -212,8 +212,7 @@ impl PyForecaster {
     fn max_k(&self) -> usize {
         match &self.inner {
             Engine::Model(m) => m.max_k(),
-            Engine::Baseline(b) if b.baseline() == Baseline::Cv => 1,
-            Engine::Baseline(_) => MAX_BASELINE_K,
+            Engine::Baseline(b) => b.max_k(),
         }
     }
 
